@@ -1,0 +1,176 @@
+"""Distributed assembly into PETSc objects (DESIGN.md §4).
+
+Elements of each block are split in contiguous chunks over the ranks; nodes (nine
+coordinates each) likewise define the PETSc ownership of vectors and matrix rows.
+Each rank gathers the coordinates its elements touch through one VecScatter, runs the
+Numba kernels on whole arrays, and hands the element arrays to PETSc's COO interface
+(`setPreallocationCOO` once, `setValuesCOO` per evaluation) with no per-element Python.
+
+Constrained coordinates (fix/prescribe) are eliminated symmetrically: their residual
+rows read q - q̄, their Jacobian rows and columns are those of the identity.  The
+residual before that replacement is kept: at constrained coordinates it is the
+support reaction F_int - λ F_ext.
+"""
+import numpy as np
+from petsc4py import PETSc
+
+from ..geometry.mesh import DOFS_PER_NODE
+from .local import LocalEdgeMoment, make_local_block
+
+
+def split(n, size, rank):
+    """Contiguous [start, stop) of n items for `rank` of `size` (remainder to the first)."""
+    base, extra = divmod(n, size)
+    start = rank * base + min(rank, extra)
+    return start, start + base + (1 if rank < extra else 0)
+
+
+class Assembler:
+    def __init__(self, model, comm=None):
+        self.comm = comm or PETSc.COMM_WORLD
+        self.model = model
+        size, rank = self.comm.getSize(), self.comm.getRank()
+        n0, n1 = split(model.num_nodes, size, rank)
+        self.owned = (n0 * DOFS_PER_NODE, n1 * DOFS_PER_NODE)
+        N = model.ndofs
+        nloc = self.owned[1] - self.owned[0]
+
+        # this rank's elements and edge loads
+        parts = [(b, np.arange(*split(len(b.dofs), size, rank))) for b in model.blocks]
+        edge_parts = [(em, np.arange(*split(len(em.dofs), size, rank))) for em in model.edge_moments]
+        touched = [b.dofs[el].ravel() for b, el in parts] + [em.dofs[el].ravel() for em, el in edge_parts]
+        self.needed = np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
+        g2l = lambda g: np.searchsorted(self.needed, g)
+        X0_local = model.X0[self.needed]
+        self.blocks = [make_local_block(b, el, g2l, X0_local) for b, el in parts]
+        self.edge_moments = [LocalEdgeMoment(g2l(em.dofs[el]), em.dofs[el], em.across[el], em.ds[el],
+                                             float(np.linalg.norm(em.moment)), em.basis)
+                             for em, el in edge_parts]
+
+        # PETSc objects
+        self.x = PETSc.Vec().createMPI((nloc, N), bsize=DOFS_PER_NODE, comm=self.comm)
+        self.X0 = self.x.duplicate()
+        self.X0.setArray(model.X0[self.owned[0]:self.owned[1]])
+        self.force_ref = self.x.duplicate()
+        self.force_ref.setArray(model.force_ref[self.owned[0]:self.owned[1]])
+        self.reaction = self.x.duplicate()
+        self.q_local = PETSc.Vec().createSeq(len(self.needed), comm=PETSc.COMM_SELF)
+        is_needed = PETSc.IS().createGeneral(self.needed.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+        self.scatter = PETSc.Scatter().create(self.x, is_needed, self.q_local, None)
+
+        # constraints: owned part, values at load factor 1
+        con = model.constrained
+        own = (con >= self.owned[0]) & (con < self.owned[1])
+        self.con_local = (con[own] - self.owned[0]).astype(np.int64)
+        self.con_disp = model.prescribed[own]
+        self.con_ref = model.X0[con[own]]
+        is_con = np.zeros(N, bool)
+        is_con[con] = True
+
+        # COO patterns: element blocks, then edge moments, then owned constraint diagonals
+        rows, cols, vrows = [], [], []
+        for lb in self.blocks:
+            rows.append(np.repeat(lb.gdofs, 36, axis=1).ravel())
+            cols.append(np.tile(lb.gdofs, (1, 36)).ravel())
+            vrows.append(lb.gdofs.ravel())
+        for em in self.edge_moments:
+            rows.append(np.repeat(em.gdofs, 36, axis=1).ravel())
+            cols.append(np.tile(em.gdofs, (1, 36)).ravel())
+            vrows.append(em.gdofs.ravel())
+        diag = con[own]
+        rows.append(diag)
+        cols.append(diag)
+        rows = np.concatenate(rows).astype(PETSc.IntType)
+        cols = np.concatenate(cols).astype(PETSc.IntType)
+        self.mat_values = np.zeros(rows.size)
+        self._diag_slice = slice(rows.size - diag.size, rows.size)
+        self.mat_values[self._diag_slice] = 1.0
+        self._masked = np.flatnonzero(is_con[rows] | is_con[cols])
+        self._masked = self._masked[self._masked < self._diag_slice.start]
+        # element tangents are written by the kernels straight into mat_values
+        off = 0
+        for lb in self.blocks:
+            n = lb.num_elements * 1296
+            lb.Ke = self.mat_values[off:off + n].reshape(lb.num_elements, 36, 36)
+            off += n
+        self._edge_mat_offsets = []
+        for em in self.edge_moments:
+            n = len(em.gdofs) * 1296
+            self._edge_mat_offsets.append(slice(off, off + n))
+            off += n
+        self.J = PETSc.Mat().create(comm=self.comm)
+        self.J.setSizes(((nloc, N), (nloc, N)), bsize=1)
+        self.J.setType(PETSc.Mat.Type.AIJ)
+        self.J.setPreallocationCOO(rows, cols)
+        self.J.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        vrows = np.concatenate(vrows).astype(PETSc.IntType) if vrows else np.zeros(0, PETSc.IntType)
+        self.vec_values = np.zeros(vrows.size)
+        self.residual_coo = self.x.duplicate()
+        self.residual_coo.setPreallocationCOO(vrows)
+        off = 0
+        for lb in self.blocks:
+            n = lb.num_elements * 36
+            lb.Fe = self.vec_values[off:off + n].reshape(lb.num_elements, 36)
+            off += n
+        self._edge_vec_offsets = []
+        for em in self.edge_moments:
+            n = len(em.gdofs) * 36
+            self._edge_vec_offsets.append(slice(off, off + n))
+            off += n
+        self.event_assembly = PETSc.Log.Event("ANCFAssembly")
+
+    # ------------------------------------------------------------------ state
+    def localize(self, x):
+        self.scatter.scatter(x, self.q_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+        return self.q_local.getArray(readonly=True)
+
+    def apply_constraints(self, x, load_factor):
+        """Set constrained coordinates of x to their values at this load factor."""
+        a = x.getArray()
+        a[self.con_local] = self.con_ref + load_factor * self.con_disp
+        del a
+
+    # ------------------------------------------------------------------ evaluation
+    def residual(self, x, f, load_factor):
+        """f = F_int(x) - λ F_ext(x), constrained rows replaced by x - x̄."""
+        self.event_assembly.begin()
+        q = self.localize(x)
+        for lb in self.blocks:
+            lb.evaluate(q, tangent=False)
+        for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
+            fe, _ = em.evaluate(q, tangent=False)
+            self.vec_values[sl] = -load_factor * fe.ravel()
+        self.residual_coo.setValuesCOO(self.vec_values, PETSc.InsertMode.INSERT_VALUES)
+        self.residual_coo.axpy(-load_factor, self.force_ref)
+        self.residual_coo.copy(self.reaction)
+        self.residual_coo.copy(f)
+        fa = f.getArray()
+        xa = x.getArray(readonly=True)
+        fa[self.con_local] = xa[self.con_local] - (self.con_ref + load_factor * self.con_disp)
+        del fa
+        self.event_assembly.end()
+
+    def jacobian(self, x, J, load_factor):
+        self.event_assembly.begin()
+        q = self.localize(x)
+        for lb in self.blocks:
+            lb.evaluate(q, tangent=True)
+        for em, sl in zip(self.edge_moments, self._edge_mat_offsets):
+            _, ke = em.evaluate(q, tangent=True)
+            self.mat_values[sl] = -load_factor * ke.ravel()
+        self.mat_values[self._masked] = 0.0
+        J.setValuesCOO(self.mat_values, PETSc.InsertMode.INSERT_VALUES)
+        J.assemble()
+        self.event_assembly.end()
+
+    # ------------------------------------------------------------------ quantities
+    def owned_nodes_of(self, nodes):
+        """(local row offsets of the owned nodes among `nodes`)."""
+        lo, hi = self.owned[0] // DOFS_PER_NODE, self.owned[1] // DOFS_PER_NODE
+        sel = nodes[(nodes >= lo) & (nodes < hi)]
+        return (sel - lo) * DOFS_PER_NODE
+
+    def strain_energy(self, x):
+        q = self.localize(x)
+        e = sum(lb.strain_energy(q) for lb in self.blocks)
+        return self.comm.tompi4py().allreduce(e)

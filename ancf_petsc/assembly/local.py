@@ -1,0 +1,100 @@
+"""Element-level evaluation of a rank's share of a Model, on local arrays (no PETSc).
+
+A LocalBlock holds one body's elements owned by this rank with their reference
+quantities (computed once here) and the section state; `evaluate` returns element
+force vectors and optionally tangents that the assembler scatters through COO.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..elements import shell_kernels as sk
+
+
+@dataclass
+class LocalBlock:
+    body: str
+    ldofs: np.ndarray      # (ne, 36) indices into the rank's local coordinate array
+    gdofs: np.ndarray      # (ne, 36) global indices
+    tables: np.ndarray
+    scale: np.ndarray      # (ne, 12)
+    ref_gb: np.ndarray
+    W: np.ndarray
+    dA: np.ndarray
+    moduli: np.ndarray     # (ne, ngp, 6, 6) (a broadcast view for elastic sections)
+    eps: np.ndarray        # work arrays
+    stress: np.ndarray
+    Fe: np.ndarray
+    Ke: np.ndarray
+
+    @property
+    def num_elements(self):
+        return self.ldofs.shape[0]
+
+    def resultants(self, q):
+        sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps)
+        sk.elastic_section(self.eps, self.moduli, self.stress)
+
+    def evaluate(self, q, tangent):
+        self.resultants(q)
+        if tangent:
+            sk.internal_force_and_tangent(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress,
+                                          self.moduli, self.Fe, self.Ke)
+        else:
+            sk.internal_force(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress, self.Fe)
+
+    def strain_energy(self, q):
+        self.resultants(q)
+        return 0.5 * np.einsum("egi,egi,eg->", self.eps, self.stress, self.dA)
+
+
+def make_local_block(block, elements, glob_to_loc, X0_local):
+    """Reference quantities of `elements` (indices into block) on this rank."""
+    gd = block.dofs[elements]
+    ld = np.ascontiguousarray(glob_to_loc(gd))
+    ne, ngp = len(elements), block.tables.shape[0]
+    scale = np.ascontiguousarray(np.broadcast_to(block.scale, (ne, 12)))
+    tables = np.ascontiguousarray(block.tables)
+    ref_gb, W, dA = sk.reference_quantities(X0_local, ld, tables, block.weights, scale)
+    moduli = np.broadcast_to(block.section_moduli, (ne, ngp, 6, 6))
+    return LocalBlock(block.body, ld, gd, tables, scale, ref_gb, W, dA, moduli,
+                      np.zeros((ne, ngp, 6)), np.zeros((ne, ngp, 6)), np.zeros((ne, 36)), np.zeros((ne, 36, 36)))
+
+
+@dataclass
+class LocalEdgeMoment:
+    """Conservative edge moment: the potential -|m| θ, θ the rotation about the fixed
+    moment axis of the across-edge slope (θ = atan2(d·c2, d·c1))."""
+    ldofs: np.ndarray
+    gdofs: np.ndarray
+    across: np.ndarray
+    ds: np.ndarray
+    magnitude: float
+    basis: np.ndarray
+
+    def evaluate(self, q, tangent):
+        """External generalised force (ne, 36) per unit load factor, and its derivative."""
+        ne = self.ldofs.shape[0]
+        X = q[self.ldofs].reshape(ne, 12, 3)
+        d = np.einsum("egt,etl->egl", self.across, X)
+        xy = d @ self.basis                                   # (ne, ngp, 2)
+        x, y = xy[..., 0], xy[..., 1]
+        r2 = x * x + y * y
+        grad = (-y[..., None] * self.basis[:, 0] + x[..., None] * self.basis[:, 1]) / r2[..., None]
+        w = self.magnitude * self.ds
+        f = np.einsum("eg,egt,egl->etl", w, self.across, grad).reshape(ne, 36)
+        if not tangent:
+            return f, None
+        h2 = np.empty(x.shape + (2, 2))
+        h2[..., 0, 0] = 2 * x * y
+        h2[..., 1, 1] = -2 * x * y
+        h2[..., 0, 1] = h2[..., 1, 0] = y * y - x * x
+        h2 /= (r2 * r2)[..., None, None]
+        H = np.einsum("ia,egab,jb->egij", self.basis, h2, self.basis)
+        K = np.einsum("eg,egt,egs,egij->etisj", w, self.across, self.across, H).reshape(ne, 36, 36)
+        return f, K
+
+    def rotation(self, q):
+        X = q[self.ldofs].reshape(self.ldofs.shape[0], 12, 3)
+        xy = np.einsum("egt,etl->egl", self.across, X) @ self.basis
+        return np.arctan2(xy[..., 1], xy[..., 0])

@@ -1,0 +1,101 @@
+"""Command line: ancf-petsc {run, check, plot} (SCENES.md).
+
+Arguments with a single leading dash belong to PETSc (-snes_monitor, -ksp_type gmres,
+-log_view ...) and override the scene's [petsc] table; anything else unknown is an error.
+"""
+import argparse
+import sys
+
+
+def _parser():
+    p = argparse.ArgumentParser(
+        prog="ancf-petsc",
+        description="ANCF Kirchhoff-Love shells with layered plasticity on PETSc. "
+                    "PETSc options (-snes_monitor, -ksp_type ..., -log_view) may follow any subcommand.",
+        epilog="example: mpirun -n 2 ancf-petsc run runs/sze_3_1_end_shear.toml -snes_monitor")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,check,plot}")
+    r = sub.add_parser("run", help="run a scene and write history.csv, fields.h5/.xdmf, run.json")
+    r.add_argument("scene", help="scene file (TOML)")
+    r.add_argument("--out", help="output folder (default results/<scene stem>/)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene value by dotted path, value in TOML syntax (repeatable)")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    c = sub.add_parser("check", help="validate a scene and build its mesh without solving")
+    c.add_argument("scene")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    pl = sub.add_parser("plot", help="plot history.csv columns of one or more result folders to a PNG")
+    pl.add_argument("results", nargs="+", help="result folders (or history.csv files)")
+    pl.add_argument("--x", required=True, help="column for the horizontal axis")
+    pl.add_argument("--y", required=True, help="column for the vertical axis")
+    pl.add_argument("--xscale", type=float, default=1.0)
+    pl.add_argument("--yscale", type=float, default=1.0)
+    pl.add_argument("--reference", help="CSV (comment line, header) with reference points to overlay")
+    pl.add_argument("--ref-columns", default="0,1", help="x,y column indices of the reference CSV")
+    pl.add_argument("--labels", help="comma-separated legend labels")
+    pl.add_argument("--title", default="")
+    pl.add_argument("-o", "--output", required=True, help="PNG file")
+    return p
+
+
+def split_petsc_args(argv):
+    """Separate PETSc options (single dash) and their values from our arguments."""
+    ours, petsc = [], []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("-") and not a.startswith("--") and len(a) > 2 and not _is_number(a):
+            petsc.append(a)
+            if i + 1 < len(argv) and (not argv[i + 1].startswith("-") or _is_number(argv[i + 1])):
+                petsc.append(argv[i + 1])
+                i += 1
+        else:
+            ours.append(a)
+        i += 1
+    return ours, petsc
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    ours, petsc_args = split_petsc_args(argv)
+    args = _parser().parse_args(ours)
+    if args.command == "plot":
+        from .plot import plot_histories
+        plot_histories(args)
+        return 0
+    import petsc4py
+    petsc4py.init([sys.argv[0]] + petsc_args)
+    from petsc4py import PETSc
+    from .io.scene import SceneError
+    from .model import ModelError
+    from .runner import RunFailed, prepare, run
+    rank = PETSc.COMM_WORLD.getRank()
+    try:
+        if args.command == "check":
+            scene, model = prepare(args.scene, args.set)
+            if rank == 0:
+                print(f"{args.scene}: ok ({model.ndofs} coordinates, "
+                      f"{sum(len(b.dofs) for b in model.blocks)} elements, "
+                      f"{len(model.constrained)} constrained coordinates)")
+            return 0
+        run(args.scene, args.out, args.set, quiet=args.quiet)
+        return 0
+    except (SceneError, ModelError) as err:
+        if rank == 0:
+            print(f"ancf-petsc: error: {err}", file=sys.stderr)
+        return 2
+    except RunFailed as err:
+        if rank == 0:
+            print(f"ancf-petsc: the analysis stopped early: {err}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

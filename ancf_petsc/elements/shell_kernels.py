@@ -1,0 +1,399 @@
+"""Numba kernels of the gradient-deficient Kirchhoff-Love ANCF shell element.
+
+Organised at the stress-resultant level (DESIGN.md §2): per element and in-plane
+Gauss point the kinematics give the membrane strain ε_m and the bending strain χ
+(Li et al. Eqs. 16-19), a section model (material/) turns them into resultants
+N, M and the 6x6 section moduli [[A, B], [B, D]], and the kernels here turn those
+into element forces and tangents.  The layer count of a section therefore never
+touches the 36x36 work.
+
+Notation (per Gauss point):
+    r_ξ, r_η, r_ξξ, r_ηη, r_ξη   mid-surface derivatives, r = Σ_t S_t X_t (Eq. 34)
+    a3 = r_ξ × r_η, n = a3/|a3|  current normal
+    curvilinear triples ordered (ξξ, ηη, ξη):
+        ε^c = ½(g - G),  g = (r_ξ·r_ξ, r_η·r_η, r_ξ·r_η)          (Eq. 17)
+        χ^c = B - b,     b = (r_ξξ·n, r_ηη·n, r_ξη·n)              (Eqs. 18-19)
+    W (3x3): Voigt Cartesian component i = Σ_k W[i,k] (curvilinear k); it holds the
+    T0ᵀ(·)T0 transformation of Eqs. 17-18 with engineering shear, computed once.
+    ε(z) = ε_m + z χ, ε_m = W ε^c, χ = W χ^c.
+Element coordinates X (12, 3): slot t = 3*node + kind (kind 0: r, 1: r_u, 2: r_v);
+element vector index 3*t + l.  S_t already carries the slope scale a or b.
+"""
+import numpy as np
+from numba import njit
+
+NGP_DERIVS = 6  # value, ξ, η, ξξ, ξη, ηη
+
+# table rows of the second derivatives in the curvilinear order (ξξ, ηη, ξη)
+_SECOND = (3, 5, 4)
+
+
+@njit(cache=True, inline="always")
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, inline="always")
+def _gather(q, dofs, e, X):
+    for t in range(12):
+        for l in range(3):
+            X[t, l] = q[dofs[e, 3 * t + l]]
+
+
+@njit(cache=True, inline="always")
+def _shape_at(tables, scale, e, g, S):
+    for d in range(NGP_DERIVS):
+        for t in range(12):
+            S[d, t] = tables[g, d, t] * scale[e, t]
+
+
+@njit(cache=True, inline="always")
+def _derivs(S, X, R):
+    """R[d] = Σ_t S[d, t] X[t] for d = 1..5 (R[0] unused)."""
+    for d in range(1, NGP_DERIVS):
+        for l in range(3):
+            s = 0.0
+            for t in range(12):
+                s += S[d, t] * X[t, l]
+            R[d, l] = s
+
+
+@njit(cache=True, inline="always")
+def _metric_curvature(R, n, gb):
+    """gb[0:3] = g (ξξ, ηη, ξη), gb[3:6] = b; n = unit normal; returns |a3|."""
+    a3 = np.empty(3)
+    _cross(R[1], R[2], a3)
+    na = np.sqrt(a3[0] ** 2 + a3[1] ** 2 + a3[2] ** 2)
+    for l in range(3):
+        n[l] = a3[l] / na
+    gb[0] = R[1, 0] * R[1, 0] + R[1, 1] * R[1, 1] + R[1, 2] * R[1, 2]
+    gb[1] = R[2, 0] * R[2, 0] + R[2, 1] * R[2, 1] + R[2, 2] * R[2, 2]
+    gb[2] = R[1, 0] * R[2, 0] + R[1, 1] * R[2, 1] + R[1, 2] * R[2, 2]
+    for k in range(3):
+        d = _SECOND[k]
+        gb[3 + k] = R[d, 0] * n[0] + R[d, 1] * n[1] + R[d, 2] * n[2]
+    return na
+
+
+@njit(cache=True)
+def reference_quantities(X0_all, dofs, tables, weights, scale):
+    """Reference metric/curvature, transformation W and area weight per (element, gp).
+
+    X0_all: reference coordinates (local numbering), dofs (ne, 36).
+    Returns ref_gb (ne, ngp, 6): G and B; W (ne, ngp, 3, 3); dA (ne, ngp) = |G1×G2| w
+    (the area element D of Eq. 39 times the Gauss weight).
+    """
+    ne = dofs.shape[0]
+    ngp = tables.shape[0]
+    ref_gb = np.zeros((ne, ngp, 6))
+    W = np.zeros((ne, ngp, 3, 3))
+    dA = np.zeros((ne, ngp))
+    X = np.empty((12, 3))
+    S = np.empty((NGP_DERIVS, 12))
+    R = np.zeros((NGP_DERIVS, 3))
+    n = np.empty(3)
+    gb = np.empty(6)
+    for e in range(ne):
+        _gather(X0_all, dofs, e, X)
+        for g in range(ngp):
+            _shape_at(tables, scale, e, g, S)
+            _derivs(S, X, R)
+            na = _metric_curvature(R, n, gb)
+            for k in range(6):
+                ref_gb[e, g, k] = gb[k]
+            dA[e, g] = na * weights[g]
+            # local Cartesian frame (Eq. 5): e1 along G1, e3 = N, e2 = e3 × e1
+            l1 = np.sqrt(gb[0])
+            e1 = R[1] / l1
+            e2 = np.empty(3)
+            _cross(n, e1, e2)
+            # J[i, a] = G_a · e_i ; T0 = J^-1 (Eq. 11)
+            J00 = R[1, 0] * e1[0] + R[1, 1] * e1[1] + R[1, 2] * e1[2]
+            J01 = R[2, 0] * e1[0] + R[2, 1] * e1[1] + R[2, 2] * e1[2]
+            J10 = R[1, 0] * e2[0] + R[1, 1] * e2[1] + R[1, 2] * e2[2]
+            J11 = R[2, 0] * e2[0] + R[2, 1] * e2[1] + R[2, 2] * e2[2]
+            det = J00 * J11 - J01 * J10
+            T00 = J11 / det
+            T01 = -J01 / det
+            T10 = -J10 / det
+            T11 = J00 / det
+            # ε_ij = Σ_ab T0[a,i] T0[b,j] ε^c_ab, Voigt (11, 22, 2·12)
+            W[e, g, 0, 0] = T00 * T00
+            W[e, g, 0, 1] = T10 * T10
+            W[e, g, 0, 2] = 2.0 * T00 * T10
+            W[e, g, 1, 0] = T01 * T01
+            W[e, g, 1, 1] = T11 * T11
+            W[e, g, 1, 2] = 2.0 * T01 * T11
+            W[e, g, 2, 0] = 2.0 * T00 * T01
+            W[e, g, 2, 1] = 2.0 * T10 * T11
+            W[e, g, 2, 2] = 2.0 * (T00 * T11 + T01 * T10)
+    return ref_gb, W, dA
+
+
+@njit(cache=True)
+def strains(q, dofs, tables, scale, ref_gb, W, out):
+    """Generalised strains per (element, gp): out[..., 0:3] = ε_m, out[..., 3:6] = χ."""
+    ne = dofs.shape[0]
+    ngp = tables.shape[0]
+    X = np.empty((12, 3))
+    S = np.empty((NGP_DERIVS, 12))
+    R = np.zeros((NGP_DERIVS, 3))
+    n = np.empty(3)
+    gb = np.empty(6)
+    for e in range(ne):
+        _gather(q, dofs, e, X)
+        for g in range(ngp):
+            _shape_at(tables, scale, e, g, S)
+            _derivs(S, X, R)
+            _metric_curvature(R, n, gb)
+            for i in range(3):
+                em = 0.0
+                ch = 0.0
+                for k in range(3):
+                    em += W[e, g, i, k] * 0.5 * (gb[k] - ref_gb[e, g, k])
+                    ch += W[e, g, i, k] * (ref_gb[e, g, 3 + k] - gb[3 + k])
+                out[e, g, i] = em
+                out[e, g, 3 + i] = ch
+
+
+@njit(cache=True)
+def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
+    """Element internal forces Fe (ne, 36) from resultants stress (ne, ngp, 6) = (N, M).
+
+    F = Σ_gp (B_mᵀ N + B_bᵀ M) dA  (Li et al. Eqs. 39-41 at the resultant level).
+    """
+    ne = dofs.shape[0]
+    ngp = tables.shape[0]
+    X = np.empty((12, 3))
+    S = np.empty((NGP_DERIVS, 12))
+    R = np.zeros((NGP_DERIVS, 3))
+    n = np.empty(3)
+    gb = np.empty(6)
+    rho = np.empty(3)
+    h = np.empty(3)
+    c1 = np.empty(3)
+    c2 = np.empty(3)
+    for e in range(ne):
+        _gather(q, dofs, e, X)
+        for j in range(36):
+            Fe[e, j] = 0.0
+        for g in range(ngp):
+            _shape_at(tables, scale, e, g, S)
+            _derivs(S, X, R)
+            na = _metric_curvature(R, n, gb)
+            w = dA[e, g]
+            Nt0 = 0.0
+            Nt1 = 0.0
+            Nt2 = 0.0
+            Mt0 = 0.0
+            Mt1 = 0.0
+            Mt2 = 0.0
+            for i in range(3):
+                Nt0 += stress[e, g, i] * W[e, g, i, 0]
+                Nt1 += stress[e, g, i] * W[e, g, i, 1]
+                Nt2 += stress[e, g, i] * W[e, g, i, 2]
+                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
+                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
+                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+            # ρ = Σ_k M̃_k r_kk, h̃ = (I - nnᵀ)ρ/|a3|
+            for l in range(3):
+                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
+            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+            for l in range(3):
+                h[l] = (rho[l] - rn * n[l]) / na
+            _cross(R[2], h, c1)  # r_η × h̃
+            _cross(h, R[1], c2)  # h̃ × r_ξ
+            for t in range(12):
+                sx = S[1, t]
+                sy = S[2, t]
+                st = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
+                for l in range(3):
+                    fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
+                    fb = st * n[l] + sx * c1[l] + sy * c2[l]
+                    Fe[e, 3 * t + l] += w * (fm - fb)
+
+
+@njit(cache=True)
+def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe, Ke):
+    """Forces Fe (ne, 36) and analytic tangents Ke (ne, 36, 36).
+
+    K = Σ_gp [Bᵀ D6 B + G_m(N) + G_b(M)] dA with the section moduli D6 = [[A, B], [B, D]]
+    (moduli (ne, ngp, 6, 6); for a layered section the consistent elasto-plastic
+    moduli integrated through the thickness, Li et al. Eqs. 76-84) and both geometric
+    terms: membrane G_m and the second derivative of the normal in G_b.
+    """
+    ne = dofs.shape[0]
+    ngp = tables.shape[0]
+    X = np.empty((12, 3))
+    S = np.empty((NGP_DERIVS, 12))
+    R = np.zeros((NGP_DERIVS, 3))
+    n = np.empty(3)
+    gb = np.empty(6)
+    rho = np.empty(3)
+    h = np.empty(3)
+    hi = np.empty((3, 3))
+    c1 = np.empty(3)
+    c2 = np.empty(3)
+    B = np.empty((6, 36))
+    DB = np.empty((6, 36))
+    A = np.empty((12, 3, 3))     # ∂a3/∂X_t
+    Nd = np.empty((12, 3, 3))    # ∂n/∂X_t
+    HA = np.empty((12, 3, 3))    # Hg ∂a3/∂X_s
+    Hg = np.empty((3, 3))
+    P = np.empty((3, 3))
+    st = np.empty(12)
+    for e in range(ne):
+        _gather(q, dofs, e, X)
+        for j in range(36):
+            Fe[e, j] = 0.0
+            for k in range(36):
+                Ke[e, j, k] = 0.0
+        for g in range(ngp):
+            _shape_at(tables, scale, e, g, S)
+            _derivs(S, X, R)
+            na = _metric_curvature(R, n, gb)
+            w = dA[e, g]
+            Nt0 = 0.0
+            Nt1 = 0.0
+            Nt2 = 0.0
+            Mt0 = 0.0
+            Mt1 = 0.0
+            Mt2 = 0.0
+            for i in range(3):
+                Nt0 += stress[e, g, i] * W[e, g, i, 0]
+                Nt1 += stress[e, g, i] * W[e, g, i, 1]
+                Nt2 += stress[e, g, i] * W[e, g, i, 2]
+                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
+                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
+                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+            for a in range(3):
+                for b in range(3):
+                    P[a, b] = -n[a] * n[b]
+                P[a, a] += 1.0
+            # --- force (as in internal_force) ---
+            for l in range(3):
+                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
+            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+            for l in range(3):
+                h[l] = (rho[l] - rn * n[l]) / na
+            _cross(R[2], h, c1)
+            _cross(h, R[1], c2)
+            for t in range(12):
+                st[t] = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
+                sx = S[1, t]
+                sy = S[2, t]
+                for l in range(3):
+                    fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
+                    fb = st[t] * n[l] + sx * c1[l] + sy * c2[l]
+                    Fe[e, 3 * t + l] += w * (fm - fb)
+            # --- strain-displacement matrix B (6, 36) ---
+            # h_i = P ρ_i/|a3| with ρ_i = Σ_k W[i,k] r_kk
+            for i in range(3):
+                for l in range(3):
+                    rho[l] = W[e, g, i, 0] * R[3, l] + W[e, g, i, 1] * R[5, l] + W[e, g, i, 2] * R[4, l]
+                rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+                for l in range(3):
+                    hi[i, l] = (rho[l] - rn * n[l]) / na
+            for i in range(3):
+                w0 = W[e, g, i, 0]
+                w1 = W[e, g, i, 1]
+                w2 = W[e, g, i, 2]
+                _cross(R[2], hi[i], c1)
+                _cross(hi[i], R[1], c2)
+                for t in range(12):
+                    sx = S[1, t]
+                    sy = S[2, t]
+                    sb = w0 * S[3, t] + w1 * S[5, t] + w2 * S[4, t]
+                    for l in range(3):
+                        B[i, 3 * t + l] = w0 * sx * R[1, l] + w1 * sy * R[2, l] + 0.5 * w2 * (sx * R[2, l] + sy * R[1, l])
+                        B[3 + i, 3 * t + l] = -(sb * n[l] + sx * c1[l] + sy * c2[l])
+            for i in range(6):
+                for j in range(36):
+                    s = 0.0
+                    for k in range(6):
+                        s += moduli[e, g, i, k] * B[k, j]
+                    DB[i, j] = s * w
+            for j in range(36):
+                for k in range(j, 36):
+                    s = 0.0
+                    for i in range(6):
+                        s += B[i, j] * DB[i, k]
+                    Ke[e, j, k] += s
+            # --- geometric stiffness, membrane: (Σ Ñ_k ∂²ε^c_k) ⊗ I3 ---
+            for t in range(12):
+                for s_ in range(t, 12):
+                    gm = w * (Nt0 * S[1, t] * S[1, s_] + Nt1 * S[2, t] * S[2, s_]
+                              + 0.5 * Nt2 * (S[1, t] * S[2, s_] + S[2, t] * S[1, s_]))
+                    for l in range(3):
+                        Ke[e, 3 * t + l, 3 * s_ + l] += gm
+            # --- geometric stiffness, bending: -Hessian of ρ(X)·n(X) ---
+            # A_t = ∂a3/∂X_t = -S_tξ [r_η]× + S_tη [r_ξ]× ; N_t = P A_t/|a3|
+            for t in range(12):
+                sx = S[1, t]
+                sy = S[2, t]
+                # [v]× = [[0,-v2,v1],[v2,0,-v0],[-v1,v0,0]]
+                vx0 = -sx * R[2, 0] + sy * R[1, 0]
+                vx1 = -sx * R[2, 1] + sy * R[1, 1]
+                vx2 = -sx * R[2, 2] + sy * R[1, 2]
+                A[t, 0, 0] = 0.0
+                A[t, 0, 1] = -vx2
+                A[t, 0, 2] = vx1
+                A[t, 1, 0] = vx2
+                A[t, 1, 1] = 0.0
+                A[t, 1, 2] = -vx0
+                A[t, 2, 0] = -vx1
+                A[t, 2, 1] = vx0
+                A[t, 2, 2] = 0.0
+                for a in range(3):
+                    for b in range(3):
+                        Nd[t, a, b] = (P[a, 0] * A[t, 0, b] + P[a, 1] * A[t, 1, b] + P[a, 2] * A[t, 2, b]) / na
+            for l in range(3):
+                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
+            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+            for l in range(3):
+                h[l] = (rho[l] - rn * n[l]) / na
+            inv2 = 1.0 / (na * na)
+            for a in range(3):
+                for b in range(3):
+                    Hg[a, b] = -inv2 * (rho[a] * n[b] + n[a] * rho[b] - 3.0 * rn * n[a] * n[b])
+                Hg[a, a] -= inv2 * rn
+            for s_ in range(12):
+                for a in range(3):
+                    for b in range(3):
+                        HA[s_, a, b] = Hg[a, 0] * A[s_, 0, b] + Hg[a, 1] * A[s_, 1, b] + Hg[a, 2] * A[s_, 2, b]
+            for t in range(12):
+                for s_ in range(t, 12):
+                    cts = S[1, t] * S[2, s_] - S[2, t] * S[1, s_]
+                    for a in range(3):
+                        for b in range(3):
+                            v = st[t] * Nd[s_, a, b] + st[s_] * Nd[t, b, a]
+                            v += A[t, 0, a] * HA[s_, 0, b] + A[t, 1, a] * HA[s_, 1, b] + A[t, 2, a] * HA[s_, 2, b]
+                            Ke[e, 3 * t + a, 3 * s_ + b] -= w * v
+                    # -c_ts [h]× contributes -(-c_ts [h]×) = +c_ts [h]×
+                    Ke[e, 3 * t + 0, 3 * s_ + 1] += w * cts * (-h[2])
+                    Ke[e, 3 * t + 0, 3 * s_ + 2] += w * cts * h[1]
+                    Ke[e, 3 * t + 1, 3 * s_ + 0] += w * cts * h[2]
+                    Ke[e, 3 * t + 1, 3 * s_ + 2] += w * cts * (-h[0])
+                    Ke[e, 3 * t + 2, 3 * s_ + 0] += w * cts * (-h[1])
+                    Ke[e, 3 * t + 2, 3 * s_ + 1] += w * cts * h[0]
+        # mirror the upper triangle (diagonal 3x3 blocks of the geometric terms are
+        # symmetric Hessian blocks, so their lower entries equal the upper ones)
+        for j in range(36):
+            for k in range(j + 1, 36):
+                Ke[e, k, j] = Ke[e, j, k]
+    return
+
+
+@njit(cache=True)
+def elastic_section(eps, moduli, stress):
+    """Linear resultants: stress = moduli @ eps per (element, gp) (Li et al. Eq. 40)."""
+    ne, ngp = eps.shape[0], eps.shape[1]
+    for e in range(ne):
+        for g in range(ngp):
+            for i in range(6):
+                s = 0.0
+                for k in range(6):
+                    s += moduli[e, g, i, k] * eps[e, g, k]
+                stress[e, g, i] = s

@@ -1,0 +1,114 @@
+"""Parametric surface patches with exact position and parameter derivatives.
+
+Each patch maps (u, v) in a parameter rectangle to r(u, v) and gives r_u, r_v in
+closed form, so the ANCF nodal slopes of a structured mesh are exact (DESIGN.md §2).
+Angles are given in degrees in scenes and used in radians as parameters.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class GeometryError(ValueError):
+    """A mesh that cannot be built; the message names the body and the cause."""
+
+
+@dataclass(frozen=True)
+class Patch:
+    kind: str
+    u_range: tuple
+    v_range: tuple
+    params: dict
+
+    def evaluate(self, u, v):
+        """r, r_u, r_v at arrays u, v (same shape): three arrays (..., 3)."""
+        return _EVALUATORS[self.kind](self.params, np.asarray(u, float), np.asarray(v, float))
+
+
+def _rectangle(p, u, v):
+    o = p["origin"]
+    r = np.stack([o[0] + u, o[1] + v, o[2] + 0 * u], axis=-1)
+    ru = np.broadcast_to(np.array([1.0, 0.0, 0.0]), r.shape).copy()
+    rv = np.broadcast_to(np.array([0.0, 1.0, 0.0]), r.shape).copy()
+    return r, ru, rv
+
+
+# cylinder axes: (axis unit, radial direction at angle 0, direction the angle turns to)
+_CYL_FRAMES = {
+    "y": (np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])),
+    "z": (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+    "x": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])),
+}
+
+
+def _cylinder(p, u, v):
+    ax, d0, d1 = _CYL_FRAMES[p["axis"]]
+    R = p["radius"]
+    c, s = np.cos(u)[..., None], np.sin(u)[..., None]
+    r = R * (c * d0 + s * d1) + v[..., None] * ax
+    ru = R * (-s * d0 + c * d1)
+    rv = np.broadcast_to(ax, r.shape).copy()
+    return r, ru, rv
+
+
+def _sphere(p, u, v):
+    R = p["radius"]
+    cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
+    r = R * np.stack([sv * cu, sv * su, cv], axis=-1)
+    ru = R * np.stack([-sv * su, sv * cu, 0 * u], axis=-1)
+    rv = R * np.stack([cv * cu, cv * su, -sv], axis=-1)
+    return r, ru, rv
+
+
+def _annulus(p, u, v):
+    c, s = np.cos(v), np.sin(v)
+    r = np.stack([u * c, u * s, 0 * u], axis=-1)
+    ru = np.stack([c, s, 0 * u], axis=-1)
+    rv = np.stack([-u * s, u * c, 0 * u], axis=-1)
+    return r, ru, rv
+
+
+_EVALUATORS = {"rectangle": _rectangle, "cylinder": _cylinder, "sphere": _sphere, "annulus": _annulus}
+SURFACES = tuple(_EVALUATORS)
+
+
+def make_patch(body, where):
+    """Build a Patch from a validated [[body]] table; `where` names it in errors."""
+    kind = body["surface"]
+    if kind == "rectangle":
+        Lx, Ly = body["lengths"]
+        origin = tuple(body.get("origin", (0.0, 0.0, 0.0)))
+        if Lx <= 0 or Ly <= 0:
+            raise GeometryError(f"{where}.lengths: both lengths must be > 0, got {body['lengths']}")
+        return Patch(kind, (0.0, Lx), (0.0, Ly), {"origin": origin})
+    if kind == "cylinder":
+        R = body["radius"]
+        if R <= 0:
+            raise GeometryError(f"{where}.radius must be > 0, got {R}")
+        a0, a1 = np.radians(body.get("angles", [0.0, 90.0]))
+        s0, s1 = body.get("axial", [0.0, body["length"]])
+        if not a1 > a0 or not s1 > s0:
+            raise GeometryError(f"{where}: angles and axial ranges must increase")
+        return Patch(kind, (a0, a1), (s0, s1), {"radius": R, "axis": body.get("axis", "y")})
+    if kind == "sphere":
+        R = body["radius"]
+        p0, p1 = np.radians(body["polar"])
+        z0, z1 = np.radians(body["azimuth"])
+        if R <= 0:
+            raise GeometryError(f"{where}.radius must be > 0, got {R}")
+        if not (0.0 < p0 < p1 < np.pi):
+            raise GeometryError(f"{where}.polar = {body['polar']}: the patch must avoid the poles "
+                                "(0 and 180 degrees), where r_u = 0 and no normal exists")
+        if not z1 > z0:
+            raise GeometryError(f"{where}.azimuth must increase")
+        return Patch(kind, (z0, z1), (p0, p1), {"radius": R})
+    if kind == "annulus":
+        ri, ro = body["inner_radius"], body["outer_radius"]
+        a0, a1 = np.radians(body.get("angles", [0.0, 360.0]))
+        if not (0.0 < ri < ro):
+            raise GeometryError(f"{where}: need 0 < inner_radius < outer_radius (got {ri}, {ro}); "
+                                "at radius 0 the slope r_v vanishes")
+        if not a1 > a0:
+            raise GeometryError(f"{where}.angles must increase")
+        return Patch(kind, (ri, ro), (a0, a1), {})
+    raise GeometryError(f"{where}.surface: unknown surface {kind!r}; one of {', '.join(SURFACES)}")

@@ -1,0 +1,356 @@
+"""Scene files (TOML): reading, `--set` overrides and validation (SCENES.md contract).
+
+Every problem is reported before any computation as a SceneError whose message names
+the file and the dotted key, e.g. ``strip.toml: body.strip.thickness: must be > 0``.
+The validated scene is a plain dict with every default filled in.
+"""
+import copy
+import math
+import tomllib
+from pathlib import Path
+
+
+class SceneError(ValueError):
+    pass
+
+
+# --------------------------------------------------------------------------- helpers
+class _Ctx:
+    def __init__(self, file):
+        self.file = file
+
+    def fail(self, key, msg):
+        raise SceneError(f"{self.file}: {key}: {msg}")
+
+
+def _is_number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _num(ctx, key, x, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
+    if integer:
+        if not isinstance(x, int) or isinstance(x, bool):
+            ctx.fail(key, f"must be an integer, got {x!r}")
+    elif not _is_number(x):
+        ctx.fail(key, f"must be a finite number, got {x!r}")
+    if lo is not None and (x < lo or (lo_open and x == lo)):
+        ctx.fail(key, f"must be {'>' if lo_open else '>='} {lo}, got {x!r}")
+    if hi is not None and (x > hi or (hi_open and x == hi)):
+        ctx.fail(key, f"must be {'<' if hi_open else '<='} {hi}, got {x!r}")
+    return float(x) if not integer else x
+
+
+def _vec(ctx, key, x, n):
+    if not isinstance(x, list) or len(x) != n or not all(_is_number(v) for v in x):
+        ctx.fail(key, f"must be a list of {n} numbers, got {x!r}")
+    return [float(v) for v in x]
+
+
+def _str(ctx, key, x, choices=None):
+    if not isinstance(x, str):
+        ctx.fail(key, f"must be a string, got {x!r}")
+    if choices is not None and x not in choices:
+        ctx.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {x!r}")
+    return x
+
+
+def _strlist(ctx, key, x):
+    if isinstance(x, str):
+        x = [x]
+    if not isinstance(x, list) or not x or not all(isinstance(v, str) for v in x):
+        ctx.fail(key, f"must be a non-empty list of strings, got {x!r}")
+    return x
+
+
+def _table(ctx, key, x, allowed):
+    if not isinstance(x, dict):
+        ctx.fail(key, f"must be a table, got {x!r}")
+    for k in x:
+        if k not in allowed:
+            ctx.fail(f"{key}.{k}", f"unknown key (allowed here: {', '.join(sorted(allowed))})")
+    return x
+
+
+def _tables(ctx, key, x, allowed):
+    if not isinstance(x, list) or not all(isinstance(t, dict) for t in x):
+        ctx.fail(key, "must be an array of tables ([[...]])")
+    for i, t in enumerate(x):
+        _table(ctx, f"{key}[{i}]", t, allowed)
+    return x
+
+
+# --------------------------------------------------------------------------- schema
+TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "analysis", "petsc",
+            "probe", "output"}
+SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
+              "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
+              "material", "thickness_points", "inplane_points", "dimension"}
+RIGID_KEYS = {"name", "type", "mass", "inertia", "position"}
+SURFACE_KEYS = {
+    "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
+    "annulus": {"inner_radius", "outer_radius"},
+}
+SURFACE_OPTIONAL = {
+    "rectangle": {"origin"}, "cylinder": {"axis", "angles", "axial"}, "sphere": set(), "annulus": {"angles"},
+}
+MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "return_mapping"}
+COORDS = {"r": 0, "r_u": 3, "r_v": 6}
+COMPONENTS = {"x": 0, "y": 1, "z": 2}
+LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
+ANALYSIS_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks",
+                 "predictor", "arc_length", "initial_load_factor", "max_steps", "stop", "dt", "t_end",
+                 "rho_inf", "integrator"}
+PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction") for c in "xyz"} | {"load_factor"}
+                    | {"energy_strain"})
+IMPLEMENTED_ANALYSES = ("static",)
+IMPLEMENTED_MATERIALS = ("elastic",)
+
+
+def coordinate_offsets(ctx, key, coords):
+    """['r', 'r_u.z', ...] -> sorted node-dof offsets in 0..8."""
+    out = set()
+    for c in _strlist(ctx, key, coords):
+        base, _, comp = c.partition(".")
+        if base not in COORDS or (comp and comp not in COMPONENTS):
+            ctx.fail(key, f"unknown coordinate {c!r} (r, r_u, r_v or a component such as r.x, r_u.z)")
+        comps = [COMPONENTS[comp]] if comp else [0, 1, 2]
+        out.update(COORDS[base] + k for k in comps)
+    return sorted(out)
+
+
+def _validate_body(ctx, key, b, materials):
+    btype = _str(ctx, f"{key}.type", b.get("type", "shell"), ("shell", "rigid"))
+    if btype == "rigid":
+        _table(ctx, key, b, RIGID_KEYS)
+        ctx.fail(f"{key}.type", "rigid bodies are not available in this version (multibody issue)")
+    _table(ctx, key, b, SHELL_KEYS)
+    surface = _str(ctx, f"{key}.surface", b.get("surface"), tuple(SURFACE_KEYS))
+    allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
+    for k in SHELL_KEYS - {"name", "type", "surface", "divisions", "thickness", "material",
+                           "thickness_points", "inplane_points", "dimension"}:
+        if k in b and k not in allowed_geo:
+            ctx.fail(f"{key}.{k}", f"not a key of surface {surface!r} (its keys: {', '.join(sorted(allowed_geo))})")
+    for k in SURFACE_KEYS[surface]:
+        if k not in b:
+            ctx.fail(f"{key}.{k}", f"required for surface {surface!r}")
+    out = {"name": b["name"], "type": "shell", "surface": surface}
+    if "lengths" in b:
+        out["lengths"] = _vec(ctx, f"{key}.lengths", b["lengths"], 2)
+        for v in out["lengths"]:
+            if v <= 0:
+                ctx.fail(f"{key}.lengths", f"must be > 0, got {b['lengths']}")
+    if "origin" in b:
+        out["origin"] = _vec(ctx, f"{key}.origin", b["origin"], 3)
+    for k in ("radius", "length", "inner_radius", "outer_radius"):
+        if k in b:
+            out[k] = _num(ctx, f"{key}.{k}", b[k], lo=0.0, lo_open=True)
+    for k in ("angles", "axial", "polar", "azimuth"):
+        if k in b:
+            out[k] = _vec(ctx, f"{key}.{k}", b[k], 2)
+            if not out[k][1] > out[k][0]:
+                ctx.fail(f"{key}.{k}", f"must increase, got {b[k]}")
+    if "axis" in b:
+        out["axis"] = _str(ctx, f"{key}.axis", b["axis"], ("x", "y", "z"))
+    div = b.get("divisions")
+    if not (isinstance(div, list) and len(div) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in div)):
+        ctx.fail(f"{key}.divisions", f"must be a list of two integers, got {div!r}")
+    if min(div) < 1:
+        ctx.fail(f"{key}.divisions", f"must be >= 1, got {div}")
+    out["divisions"] = list(div)
+    if "thickness" not in b:
+        ctx.fail(f"{key}.thickness", "required")
+    out["thickness"] = _num(ctx, f"{key}.thickness", b["thickness"], lo=0.0, lo_open=True)
+    mat = _str(ctx, f"{key}.material", b.get("material"))
+    if mat not in materials:
+        ctx.fail(f"{key}.material", f"unknown material {mat!r} (defined: {', '.join(sorted(materials)) or 'none'})")
+    out["material"] = mat
+    out["thickness_points"] = _num(ctx, f"{key}.thickness_points", b.get("thickness_points", 0), lo=0, hi=21,
+                                   integer=True)
+    out["inplane_points"] = _num(ctx, f"{key}.inplane_points", b.get("inplane_points", 3), lo=2, hi=8, integer=True)
+    out["dimension"] = _num(ctx, f"{key}.dimension", b.get("dimension", 3), integer=True)
+    if out["dimension"] not in (2, 3):
+        ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
+    if out["dimension"] == 2:
+        ctx.fail(f"{key}.dimension", "dimension = 2 (in-plane problems) is not available in this version")
+    if out["thickness_points"] > 0:
+        ctx.fail(f"{key}.thickness_points", "layered sections (thickness_points > 0) are not available in this "
+                                            "version; use 0 (elastic resultants)")
+    return out
+
+
+def _validate_material(ctx, key, m):
+    _table(ctx, key, m, MATERIAL_KEYS)
+    model = _str(ctx, f"{key}.model", m.get("model", "elastic"), ("elastic", "j2"))
+    if model not in IMPLEMENTED_MATERIALS:
+        ctx.fail(f"{key}.model", f"model {model!r} is not available in this version")
+    for k in ("E", "nu"):
+        if k not in m:
+            ctx.fail(f"{key}.{k}", "required")
+    out = {"model": model,
+           "E": _num(ctx, f"{key}.E", m["E"], lo=0.0, lo_open=True),
+           "nu": _num(ctx, f"{key}.nu", m["nu"], lo=-1.0, hi=0.5, lo_open=True, hi_open=True),
+           "density": _num(ctx, f"{key}.density", m.get("density", 0.0), lo=0.0)}
+    if model == "j2":
+        if "yield_stress" not in m:
+            ctx.fail(f"{key}.yield_stress", "required for model 'j2'")
+        out["yield_stress"] = _num(ctx, f"{key}.yield_stress", m["yield_stress"], lo=0.0, lo_open=True)
+        out["hardening"] = _num(ctx, f"{key}.hardening", m.get("hardening", 0.0), lo=0.0)
+        out["return_mapping"] = _str(ctx, f"{key}.return_mapping", m.get("return_mapping", "exact"),
+                                     ("exact", "gerstmayr"))
+    else:
+        for k in ("yield_stress", "hardening", "return_mapping"):
+            if k in m:
+                ctx.fail(f"{key}.{k}", "only meaningful for model = 'j2'")
+    return out
+
+
+def _validate_analysis(ctx, a):
+    _table(ctx, "analysis", a, ANALYSIS_KEYS)
+    atype = _str(ctx, "analysis.type", a.get("type", "static"), ("static", "arclength", "dynamic"))
+    if atype not in IMPLEMENTED_ANALYSES:
+        ctx.fail("analysis.type", f"{atype!r} is not available in this version")
+    out = {"type": atype,
+           "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
+           "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
+           "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 25), lo=1, integer=True),
+           "min_increment": _num(ctx, "analysis.min_increment", a.get("min_increment", 1e-5), lo=0.0, hi=1.0,
+                                 lo_open=True),
+           "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 12), lo=0, integer=True),
+           "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "secant"), ("secant", "none"))}
+    for k in ("arc_length", "initial_load_factor", "max_steps", "stop", "dt", "t_end", "rho_inf", "integrator"):
+        if k in a:
+            ctx.fail(f"analysis.{k}", f"not a key of analysis.type = {atype!r}")
+    return out
+
+
+def validate(raw, file="scene"):
+    """Check a raw scene dict and return it normalised with defaults. Raises SceneError."""
+    ctx = _Ctx(file)
+    _table(ctx, "(top level)", raw, TOP_KEYS)
+    scene = {"title": _str(ctx, "title", raw.get("title", ""))}
+    materials = {}
+    for name, m in _table(ctx, "material", raw.get("material", {}), set(raw.get("material", {}))).items():
+        materials[name] = _validate_material(ctx, f"material.{name}", m)
+    scene["material"] = materials
+    bodies = raw.get("body")
+    if not bodies:
+        ctx.fail("body", "at least one [[body]] is required")
+    _tables(ctx, "body", bodies, SHELL_KEYS | RIGID_KEYS)
+    names = []
+    scene["body"] = []
+    for i, b in enumerate(bodies):
+        name = b.get("name")
+        if not isinstance(name, str) or not name or ":" in name:
+            ctx.fail(f"body[{i}].name", f"must be a non-empty string without ':', got {name!r}")
+        if name in names:
+            ctx.fail(f"body[{i}].name", f"duplicate body name {name!r}")
+        names.append(name)
+        scene["body"].append(_validate_body(ctx, f"body.{name}", b, materials))
+
+    scene["fix"] = []
+    for i, f in enumerate(_tables(ctx, "fix", raw.get("fix", []), {"at", "coords"})):
+        k = f"fix[{i}]"
+        scene["fix"].append({"at": _strlist(ctx, f"{k}.at", f.get("at")),
+                             "coords": coordinate_offsets(ctx, f"{k}.coords", f.get("coords", ["r"]))})
+    scene["prescribe"] = []
+    for i, p in enumerate(_tables(ctx, "prescribe", raw.get("prescribe", []), {"at", "coords", "value"})):
+        k = f"prescribe[{i}]"
+        if "value" not in p:
+            ctx.fail(f"{k}.value", "required")
+        scene["prescribe"].append({"at": _strlist(ctx, f"{k}.at", p.get("at")),
+                                   "coords": coordinate_offsets(ctx, f"{k}.coords", p.get("coords")),
+                                   "value": _num(ctx, f"{k}.value", p["value"])})
+    scene["load"] = []
+    for i, ld in enumerate(_tables(ctx, "load", raw.get("load", []), {"type", "at", "value", "time_function",
+                                                                       "body"})):
+        k = f"load[{i}]"
+        ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
+        if ltype in ("gravity", "moment"):
+            ctx.fail(f"{k}.type", f"load type {ltype!r} is not available in this version (dynamics issues)")
+        if "time_function" in ld:
+            ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
+        if "body" in ld:
+            ctx.fail(f"{k}.body", "only for load type 'moment'")
+        scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
+                              "value": _vec(ctx, f"{k}.value", ld.get("value"), 3)})
+    if raw.get("joint"):
+        ctx.fail("joint", "joints are not available in this version (dynamics issue)")
+    scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}))
+    petsc = _table(ctx, "petsc", raw.get("petsc", {}), set(raw.get("petsc", {})))
+    for k, v in petsc.items():
+        if k.startswith("-") or not isinstance(v, (str, int, float, bool)):
+            ctx.fail(f"petsc.{k}", "keys without the leading dash, values string, number or boolean")
+    scene["petsc"] = dict(petsc)
+    scene["probe"] = []
+    seen = set()
+    for i, p in enumerate(_tables(ctx, "probe", raw.get("probe", []), {"name", "at", "quantity"})):
+        k = f"probe[{i}]"
+        name = _str(ctx, f"{k}.name", p.get("name"))
+        if name in seen or name in ("step", "time", "load_factor", "iterations") or "," in name:
+            ctx.fail(f"{k}.name", f"duplicate or reserved probe name {name!r}")
+        seen.add(name)
+        q = _str(ctx, f"{k}.quantity", p.get("quantity"))
+        if q not in PROBE_QUANTITIES:
+            ctx.fail(f"{k}.quantity", f"unknown quantity {q!r} (one of {', '.join(sorted(PROBE_QUANTITIES))})")
+        at = _strlist(ctx, f"{k}.at", p.get("at", [f"{n}:all" for n in names]))
+        scene["probe"].append({"name": name, "at": at, "quantity": q})
+    out = _table(ctx, "output", raw.get("output", {}), {"every"})
+    scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
+    return scene
+
+
+# --------------------------------------------------------------------------- reading
+def apply_set(raw, assignment, file="scene"):
+    """Apply one ``KEY=VALUE`` override (VALUE in TOML syntax) to a raw scene dict in place."""
+    if "=" not in assignment:
+        raise SceneError(f"--set {assignment!r}: expected KEY=VALUE")
+    key, text = assignment.split("=", 1)
+    key = key.strip()
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        try:
+            value = tomllib.loads(f'v = "{text}"')["v"]  # bare word: a string
+        except tomllib.TOMLDecodeError as err:
+            raise SceneError(f"--set {key}: value {text!r} is not TOML ({err})") from None
+    parts = key.split(".")
+    node = raw
+    for depth, part in enumerate(parts[:-1]):
+        if part in ("body", "fix", "prescribe", "load", "probe", "joint") and isinstance(node.get(part), list):
+            seq = node[part]
+            nxt = parts[depth + 1]
+            if part in ("body", "probe"):
+                match = [t for t in seq if t.get("name") == nxt]
+            else:
+                match = [seq[int(nxt)]] if nxt.isdigit() and int(nxt) < len(seq) else []
+            if not match:
+                raise SceneError(f"{file}: --set {key}: no [[{part}]] named {nxt!r}")
+            rest = parts[depth + 2:]
+            node = match[0]
+            for p in rest[:-1]:
+                node = node.setdefault(p, {})
+            if not rest:
+                raise SceneError(f"{file}: --set {key}: names a whole [[{part}]]")
+            node[rest[-1]] = value
+            return
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise SceneError(f"{file}: --set {key}: {part!r} is not a table")
+    node[parts[-1]] = value
+
+
+def load_scene(path, overrides=()):
+    """Read, override and validate a scene file; returns (scene dict, raw dict)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise SceneError(f"{path}: cannot read the scene file ({err.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{path}: not valid TOML: {err}") from None
+    raw = copy.deepcopy(raw)
+    for a in overrides:
+        apply_set(raw, a, file=path.name)
+    return validate(raw, file=path.name), raw

@@ -1,0 +1,160 @@
+"""The discrete model of a validated scene: meshes, element blocks, constraints, loads.
+
+Rank-agnostic and free of PETSc: every rank builds the same Model (structured meshes
+are cheap); the assembler then evaluates only its own part of each block.
+Global numbering: node-major, nine coordinates per node [r, r_u, r_v], bodies in
+scene order.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .elements import shape
+from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
+from .geometry.patches import GeometryError, make_patch
+from .material.elastic import plane_stress_matrix
+
+
+class ModelError(ValueError):
+    pass
+
+
+@dataclass
+class ElementBlock:
+    """The shell elements of one body and everything reference-state about them."""
+    body: str
+    dofs: np.ndarray          # (ne, 36) global coordinate indices
+    scale: np.ndarray         # (12,) slope scale factors (same for all elements of a body)
+    points: np.ndarray        # (ngp, 2) in-plane Gauss points
+    weights: np.ndarray       # (ngp,)
+    tables: np.ndarray        # (ngp, 6, 12) canonical shape tables
+    thickness: float
+    material: dict
+    section_moduli: np.ndarray  # (6, 6) elastic resultant moduli [[hC, 0], [0, h³C/12]]
+
+
+@dataclass
+class EdgeMoment:
+    """A conservative distributed moment on an edge (see loads.edge_moment)."""
+    dofs: np.ndarray          # (ne, 36)
+    across: np.ndarray        # (ne, ngp, 12) ∂S/∂(across-edge parameter), scaled
+    ds: np.ndarray            # (ne, ngp) reference length element times weight
+    moment: np.ndarray        # (3,) moment per unit length
+    basis: np.ndarray         # (3, 2) c1, c2 spanning the plane normal to the moment axis
+
+
+@dataclass
+class Model:
+    scene: dict
+    meshes: dict
+    num_nodes: int
+    X0: np.ndarray                      # (ndofs,) reference coordinates
+    blocks: list
+    constrained: np.ndarray             # sorted constrained coordinate indices
+    prescribed: np.ndarray              # displacement at load factor 1 of each constrained coordinate
+    force_ref: np.ndarray               # (ndofs,) conservative load vector at load factor 1
+    edge_moments: list = field(default_factory=list)
+    node_sets: dict = field(default_factory=dict)
+
+    @property
+    def ndofs(self):
+        return self.num_nodes * DOFS_PER_NODE
+
+
+def _nodes(model_meshes, at, key):
+    try:
+        idx = np.unique(np.concatenate([select_nodes(s, model_meshes) for s in at]))
+    except SelectorError as err:
+        raise ModelError(f"{key}: {err}") from None
+    if idx.size == 0:
+        raise ModelError(f"{key}: the selectors {at} match no node")
+    return idx
+
+
+def _edge_points(fixed, side, n):
+    x, w = shape.gauss_legendre_01(n)
+    pts = [(side, t) if fixed == 0 else (t, side) for t in x]
+    return np.array([shape.evaluate(*p) for p in pts]), w
+
+
+def build_model(scene, file="scene"):
+    meshes, blocks, offset = {}, [], 0
+    for b in scene["body"]:
+        key = f"{file}: body.{b['name']}"
+        try:
+            patch = make_patch(b, key)
+            mesh = build_shell_mesh(b["name"], patch, tuple(b["divisions"]), node_offset=offset)
+        except GeometryError as err:
+            raise ModelError(str(err)) from None
+        meshes[b["name"]] = mesh
+        offset += mesh.num_nodes
+        mat = scene["material"][b["material"]]
+        pts, wts, tab = shape.gauss_tables(b["inplane_points"])
+        dofs = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
+        h = b["thickness"]
+        C = plane_stress_matrix(mat["E"], mat["nu"])
+        D6 = np.zeros((6, 6))
+        D6[:3, :3] = h * C
+        D6[3:, 3:] = h ** 3 / 12.0 * C
+        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab, h, mat,
+                                   D6))
+    X0 = np.concatenate([m.X0.ravel() for m in meshes.values()])
+    model = Model(scene, meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
+
+    # constraints: fix first, prescribe overrides (a coordinate listed twice keeps the last)
+    disp = {}
+    for i, f in enumerate(scene["fix"]):
+        for n in _nodes(meshes, f["at"], f"{file}: fix[{i}].at"):
+            for c in f["coords"]:
+                disp[DOFS_PER_NODE * n + c] = 0.0
+    for i, p in enumerate(scene["prescribe"]):
+        for n in _nodes(meshes, p["at"], f"{file}: prescribe[{i}].at"):
+            for c in p["coords"]:
+                disp[DOFS_PER_NODE * n + c] = p["value"]
+    if disp:
+        idx = np.array(sorted(disp), dtype=np.int64)
+        model.constrained = idx
+        model.prescribed = np.array([disp[i] for i in idx])
+
+    for i, ld in enumerate(scene["load"]):
+        key = f"{file}: load[{i}]"
+        value = np.asarray(ld["value"])
+        if ld["type"] == "force":
+            for n in _nodes(meshes, ld["at"], f"{key}.at"):
+                model.force_ref[DOFS_PER_NODE * n: DOFS_PER_NODE * n + 3] += value
+            continue
+        for sel in ld["at"]:
+            try:
+                mesh, elems, (fixed, side) = edge_elements(sel, meshes)
+            except SelectorError as err:
+                raise ModelError(f"{key}.at: {err}") from None
+            block = blocks[list(meshes).index(mesh.name)]
+            dofs = block.dofs[elems - 0]
+            tabs, w = _edge_points(fixed, side, 4)          # 4 points: exact for the quartic-cubic products
+            along = 2 if fixed == 0 else 1
+            across = 1 if fixed == 0 else 2
+            S = tabs * block.scale                            # (ngp, 6, 12)
+            X = model.X0[dofs].reshape(len(elems), 12, 3)
+            tang = np.einsum("gt,etl->egl", S[:, along], X)
+            ds = np.linalg.norm(tang, axis=2) * w
+            if ld["type"] == "line_force":
+                f = np.einsum("eg,gt,l->etl", ds, S[:, 0], value).reshape(len(elems), 36)
+                np.add.at(model.force_ref, dofs.ravel(), f.ravel())
+            else:  # edge_moment
+                mag = np.linalg.norm(value)
+                if mag == 0.0:
+                    continue
+                axis = value / mag
+                d0 = np.einsum("gt,etl->egl", S[:, across], X)[0, 0]
+                c1 = d0 - (d0 @ axis) * axis
+                if np.linalg.norm(c1) < 1e-12 * np.linalg.norm(d0):
+                    raise ModelError(f"{key}.value: the moment axis is parallel to the edge's cross direction")
+                c1 /= np.linalg.norm(c1)
+                c2 = np.cross(axis, c1)
+                model.edge_moments.append(EdgeMoment(dofs, np.broadcast_to(S[:, across], (len(elems),) + S[:, across].shape).copy(),
+                                                     ds, value, np.stack([c1, c2], axis=1)))
+    for p in scene["probe"]:
+        if p["quantity"] in ("load_factor", "energy_strain"):
+            continue
+        model.node_sets[p["name"]] = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
+    return model

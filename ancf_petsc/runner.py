@@ -1,0 +1,96 @@
+"""Run a scene: validate, build, solve, write results (SCENES.md)."""
+import sys
+import time
+from pathlib import Path
+
+from petsc4py import PETSc
+
+from . import __version__
+from .assembly.assembler import Assembler
+from .io.output import Output
+from .io.scene import load_scene
+from .model import build_model
+from .probes import Probes
+from .solvers import options
+from .solvers.static import StepFailure, run_static
+
+
+class RunFailed(RuntimeError):
+    """The analysis did not reach its end; results of finished steps are kept."""
+
+
+def _event_time(name):
+    try:
+        return PETSc.Log.Event(name).getPerfInfo()["time"]
+    except Exception:   # event never logged
+        return 0.0
+
+
+def prepare(scene_file, overrides=()):
+    """Validate and build the model; nothing is written. Returns (scene, model)."""
+    scene, _ = load_scene(scene_file, overrides)
+    model = build_model(scene, Path(scene_file).name)
+    return scene, model
+
+
+def run(scene_file, out_dir=None, overrides=(), quiet=False):
+    t_start = time.perf_counter()
+    comm = PETSc.COMM_WORLD
+    rank = comm.getRank()
+    log = (lambda *a: None) if quiet or rank else (lambda *a: print(*a, flush=True))
+    PETSc.Log.begin()
+    stage_setup = PETSc.Log.Stage("ANCF setup")
+    stage_solve = PETSc.Log.Stage("ANCF solve")
+    stage_setup.push()
+    scene, model = prepare(scene_file, overrides)
+    analysis = scene["analysis"]
+    options.insert_defaults(scene["petsc"])
+    options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
+    options.insert_defaults(options.DEFAULTS)
+    out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
+    asm = Assembler(model, comm)
+    probes = Probes(scene, model, asm)
+    output = Output(out_dir, asm, probes.names, comm)
+    t_setup = time.perf_counter() - t_start
+    stage_setup.pop()
+    log(f"ancf-petsc {__version__}: {scene['title'] or scene_file} | {model.ndofs} coordinates, "
+        f"{sum(len(b.dofs) for b in model.blocks)} elements, {comm.getSize()} rank(s) -> {out_dir}")
+
+    state = {"iterations": 0, "steps": 0}
+
+    def on_step(res, x, solver):
+        state["iterations"] += res.iterations
+        state["steps"] = res.step
+        vals = probes.values(x, res.load_factor)
+        output.history_row([res.step, res.load_factor, res.load_factor, res.iterations, *vals])
+        if res.step % scene["output"]["every"] == 0 or res.load_factor >= 1.0 - 1e-12:
+            output.fields(x, res.load_factor, res.load_factor)
+        log(f"step {res.step:4d}  load factor {res.load_factor:.5f}  iterations {res.iterations:2d}  "
+            + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
+
+    converged, reason = True, "reached the end of the analysis"
+    stage_solve.push()
+    try:
+        run_static(analysis, asm, on_step, log=log)
+    except StepFailure as err:
+        converged, reason = False, str(err)
+    finally:
+        stage_solve.pop()
+        wall = time.perf_counter() - t_start
+        t_asm, t_lin, t_out = _event_time("ANCFAssembly"), _event_time("KSPSolve"), _event_time("ANCFOutput")
+        opts = PETSc.Options().getAll()
+        output.run_json({
+            "version": __version__, "scene": str(scene_file), "title": scene["title"],
+            "overrides": list(overrides), "options": opts, "ranks": comm.getSize(),
+            "coordinates": model.ndofs, "elements": sum(len(b.dofs) for b in model.blocks),
+            "steps": state["steps"], "iterations": state["iterations"],
+            "converged": converged, "reason": reason,
+            "wall_time_s": wall,
+            "timings_s": {"setup": t_setup, "assembly": t_asm, "linear_solve": t_lin, "output": t_out,
+                          "other": max(wall - t_setup - t_asm - t_lin - t_out, 0.0)},
+        })
+        output.close()
+    if not converged:
+        raise RunFailed(reason)
+    log(f"done: {state['steps']} steps, {state['iterations']} Newton iterations, {wall:.2f} s; results in {out_dir}")
+    return out_dir

@@ -1,0 +1,41 @@
+"""PETSc options: scene defaults under the command line (SCENES.md).
+
+Order of precedence: command line > scene [petsc] table > our defaults.  The command
+line is already in the options database when PETSc is initialised, so a scene or
+default value is only inserted where the database has no entry.
+"""
+from petsc4py import PETSc
+
+# direct LU through MUMPS on any number of ranks (DESIGN.md §4)
+DEFAULTS = {
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+    "pc_factor_mat_solver_type": "mumps",
+    "snes_linesearch_type": "basic",
+}
+
+
+def _text(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return str(v)
+
+
+def insert_defaults(values, prefix=""):
+    """Insert {name: value} under `prefix` unless the database already has the name."""
+    opts = PETSc.Options()
+    for name, value in values.items():
+        if value is None:
+            continue
+        full = prefix + name
+        if not opts.hasName(full):
+            opts.setValue(full, _text(value))
+
+
+def options_in_force(names, prefix=""):
+    opts = PETSc.Options()
+    out = {}
+    for name in names:
+        if opts.hasName(prefix + name):
+            out[prefix + name] = opts.getString(prefix + name, "")
+    return out

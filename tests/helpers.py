@@ -1,0 +1,50 @@
+"""Shared helpers for tests: serial element evaluation without PETSc."""
+import numpy as np
+
+from ancf_petsc.assembly.local import make_local_block
+from ancf_petsc.io.scene import validate
+from ancf_petsc.model import build_model
+
+MAT = {"m": {"model": "elastic", "E": 1000.0, "nu": 0.3}}
+
+
+def shell_scene(body, **extra):
+    b = {"name": "s", "type": "shell", "thickness": 0.05, "material": "m", **body}
+    raw = {"body": [b], "material": MAT, **extra}
+    return validate(raw, "test")
+
+
+def serial_block(scene):
+    model = build_model(scene)
+    block = model.blocks[0]
+    lb = make_local_block(block, np.arange(len(block.dofs)), lambda g: g, model.X0)
+    return model, lb
+
+
+def assembled_force(lb, q, ndofs):
+    lb.evaluate(q, tangent=False)
+    F = np.zeros(ndofs)
+    np.add.at(F, lb.ldofs.ravel(), lb.Fe.ravel())
+    return F
+
+
+def assembled_tangent(lb, q, ndofs):
+    lb.evaluate(q, tangent=True)
+    K = np.zeros((ndofs, ndofs))
+    for e in range(lb.num_elements):
+        K[np.ix_(lb.ldofs[e], lb.ldofs[e])] += lb.Ke[e]
+    return K
+
+
+def rotation(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def rigidly_moved(X0, R, t):
+    """Nodal coordinates after x -> R x + t: positions rotate and shift, slopes rotate."""
+    X = X0.reshape(-1, 3, 3).copy()
+    X = X @ R.T
+    X[:, 0, :] += t
+    return X.ravel()
