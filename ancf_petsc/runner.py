@@ -19,11 +19,11 @@ class RunFailed(RuntimeError):
     """The analysis did not reach its end; results of finished steps are kept."""
 
 
-def _event_time(name):
-    try:
-        return PETSc.Log.Event(name).getPerfInfo()["time"]
-    except Exception:   # event never logged
-        return 0.0
+def _event_time(name, stages):
+    """Seconds spent in a PETSc log event over our stages (max over ranks is not needed:
+    rank 0 reports its own share; the ranks are balanced by construction)."""
+    event = PETSc.Log.Event(name)
+    return sum(event.getPerfInfo(stage=s.id)["time"] for s in stages)
 
 
 def prepare(scene_file, overrides=()):
@@ -57,6 +57,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         f"{sum(len(b.dofs) for b in model.blocks)} elements, {comm.getSize()} rank(s) -> {out_dir}")
 
     state = {"iterations": 0, "steps": 0}
+    stage_solve.push()
+    output.fields(asm.X0, 0.0, 0.0)        # the reference state is field step 0
+    stage_solve.pop()
 
     def on_step(res, x, solver):
         state["iterations"] += res.iterations
@@ -77,7 +80,8 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     finally:
         stage_solve.pop()
         wall = time.perf_counter() - t_start
-        t_asm, t_lin, t_out = _event_time("ANCFAssembly"), _event_time("KSPSolve"), _event_time("ANCFOutput")
+        stages = (stage_setup, stage_solve)
+        t_asm, t_lin, t_out = (_event_time(n, stages) for n in ("ANCFAssembly", "KSPSolve", "ANCFOutput"))
         opts = PETSc.Options().getAll()
         output.run_json({
             "version": __version__, "scene": str(scene_file), "title": scene["title"],

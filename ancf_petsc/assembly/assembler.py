@@ -103,10 +103,13 @@ class Assembler:
         self.J.setType(PETSc.Mat.Type.AIJ)
         self.J.setPreallocationCOO(rows, cols)
         self.J.setOption(PETSc.Mat.Option.SYMMETRIC, True)
-        vrows = np.concatenate(vrows).astype(PETSc.IntType) if vrows else np.zeros(0, PETSc.IntType)
+        # element forces: written by the kernels into vec_values, summed into the rank's
+        # local (ghosted) array with one bincount, then added into the global vector by
+        # the reverse scatter (petsc4py has no Vec COO interface)
+        vrows = np.concatenate(vrows) if vrows else np.zeros(0, np.int64)
+        self._vec_local_index = g2l(vrows)
         self.vec_values = np.zeros(vrows.size)
-        self.residual_coo = self.x.duplicate()
-        self.residual_coo.setPreallocationCOO(vrows)
+        self.f_local = self.q_local.duplicate()
         off = 0
         for lb in self.blocks:
             n = lb.num_elements * 36
@@ -140,10 +143,12 @@ class Assembler:
         for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
             fe, _ = em.evaluate(q, tangent=False)
             self.vec_values[sl] = -load_factor * fe.ravel()
-        self.residual_coo.setValuesCOO(self.vec_values, PETSc.InsertMode.INSERT_VALUES)
-        self.residual_coo.axpy(-load_factor, self.force_ref)
-        self.residual_coo.copy(self.reaction)
-        self.residual_coo.copy(f)
+        self.f_local.setArray(np.bincount(self._vec_local_index, weights=self.vec_values,
+                                          minlength=len(self.needed)))
+        self.reaction.zeroEntries()
+        self.scatter.scatter(self.f_local, self.reaction, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
+        self.reaction.axpy(-load_factor, self.force_ref)
+        self.reaction.copy(f)
         fa = f.getArray()
         xa = x.getArray(readonly=True)
         fa[self.con_local] = xa[self.con_local] - (self.con_ref + load_factor * self.con_disp)

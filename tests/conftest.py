@@ -1,0 +1,41 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+REFS = ROOT.parent / "shared" / "refs"
+RUNS = ROOT / "runs"
+
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1",
+           "OMPI_MCA_btl_vader_single_copy_mechanism": "none"}
+
+
+def run_cli(args, ranks=1, check=True, timeout=600):
+    """Run `ancf-petsc ARGS` in a subprocess (under mpirun for ranks > 1)."""
+    cmd = [sys.executable, "-m", "ancf_petsc.cli", *map(str, args)]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    env = {**os.environ, **MPI_ENV}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def read_history(out_dir):
+    from ancf_petsc.plot import read_history as rh
+    return rh(out_dir)
+
+
+def reference_table(name):
+    return np.loadtxt(REFS / name, delimiter=",", skiprows=2)
+
+
+@pytest.fixture
+def cli():
+    return run_cli
