@@ -62,6 +62,22 @@ def _is_number(s):
         return False
 
 
+# read by PETSc only at finalisation (PetscFinalize), so never "used" during the run
+_USED_AT_EXIT = ("log_view", "options_left", "memory_view", "malloc_dump", "objects_dump", "log_trace",
+                 "info", "history", "help")
+
+
+def _warn_unused(petsc_args, rank):
+    """Name command-line PETSc options that nothing queried (a typo, or the wrong prefix)."""
+    from petsc4py import PETSc
+    opts = PETSc.Options()
+    unused = [a for a in petsc_args if a.startswith("-") and not _is_number(a)
+              and not a.lstrip("-").startswith(_USED_AT_EXIT) and not opts.used(a.lstrip("-"))]
+    if unused and rank == 0:
+        print(f"ancf-petsc: warning: PETSc option(s) never used (misspelt? wrong prefix?): {' '.join(unused)}",
+              file=sys.stderr)
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     ours, petsc_args = split_petsc_args(argv)
@@ -86,6 +102,7 @@ def main(argv=None):
                       f"{len(model.constrained)} constrained coordinates)")
             return 0
         run(args.scene, args.out, args.set, quiet=args.quiet)
+        _warn_unused(petsc_args, rank)
         return 0
     except (SceneError, ModelError) as err:
         if rank == 0:

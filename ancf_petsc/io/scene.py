@@ -235,7 +235,8 @@ def validate(raw, file="scene"):
     bodies = raw.get("body")
     if not bodies:
         ctx.fail("body", "at least one [[body]] is required")
-    _tables(ctx, "body", bodies, SHELL_KEYS | RIGID_KEYS)
+    if not isinstance(bodies, list) or not all(isinstance(t, dict) for t in bodies):
+        ctx.fail("body", "must be an array of tables ([[body]])")
     names = []
     scene["body"] = []
     for i, b in enumerate(bodies):

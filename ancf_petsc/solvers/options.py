@@ -12,6 +12,8 @@ DEFAULTS = {
     "pc_type": "lu",
     "pc_factor_mat_solver_type": "mumps",
     "snes_linesearch_type": "basic",
+    # a large first residual of a big load step is normal; cut-back handles real divergence
+    "snes_divergence_tolerance": "unlimited",
 }
 
 

@@ -1,0 +1,46 @@
+"""Published elastic shell benchmarks (Sze, Liu, Lo 2004) through the command line."""
+import numpy as np
+
+from conftest import RUNS, read_history, reference_table, run_cli
+
+
+def within_table(ours, table, rel=0.01, abs_small=0.005, small=0.5):
+    """1 % of the tabulated value; 0.005 absolute below 0.5 (the table has three decimals)."""
+    tol = np.where(np.abs(table) < small, abs_small, rel * np.abs(table))
+    return np.abs(ours - table) <= tol
+
+
+def test_sze_3_1_end_shear_all_load_levels(tmp_path):
+    run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path, "--quiet"])
+    h = read_history(tmp_path)
+    ref = reference_table("sze2004_3_1_cantilever_end_shear.csv")[1:]      # 20 levels 0.05 .. 1.00
+    assert np.allclose(h["load_factor"], ref[:, 0], atol=1e-12)
+    ok_u = within_table(-h["u_tip"], ref[:, 1])
+    ok_w = within_table(h["w_tip"], ref[:, 2])
+    assert ok_u.all(), np.c_[ref[:, 1], -h["u_tip"]][~ok_u]
+    assert ok_w.all(), np.c_[ref[:, 2], h["w_tip"]][~ok_w]
+    # equilibrium: the support carries the whole end shear Pmax * λ = 4 λ
+    assert np.allclose(h["support_z"], -4.0 * h["load_factor"], rtol=1e-8)
+
+
+def test_sze_3_2_roll_up_against_analytic(tmp_path):
+    """16x1 mesh, 20 equal moment steps to M = 2π EI/L (a full circle).
+
+    Analytic inextensible Euler-Bernoulli roll-up: -u = L - (L/θ) sin θ, w = (L/θ)(1 - cos θ),
+    θ = M L/EI. Tolerance 1 % of the exact value, floored at 0.1 % of L where the exact
+    value is small (w passes through zero): the Kirchhoff-Love strip is not the
+    inextensible beam; at full roll-up it curls across its width (χ22 ≈ 0.008 with
+    ν = 0, a geometrically nonlinear shell effect) and its edge fibres shorten by
+    ~4e-4, which moves the tip by up to 0.14 % of L whatever the mesh (checked with
+    16, 24, 32 and 64 elements).  ABAQUS S4R deviates the same way (0.407 vs 0.405 at 0.9)."""
+    run_cli(["run", RUNS / "sze_3_2_end_moment.toml", "--out", tmp_path, "--quiet"])
+    h = read_history(tmp_path)
+    L, EI = 12.0, 100.0
+    theta = h["load_factor"] * 2 * np.pi
+    u_exact = L - L / theta * np.sin(theta)
+    w_exact = L / theta * (1 - np.cos(theta))
+    assert len(theta) == 20
+    assert within_table(-h["u_tip"], u_exact, abs_small=0.012, small=1.2).all()
+    assert within_table(h["w_tip"], w_exact, abs_small=0.012, small=1.2).all()
+    # the circle closes: the tip returns to the clamp (x = 0) within 1 % of L
+    assert abs(L + h["u_tip"][-1]) < 0.01 * L

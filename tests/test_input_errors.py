@@ -1,0 +1,75 @@
+"""Bad input is reported before computing: the key and the file are named, exit != 0,
+nothing is written."""
+import re
+
+import pytest
+
+from conftest import RUNS, run_cli
+
+BASE = (RUNS / "sze_3_1_end_shear.toml").read_text()
+
+CASES = {
+    "unknown_key": (BASE.replace("thickness = 0.1", "thickness = 0.1\nthicknes = 0.2"),
+                    r"body\.strip\.thicknes: unknown key"),
+    "wrong_type": (BASE.replace("divisions = [16, 1]", 'divisions = "16x1"'), r"body\.strip\.divisions: must be"),
+    "poisson": (BASE.replace("nu = 0.0", "nu = 0.5"), r"material\.steel\.nu: must be < 0\.5"),
+    "negative_thickness": (BASE.replace("thickness = 0.1", "thickness = -0.1"), r"body\.strip\.thickness: must be > 0"),
+    "unknown_material": (BASE.replace('material = "steel"', 'material = "stel"'),
+                         r"body\.strip\.material: unknown material 'stel'"),
+    "selector_matches_nothing": (BASE.replace('at = ["strip:u=0"]\ncoords', 'at = ["strip:node(40,0)"]\ncoords'),
+                                 r"fix\[0\]\.at: .*node\(40,0\) outside the 17x2 node grid"),
+    "line_load_not_on_edge": (BASE.replace('at = ["strip:u=1"]\nvalue', 'at = ["strip:node(-1,0)"]\nvalue'),
+                              r"load\[0\]\.at: .*line loads need an edge selector"),
+    "unknown_body_in_selector": (BASE.replace('at = ["strip:u=0"]\ncoords', 'at = ["plate:u=0"]\ncoords'),
+                                 r"fix\[0\]\.at: .*no shell body named 'plate'"),
+    "bad_selector": (BASE.replace('at = ["strip:u=0"]\ncoords', 'at = ["strip:x=0"]\ncoords'),
+                     r"fix\[0\]\.at: .*unknown spec"),
+    "bad_coordinate": (BASE.replace('coords = ["r", "r_u", "r_v"]', 'coords = ["r_w"]'),
+                       r"fix\[0\]\.coords: unknown coordinate 'r_w'"),
+    "not_toml": (BASE.replace("[analysis]", "[analysis"), r"not valid TOML"),
+    "sphere_pole": (BASE.replace('surface = "rectangle"\nlengths = [10.0, 1.0]',
+                                 'surface = "sphere"\nradius = 1.0\npolar = [0.0, 90.0]\nazimuth = [0.0, 90.0]'),
+                    r"body\.strip.*polar.*poles"),
+    "key_of_other_surface": (BASE.replace("lengths = [10.0, 1.0]", "lengths = [10.0, 1.0]\nradius = 3.0"),
+                             r"body\.strip\.radius: not a key of surface 'rectangle'"),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_scene_is_rejected_before_computing(tmp_path, case):
+    text, pattern = CASES[case]
+    scene = tmp_path / "bad.toml"
+    scene.write_text(text)
+    out = tmp_path / "out"
+    proc = run_cli(["run", scene, "--out", out], check=False)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "bad.toml" in proc.stderr
+    assert re.search(pattern, proc.stderr), proc.stderr
+    assert not out.exists()
+
+
+def test_bad_set_override(tmp_path):
+    proc = run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "o",
+                    "--set", "body.plate.divisions=[4,1]"], check=False)
+    assert proc.returncode == 2 and "no [[body]] named 'plate'" in proc.stderr
+    proc = run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "o",
+                    "--set", "analysis.steps=0"], check=False)
+    assert proc.returncode == 2 and "analysis.steps: must be >= 1" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_command_line_option(tmp_path):
+    proc = run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "o", "--steps", "3"], check=False)
+    assert proc.returncode == 2 and "unrecognized arguments: --steps" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_unused_petsc_option_is_reported(tmp_path):
+    proc = run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "o", "--quiet",
+                    "--set", "analysis.steps=2", "-snes_mointor"])
+    assert "-snes_mointor" in proc.stderr and "never used" in proc.stderr
+
+
+def test_missing_scene_file(tmp_path):
+    proc = run_cli(["run", tmp_path / "nope.toml"], check=False)
+    assert proc.returncode == 2 and "nope.toml: cannot read the scene file" in proc.stderr
