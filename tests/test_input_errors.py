@@ -17,7 +17,7 @@ CASES = {
     "unknown_material": (BASE.replace('material = "steel"', 'material = "stel"'),
                          r"body\.strip\.material: unknown material 'stel'"),
     "selector_matches_nothing": (BASE.replace('at = ["strip:u=0"]\ncoords', 'at = ["strip:node(40,0)"]\ncoords'),
-                                 r"fix\[0\]\.at: .*node\(40,0\) outside the 17x2 node grid"),
+                                 r"fix\[0\]\.at: .*node \(40,0\) outside the 17x2 node grid"),
     "line_load_not_on_edge": (BASE.replace('at = ["strip:u=1"]\nvalue', 'at = ["strip:node(-1,0)"]\nvalue'),
                               r"load\[0\]\.at: .*line loads need an edge selector"),
     "unknown_body_in_selector": (BASE.replace('at = ["strip:u=0"]\ncoords', 'at = ["plate:u=0"]\ncoords'),
