@@ -46,7 +46,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     analysis = scene["analysis"]
     options.insert_defaults(scene["petsc"])
     options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
-    options.insert_defaults(options.DEFAULTS)
+    options.insert_solver_defaults()
     out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
     asm = Assembler(model, comm)
     probes = Probes(scene, model, asm)

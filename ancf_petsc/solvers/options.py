@@ -10,7 +10,6 @@ from petsc4py import PETSc
 DEFAULTS = {
     "ksp_type": "preonly",
     "pc_type": "lu",
-    "pc_factor_mat_solver_type": "mumps",
     "snes_linesearch_type": "basic",
     # a large first residual of a big load step is normal; cut-back handles real divergence
     "snes_divergence_tolerance": "unlimited",
@@ -32,6 +31,13 @@ def insert_defaults(values, prefix=""):
         full = prefix + name
         if not opts.hasName(full):
             opts.setValue(full, _text(value))
+
+
+def insert_solver_defaults():
+    """Our defaults; MUMPS only where the preconditioner in force is a factorisation."""
+    insert_defaults(DEFAULTS)
+    if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
+        insert_defaults({"pc_factor_mat_solver_type": "mumps"})
 
 
 def options_in_force(names, prefix=""):

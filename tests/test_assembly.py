@@ -1,0 +1,59 @@
+"""The assembled PETSc residual and Jacobian (elements, edge moment, constraints)."""
+import numpy as np
+import petsc4py
+
+petsc4py.init([])
+from petsc4py import PETSc  # noqa: E402
+
+from conftest import RUNS  # noqa: E402
+from ancf_petsc.assembly.assembler import Assembler  # noqa: E402
+from ancf_petsc.runner import prepare  # noqa: E402
+
+
+def dense(J):
+    return J.convert("dense").getDenseArray().copy()
+
+
+def test_assembled_jacobian_with_edge_moment_against_differences():
+    scene, model = prepare(RUNS / "sze_3_2_end_moment.toml", ["body.strip.divisions=[3,1]"])
+    asm = Assembler(model, PETSc.COMM_SELF)
+    lam = 0.4
+    x = asm.X0.copy()
+    rng = np.random.default_rng(7)
+    x.setArray(x.getArray() + 0.05 * rng.standard_normal(x.getSize()))
+    asm.apply_constraints(x, lam)
+    f = x.duplicate()
+    asm.jacobian(x, asm.J, lam)
+    K = dense(asm.J)
+    h = 1e-6
+    Kfd = np.empty_like(K)
+    for j in range(x.getSize()):
+        xp, xm = x.copy(), x.copy()
+        xp.setValue(j, x.getValue(j) + h)
+        xm.setValue(j, x.getValue(j) - h)
+        asm.residual(xp, f, lam)
+        fp = f.getArray().copy()
+        asm.residual(xm, f, lam)
+        Kfd[:, j] = (fp - f.getArray()) / (2 * h)
+    # columns of free coordinates: the element + edge-moment tangent (central
+    # differences agree to ~1e-9 relative); constrained columns are eliminated
+    # (zero, identity on the diagonal), their coupling lives in the reaction only
+    con = model.constrained
+    free = np.setdiff1d(np.arange(model.ndofs), con)
+    assert np.abs(K[:, free] - Kfd[:, free]).max() < 1e-6 * np.abs(K).max()
+    assert np.allclose(K[np.ix_(con, con)], np.eye(len(con)))
+    assert np.all(K[np.ix_(con, free)] == 0) and np.all(K[np.ix_(free, con)] == 0)
+
+
+def test_line_force_is_consistent():
+    """The consistent nodal load of a uniform line load on a straight edge: totals equal
+    q·length, the slope coordinates along the edge get ±q b²/12 per element end."""
+    scene, model = prepare(RUNS / "sze_3_1_end_shear.toml", ["body.strip.divisions=[2,3]"])
+    F = model.force_ref.reshape(-1, 9)
+    tip = np.arange(2, 12, 3)                      # nodes (2, j), j = 0..3 of the 3x4 grid
+    assert np.isclose(F[tip, 2].sum(), 4.0)       # total = 4 per unit length x b = 1
+    b = 1.0 / 3
+    assert np.allclose(F[tip, 2], 4.0 * b * np.array([0.5, 1.0, 1.0, 0.5]))
+    # r_v.z (offset 8): +q b²/12 at the start of the edge, -q b²/12 at its end, interior cancels
+    assert np.allclose(F[tip, 8], [4.0 * b**2 / 12, 0.0, 0.0, -4.0 * b**2 / 12], atol=1e-14)
+    assert np.allclose(np.delete(F, tip, axis=0), 0.0)

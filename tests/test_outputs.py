@@ -1,0 +1,86 @@
+"""Result files: fields.h5 through PETSc's viewer, fields.xdmf pointing at it, run.json."""
+import json
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+
+from conftest import RUNS, read_history, run_cli
+
+
+def resolve_hyperslab(item, folder):
+    """Evaluate an XDMF HyperSlab DataItem (start/stride/count over an HDF dataset)."""
+    sel, data = item.findall("DataItem")
+    start, stride, count = np.array(sel.text.split(), int).reshape(3, -1)
+    fname, path = data.text.strip().split(":")
+    with h5py.File(folder / fname) as f:
+        d = f[path][...]
+    assert [int(v) for v in data.get("Dimensions").split()] == list(d.shape)
+    idx = tuple(slice(s, s + c * st, st) for s, st, c in zip(start, stride, count))
+    return d[idx].reshape([int(v) for v in item.get("Dimensions").split()])
+
+
+def test_fields_and_xdmf_agree_with_history(tmp_path):
+    run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path, "--quiet", "--set", "analysis.steps=4"])
+    h = read_history(tmp_path)
+    root = ET.parse(tmp_path / "fields.xdmf").getroot()
+    grids = root.find("Domain").find("Grid").findall("Grid")
+    assert len(grids) == 5                                       # reference + 4 steps
+    conn = root.find("Domain").find("DataItem")
+    assert conn.get("Name") == "connectivity"
+    quads = np.array(conn.text.split(), int).reshape(-1, 4)
+    assert quads.shape == (16, 4) and quads.max() == 33
+    with h5py.File(tmp_path / "fields.h5") as f:
+        pos, disp = f["position"][...], f["displacement"][...]
+    assert pos.shape == (5, 34, 3)
+    # the reference state is the flat strip; displacement = position - reference
+    assert np.allclose(pos[0, :, 2], 0.0) and np.allclose(disp[0], 0.0)
+    assert np.allclose(disp, pos - pos[0], atol=1e-14)
+    for k, grid in enumerate(grids):
+        geo = resolve_hyperslab(grid.find("Geometry").find("DataItem"), tmp_path)
+        assert np.array_equal(geo, pos[k])
+        assert float(grid.find("Time").get("Value")) == (0.0 if k == 0 else h["load_factor"][k - 1])
+    # tip probes (mean over the tip edge nodes 16 and 33) equal the stored field
+    assert np.isclose(disp[-1, [16, 33], 2].mean(), h["w_tip"][-1], rtol=1e-12)
+    info = json.loads((tmp_path / "run.json").read_text())
+    for key in ("version", "scene", "options", "ranks", "wall_time_s", "timings_s", "steps", "iterations",
+                "converged", "reason"):
+        assert key in info
+    t = info["timings_s"]
+    assert t["assembly"] > 0 and t["linear_solve"] > 0 and t["output"] > 0 and t["setup"] > 0
+    assert info["options"]["pc_factor_mat_solver_type"] == "mumps"
+
+
+def test_command_line_petsc_option_overrides_scene(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text((RUNS / "sze_3_1_end_shear.toml").read_text() + '\n[petsc]\nksp_type = "gmres"\npc_type = "lu"\npc_factor_mat_solver_type = "petsc"\n')
+    run_cli(["run", scene, "--out", tmp_path / "a", "--quiet", "--set", "analysis.steps=2",
+             "-pc_factor_mat_solver_type", "mumps", "-ksp_type", "preonly"])
+    opts = json.loads((tmp_path / "a" / "run.json").read_text())["options"]
+    assert opts["pc_factor_mat_solver_type"] == "mumps" and opts["ksp_type"] == "preonly"
+    run_cli(["run", scene, "--out", tmp_path / "b", "--quiet", "--set", "analysis.steps=2", "-ksp_rtol", "1e-12"])
+    opts = json.loads((tmp_path / "b" / "run.json").read_text())["options"]
+    assert opts["pc_factor_mat_solver_type"] == "petsc" and opts["ksp_type"] == "gmres"
+
+
+def test_help_lists_subcommands():
+    out = run_cli(["--help"]).stdout
+    for word in ("run", "check", "plot", "PETSc"):
+        assert word in out
+    out = run_cli(["run", "--help"]).stdout
+    for word in ("--out", "--set", "--quiet"):
+        assert word in out
+
+
+def test_check_every_surface(tmp_path):
+    surfaces = {
+        "cylinder": 'surface = "cylinder"\nradius = 2.0\nlength = 3.0\nangles = [0.0, 90.0]',
+        "sphere": 'surface = "sphere"\nradius = 2.0\npolar = [30.0, 90.0]\nazimuth = [0.0, 90.0]',
+        "annulus": 'surface = "annulus"\ninner_radius = 1.0\nouter_radius = 2.0\nangles = [0.0, 360.0]',
+    }
+    base = (RUNS / "sze_3_1_end_shear.toml").read_text()
+    for name, geo in surfaces.items():
+        scene = tmp_path / f"{name}.toml"
+        scene.write_text(base.replace('surface = "rectangle"\nlengths = [10.0, 1.0]', geo))
+        out = run_cli(["check", scene]).stdout
+        assert "ok (306 coordinates, 16 elements, 18 constrained coordinates)" in out
