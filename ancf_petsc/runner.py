@@ -81,7 +81,10 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         stage_solve.pop()
         wall = time.perf_counter() - t_start
         stages = (stage_setup, stage_solve)
-        t_asm, t_lin, t_out = (_event_time(n, stages) for n in ("ANCFAssembly", "KSPSolve", "ANCFOutput"))
+        # the factorisation (PCSetUp) is logged beside, not inside, KSPSolve
+        t_asm, t_ksp, t_pc, t_out = (_event_time(n, stages) for n in ("ANCFAssembly", "KSPSolve", "PCSetUp",
+                                                                       "ANCFOutput"))
+        t_lin = t_ksp + t_pc
         opts = PETSc.Options().getAll()
         output.run_json({
             "version": __version__, "scene": str(scene_file), "title": scene["title"],
