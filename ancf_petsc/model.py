@@ -12,7 +12,6 @@ import numpy as np
 from .elements import shape
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
 from .geometry.patches import GeometryError, make_patch
-from .material.elastic import plane_stress_matrix
 
 
 class ModelError(ValueError):
@@ -30,7 +29,7 @@ class ElementBlock:
     tables: np.ndarray        # (ngp, 6, 12) canonical shape tables
     thickness: float
     material: dict
-    section_moduli: np.ndarray  # (6, 6) elastic resultant moduli [[hC, 0], [0, h³C/12]]
+    thickness_points: int     # 0: elastic resultants; > 0: Gauss layers with the material law
 
 
 @dataclass
@@ -91,13 +90,8 @@ def build_model(scene, file="scene"):
         mat = scene["material"][b["material"]]
         pts, wts, tab = shape.gauss_tables(b["inplane_points"])
         dofs = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
-        h = b["thickness"]
-        C = plane_stress_matrix(mat["E"], mat["nu"])
-        D6 = np.zeros((6, 6))
-        D6[:3, :3] = h * C
-        D6[3:, 3:] = h ** 3 / 12.0 * C
-        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab, h, mat,
-                                   D6))
+        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab,
+                                   b["thickness"], mat, b["thickness_points"]))
     X0 = np.concatenate([m.X0.ravel() for m in meshes.values()])
     model = Model(scene, meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
 
@@ -154,7 +148,7 @@ def build_model(scene, file="scene"):
                 model.edge_moments.append(EdgeMoment(dofs, np.broadcast_to(S[:, across], (len(elems),) + S[:, across].shape).copy(),
                                                      ds, value, np.stack([c1, c2], axis=1)))
     for p in scene["probe"]:
-        if p["quantity"] in ("load_factor", "energy_strain"):
+        if p["quantity"] in ("load_factor", "energy_strain", "eps_p_max"):
             continue
         model.node_sets[p["name"]] = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
     return model

@@ -17,7 +17,8 @@ class Probes:
                 count = len(model.node_sets[p["name"]])
             else:
                 count = 1
-            self.items.append((p["name"], q, rows, count))
+            bodies = {sel.split(":", 1)[0] for sel in p["at"]}
+            self.items.append((p["name"], q, rows, count, bodies))
 
     @property
     def names(self):
@@ -29,11 +30,13 @@ class Probes:
         ra = self.asm.reaction.getArray(readonly=True)
         local = np.zeros(len(self.items))
         global_only = {}
-        for k, (name, q, rows, count) in enumerate(self.items):
+        for k, (name, q, rows, count, bodies) in enumerate(self.items):
             if q == "load_factor":
                 global_only[k] = load_factor
             elif q == "energy_strain":
                 global_only[k] = self.asm.strain_energy(x)
+            elif q == "eps_p_max":
+                global_only[k] = self.asm.max_plastic_strain(bodies)
             else:
                 kind, comp = q.split(".")
                 idx = rows + COMPONENT[comp]

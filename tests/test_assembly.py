@@ -35,14 +35,12 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
         fp = f.getArray().copy()
         asm.residual(xm, f, lam)
         Kfd[:, j] = (fp - f.getArray()) / (2 * h)
-    # columns of free coordinates: the element + edge-moment tangent (central
-    # differences agree to ~1e-9 relative); constrained columns are eliminated
-    # (zero, identity on the diagonal), their coupling lives in the reaction only
+    # the element + edge-moment tangent (central differences agree to ~1e-9
+    # relative); constrained rows are those of the identity, their columns stay
     con = model.constrained
     free = np.setdiff1d(np.arange(model.ndofs), con)
-    assert np.abs(K[:, free] - Kfd[:, free]).max() < 1e-6 * np.abs(K).max()
-    assert np.allclose(K[np.ix_(con, con)], np.eye(len(con)))
-    assert np.all(K[np.ix_(con, free)] == 0) and np.all(K[np.ix_(free, con)] == 0)
+    assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()
+    assert np.array_equal(K[con], np.eye(model.ndofs)[con])
 
 
 def test_line_force_is_consistent():

@@ -6,16 +6,24 @@ Each rank gathers the coordinates its elements touch through one VecScatter, run
 Numba kernels on whole arrays, and hands the element arrays to PETSc's COO interface
 (`setPreallocationCOO` once, `setValuesCOO` per evaluation) with no per-element Python.
 
-Constrained coordinates (fix/prescribe) are eliminated symmetrically: their residual
-rows read q - q̄, their Jacobian rows and columns are those of the identity.  The
-residual before that replacement is kept: at constrained coordinates it is the
-support reaction F_int - λ F_ext.
+Constrained coordinates (fix/prescribe) replace their equations: residual rows read
+q - q̄(λ), Jacobian rows are those of the identity, the columns stay.  Newton then
+starts from the last converged state and its first iteration is the tangent predictor
+of the prescribed increment (K_ff Δq_f = -R_f - K_fc Δq̄): jumping the prescribed
+coordinates first would strain the elements next to them far beyond the final state
+(and into spurious plasticity).  The residual before the replacement is kept: at
+constrained coordinates it is the support reaction F_int - λ F_ext.
 """
 import numpy as np
 from petsc4py import PETSc
 
 from ..geometry.mesh import DOFS_PER_NODE
 from .local import LocalEdgeMoment, make_local_block
+
+
+def _MPI_MAX():
+    from mpi4py import MPI
+    return MPI.MAX
 
 
 def split(n, size, rank):
@@ -85,7 +93,7 @@ class Assembler:
         self.mat_values = np.zeros(rows.size)
         self._diag_slice = slice(rows.size - diag.size, rows.size)
         self.mat_values[self._diag_slice] = 1.0
-        self._masked = np.flatnonzero(is_con[rows] | is_con[cols])
+        self._masked = np.flatnonzero(is_con[rows])
         self._masked = self._masked[self._masked < self._diag_slice.start]
         # element tangents are written by the kernels straight into mat_values
         off = 0
@@ -102,7 +110,10 @@ class Assembler:
         self.J.setSizes(((nloc, N), (nloc, N)), bsize=1)
         self.J.setType(PETSc.Mat.Type.AIJ)
         self.J.setPreallocationCOO(rows, cols)
-        self.J.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        # the tangent is symmetric unless a section uses the approximate (Gerstmayr)
+        # return or rows are replaced by constraints (their columns stay)
+        self.J.setOption(PETSc.Mat.Option.SYMMETRIC,
+                         all(lb.section.symmetric for lb in self.blocks) and con.size == 0)
         # element forces: written by the kernels into vec_values, summed into the rank's
         # local (ghosted) array with one bincount, then added into the global vector by
         # the reverse scatter (petsc4py has no Vec COO interface)
@@ -174,6 +185,17 @@ class Assembler:
         lo, hi = self.owned[0] // DOFS_PER_NODE, self.owned[1] // DOFS_PER_NODE
         sel = nodes[(nodes >= lo) & (nodes < hi)]
         return (sel - lo) * DOFS_PER_NODE
+
+    def commit(self, x):
+        """A step converged at x: commit the plastic history of every section."""
+        q = self.localize(x)
+        for lb in self.blocks:
+            if lb.section.layered:
+                lb.commit(q)
+
+    def max_plastic_strain(self, bodies):
+        local = max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
+        return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
 
     def strain_energy(self, x):
         q = self.localize(x)

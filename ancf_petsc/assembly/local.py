@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..elements import shell_kernels as sk
+from ..material.sections import make_section
 
 
 @dataclass
@@ -21,7 +22,7 @@ class LocalBlock:
     ref_gb: np.ndarray
     W: np.ndarray
     dA: np.ndarray
-    moduli: np.ndarray     # (ne, ngp, 6, 6) (a broadcast view for elastic sections)
+    section: object        # material.sections.ElasticSection | LayeredSection
     eps: np.ndarray        # work arrays
     stress: np.ndarray
     Fe: np.ndarray
@@ -32,20 +33,27 @@ class LocalBlock:
         return self.ldofs.shape[0]
 
     def resultants(self, q):
+        """Strains, then the section's resultants, moduli and trial history at q."""
         sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps)
-        sk.elastic_section(self.eps, self.moduli, self.stress)
+        self.section.update(self.eps, self.stress)
 
     def evaluate(self, q, tangent):
         self.resultants(q)
         if tangent:
             sk.internal_force_and_tangent(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress,
-                                          self.moduli, self.Fe, self.Ke)
+                                          self.section.moduli, self.Fe, self.Ke)
         else:
             sk.internal_force(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress, self.Fe)
 
-    def strain_energy(self, q):
+    def commit(self, q):
+        """Accept the state q as converged: its trial history becomes the committed one."""
         self.resultants(q)
-        return 0.5 * np.einsum("egi,egi,eg->", self.eps, self.stress, self.dA)
+        self.section.commit()
+
+    def strain_energy(self, q):
+        """Stored elastic energy at q (trial state from the committed history)."""
+        self.resultants(q)
+        return self.section.stored_energy(self.eps, self.stress, self.dA)
 
 
 def make_local_block(block, elements, glob_to_loc, X0_local):
@@ -56,8 +64,8 @@ def make_local_block(block, elements, glob_to_loc, X0_local):
     scale = np.ascontiguousarray(np.broadcast_to(block.scale, (ne, 12)))
     tables = np.ascontiguousarray(block.tables)
     ref_gb, W, dA = sk.reference_quantities(X0_local, ld, tables, block.weights, scale)
-    moduli = np.broadcast_to(block.section_moduli, (ne, ngp, 6, 6))
-    return LocalBlock(block.body, ld, gd, tables, scale, ref_gb, W, dA, moduli,
+    section = make_section(block.material, block.thickness, block.thickness_points, (ne, ngp))
+    return LocalBlock(block.body, ld, gd, tables, scale, ref_gb, W, dA, section,
                       np.zeros((ne, ngp, 6)), np.zeros((ne, ngp, 6)), np.zeros((ne, 36)), np.zeros((ne, 36, 36)))
 
 

@@ -101,9 +101,9 @@ ANALYSIS_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment"
                  "predictor", "arc_length", "initial_load_factor", "max_steps", "stop", "dt", "t_end",
                  "rho_inf", "integrator"}
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction") for c in "xyz"} | {"load_factor"}
-                    | {"energy_strain"})
+                    | {"energy_strain", "eps_p_max"})
 IMPLEMENTED_ANALYSES = ("static",)
-IMPLEMENTED_MATERIALS = ("elastic",)
+IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
 
 def coordinate_offsets(ctx, key, coords):
@@ -172,9 +172,9 @@ def _validate_body(ctx, key, b, materials):
         ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
     if out["dimension"] == 2:
         ctx.fail(f"{key}.dimension", "dimension = 2 (in-plane problems) is not available in this version")
-    if out["thickness_points"] > 0:
-        ctx.fail(f"{key}.thickness_points", "layered sections (thickness_points > 0) are not available in this "
-                                            "version; use 0 (elastic resultants)")
+    if materials[mat]["model"] == "j2" and out["thickness_points"] < 2:
+        ctx.fail(f"{key}.thickness_points", f"material {mat!r} is plastic (model 'j2'): it needs layers through "
+                                            f"the thickness, thickness_points >= 2 (got {out['thickness_points']})")
     return out
 
 

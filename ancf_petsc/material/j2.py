@@ -155,9 +155,38 @@ def return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
     return dg
 
 
+@njit(cache=True, inline="always")
+def _P_dot(a, b):
+    """aᵀ P b."""
+    return ((2.0 * a[0] - a[1]) * b[0] + (2.0 * a[1] - a[0]) * b[1]) / 3.0 + 2.0 * a[2] * b[2]
+
+
+@njit(cache=True)
+def _frozen_direction_root(st, d, C, R2):
+    """Smallest root Δγ of |σt - Δγ C P d|²_P = R², or -1 when there is none."""
+    Pd = np.empty(3)
+    _P_times(d, Pd)
+    m = np.empty(3)
+    _matvec(C, Pd, m)
+    a = _P_dot(m, m)
+    b = -2.0 * _P_dot(st, m)
+    c = _P_dot(st, st) - R2
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0 or a <= 0.0:
+        return -1.0
+    return (-b - np.sqrt(disc)) / (2.0 * a)
+
+
 @njit(cache=True)
 def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
-    """Approximate return (Gerstmayr 2004; Li et al. Eqs. 72-75), see module doc."""
+    """Approximate return (Gerstmayr 2004; Li et al. Eqs. 72-75), see module doc.
+
+    Flow direction d = σ_n (the converged stress) and yield radius R(ε̄ᵖ_n) frozen:
+    σ = σt - Δγ C P d on |σ|_P = R, a quadratic in Δγ.  Where σ_n carries no direction
+    (first yield from near zero) or the frozen direction never reaches the yield surface
+    (no real root), d = σt is used; should that fail too, the exact return is taken.
+    Tangent: dΔγ/dε = σᵀP A /(σᵀP m), C_ep = A - m ⊗ dΔγ/dε with m = C P d and
+    A = ∂σ/∂ε|Δγ (C for a frozen d, C - Δγ C P C for d = σt)."""
     C = np.empty((3, 3))
     _elastic_matrix(E, nu, C)
     ee = np.empty(3)
@@ -165,11 +194,9 @@ def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
         ee[k] = eps[k] - hist_n[k]
     st = np.empty(3)
     _matvec(C, ee, st)
-    Pst = np.empty(3)
-    _P_times(st, Pst)
     ep_n = hist_n[3]
     R2 = 2.0 / 3.0 * (sy0 + K * ep_n) ** 2
-    ft = st[0] * Pst[0] + st[1] * Pst[1] + st[2] * Pst[2] - R2
+    ft = _P_dot(st, st) - R2
     for k in range(4):
         hist[k] = hist_n[k]
     if ft <= 1e-10 * R2:
@@ -180,44 +207,47 @@ def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
             for j in range(3):
                 Cep[i, j] = C[i, j]
         return 0.0
-    sn = np.empty(3)
+    d = np.empty(3)
     for k in range(3):
-        sn[k] = hist_n[4 + k]
-    Psn = np.empty(3)
-    _P_times(sn, Psn)
-    if sn[0] * Psn[0] + sn[1] * Psn[1] + sn[2] * Psn[2] < 1e-6 * R2:
-        # first yield from (near) zero stress: no flow direction at t_n, use the trial stress
+        d[k] = hist_n[4 + k]
+    trial_direction = _P_dot(d, d) < 1e-6 * R2
+    dg = -1.0 if trial_direction else _frozen_direction_root(st, d, C, R2)
+    if dg < 0.0:
+        trial_direction = True
         for k in range(3):
-            sn[k] = st[k]
-        _P_times(sn, Psn)
+            d[k] = st[k]
+        dg = _frozen_direction_root(st, d, C, R2)
+        if dg < 0.0:
+            return return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist)
+    Pd = np.empty(3)
+    _P_times(d, Pd)
     m = np.empty(3)
-    _matvec(C, Psn, m)                           # C P σ_n
-    Pm = np.empty(3)
-    _P_times(m, Pm)
-    a = m[0] * Pm[0] + m[1] * Pm[1] + m[2] * Pm[2]
-    b = -2.0 * (st[0] * Pm[0] + st[1] * Pm[1] + st[2] * Pm[2])
-    c = ft
-    disc = b * b - 4.0 * a * c
-    if disc < 0.0:
-        # the frozen direction cannot reach the yield surface: closest approach
-        dg = -b / (2.0 * a)
-    else:
-        dg = (-b - np.sqrt(disc)) / (2.0 * a)       # smallest positive root (c > 0, b < 0)
+    _matvec(C, Pd, m)
     for k in range(3):
         sig[k] = st[k] - dg * m[k]
-        hist[k] = hist_n[k] + dg * Psn[k]
+        hist[k] = hist_n[k] + dg * Pd[k]
         hist[4 + k] = sig[k]
-    hist[3] = ep_n + dg * np.sqrt(2.0 / 3.0 * (sn[0] * Psn[0] + sn[1] * Psn[1] + sn[2] * Psn[2]))
-    # tangent of the approximate map: dΔγ/dε = -2 σᵀ P C /(2aΔγ + b)
-    Ps = np.empty(3)
-    _P_times(sig, Ps)
-    den = 2.0 * a * dg + b
-    g = np.empty(3)
-    for j in range(3):
-        g[j] = -2.0 * (C[0, j] * Ps[0] + C[1, j] * Ps[1] + C[2, j] * Ps[2]) / den
+    hist[3] = ep_n + dg * np.sqrt(2.0 / 3.0 * _P_dot(d, d))
+    A = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            Cep[i, j] = C[i, j] - m[i] * g[j]
+            A[i, j] = C[i, j]
+    if trial_direction:
+        # m = C P σt(ε): ∂σ/∂ε = C - Δγ C P C
+        PC = np.empty(3)
+        for j in range(3):
+            PC[0] = (2.0 * C[0, j] - C[1, j]) / 3.0      # column j of P C
+            PC[1] = (2.0 * C[1, j] - C[0, j]) / 3.0
+            PC[2] = 2.0 * C[2, j]
+            for i in range(3):
+                A[i, j] -= dg * (C[i, 0] * PC[0] + C[i, 1] * PC[1] + C[i, 2] * PC[2])
+    Ps = np.empty(3)
+    _P_times(sig, Ps)
+    den = Ps[0] * m[0] + Ps[1] * m[1] + Ps[2] * m[2]
+    for j in range(3):
+        g = (Ps[0] * A[0, j] + Ps[1] * A[1, j] + Ps[2] * A[2, j]) / den
+        for i in range(3):
+            Cep[i, j] = A[i, j] - m[i] * g
     return dg
 
 
@@ -261,3 +291,26 @@ def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, h
                         moduli[el, g, i, 3 + j] += wzk * c
                         moduli[el, g, 3 + i, j] += wzk * c
                         moduli[el, g, 3 + i, 3 + j] += wzz * c
+
+
+@njit(cache=True)
+def layered_stored_energy(eps, hist, z, wz, dA, E, nu):
+    """Σ dA Σ_k w_k ½ (ε - εᵖ)ᵀ C (ε - εᵖ): the stored elastic energy of layered sections."""
+    C = np.empty((3, 3))
+    _elastic_matrix(E, nu, C)
+    ne, ngp = eps.shape[0], eps.shape[1]
+    total = 0.0
+    ee = np.empty(3)
+    for el in range(ne):
+        for g in range(ngp):
+            s = 0.0
+            for k in range(z.shape[0]):
+                for i in range(3):
+                    ee[i] = eps[el, g, i] + z[k] * eps[el, g, 3 + i] - hist[el, g, k, i]
+                u = 0.0
+                for i in range(3):
+                    for j in range(3):
+                        u += ee[i] * C[i, j] * ee[j]
+                s += 0.5 * wz[k] * u
+            total += dA[el, g] * s
+    return total

@@ -39,8 +39,8 @@ class NewtonSolver:
         self.residual_history = []
 
     def solve(self, x, load_factor):
+        """Newton from x (the constrained coordinates reach q̄(λ) in the first iteration)."""
         self.load_factor = load_factor
-        self.asm.apply_constraints(x, load_factor)
         self.snes.setConvergenceHistory(length=1000, reset=True)
         self.snes.solve(None, x)
         hist, _ = self.snes.getConvergenceHistory()
@@ -67,6 +67,7 @@ def run_static(analysis, assembler, on_step, log=print):
         reason, its = newton.solve(x, lam + dlam)
         total_its += its
         if reason > 0:
+            assembler.commit(x)            # plastic history only on a converged step
             x_prev.copy(x_old)
             lam += dlam
             dlam_prev = dlam
@@ -75,7 +76,7 @@ def run_static(analysis, assembler, on_step, log=print):
             on_step(StepResult(step, lam, its, reason), x, newton)
             dlam = min(nominal, 2.0 * dlam)
             continue
-        # diverged: restore and cut back
+        # diverged: restore and cut back (the committed history was never touched)
         x_prev.copy(x)
         cutbacks += 1
         reason_name = _reason_name(reason)
