@@ -40,7 +40,7 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
     con = model.constrained
     free = np.setdiff1d(np.arange(model.ndofs), con)
     assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()
-    assert np.array_equal(K[con], np.eye(model.ndofs)[con])
+    assert np.array_equal(K[con], asm.con_scale * np.eye(model.ndofs)[con])
 
 
 def test_line_force_is_consistent():

@@ -132,6 +132,25 @@ class Assembler:
             self._edge_vec_offsets.append(slice(off, off + n))
             off += n
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
+        self.con_scale = self._constraint_scale()
+        self.mat_values[self._diag_slice] = self.con_scale
+
+    def _constraint_scale(self):
+        """Weight of the constraint rows: the mean |diagonal| of the reference tangent.
+
+        Constraint rows read s (q - q̄) with Jacobian s I, so that their share of the
+        residual norm is a force of the size the structure needs to follow the
+        prescribed increment; with s = 1 a small prescribed step would give a first
+        residual of a few length units and make Newton's relative tolerance unreachable."""
+        total, count = 0.0, 0
+        X0_local = self.model.X0[self.needed]
+        for lb in self.blocks:
+            lb.evaluate(X0_local, tangent=True)
+            total += np.abs(np.diagonal(lb.Ke, axis1=1, axis2=2)).sum()
+            count += lb.Ke.shape[0] * 36
+        mpi = self.comm.tompi4py()
+        total, count = mpi.allreduce(total), mpi.allreduce(count)
+        return total / count if count and total > 0 else 1.0
 
     # ------------------------------------------------------------------ state
     def localize(self, x):
@@ -162,7 +181,7 @@ class Assembler:
         self.reaction.copy(f)
         fa = f.getArray()
         xa = x.getArray(readonly=True)
-        fa[self.con_local] = xa[self.con_local] - (self.con_ref + load_factor * self.con_disp)
+        fa[self.con_local] = self.con_scale * (xa[self.con_local] - (self.con_ref + load_factor * self.con_disp))
         del fa
         self.event_assembly.end()
 

@@ -41,7 +41,7 @@ class LocalBlock:
         self.resultants(q)
         if tangent:
             sk.internal_force_and_tangent(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress,
-                                          self.section.moduli, self.Fe, self.Ke)
+                                          self.section.moduli, self.Fe, self.Ke, self.section.symmetric)
         else:
             sk.internal_force(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress, self.Fe)
 

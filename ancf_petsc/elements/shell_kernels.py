@@ -216,13 +216,15 @@ def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
 
 
 @njit(cache=True)
-def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe, Ke):
+def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe, Ke, symmetric=True):
     """Forces Fe (ne, 36) and analytic tangents Ke (ne, 36, 36).
 
     K = Σ_gp [Bᵀ D6 B + G_m(N) + G_b(M)] dA with the section moduli D6 = [[A, B], [B, D]]
     (moduli (ne, ngp, 6, 6); for a layered section the consistent elasto-plastic
     moduli integrated through the thickness, Li et al. Eqs. 76-84) and both geometric
     terms: membrane G_m and the second derivative of the normal in G_b.
+    symmetric=False for unsymmetric moduli (the approximate Gerstmayr return): the
+    material part is then accumulated in full instead of as its upper triangle.
     """
     ne = dofs.shape[0]
     ngp = tables.shape[0]
@@ -244,7 +246,10 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
     Hg = np.empty((3, 3))
     P = np.empty((3, 3))
     st = np.empty(12)
+    Km = np.zeros((36, 36))
     for e in range(ne):
+        if not symmetric:
+            Km[:, :] = 0.0
         _gather(q, dofs, e, X)
         for j in range(36):
             Fe[e, j] = 0.0
@@ -315,12 +320,20 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                     for k in range(6):
                         s += moduli[e, g, i, k] * B[k, j]
                     DB[i, j] = s * w
-            for j in range(36):
-                for k in range(j, 36):
-                    s = 0.0
-                    for i in range(6):
-                        s += B[i, j] * DB[i, k]
-                    Ke[e, j, k] += s
+            if symmetric:
+                for j in range(36):
+                    for k in range(j, 36):
+                        s = 0.0
+                        for i in range(6):
+                            s += B[i, j] * DB[i, k]
+                        Ke[e, j, k] += s
+            else:
+                for j in range(36):
+                    for k in range(36):
+                        s = 0.0
+                        for i in range(6):
+                            s += B[i, j] * DB[i, k]
+                        Km[j, k] += s
             # --- geometric stiffness, membrane: (Σ Ñ_k ∂²ε^c_k) ⊗ I3 ---
             for t in range(12):
                 for s_ in range(t, 12):
@@ -383,6 +396,10 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
         for j in range(36):
             for k in range(j + 1, 36):
                 Ke[e, k, j] = Ke[e, j, k]
+        if not symmetric:
+            for j in range(36):
+                for k in range(36):
+                    Ke[e, j, k] += Km[j, k]
     return
 
 
