@@ -84,3 +84,25 @@ def test_check_every_surface(tmp_path):
         scene.write_text(base.replace('surface = "rectangle"\nlengths = [10.0, 1.0]', geo))
         out = run_cli(["check", scene]).stdout
         assert "ok (306 coordinates, 16 elements, 18 constrained coordinates)" in out
+
+
+def test_plastic_strain_fields(tmp_path):
+    run_cli(["run", RUNS / "li2021_5_1_strip_plastic.toml", "--out", tmp_path, "--quiet"], ranks=2)
+    h = read_history(tmp_path)
+    root = ET.parse(tmp_path / "fields.xdmf").getroot()
+    grids = root.find("Domain").find("Grid").findall("Grid")
+    last = grids[-1]
+    attrs = {a.get("Name"): a for a in last.findall("Attribute")}
+    assert {"eps_p_max", *(f"eps_p_layer{k}" for k in range(7))} <= set(attrs)
+    emax = resolve_hyperslab(attrs["eps_p_max"].find("DataItem"), tmp_path)
+    layers = np.stack([resolve_hyperslab(attrs[f"eps_p_layer{k}"].find("DataItem"), tmp_path) for k in range(7)], 1)
+    assert emax.shape == (30,) and np.array_equal(emax, layers.max(axis=1))
+    assert np.isclose(emax.max(), h["eps_p_max"][-1], rtol=1e-14)
+    # plasticity at the clamp, none near the driven tip (cells are in output order:
+    # connectivity tells where each is)
+    conn = np.array(root.find("Domain").find("DataItem").text.split(), int).reshape(-1, 4)
+    root_cell = np.flatnonzero(conn[:, 0] == 0)[0]
+    tip_cell = np.flatnonzero(conn[:, 1] == 30)[0]
+    assert emax[root_cell] == emax.max() and emax[tip_cell] == 0.0
+    # symmetric layers yield symmetrically (bending): outermost layers equal
+    assert np.isclose(layers[root_cell, 0], layers[root_cell, 6], rtol=0.2)

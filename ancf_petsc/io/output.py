@@ -43,6 +43,40 @@ class Output:
         self.displacement = self.position.duplicate()
         self.displacement.setName("displacement")
         self.event = PETSc.Log.Event("ANCFOutput")
+        self._setup_cell_fields()
+
+    def _setup_cell_fields(self):
+        """Effective plastic strain per element: per layer (max over in-plane points) and
+        the through-thickness maximum.  PETSc vectors need contiguous ownership, so cells
+        are numbered rank by rank (each rank's elements, block after block); the XDMF
+        connectivity is written in that order."""
+        from ..assembly.assembler import split
+        asm, comm = self.asm, self.comm
+        self.layers = max([lb.section.z.size for lb in asm.blocks if lb.section.layered] or [0])
+        size = comm.getSize()
+        offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
+        self.cell_order = np.concatenate([offsets[k] + np.arange(*split(len(b.dofs), size, r))
+                                          for r in range(size) for k, b in enumerate(asm.model.blocks)])
+        if not self.layers:
+            return
+        n_own = sum(lb.num_elements for lb in asm.blocks)
+        ne = len(self.cell_order)
+        self.eps_p_layers = PETSc.Vec().createMPI((n_own * self.layers, ne * self.layers), bsize=self.layers,
+                                                  comm=comm)
+        self.eps_p_layers.setName("eps_p_layers")
+        self.eps_p_max = PETSc.Vec().createMPI((n_own, ne), comm=comm)
+        self.eps_p_max.setName("eps_p_max")
+
+    def _fill_cell_fields(self):
+        vals = np.zeros((sum(lb.num_elements for lb in self.asm.blocks), self.layers))
+        row = 0
+        for lb in self.asm.blocks:
+            if lb.section.layered:
+                v = lb.section.plastic_strain_layers()
+                vals[row:row + lb.num_elements, :v.shape[1]] = v
+            row += lb.num_elements
+        self.eps_p_layers.setArray(vals.ravel())
+        self.eps_p_max.setArray(vals.max(axis=1) if vals.size else vals.ravel())
 
     def history_row(self, values):
         if self.rank == 0:
@@ -62,6 +96,10 @@ class Output:
         viewer.setTimestep(k)
         viewer.view(self.position)
         viewer.view(self.displacement)
+        if self.layers:
+            self._fill_cell_fields()
+            viewer.view(self.eps_p_layers)
+            viewer.view(self.eps_p_max)
         viewer.popTimestepping()
         viewer.destroy()
         self.steps_written.append((k, time, load_factor))
@@ -72,7 +110,8 @@ class Output:
     def _write_xdmf(self):
         model = self.asm.model
         nn = model.num_nodes
-        conn = np.concatenate([m.elements for m in model.meshes.values()])
+        conn = np.concatenate([m.elements for m in model.meshes.values()])[self.cell_order]
+        ne = len(conn)
         nsteps = len(self.steps_written)
         conn_text = "\n".join(" ".join(map(str, row)) for row in conn)
         grids = []
@@ -82,6 +121,20 @@ class Output:
                         f'<DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {nn} 3</DataItem>'
                         f'<DataItem Dimensions="{nsteps} {nn} 3" Format="HDF" NumberType="Float" Precision="8">'
                         f'fields.h5:/{name}</DataItem></DataItem>')
+            cells = ""
+            if self.layers:
+                def cslab(name, first, count, dims):
+                    return (f'<DataItem ItemType="HyperSlab" Dimensions="{ne}" Type="HyperSlab">'
+                            f'<DataItem Dimensions="3 {len(dims)}" Format="XML">{first} '
+                            f'{" ".join(["1"] * len(dims))} {count}</DataItem>'
+                            f'<DataItem Dimensions="{" ".join(map(str, dims))}" Format="HDF" NumberType="Float" '
+                            f'Precision="8">fields.h5:/{name}</DataItem></DataItem>')
+                cells += (f'<Attribute Name="eps_p_max" AttributeType="Scalar" Center="Cell">'
+                          f'{cslab("eps_p_max", f"{k} 0", f"1 {ne}", (nsteps, ne))}</Attribute>')
+                for layer in range(self.layers):
+                    cells += (f'<Attribute Name="eps_p_layer{layer}" AttributeType="Scalar" Center="Cell">'
+                              f'{cslab("eps_p_layers", f"{k} 0 {layer}", f"1 {ne} 1", (nsteps, ne, self.layers))}'
+                              '</Attribute>')
             grids.append(
                 f'<Grid Name="step{k}" GridType="Uniform"><Time Value="{t!r}"/>'
                 f'<Topology TopologyType="Quadrilateral" NumberOfElements="{len(conn)}">'
@@ -90,7 +143,7 @@ class Output:
                 f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">{slab("displacement")}</Attribute>'
                 f'<Attribute Name="load_factor" AttributeType="Scalar" Center="Grid">'
                 f'<DataItem Dimensions="1" Format="XML">{lam!r}</DataItem></Attribute>'
-                f'</Grid>')
+                f'{cells}</Grid>')
         text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>'
                 f'<DataItem Name="connectivity" Dimensions="{len(conn)} 4" NumberType="Int" Format="XML">'
                 f'{conn_text}</DataItem>'
