@@ -131,16 +131,137 @@ def foundation(args):
     return "\n".join(lines)
 
 
+def _bent_strip_state(model, curvature):
+    """Nodal coordinates of the strip bent to a circular arc of the given curvature."""
+    X = model.X0.reshape(-1, 9).copy()
+    x = X[:, 0].copy()
+    k = curvature
+    X[:, 0], X[:, 2] = np.sin(k * x) / k, (1 - np.cos(k * x)) / k
+    X[:, 3], X[:, 5] = np.cos(k * x), np.sin(k * x)
+    return X.ravel()
+
+
+def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repeats=7):
+    """Median seconds of one Newton iteration's assembly (residual + Jacobian into PETSc)
+    on the §5.1 strip bent to 5x the yield strain at the surface."""
+    import petsc4py
+    petsc4py.init([])
+    from petsc4py import PETSc
+    from ancf_petsc.assembly.assembler import Assembler
+    from ancf_petsc.runner import prepare
+    rows = []
+    for tp in points_list:
+        sets = [f"body.strip.thickness_points={tp}", f"body.strip.divisions=[{divisions[0]},{divisions[1]}]"]
+        if tp == 0:
+            sets += ['material.steel.model="elastic"']
+            raw_fix = ["material.steel.yield_stress", "material.steel.hardening", "material.steel.return_mapping"]
+        scene_file = ROOT / "runs" / "li2021_5_1_strip_plastic.toml"
+        if tp == 0:
+            text = scene_file.read_text()
+            for key in ("yield_stress", "hardening", "return_mapping"):
+                text = "\n".join(l for l in text.splitlines() if not l.startswith(key))
+            tmp = Path(tempfile.mkdtemp()) / "elastic.toml"
+            tmp.write_text(text.replace('model = "j2"', 'model = "elastic"'))
+            scene_file, sets = tmp, sets[:2]
+        scene, model = prepare(scene_file, sets)
+        asm = Assembler(model, PETSc.COMM_SELF)
+        x = asm.X0.copy()
+        bent = _bent_strip_state(model, 0.2)            # surface strain 0.2 * 0.05 = 5 x yield (0.002)
+        f = x.duplicate()
+        ts = []
+        rng = np.random.default_rng(0)
+        for k in range(repeats + 1):
+            # a new state each time, as in Newton: residual then Jacobian at that state
+            x.setArray(bent + 1e-9 * rng.standard_normal(bent.size))
+            t = time.perf_counter()
+            asm.residual(x, f, 1.0)
+            asm.jacobian(x, asm.J, 1.0)
+            if k:
+                ts.append(time.perf_counter() - t)
+        plastic = asm.max_plastic_strain({"strip"}) if tp else 0.0
+        if tp:
+            asm.commit(x)
+            plastic = asm.max_plastic_strain({"strip"})
+        rows.append((tp, len(model.blocks[0].dofs), statistics.median(ts), plastic))
+    return rows
+
+
+def strip_time_vs_error(meshes=((10, 1), (20, 1), (30, 1), (40, 2), (60, 2)), points=(3, 5, 7, 9),
+                        reference=((120, 4), 9)):
+    scene = ROOT / "runs" / "li2021_5_1_strip_plastic.toml"
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        def one(div, tp):
+            out = Path(tmp) / f"{div[0]}x{div[1]}_{tp}"
+            subprocess.run([PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet",
+                            "--set", f"body.strip.divisions=[{div[0]},{div[1]}]",
+                            "--set", f"body.strip.thickness_points={tp}"], check=True, cwd=ROOT)
+            from ancf_petsc.plot import read_history
+            return read_history(out)["F"], json.loads((out / "run.json").read_text())["wall_time_s"]
+        ref, _ = one(*reference)
+        for div in meshes:
+            for tp in points:
+                F, wall = one(div, tp)
+                results[(div, tp)] = (np.abs(F - ref).max() / np.abs(ref).max(), wall)
+    return results, ref
+
+
+def plasticity(args):
+    lines = ["## Layered plasticity benchmark (`scripts/bench plasticity`)", "",
+             "Assembly of one Newton iteration (residual + Jacobian into PETSc, one rank) on the §5.1 strip, "
+             "120x12 elements, bent to 5x the yield strain at the surface (median of 7):", "",
+             "| thickness_points | elements | assembly [s] | ratio to elastic resultants | max eps_p |",
+             "|---|---|---|---|---|"]
+    rows = layered_assembly_cost()
+    base = rows[0][2]
+    for tp, ne, t, ep in rows:
+        label = "0 (elastic resultants)" if tp == 0 else str(tp)
+        lines.append(f"| {label} | {ne} | {t:.4f} | {t / base:.2f} | {ep:.4f} |")
+    res, ref = strip_time_vs_error()
+    lines += ["", "§5.1 strip, run time against error (one rank; error = max over the 20 steps of "
+              "|F - F_ref| / max F_ref, reference 120x4 elements with 9 points):", "",
+              "| mesh | " + " | ".join(f"{tp} points: error, time [s]" for tp in (3, 5, 7, 9)) + " |",
+              "|---|---|---|---|---|"]
+    meshes = sorted({m for m, _ in res})
+    for m in meshes:
+        lines.append(f"| {m[0]}x{m[1]} | " + " | ".join(f"{res[(m, tp)][0]:.4f}, {res[(m, tp)][1]:.2f}"
+                                                      for tp in (3, 5, 7, 9)) + " |")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        for tp in (3, 5, 7, 9):
+            e = [res[(m, tp)][0] for m in meshes]
+            t = [res[(m, tp)][1] for m in meshes]
+            ax.loglog(t, e, "o-", label=f"{tp} points")
+            for m, ti, ei in zip(meshes, t, e):
+                if tp == 9:
+                    ax.annotate(f"{m[0]}x{m[1]}", (ti, ei), fontsize=7)
+        ax.set_xlabel("run time [s] (one rank)")
+        ax.set_ylabel("max relative error of F")
+        ax.set_title("Li et al. 2021 §5.1 strip: time against error")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+        fig.tight_layout()
+        (ROOT / "docs" / "figures").mkdir(parents=True, exist_ok=True)
+        fig.savefig(ROOT / "docs" / "figures" / "strip_time_vs_error.png", dpi=110)
+        lines += ["", "![time vs error](../docs/figures/strip_time_vs_error.png)"]
+    except ImportError:
+        pass
+    return "\n".join(lines) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", nargs="*", default=["foundation"], choices=["foundation"])
+    p.add_argument("which", nargs="*", default=["foundation", "plasticity"], choices=["foundation", "plasticity"])
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
     args = p.parse_args()
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
-        text = {"foundation": foundation}[which](args)
+        text = {"foundation": foundation, "plasticity": plasticity}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)

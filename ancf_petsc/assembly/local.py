@@ -27,18 +27,26 @@ class LocalBlock:
     stress: np.ndarray
     Fe: np.ndarray
     Ke: np.ndarray
+    _moduli_at: np.ndarray = None     # q of the last evaluation that produced the moduli
 
     @property
     def num_elements(self):
         return self.ldofs.shape[0]
 
-    def resultants(self, q):
-        """Strains, then the section's resultants, moduli and trial history at q."""
+    def resultants(self, q, want_moduli=True):
+        """Strains, then the section's resultants, trial history (and moduli) at q.
+
+        SNES asks for the Jacobian at the point of its last residual: the residual
+        evaluation therefore also produces the moduli, and a tangent request at an
+        unchanged q reuses them instead of running the layered return maps again."""
+        if want_moduli and self._moduli_at is not None and np.array_equal(q, self._moduli_at):
+            return
         sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps)
-        self.section.update(self.eps, self.stress)
+        self.section.update(self.eps, self.stress, want_moduli)
+        self._moduli_at = q.copy() if want_moduli else None
 
     def evaluate(self, q, tangent):
-        self.resultants(q)
+        self.resultants(q, want_moduli=True)
         if tangent:
             sk.internal_force_and_tangent(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress,
                                           self.section.moduli, self.Fe, self.Ke, self.section.symmetric)
@@ -47,8 +55,8 @@ class LocalBlock:
 
     def commit(self, q):
         """Accept the state q as converged: its trial history becomes the committed one."""
-        self.resultants(q)
-        self.section.commit()
+        self.resultants(q, want_moduli=False)
+        self.section.commit()           # the committed state changed: cached moduli are stale
 
     def strain_energy(self, q):
         """Stored elastic energy at q (trial state from the committed history)."""

@@ -50,6 +50,74 @@ def _matvec(A, x, out):
         out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
 
 
+@njit(cache=True, inline="always")
+def _exact_plastic(st0, st1, st2, ep_n, E, nu, sy0, K):
+    """Allocation-free closed-form return from a trial stress outside the yield surface
+    (the plastic branch of return_map_exact, same equations).  Returns the stress,
+    Δγ, the consistent tangent's 6 independent entries (C11, C22, C12, C13, C23, C33)."""
+    A1 = (st0 + st1) ** 2
+    A2 = (st1 - st0) ** 2
+    A3 = st2 * st2
+    G = 0.5 * E / (1.0 + nu)
+    c1 = E / (3.0 * (1.0 - nu))
+    sy = sy0 + K * ep_n
+    # Newton on φ(Δγ) = √(3ξ/2) - σ_y(ε̄ᵖ_n + Δγ √(2ξ/3)), the yield condition in terms of
+    # the equivalent stress: far less curved in Δγ than ½ξ - ⅓σ_y² (Box 9.5), so it
+    # needs 2-3 iterations instead of 6-15.  Start: the exact root when E/(3(1-ν)) = 2G,
+    # with the two eigen-scalings replaced by their ξ-weighted mean c̄.
+    xi_t = A1 / 6.0 + 0.5 * A2 + 2.0 * A3
+    q_t = np.sqrt(1.5 * xi_t)
+    cbar = (A1 / 6.0 * c1 + (0.5 * A2 + 2.0 * A3) * 2.0 * G) / xi_t
+    dg = (q_t - sy) / (sy * cbar + 2.0 / 3.0 * K * q_t)
+    lo, hi = 0.0, -1.0                    # bracket: φ decreases in Δγ, φ(0) > 0
+    for it in range(60):
+        b1 = 1.0 + c1 * dg
+        b2 = 1.0 + 2.0 * G * dg
+        xi = A1 / (6.0 * b1 * b1) + (0.5 * A2 + 2.0 * A3) / (b2 * b2)
+        qe = np.sqrt(1.5 * xi)
+        r = np.sqrt(2.0 * xi / 3.0)
+        phi = qe - (sy + K * dg * r)
+        if phi > 0.0:
+            lo = dg
+        else:
+            hi = dg
+        if abs(phi) <= 1e-13 * sy:
+            break
+        dxi = -A1 * c1 / (3.0 * b1 * b1 * b1) - 2.0 * G * (A2 + 4.0 * A3) / (b2 * b2 * b2)
+        dphi = 0.75 * dxi / qe - K * (r + dg * dxi / (3.0 * r))
+        new = dg - phi / dphi
+        if hi < 0.0:
+            if not (new > lo) or not np.isfinite(new):
+                new = 2.0 * lo + 1e-12 / G
+        elif not (lo < new < hi):
+            new = 0.5 * (lo + hi)
+        if abs(new - dg) <= 1e-15 * abs(new):
+            dg = new
+            break
+        dg = new
+    a1 = 1.0 / (1.0 + c1 * dg)
+    a2 = 1.0 / (1.0 + 2.0 * G * dg)
+    s0 = 0.5 * (a1 + a2) * st0 + 0.5 * (a1 - a2) * st1
+    s1 = 0.5 * (a1 - a2) * st0 + 0.5 * (a1 + a2) * st1
+    s2 = a2 * st2
+    p0 = (2.0 * s0 - s1) / 3.0
+    p1 = (2.0 * s1 - s0) / 3.0
+    p2 = 2.0 * s2
+    xi = s0 * p0 + s1 * p1 + s2 * p2
+    e1 = 3.0 * E / (3.0 * (1.0 - nu) + E * dg)
+    e2 = 2.0 * G / (1.0 + 2.0 * G * dg)
+    e3 = G / (1.0 + 2.0 * G * dg)
+    X00 = 0.5 * (e1 + e2)
+    X01 = 0.5 * (e1 - e2)
+    n0 = X00 * p0 + X01 * p1
+    n1 = X01 * p0 + X00 * p1
+    n2 = e3 * p2
+    alpha = 1.0 / (p0 * n0 + p1 * n1 + p2 * n2 + 2.0 * xi * K / (3.0 - 2.0 * K * dg))
+    return (s0, s1, s2, dg, p0, p1, p2, xi,
+            X00 - alpha * n0 * n0, X00 - alpha * n1 * n1, X01 - alpha * n0 * n1,
+            -alpha * n0 * n2, -alpha * n1 * n2, e3 - alpha * n2 * n2)
+
+
 @njit(cache=True)
 def return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
     """One layer point. Writes sig (3), Cep (3,3), hist (7); returns Δγ (0 if elastic)."""
@@ -82,76 +150,24 @@ def return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
         hist[5] = st1
         hist[6] = st2
         return 0.0
-    G = 0.5 * E / (1.0 + nu)
-    c1 = E / (3.0 * (1.0 - nu))
-    # Newton on Φ̃(Δγ) = ½ξ(Δγ) - ⅓σ_y²(ε̄ᵖ(Δγ)), decreasing in Δγ; bracket [lo, hi]
-    lo, hi = 0.0, -1.0
-    dg = 0.0
-    scale = sy * sy
-    for it in range(100):
-        b1 = 1.0 + c1 * dg
-        b2 = 1.0 + 2.0 * G * dg
-        xi = A1 / (6.0 * b1 * b1) + (0.5 * A2 + 2.0 * A3) / (b2 * b2)
-        sxi = np.sqrt(xi)
-        ep = ep_n + dg * np.sqrt(2.0 * xi / 3.0)
-        syk = sy0 + K * ep
-        phi = 0.5 * xi - syk * syk / 3.0
-        if phi > 0.0:
-            lo = dg
-        else:
-            hi = dg
-        if abs(phi) <= 1e-13 * scale:
-            break
-        dxi = -A1 * c1 / (3.0 * b1 ** 3) - 2.0 * G * (A2 + 4.0 * A3) / (b2 ** 3)
-        Hbar = 2.0 * syk * K * np.sqrt(2.0 / 3.0) * (sxi + dg * dxi / (2.0 * sxi))
-        dphi = 0.5 * dxi - Hbar / 3.0
-        new = dg - phi / dphi
-        if hi < 0.0:
-            # no upper bound yet: Newton from the convex side overshoots at most to the
-            # root's right; guard against a non-positive or non-finite step
-            if not (new > lo) or not np.isfinite(new):
-                new = 2.0 * lo + 1e-12 / G
-        elif not (lo < new < hi):
-            new = 0.5 * (lo + hi)
-        if abs(new - dg) <= 1e-15 * abs(new):
-            dg = new
-            break
-        dg = new
-    b1 = 1.0 + c1 * dg
-    b2 = 1.0 + 2.0 * G * dg
-    a1 = 1.0 / b1
-    a2 = 1.0 / b2
-    sig[0] = 0.5 * (a1 + a2) * st0 + 0.5 * (a1 - a2) * st1
-    sig[1] = 0.5 * (a1 - a2) * st0 + 0.5 * (a1 + a2) * st1
-    sig[2] = a2 * st2
-    Ps = np.empty(3)
-    _P_times(sig, Ps)
-    xi = sig[0] * Ps[0] + sig[1] * Ps[1] + sig[2] * Ps[2]
-    for k in range(3):
-        hist[k] = hist_n[k] + dg * Ps[k]
+    (s0, s1, s2, dg, p0, p1, p2, xi, c00, c11, c01, c02, c12, c22) = _exact_plastic(st0, st1, st2, ep_n, E, nu,
+                                                                                   sy0, K)
+    sig[0] = s0
+    sig[1] = s1
+    sig[2] = s2
+    hist[0] = hist_n[0] + dg * p0
+    hist[1] = hist_n[1] + dg * p1
+    hist[2] = hist_n[2] + dg * p2
     hist[3] = ep_n + dg * np.sqrt(2.0 * xi / 3.0)
-    hist[4] = sig[0]
-    hist[5] = sig[1]
-    hist[6] = sig[2]
-    # consistent tangent (Eqs. 76-84): Ξ = [C⁻¹ + Δγ P]⁻¹, n = ΞPσ
-    e1 = 3.0 * E / (3.0 * (1.0 - nu) + E * dg)
-    e2 = 2.0 * G / (1.0 + 2.0 * G * dg)
-    e3 = G / (1.0 + 2.0 * G * dg)
-    X00 = 0.5 * (e1 + e2)
-    X01 = 0.5 * (e1 - e2)
-    n0 = X00 * Ps[0] + X01 * Ps[1]
-    n1 = X01 * Ps[0] + X00 * Ps[1]
-    n2 = e3 * Ps[2]
-    alpha = 1.0 / (Ps[0] * n0 + Ps[1] * n1 + Ps[2] * n2 + 2.0 * xi * K / (3.0 - 2.0 * K * dg))
-    nn = (n0, n1, n2)
-    for i in range(3):
-        for j in range(3):
-            Cep[i, j] = -alpha * nn[i] * nn[j]
-    Cep[0, 0] += X00
-    Cep[1, 1] += X00
-    Cep[0, 1] += X01
-    Cep[1, 0] += X01
-    Cep[2, 2] += e3
+    hist[4] = s0
+    hist[5] = s1
+    hist[6] = s2
+    Cep[0, 0] = c00
+    Cep[1, 1] = c11
+    Cep[0, 1] = Cep[1, 0] = c01
+    Cep[0, 2] = Cep[2, 0] = c02
+    Cep[1, 2] = Cep[2, 1] = c12
+    Cep[2, 2] = c22
     return dg
 
 
@@ -252,45 +268,105 @@ def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
 
 
 @njit(cache=True)
-def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, hist):
+def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, hist, want_moduli=True):
     """Through-thickness integration per (element, gp) at the resultant level.
 
     eps (ne, ngp, 6) = (ε_m, χ); layer k at height z[k] with weight wz[k] (Gauss-Legendre
-    on [-h/2, h/2]) has ε = ε_m + z χ.  Writes stress (ne, ngp, 6) = (N, M) and moduli
-    (ne, ngp, 6, 6) = [[A, B], [B, D]] with A = Σ w C_ep, B = Σ w z C_ep, D = Σ w z² C_ep,
-    and the trial history hist (ne, ngp, nl, 7) from the committed hist_n.
+    on [-h/2, h/2]) has ε = ε_m + z χ.  Writes stress (ne, ngp, 6) = (N, M), the trial
+    history hist (ne, ngp, nl, 7) from the committed hist_n, and if want_moduli the
+    section moduli (ne, ngp, 6, 6) = [[A, B], [B, D]], A = Σ w C_ep, B = Σ w z C_ep,
+    D = Σ w z² C_ep.  Elastic layers only add their weights (C times Σw, Σwz, Σwz²), so
+    a mostly elastic section costs little more than the resultant path; the exact
+    return is allocation-free (_exact_plastic).
     """
     ne, ngp = eps.shape[0], eps.shape[1]
     nl = z.shape[0]
+    f = E / (1.0 - nu * nu)
+    C00 = f
+    C01 = f * nu
+    C22 = f * 0.5 * (1.0 - nu)
     e = np.empty(3)
-    s = np.empty(3)
+    sv = np.empty(3)
     Cep = np.empty((3, 3))
     for el in range(ne):
         for g in range(ngp):
-            for i in range(6):
-                stress[el, g, i] = 0.0
-                for j in range(6):
-                    moduli[el, g, i, j] = 0.0
+            N0 = N1 = N2 = M0 = M1 = M2 = 0.0
+            w0 = w1 = w2 = 0.0             # Σw, Σwz, Σwz² of the elastic layers
+            if want_moduli:
+                for i in range(6):
+                    for j in range(6):
+                        moduli[el, g, i, j] = 0.0
             for k in range(nl):
                 zk = z[k]
-                for i in range(3):
-                    e[i] = eps[el, g, i] + zk * eps[el, g, 3 + i]
-                if method == EXACT:
-                    return_map_exact(e, hist_n[el, g, k], E, nu, sy0, K, s, Cep, hist[el, g, k])
-                else:
-                    return_map_gerstmayr(e, hist_n[el, g, k], E, nu, sy0, K, s, Cep, hist[el, g, k])
+                h_n = hist_n[el, g, k]
+                h = hist[el, g, k]
+                ee0 = eps[el, g, 0] + zk * eps[el, g, 3] - h_n[0]
+                ee1 = eps[el, g, 1] + zk * eps[el, g, 4] - h_n[1]
+                ee2 = eps[el, g, 2] + zk * eps[el, g, 5] - h_n[2]
+                st0 = C00 * ee0 + C01 * ee1
+                st1 = C01 * ee0 + C00 * ee1
+                st2 = C22 * ee2
+                sy = sy0 + K * h_n[3]
+                xi_t = (st0 + st1) ** 2 / 6.0 + 0.5 * (st1 - st0) ** 2 + 2.0 * st2 * st2
                 w = wz[k]
                 wzk = w * zk
-                wzz = wzk * zk
-                for i in range(3):
-                    stress[el, g, i] += w * s[i]
-                    stress[el, g, 3 + i] += wzk * s[i]
-                    for j in range(3):
-                        c = Cep[i, j]
-                        moduli[el, g, i, j] += w * c
-                        moduli[el, g, i, 3 + j] += wzk * c
-                        moduli[el, g, 3 + i, j] += wzk * c
-                        moduli[el, g, 3 + i, 3 + j] += wzz * c
+                elastic = 0.5 * xi_t - sy * sy / 3.0 <= 1e-10 * sy * sy
+                if elastic:
+                    s0, s1, s2 = st0, st1, st2
+                    for i in range(4):
+                        h[i] = h_n[i]
+                    w0 += w
+                    w1 += wzk
+                    w2 += wzk * zk
+                elif method == EXACT:
+                    (s0, s1, s2, dg, p0, p1, p2, xi, c00, c11, c01, c02, c12, c22) = _exact_plastic(
+                        st0, st1, st2, h_n[3], E, nu, sy0, K)
+                    h[0] = h_n[0] + dg * p0
+                    h[1] = h_n[1] + dg * p1
+                    h[2] = h_n[2] + dg * p2
+                    h[3] = h_n[3] + dg * np.sqrt(2.0 * xi / 3.0)
+                    if want_moduli:
+                        Cep[0, 0] = c00
+                        Cep[1, 1] = c11
+                        Cep[0, 1] = Cep[1, 0] = c01
+                        Cep[0, 2] = Cep[2, 0] = c02
+                        Cep[1, 2] = Cep[2, 1] = c12
+                        Cep[2, 2] = c22
+                else:
+                    for i in range(3):
+                        e[i] = eps[el, g, i] + zk * eps[el, g, 3 + i]
+                    return_map_gerstmayr(e, h_n, E, nu, sy0, K, sv, Cep, h)
+                    s0, s1, s2 = sv[0], sv[1], sv[2]
+                h[4] = s0
+                h[5] = s1
+                h[6] = s2
+                N0 += w * s0
+                N1 += w * s1
+                N2 += w * s2
+                M0 += wzk * s0
+                M1 += wzk * s1
+                M2 += wzk * s2
+                if want_moduli and not elastic:
+                    wzz = wzk * zk
+                    for i in range(3):
+                        for j in range(3):
+                            c = Cep[i, j]
+                            moduli[el, g, i, j] += w * c
+                            moduli[el, g, i, 3 + j] += wzk * c
+                            moduli[el, g, 3 + i, j] += wzk * c
+                            moduli[el, g, 3 + i, 3 + j] += wzz * c
+            stress[el, g, 0] = N0
+            stress[el, g, 1] = N1
+            stress[el, g, 2] = N2
+            stress[el, g, 3] = M0
+            stress[el, g, 4] = M1
+            stress[el, g, 5] = M2
+            if want_moduli:
+                for (i, j, c) in ((0, 0, C00), (0, 1, C01), (1, 0, C01), (1, 1, C00), (2, 2, C22)):
+                    moduli[el, g, i, j] += w0 * c
+                    moduli[el, g, i, 3 + j] += w1 * c
+                    moduli[el, g, 3 + i, j] += w1 * c
+                    moduli[el, g, 3 + i, 3 + j] += w2 * c
 
 
 @njit(cache=True)

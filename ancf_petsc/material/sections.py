@@ -26,7 +26,7 @@ class ElasticSection:
         from ..elements.shell_kernels import elastic_section
         self._kernel = elastic_section
 
-    def update(self, eps, stress):
+    def update(self, eps, stress, want_moduli=True):
         self._kernel(eps, self.moduli, stress)
 
     def commit(self):
@@ -57,9 +57,9 @@ class LayeredSection:
         self.committed = np.zeros(shape + (points, j2.HISTORY_SIZE))
         self.trial = np.zeros_like(self.committed)
 
-    def update(self, eps, stress):
+    def update(self, eps, stress, want_moduli=True):
         j2.layered_section(eps, self.committed, self.z, self.wz, self.E, self.nu, self.sy0, self.K, self.method,
-                           stress, self.moduli, self.trial)
+                           stress, self.moduli, self.trial, want_moduli)
 
     def commit(self):
         self.committed[...] = self.trial
