@@ -33,7 +33,7 @@ def plot_histories(args):
         ax.plot(ref[:, cx], ref[:, cy], "k+", label="reference")
     ax.set_xlabel(f"{args.x} x {args.xscale:g}" if args.xscale != 1 else args.x)
     ax.set_ylabel(f"{args.y} x {args.yscale:g}" if args.yscale != 1 else args.y)
-    ax.set_title(args.title)
+    ax.set_title(args.title, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
