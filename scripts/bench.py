@@ -141,36 +141,30 @@ def _bent_strip_state(model, curvature):
     return X.ravel()
 
 
-def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repeats=7):
+def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repeats=9):
     """Median seconds of one Newton iteration's assembly (residual + Jacobian into PETSc)
-    on the §5.1 strip bent to 5x the yield strain at the surface."""
+    on the §5.1 strip bent to 5x the yield strain at the surface.  The configurations
+    are timed in interleaved rounds so that a change of machine load hits all alike."""
     import petsc4py
     petsc4py.init([])
     from petsc4py import PETSc
     from ancf_petsc.assembly.assembler import Assembler
     from ancf_petsc.runner import prepare
-    rows = []
+    configs = []
     for tp in points_list:
-        sets = [f"body.strip.thickness_points={tp}", f"body.strip.divisions=[{divisions[0]},{divisions[1]}]"]
-        if tp == 0:
-            sets += ['material.steel.model="elastic"']
-            raw_fix = ["material.steel.yield_stress", "material.steel.hardening", "material.steel.return_mapping"]
         scene_file = ROOT / "runs" / "li2021_5_1_strip_plastic.toml"
-        if tp == 0:
-            text = scene_file.read_text()
-            for key in ("yield_stress", "hardening", "return_mapping"):
-                text = "\n".join(l for l in text.splitlines() if not l.startswith(key))
-            tmp = Path(tempfile.mkdtemp()) / "elastic.toml"
-            tmp.write_text(text.replace('model = "j2"', 'model = "elastic"'))
-            scene_file, sets = tmp, sets[:2]
+        sets = [f"body.strip.thickness_points={tp}", f"body.strip.divisions=[{divisions[0]},{divisions[1]}]"]
+        if tp == 0:     # the same strip with an elastic material on the resultant path
+            text = "\n".join(l for l in scene_file.read_text().splitlines()
+                             if not l.startswith(("yield_stress", "hardening", "return_mapping")))
+            scene_file = Path(tempfile.mkdtemp()) / "elastic.toml"
+            scene_file.write_text(text.replace('model = "j2"', 'model = "elastic"'))
         scene, model = prepare(scene_file, sets)
         asm = Assembler(model, PETSc.COMM_SELF)
-        x = asm.X0.copy()
-        bent = _bent_strip_state(model, 0.2)            # surface strain 0.2 * 0.05 = 5 x yield (0.002)
-        f = x.duplicate()
-        ts = []
-        rng = np.random.default_rng(0)
-        for k in range(repeats + 1):
+        configs.append((tp, model, asm, asm.X0.copy(), asm.X0.duplicate(), _bent_strip_state(model, 0.2), []))
+    rng = np.random.default_rng(0)
+    for k in range(repeats + 1):
+        for tp, model, asm, x, f, bent, ts in configs:
             # a new state each time, as in Newton: residual then Jacobian at that state
             x.setArray(bent + 1e-9 * rng.standard_normal(bent.size))
             t = time.perf_counter()
@@ -178,9 +172,11 @@ def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repe
             asm.jacobian(x, asm.J, 1.0)
             if k:
                 ts.append(time.perf_counter() - t)
-        plastic = asm.max_plastic_strain({"strip"}) if tp else 0.0
+    rows = []
+    for tp, model, asm, x, f, bent, ts in configs:
+        plastic = 0.0
         if tp:
-            asm.commit(x)
+            asm.commit(x)           # surface strain 0.2 * 0.05 = 5 x yield (0.002)
             plastic = asm.max_plastic_strain({"strip"})
         rows.append((tp, len(model.blocks[0].dofs), statistics.median(ts), plastic))
     return rows
@@ -209,7 +205,7 @@ def strip_time_vs_error(meshes=((10, 1), (20, 1), (30, 1), (40, 2), (60, 2)), po
 def plasticity(args):
     lines = ["## Layered plasticity benchmark (`scripts/bench plasticity`)", "",
              "Assembly of one Newton iteration (residual + Jacobian into PETSc, one rank) on the §5.1 strip, "
-             "120x12 elements, bent to 5x the yield strain at the surface (median of 7):", "",
+             "120x12 elements, bent to 5x the yield strain at the surface (median of 9, interleaved):", "",
              "| thickness_points | elements | assembly [s] | ratio to elastic resultants | max eps_p |",
              "|---|---|---|---|---|"]
     rows = layered_assembly_cost()

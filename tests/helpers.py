@@ -48,3 +48,13 @@ def rigidly_moved(X0, R, t):
     X = X @ R.T
     X[:, 0, :] += t
     return X.ravel()
+
+
+def central_difference_jacobian(force, q, h):
+    """Columns (force(q + h e_j) - force(q - h e_j)) / 2h."""
+    K = np.empty((q.size, q.size))
+    for j in range(q.size):
+        dq = np.zeros(q.size)
+        dq[j] = h
+        K[:, j] = (force(q + dq) - force(q - dq)) / (2 * h)
+    return K

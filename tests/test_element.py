@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from helpers import assembled_force, assembled_tangent, rigidly_moved, rotation, serial_block, shell_scene
+from helpers import (assembled_force, assembled_tangent, central_difference_jacobian, rigidly_moved, rotation,
+                     serial_block, shell_scene)
 
 BODIES = {
     "flat": {"surface": "rectangle", "lengths": [2.0, 1.0], "divisions": [2, 2]},
@@ -46,12 +47,7 @@ def test_analytic_jacobian_against_central_differences(name):
     model, lb = serial_block(shell_scene(BODIES[name]))
     q = deformed_state(model, 0.05, 5)
     K = assembled_tangent(lb, q, model.ndofs)
-    h = 1e-6
-    Kfd = np.empty_like(K)
-    for j in range(q.size):
-        dq = np.zeros(q.size)
-        dq[j] = h
-        Kfd[:, j] = (assembled_force(lb, q + dq, model.ndofs) - assembled_force(lb, q - dq, model.ndofs)) / (2 * h)
+    Kfd = central_difference_jacobian(lambda x: assembled_force(lb, x, model.ndofs), q, 1e-6)
     # central differences: truncation ~h^2 and round-off ~eps|F|/h ~ 1e-10 relative to |K|
     assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()
     assert np.abs(K - K.T).max() < 1e-12 * np.abs(K).max()

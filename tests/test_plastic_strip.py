@@ -7,7 +7,7 @@ petsc4py.init([])
 from petsc4py import PETSc  # noqa: E402
 
 from conftest import RUNS, read_history, reference_table, run_cli  # noqa: E402
-from helpers import assembled_force, assembled_tangent, serial_block  # noqa: E402
+from helpers import assembled_force, assembled_tangent, central_difference_jacobian, serial_block  # noqa: E402
 from ancf_petsc.io.scene import validate  # noqa: E402
 
 J2 = {"model": "j2", "E": 1.2e7, "nu": 0.3, "yield_stress": 2.4e4, "hardening": 1.2e4}
@@ -30,12 +30,7 @@ def test_element_jacobian_with_active_plasticity(method, surface):
     plastic = (lb.section.trial[..., 3] > lb.section.committed[..., 3]).mean()
     assert 0.2 < plastic < 1.0                      # yielding and elastic points both present
     K = assembled_tangent(lb, q, model.ndofs)
-    h = 1e-7
-    Kfd = np.empty_like(K)
-    for j in range(model.ndofs):
-        dq = np.zeros(model.ndofs)
-        dq[j] = h
-        Kfd[:, j] = (assembled_force(lb, q + dq, model.ndofs) - assembled_force(lb, q - dq, model.ndofs)) / (2 * h)
+    Kfd = central_difference_jacobian(lambda x: assembled_force(lb, x, model.ndofs), q, 1e-7)
     # consistent tangent: central differences agree to ~1e-8 relative (none of the 270
     # layer points sits within h of the yield surface in this state)
     assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()

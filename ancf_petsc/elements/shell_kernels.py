@@ -158,6 +158,42 @@ def strains(q, dofs, tables, scale, ref_gb, W, out):
                 out[e, g, 3 + i] = ch
 
 
+@njit(cache=True, inline="always")
+def _contravariant_resultants(stress, W, e, g):
+    """Ñ_k = Σ_i N_i W[i,k], M̃_k = Σ_i M_i W[i,k]: resultants on the curvilinear triples."""
+    Nt0 = Nt1 = Nt2 = Mt0 = Mt1 = Mt2 = 0.0
+    for i in range(3):
+        Nt0 += stress[e, g, i] * W[e, g, i, 0]
+        Nt1 += stress[e, g, i] * W[e, g, i, 1]
+        Nt2 += stress[e, g, i] * W[e, g, i, 2]
+        Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
+        Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
+        Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+    return Nt0, Nt1, Nt2, Mt0, Mt1, Mt2
+
+
+@njit(cache=True, inline="always")
+def _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, w, Fe, e, rho, h, c1, c2, st):
+    """Fe[e] += w (B_mᵀN + B_bᵀM) at one Gauss point; leaves h̃ = (I - nnᵀ)ρ/|a3| in h and
+    s̃_t = Σ_k M̃_k S_t,kk in st (the bending tangent needs both)."""
+    # ρ = Σ_k M̃_k r_kk
+    for l in range(3):
+        rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
+    rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+    for l in range(3):
+        h[l] = (rho[l] - rn * n[l]) / na
+    _cross(R[2], h, c1)  # r_η × h̃
+    _cross(h, R[1], c2)  # h̃ × r_ξ
+    for t in range(12):
+        sx = S[1, t]
+        sy = S[2, t]
+        st[t] = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
+        for l in range(3):
+            fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
+            fb = st[t] * n[l] + sx * c1[l] + sy * c2[l]
+            Fe[e, 3 * t + l] += w * (fm - fb)
+
+
 @njit(cache=True)
 def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
     """Element internal forces Fe (ne, 36) from resultants stress (ne, ngp, 6) = (N, M).
@@ -175,6 +211,7 @@ def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
     h = np.empty(3)
     c1 = np.empty(3)
     c2 = np.empty(3)
+    st = np.empty(12)
     for e in range(ne):
         _gather(q, dofs, e, X)
         for j in range(36):
@@ -183,36 +220,8 @@ def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
             _shape_at(tables, scale, e, g, S)
             _derivs(S, X, R)
             na = _metric_curvature(R, n, gb)
-            w = dA[e, g]
-            Nt0 = 0.0
-            Nt1 = 0.0
-            Nt2 = 0.0
-            Mt0 = 0.0
-            Mt1 = 0.0
-            Mt2 = 0.0
-            for i in range(3):
-                Nt0 += stress[e, g, i] * W[e, g, i, 0]
-                Nt1 += stress[e, g, i] * W[e, g, i, 1]
-                Nt2 += stress[e, g, i] * W[e, g, i, 2]
-                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
-                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
-                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
-            # ρ = Σ_k M̃_k r_kk, h̃ = (I - nnᵀ)ρ/|a3|
-            for l in range(3):
-                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
-            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
-            for l in range(3):
-                h[l] = (rho[l] - rn * n[l]) / na
-            _cross(R[2], h, c1)  # r_η × h̃
-            _cross(h, R[1], c2)  # h̃ × r_ξ
-            for t in range(12):
-                sx = S[1, t]
-                sy = S[2, t]
-                st = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
-                for l in range(3):
-                    fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
-                    fb = st * n[l] + sx * c1[l] + sy * c2[l]
-                    Fe[e, 3 * t + l] += w * (fm - fb)
+            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
+            _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, dA[e, g], Fe, e, rho, h, c1, c2, st)
 
 
 @njit(cache=True)
@@ -260,39 +269,12 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
             _derivs(S, X, R)
             na = _metric_curvature(R, n, gb)
             w = dA[e, g]
-            Nt0 = 0.0
-            Nt1 = 0.0
-            Nt2 = 0.0
-            Mt0 = 0.0
-            Mt1 = 0.0
-            Mt2 = 0.0
-            for i in range(3):
-                Nt0 += stress[e, g, i] * W[e, g, i, 0]
-                Nt1 += stress[e, g, i] * W[e, g, i, 1]
-                Nt2 += stress[e, g, i] * W[e, g, i, 2]
-                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
-                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
-                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
             for a in range(3):
                 for b in range(3):
                     P[a, b] = -n[a] * n[b]
                 P[a, a] += 1.0
-            # --- force (as in internal_force) ---
-            for l in range(3):
-                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
-            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
-            for l in range(3):
-                h[l] = (rho[l] - rn * n[l]) / na
-            _cross(R[2], h, c1)
-            _cross(h, R[1], c2)
-            for t in range(12):
-                st[t] = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
-                sx = S[1, t]
-                sy = S[2, t]
-                for l in range(3):
-                    fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
-                    fb = st[t] * n[l] + sx * c1[l] + sy * c2[l]
-                    Fe[e, 3 * t + l] += w * (fm - fb)
+            _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, w, Fe, e, rho, h, c1, c2, st)
             # --- strain-displacement matrix B (6, 36) ---
             # h_i = P ρ_i/|a3| with ρ_i = Σ_k W[i,k] r_kk
             for i in range(3):
@@ -362,11 +344,10 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                 for a in range(3):
                     for b in range(3):
                         Nd[t, a, b] = (P[a, 0] * A[t, 0, b] + P[a, 1] * A[t, 1, b] + P[a, 2] * A[t, 2, b]) / na
+            # h̃ is still in h; ρ is overwritten by the B loop above: rebuild it
             for l in range(3):
                 rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
             rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
-            for l in range(3):
-                h[l] = (rho[l] - rn * n[l]) / na
             inv2 = 1.0 / (na * na)
             for a in range(3):
                 for b in range(3):

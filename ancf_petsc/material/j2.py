@@ -51,6 +51,16 @@ def _matvec(A, x, out):
 
 
 @njit(cache=True, inline="always")
+def _fill_symmetric(C, c00, c11, c01, c02, c12, c22):
+    C[0, 0] = c00
+    C[1, 1] = c11
+    C[0, 1] = C[1, 0] = c01
+    C[0, 2] = C[2, 0] = c02
+    C[1, 2] = C[2, 1] = c12
+    C[2, 2] = c22
+
+
+@njit(cache=True, inline="always")
 def _exact_plastic(st0, st1, st2, ep_n, E, nu, sy0, K):
     """Allocation-free closed-form return from a trial stress outside the yield surface
     (the plastic branch of return_map_exact, same equations).  Returns the stress,
@@ -162,12 +172,7 @@ def return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
     hist[4] = s0
     hist[5] = s1
     hist[6] = s2
-    Cep[0, 0] = c00
-    Cep[1, 1] = c11
-    Cep[0, 1] = Cep[1, 0] = c01
-    Cep[0, 2] = Cep[2, 0] = c02
-    Cep[1, 2] = Cep[2, 1] = c12
-    Cep[2, 2] = c22
+    _fill_symmetric(Cep, c00, c11, c01, c02, c12, c22)
     return dg
 
 
@@ -326,12 +331,7 @@ def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, h
                     h[2] = h_n[2] + dg * p2
                     h[3] = h_n[3] + dg * np.sqrt(2.0 * xi / 3.0)
                     if want_moduli:
-                        Cep[0, 0] = c00
-                        Cep[1, 1] = c11
-                        Cep[0, 1] = Cep[1, 0] = c01
-                        Cep[0, 2] = Cep[2, 0] = c02
-                        Cep[1, 2] = Cep[2, 1] = c12
-                        Cep[2, 2] = c22
+                        _fill_symmetric(Cep, c00, c11, c01, c02, c12, c22)
                 else:
                     for i in range(3):
                         e[i] = eps[el, g, i] + zk * eps[el, g, 3 + i]
