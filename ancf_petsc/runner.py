@@ -12,6 +12,8 @@ from .io.scene import load_scene
 from .model import build_model
 from .probes import Probes
 from .solvers import options
+from .solvers.arclength import ArcLengthFailure, run_arclength
+from .solvers.newtonal import run_newtonal
 from .solvers.static import StepFailure, run_static
 
 
@@ -45,8 +47,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     scene, model = prepare(scene_file, overrides)
     analysis = scene["analysis"]
     options.insert_defaults(scene["petsc"])
-    options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
-    options.insert_solver_defaults()
+    if analysis["type"] == "static":
+        options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
+    options.insert_solver_defaults(snes=analysis["type"] == "static" or analysis.get("driver") == "petsc")
     out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
     asm = Assembler(model, comm)
     probes = Probes(scene, model, asm)
@@ -71,11 +74,42 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         log(f"step {res.step:4d}  load factor {res.load_factor:.5f}  iterations {res.iterations:2d}  "
             + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
 
+    def on_increment(inc, x):
+        state["iterations"] += inc.iterations
+        state["steps"] = inc.step
+        vals = probes.values(x, inc.load_factor)
+        output.history_row([inc.step, inc.arc, inc.load_factor, inc.iterations, *vals])
+        if inc.step % scene["output"]["every"] == 0:
+            output.fields(x, inc.arc, inc.load_factor)
+        log(f"increment {inc.step:4d}  load factor {inc.load_factor:.5f}  arc {inc.arc:.4g}  iterations "
+            f"{inc.iterations:2d}  " + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
+        stop = analysis["stop"]
+        value = inc.load_factor if stop["probe"] == "load_factor" else vals[probes.names.index(stop["probe"])]
+        done = value >= stop["above"] if "above" in stop else value <= stop["below"]
+        if done and inc.step % scene["output"]["every"] != 0:
+            output.fields(x, inc.arc, inc.load_factor)
+        return done
+
     converged, reason = True, "reached the end of the analysis"
     stage_solve.push()
     try:
-        run_static(analysis, asm, on_step, log=log)
-    except StepFailure as err:
+        if analysis["type"] == "static":
+            run_static(analysis, asm, on_step, log=log)
+        elif analysis["driver"] == "crisfield":
+            _, _, stopped = run_arclength(analysis, asm, on_increment, log=log)
+            if not stopped:
+                converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
+                                           f"the stop criterion {analysis['stop']}"
+            else:
+                reason = f"reached the stop criterion {analysis['stop']}"
+        else:
+            _, _, stopped = run_newtonal(analysis, asm, on_increment, log=log)
+            if not stopped:
+                converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
+                                           f"the stop criterion {analysis['stop']}"
+            else:
+                reason = f"reached the stop criterion {analysis['stop']}"
+    except (StepFailure, ArcLengthFailure) as err:
         converged, reason = False, str(err)
     finally:
         stage_solve.pop()

@@ -198,6 +198,40 @@ class Assembler:
         J.assemble()
         self.event_assembly.end()
 
+    def load_vector(self, x, v):
+        """v = -∂R/∂λ at x: the external load at λ = 1 (edge moments at x) on free rows,
+        s ū on prescribed rows (the tangent load of the arc-length method)."""
+        self.event_assembly.begin()
+        q = self.localize(x)
+        self.vec_values[:] = 0.0
+        for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
+            fe, _ = em.evaluate(q, tangent=False)
+            self.vec_values[sl] = fe.ravel()
+        self.f_local.setArray(np.bincount(self._vec_local_index, weights=self.vec_values,
+                                          minlength=len(self.needed)))
+        v.zeroEntries()
+        self.scatter.scatter(self.f_local, v, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
+        v.axpy(1.0, self.force_ref)
+        va = v.getArray()
+        va[self.con_local] = self.con_scale * self.con_disp
+        del va
+        self.event_assembly.end()
+
+    def arclength_metric(self):
+        """Diagonal weights of the arc-length norm: 1 on position coordinates, a² on r_u and
+        b² on r_v (a, b the parameter sizes of the body's elements), so every term is a
+        squared length (slope times element size); the load factor does not enter
+        (cylindrical constraint)."""
+        w = np.ones(self.model.ndofs).reshape(-1, DOFS_PER_NODE)
+        for mesh in self.model.meshes.values():
+            a, b = mesh.element_size
+            nodes = slice(mesh.node_offset, mesh.node_offset + mesh.num_nodes)
+            w[nodes, 3:6] = a * a
+            w[nodes, 6:9] = b * b
+        m = self.x.duplicate()
+        m.setArray(w.ravel()[self.owned[0]:self.owned[1]])
+        return m
+
     # ------------------------------------------------------------------ quantities
     def owned_nodes_of(self, nodes):
         """(local row offsets of the owned nodes among `nodes`)."""

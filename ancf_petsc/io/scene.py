@@ -97,12 +97,14 @@ MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "re
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
-ANALYSIS_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks",
-                 "predictor", "arc_length", "initial_load_factor", "max_steps", "stop", "dt", "t_end",
-                 "rho_inf", "integrator"}
+STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks", "predictor"}
+ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "stop", "tolerance", "max_iterations",
+                  "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization"}
+DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations"}
+ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction") for c in "xyz"} | {"load_factor"}
                     | {"energy_strain", "eps_p_max"})
-IMPLEMENTED_ANALYSES = ("static",)
+IMPLEMENTED_ANALYSES = ("static", "arclength")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
 
@@ -204,11 +206,52 @@ def _validate_material(ctx, key, m):
     return out
 
 
-def _validate_analysis(ctx, a):
+def _validate_arclength(ctx, a, probes):
+    out = {"type": "arclength",
+           "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
+           "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 20), lo=1, integer=True),
+           "max_steps": _num(ctx, "analysis.max_steps", a.get("max_steps", 500), lo=1, integer=True),
+           "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 10), lo=0, integer=True),
+           "desired_iterations": _num(ctx, "analysis.desired_iterations", a.get("desired_iterations", 5), lo=1,
+                                      integer=True),
+           "driver": _str(ctx, "analysis.driver", a.get("driver", "crisfield"), ("crisfield", "petsc")),
+           "reuse_factorization": a.get("reuse_factorization", True)}
+    if not isinstance(out["reuse_factorization"], bool):
+        ctx.fail("analysis.reuse_factorization", "must be true or false")
+    if ("arc_length" in a) == ("initial_load_factor" in a):
+        ctx.fail("analysis.arc_length", "give exactly one of arc_length and initial_load_factor")
+    if "arc_length" in a:
+        out["arc_length"] = _num(ctx, "analysis.arc_length", a["arc_length"], lo=0.0, lo_open=True)
+    else:
+        out["initial_load_factor"] = _num(ctx, "analysis.initial_load_factor", a["initial_load_factor"])
+        if out["initial_load_factor"] == 0.0:
+            ctx.fail("analysis.initial_load_factor", "must not be 0")
+    if "max_arc_length" in a:
+        out["max_arc_length"] = _num(ctx, "analysis.max_arc_length", a["max_arc_length"], lo=0.0, lo_open=True)
+    stop = a.get("stop", {"probe": "load_factor", "above": 1.0})
+    _table(ctx, "analysis.stop", stop, {"probe", "above", "below"})
+    name = _str(ctx, "analysis.stop.probe", stop.get("probe"))
+    if name != "load_factor" and name not in probes:
+        ctx.fail("analysis.stop.probe", f"no [[probe]] named {name!r} (probes: {', '.join(probes) or 'none'}; "
+                                        "load_factor is always one)")
+    if ("above" in stop) == ("below" in stop):
+        ctx.fail("analysis.stop", "give exactly one of above and below")
+    side = "above" if "above" in stop else "below"
+    out["stop"] = {"probe": name, side: _num(ctx, f"analysis.stop.{side}", stop[side])}
+    return out
+
+
+def _validate_analysis(ctx, a, probes=()):
     _table(ctx, "analysis", a, ANALYSIS_KEYS)
     atype = _str(ctx, "analysis.type", a.get("type", "static"), ("static", "arclength", "dynamic"))
     if atype not in IMPLEMENTED_ANALYSES:
         ctx.fail("analysis.type", f"{atype!r} is not available in this version")
+    allowed = {"static": STATIC_KEYS, "arclength": ARCLENGTH_KEYS}[atype]
+    for k in a:
+        if k not in allowed:
+            ctx.fail(f"analysis.{k}", f"not a key of analysis.type = {atype!r}")
+    if atype == "arclength":
+        return _validate_arclength(ctx, a, probes)
     out = {"type": atype,
            "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
            "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
@@ -217,9 +260,6 @@ def _validate_analysis(ctx, a):
                                  lo_open=True),
            "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 12), lo=0, integer=True),
            "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "secant"), ("secant", "none"))}
-    for k in ("arc_length", "initial_load_factor", "max_steps", "stop", "dt", "t_end", "rho_inf", "integrator"):
-        if k in a:
-            ctx.fail(f"analysis.{k}", f"not a key of analysis.type = {atype!r}")
     return out
 
 
@@ -276,7 +316,6 @@ def validate(raw, file="scene"):
                               "value": _vec(ctx, f"{k}.value", ld.get("value"), 3)})
     if raw.get("joint"):
         ctx.fail("joint", "joints are not available in this version (dynamics issue)")
-    scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}))
     petsc = _table(ctx, "petsc", raw.get("petsc", {}), set(raw.get("petsc", {})))
     for k, v in petsc.items():
         if k.startswith("-") or not isinstance(v, (str, int, float, bool)):
@@ -295,6 +334,7 @@ def validate(raw, file="scene"):
             ctx.fail(f"{k}.quantity", f"unknown quantity {q!r} (one of {', '.join(sorted(PROBE_QUANTITIES))})")
         at = _strlist(ctx, f"{k}.at", p.get("at", [f"{n}:all" for n in names]))
         scene["probe"].append({"name": name, "at": at, "quantity": q})
+    scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}), [p["name"] for p in scene["probe"]])
     out = _table(ctx, "output", raw.get("output", {}), {"every"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
     return scene

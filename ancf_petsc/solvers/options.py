@@ -7,9 +7,8 @@ default value is only inserted where the database has no entry.
 from petsc4py import PETSc
 
 # direct LU through MUMPS on any number of ranks (DESIGN.md §4)
-DEFAULTS = {
-    "ksp_type": "preonly",
-    "pc_type": "lu",
+LINEAR_DEFAULTS = {"ksp_type": "preonly", "pc_type": "lu"}
+SNES_DEFAULTS = {
     "snes_linesearch_type": "basic",
     # a large first residual of a big load step is normal; cut-back handles real divergence
     "snes_divergence_tolerance": "unlimited",
@@ -33,9 +32,12 @@ def insert_defaults(values, prefix=""):
             opts.setValue(full, _text(value))
 
 
-def insert_solver_defaults():
-    """Our defaults; MUMPS only where the preconditioner in force is a factorisation."""
-    insert_defaults(DEFAULTS)
+def insert_solver_defaults(snes=True):
+    """Our defaults (SNES ones only for solvers that use SNES: PETSc reports options that
+    nothing read); MUMPS only where the preconditioner in force is a factorisation."""
+    insert_defaults(LINEAR_DEFAULTS)
+    if snes:
+        insert_defaults(SNES_DEFAULTS)
     if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
         insert_defaults({"pc_factor_mat_solver_type": "mumps"})
 

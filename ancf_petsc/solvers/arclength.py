@@ -1,0 +1,218 @@
+"""Crisfield's cylindrical arc-length method (Li et al. §4.1, Eqs. 85-89).
+
+Unknowns (q, λ) with R(q, λ) = 0 and the constraint Δqᵀ M Δq = Δl² on the increment
+from the last converged state (A0 = 0: the load factor does not enter the norm; M is the
+problem's diagonal metric).  Each iteration factors the tangent K once and back-solves
+twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); the correction
+δq = η δq_R + δλ δq_F with δλ a root of the constraint's quadratic.
+
+- root choice: the root whose new increment makes the smallest angle with the current one
+  (largest Δq_newᵀ M Δq_old);
+- complex roots: Lam & Morley's pseudo line search, the largest η ∈ (0, 1] that makes the
+  discriminant non-negative (it is a quadratic in η, non-negative at η = 0 where the
+  current iterate satisfies the constraint);
+- predictor: δq_F of the tangent at the converged state, δλ = ±Δl/|δq_F|_M, the sign by
+  Feng et al.'s criterion sign(Δq_prevᵀ M δq_F) (Eqs. 88-89), positive on the first step;
+- first increment: `arc_length`, or `initial_load_factor` λ0 (Δl = λ0 |δq_F|_M);
+- convergence: |R| <= tolerance · |v| max(1, |λ|), v the tangent load (the reference
+  load, and the constraint rows' weight times the prescribed displacement);
+- adaptive length Δl ← Δl √(N_desired/N) clipped to [1/2, 2] per increment;
+- a failed increment (no convergence in max_iterations, non-finite residual) restores
+  the converged state and halves Δl; plastic history is committed only on convergence.
+
+The driver knows nothing of elements: it needs a `problem` with residual(x, f, λ),
+jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from petsc4py import PETSc
+
+
+class ArcLengthFailure(RuntimeError):
+    pass
+
+
+@dataclass
+class Increment:
+    step: int
+    load_factor: float
+    arc: float            # accumulated arc length
+    iterations: int
+    residual_history: list
+
+
+class ArcLength:
+    def __init__(self, problem, metric, settings, prefix="", log=print):
+        self.p = problem
+        self.M = metric
+        self.s = settings
+        self.log = log
+        self.ksp = PETSc.KSP().create(comm=problem.J.getComm())
+        self.ksp.setOptionsPrefix(prefix)
+        self.ksp.setOperators(problem.J)
+        self.ksp.setFromOptions()
+        x = problem.x
+        self.R, self.v, self.dR, self.dF = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
+        self.Mw = x.duplicate()
+        self.reuse_factorization = settings.get("reuse_factorization", True)
+
+    # --------------------------------------------------------------- helpers
+    def dot(self, a, b):
+        self.Mw.pointwiseMult(self.M, a)
+        return self.Mw.dot(b)
+
+    def _tangent_solves(self, x, lam, need_residual_solve):
+        """Factor K(x) once; δq_F = K⁻¹ v and (optionally) δq_R = -K⁻¹ R."""
+        self.p.jacobian(x, self.p.J, lam)
+        self.ksp.setOperators(self.p.J)
+        self.p.load_vector(x, self.v)
+        self.ksp.solve(self.v, self.dF)
+        self._check_ksp()
+        if need_residual_solve:
+            if not self.reuse_factorization:           # for the benchmark: factor again
+                self.ksp.reset()
+                self.ksp.setOperators(self.p.J)
+                self.ksp.setFromOptions()
+            self.R.scale(-1.0)
+            self.ksp.solve(self.R, self.dR)
+            self.R.scale(-1.0)
+            self._check_ksp()
+
+    def _check_ksp(self):
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise ArcLengthFailure(f"linear solve failed ({reason})")
+
+    # --------------------------------------------------------------- one increment
+    def increment(self, x_n, lam_n, dl, dq_prev, first):
+        """Returns (x, λ, Δq, iterations, residual history) or raises ArcLengthFailure."""
+        p, s = self.p, self.s
+        x = x_n.copy()
+        self._tangent_solves(x, lam_n, need_residual_solve=False)
+        nF = math.sqrt(max(self.dot(self.dF, self.dF), 0.0))
+        if not nF > 0.0 or not math.isfinite(nF):
+            raise ArcLengthFailure("the tangent load response is zero or not finite")
+        if first and s.get("initial_load_factor"):
+            dl = abs(s["initial_load_factor"]) * nF
+            sign = math.copysign(1.0, s["initial_load_factor"])
+        elif dq_prev is None:
+            sign = 1.0
+        else:
+            sign = 1.0 if self.dot(dq_prev, self.dF) >= 0.0 else -1.0        # Feng et al.
+        dlam = sign * dl / nF
+        dq = self.dF.copy()
+        dq.scale(dlam)
+        x.axpy(1.0, dq)
+        lam = lam_n + dlam
+        history = []
+        ref = None
+        for it in range(1, s["max_iterations"] + 1):
+            p.residual(x, self.R, lam)
+            rnorm = self.R.norm()
+            history.append(rnorm)
+            if not math.isfinite(rnorm):
+                raise ArcLengthFailure("non-finite residual")
+            if ref is None:
+                # force scale: the reference load, times the load factor once that exceeds 1
+                ref = self.v.norm() * max(1.0, abs(lam))
+            if rnorm <= s["tolerance"] * ref:
+                return x, lam, dq, it - 1, history, dl
+            self._tangent_solves(x, lam, need_residual_solve=True)
+            # constraint |dq + η dR + δλ dF|_M = dl
+            FF = self.dot(self.dF, self.dF)
+            FQ = self.dot(self.dF, dq)
+            FR = self.dot(self.dF, self.dR)
+            QQ = self.dot(dq, dq)
+            QR = self.dot(dq, self.dR)
+            RR = self.dot(self.dR, self.dR)
+            eta, best = constraint_correction(FF, FQ, FR, QQ, QR, RR, dl)
+            dq.axpy(eta, self.dR)
+            dq.axpy(best, self.dF)
+            x.axpy(eta, self.dR)
+            x.axpy(best, self.dF)
+            lam += best
+        raise ArcLengthFailure(f"no convergence in {s['max_iterations']} iterations "
+                               f"(residual {history[-1]:.3e}, target {s['tolerance'] * ref:.3e})")
+
+
+def constraint_correction(FF, FQ, FR, QQ, QR, RR, dl):
+    """(η, δλ) with |Δq + η δq_R + δλ δq_F|_M = Δl, from the M-products of δq_F (F),
+    the current increment Δq (Q) and δq_R (R).  η = 1 unless the roots are complex
+    (Lam & Morley); of the two roots the one closest in angle to Δq."""
+    def coeffs(eta):
+        return FF, 2.0 * (FQ + eta * FR), QQ + 2.0 * eta * QR + eta * eta * RR - dl * dl
+
+    eta = 1.0
+    a, b, c = coeffs(eta)
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        # disc(η) = Aη² + Bη + C; largest η in (0, 1] with disc >= 0
+        A = 4.0 * FR * FR - 4.0 * a * RR
+        B = 8.0 * FQ * FR - 8.0 * a * QR
+        C = 4.0 * FQ * FQ - 4.0 * a * (QQ - dl * dl)
+        eta = _largest_root_in_unit(A, B, C)
+        a, b, c = coeffs(eta)
+        disc = max(b * b - 4.0 * a * c, 0.0)
+    sq = math.sqrt(disc)
+    roots = ((-b + sq) / (2.0 * a), (-b - sq) / (2.0 * a))
+    # angle criterion: Δq_newᵀ M Δq = QQ + η QR + δλ FQ largest
+    best = max(roots, key=lambda r: QQ + eta * QR + r * FQ)
+    return eta, best
+
+
+def _largest_root_in_unit(A, B, C):
+    """Largest η in (0, 1] with Aη² + Bη + C >= 0, given C >= 0 (η → 0 always works)."""
+    if A * 1 + B + C >= 0.0:
+        return 1.0
+    if A == 0.0:
+        return min(1.0, max(-C / B, 1e-12)) if B != 0 else 1.0
+    disc = B * B - 4.0 * A * C
+    if disc < 0.0:
+        return 1e-12
+    r = sorted(((-B - math.sqrt(disc)) / (2 * A), (-B + math.sqrt(disc)) / (2 * A)))
+    inside = [t for t in r if 0.0 < t <= 1.0]
+    return 0.999 * max(inside) if inside else 1e-12
+
+
+def run_arclength(analysis, problem, on_step, log=print, metric=None):
+    """Trace the path. on_step(Increment, x) is called after each converged increment and
+    returns True to stop (the stop criterion); otherwise the run ends after max_steps.
+    Returns (increments, iterations, stopped)."""
+    s = analysis
+    M = metric if metric is not None else problem.arclength_metric()
+    solver = ArcLength(problem, M, s, log=log)
+    x_n = problem.x
+    problem.X0.copy(x_n)
+    lam_n, dq_prev, arc = 0.0, None, 0.0
+    dl = s.get("arc_length") or 0.0
+    dl_max = s.get("max_arc_length") or math.inf
+    step, cutbacks, total_its = 0, 0, 0
+    while step < s["max_steps"]:
+        try:
+            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl, dq_prev, first=(step == 0))
+        except ArcLengthFailure as err:
+            cutbacks += 1
+            if cutbacks > s["max_cutbacks"]:
+                raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}) failed after "
+                                       f"{cutbacks - 1} cut-backs: {err}") from None
+            dl = (dl or 0.0) / 2.0
+            if step == 0 and s.get("initial_load_factor"):
+                s = {**s, "initial_load_factor": s["initial_load_factor"] / 2.0}
+            log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
+            continue
+        dl = dl_used
+        problem.commit(x)
+        x.copy(x_n)
+        step += 1
+        total_its += its
+        arc += dl
+        dq_prev = dq
+        lam_n = lam
+        cutbacks = 0
+        if on_step(Increment(step, lam, arc, its, hist), x_n):
+            return step, total_its, True
+        factor = math.sqrt(s["desired_iterations"] / max(its, 1))
+        dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
+    return step, total_its, False

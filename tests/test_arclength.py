@@ -1,0 +1,129 @@
+"""Crisfield's arc-length driver on problems with analytic equilibrium paths."""
+import numpy as np
+import petsc4py
+import pytest
+
+petsc4py.init([])
+from petsc4py import PETSc  # noqa: E402
+
+from ancf_petsc.solvers.arclength import run_arclength  # noqa: E402
+
+
+def g(u):
+    """Softening-stiffening spring: g = u(u-1)(u-2)/2; limit points at u = 1 ± 1/√3."""
+    return 0.5 * u * (u - 1) * (u - 2)
+
+
+def dg(u):
+    return 0.5 * (3 * u * u - 6 * u + 2)
+
+
+class SeriesModel:
+    """dof 0: u, the nonlinear spring's end; dof 1: v, where the load λ acts through a
+    linear spring k in series (k < 0.5 makes v snap back).  With k = None the model has
+    one unknown u and R = g(u) - λ (snap-through in λ)."""
+
+    def __init__(self, k=None):
+        self.k = k
+        n = 1 if k is None else 2
+        self.x = PETSc.Vec().createSeq(n, comm=PETSc.COMM_SELF)
+        self.X0 = self.x.duplicate()
+        self.X0.set(0.0)
+        self.J = PETSc.Mat().createDense((n, n), comm=PETSc.COMM_SELF)
+        self.J.setUp()
+        self.commits = 0
+
+    def residual(self, x, f, lam):
+        a = x.getArray(readonly=True)
+        if self.k is None:
+            f.setArray([g(a[0]) - lam])
+        else:
+            u, v = a
+            f.setArray([g(u) - self.k * (v - u), self.k * (v - u) - lam])
+
+    def jacobian(self, x, J, lam):
+        a = x.getArray(readonly=True)
+        if self.k is None:
+            J.setValues([0], [0], [[dg(a[0])]])
+        else:
+            k = self.k
+            J.setValues([0, 1], [0, 1], [[dg(a[0]) + k, -k], [-k, k]])
+        J.assemble()
+
+    def load_vector(self, x, v):
+        v.setArray([1.0] if self.k is None else [0.0, 1.0])
+
+    def commit(self, x):
+        self.commits += 1
+
+    def arclength_metric(self):
+        m = self.x.duplicate()
+        m.set(1.0)
+        return m
+
+
+SETTINGS = {"tolerance": 1e-10, "max_iterations": 20, "max_steps": 400, "max_cutbacks": 8,
+            "desired_iterations": 4, "arc_length": 0.05, "max_arc_length": 0.1}
+
+
+def trace(model, stop_u):
+    PETSc.Options().setValue("ksp_type", "preonly")
+    PETSc.Options().setValue("pc_type", "lu")
+    pts = []
+
+    def on_step(inc, x):
+        pts.append((*x.getArray(readonly=True).copy(), inc.load_factor, inc.iterations))
+        return x.getArray(readonly=True)[0] > stop_u
+
+    steps, its, stopped = run_arclength(SETTINGS, model, on_step, log=lambda *a: None)
+    assert stopped
+    return np.array(pts)
+
+
+def test_snap_through_one_dof():
+    pts = trace(SeriesModel(), 2.6)
+    u, lam = pts[:, 0], pts[:, 1]
+    assert np.allclose(lam, g(u), atol=1e-9)                 # on the analytic path
+    assert np.all(np.diff(u) > 0)                            # never doubles back along the path
+    # both limit points passed: the load rose to the maximum, fell to the minimum, rose again
+    umax, umin = 1 - 1 / np.sqrt(3), 1 + 1 / np.sqrt(3)
+    assert u.min() < umax and u.max() > 2.5
+    assert abs(lam.max() - g(umax)) < 1e-3 or lam.max() > g(umax) - 1e-3
+    k_max = np.argmax(lam[u < 1.0])
+    assert abs(u[k_max] - umax) < 0.1
+    descending = (u > umax + 0.05) & (u < umin - 0.05)
+    assert np.all(np.diff(lam[descending]) < 0)
+
+
+def test_snap_back_two_dofs():
+    k = 0.25
+    pts = trace(SeriesModel(k), 2.6)
+    u, v, lam = pts[:, 0], pts[:, 1], pts[:, 2]
+    assert np.allclose(lam, g(u), atol=1e-9)
+    assert np.allclose(v, u + g(u) / k, atol=1e-8)
+    assert np.all(np.diff(u) > 0)
+    # v, where the load acts, turns back twice (snap-back) and the path follows it
+    dv = np.diff(v)
+    assert (dv < 0).any()
+    turns = np.count_nonzero(np.diff(np.sign(dv)) != 0)
+    assert turns == 2
+    # the load factor has its two limit points as well
+    assert np.count_nonzero(np.diff(np.sign(np.diff(lam))) != 0) == 2
+
+
+def test_complex_roots_pseudo_line_search():
+    """Δq on the circle |Δq| = Δl along x, δq_R pushing further out along x, δq_F along y:
+    the line Δq + δq_R + t δq_F misses the circle (complex roots). The correction scales
+    δq_R by the largest η that reaches the circle and lands on it."""
+    from ancf_petsc.solvers.arclength import constraint_correction
+    dl = 2.0
+    Q, Rv, F = np.array([dl, 0.0]), np.array([0.7 * dl, 0.3]), np.array([0.1, 1.0])
+    eta, dlam = constraint_correction(F @ F, F @ Q, F @ Rv, Q @ Q, Q @ Rv, Rv @ Rv, dl)
+    new = Q + eta * Rv + dlam * F
+    assert 0.0 < eta < 1.0
+    assert abs(np.linalg.norm(new) - dl) < 1e-9 * dl
+    # with real roots: η = 1 and the root closer in angle to Δq (not the reversal)
+    Rv = np.array([-0.3 * dl, 0.2])
+    eta, dlam = constraint_correction(F @ F, F @ Q, F @ Rv, Q @ Q, Q @ Rv, Rv @ Rv, dl)
+    new = Q + Rv + dlam * F
+    assert eta == 1.0 and abs(np.linalg.norm(new) - dl) < 1e-12 and new @ Q > 0
