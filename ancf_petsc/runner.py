@@ -49,7 +49,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     options.insert_defaults(scene["petsc"])
     if analysis["type"] == "static":
         options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
-    options.insert_solver_defaults(snes=analysis["type"] == "static" or analysis.get("driver") == "petsc")
+    options.insert_solver_defaults(snes=analysis["type"] == "static")
     out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
     asm = Assembler(model, comm)
     probes = Probes(scene, model, asm)

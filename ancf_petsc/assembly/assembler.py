@@ -217,6 +217,16 @@ class Assembler:
         del va
         self.event_assembly.end()
 
+    def force_scale(self, load_factor):
+        """|λ F_ext| + |support reactions| after the last residual evaluation: the size of
+        the forces in equilibrium, the yardstick of the arc-length convergence test (the
+        constraint rows' weight would overstate it for displacement control)."""
+        ra = self.reaction.getArray(readonly=True)
+        fa = self.force_ref.getArray(readonly=True)
+        local = np.array([np.sum((load_factor * fa) ** 2), np.sum(ra[self.con_local] ** 2)])
+        total = self.comm.tompi4py().allreduce(local)
+        return float(np.sqrt(total[0]) + np.sqrt(total[1]))
+
     def arclength_metric(self):
         """Diagonal weights of the arc-length norm: 1 on position coordinates, a² on r_u and
         b² on r_v (a, b the parameter sizes of the body's elements), so every term is a

@@ -14,8 +14,7 @@ twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); 
 - predictor: δq_F of the tangent at the converged state, δλ = ±Δl/|δq_F|_M, the sign by
   Feng et al.'s criterion sign(Δq_prevᵀ M δq_F) (Eqs. 88-89), positive on the first step;
 - first increment: `arc_length`, or `initial_load_factor` λ0 (Δl = λ0 |δq_F|_M);
-- convergence: |R| <= tolerance · |v| max(1, |λ|), v the tangent load (the reference
-  load, and the constraint rows' weight times the prescribed displacement);
+- convergence: |R| <= tolerance · (|λ F_ext| + |reactions|), the forces in equilibrium;
 - adaptive length Δl ← Δl √(N_desired/N) clipped to [1/2, 2] per increment;
 - a failed increment (no convergence in max_iterations, non-finite residual) restores
   the converged state and halves Δl; plastic history is committed only on convergence.
@@ -107,17 +106,16 @@ class ArcLength:
         x.axpy(1.0, dq)
         lam = lam_n + dlam
         history = []
-        ref = None
         for it in range(1, s["max_iterations"] + 1):
             p.residual(x, self.R, lam)
             rnorm = self.R.norm()
             history.append(rnorm)
             if not math.isfinite(rnorm):
                 raise ArcLengthFailure("non-finite residual")
-            if ref is None:
-                # force scale: the reference load, times the load factor once that exceeds 1
-                ref = self.v.norm() * max(1.0, abs(lam))
-            if rnorm <= s["tolerance"] * ref:
+            # force scale: applied load plus support reactions at this iterate (problems
+            # without one: the tangent load times max(1, |λ|))
+            ref = (p.force_scale(lam) if hasattr(p, "force_scale") else self.v.norm() * max(1.0, abs(lam)))
+            if rnorm <= s["tolerance"] * max(ref, 1e-300):
                 return x, lam, dq, it - 1, history, dl
             self._tangent_solves(x, lam, need_residual_solve=True)
             # constraint |dq + η dR + δλ dF|_M = dl

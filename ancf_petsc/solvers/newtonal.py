@@ -1,5 +1,91 @@
-"""PETSc's own arc-length solver (SNESNEWTONAL) as an alternative driver (filled in below)."""
+"""PETSc's own arc-length continuation (SNESNEWTONAL) as an alternative driver.
+
+`analysis.driver = "petsc"`: one SNESSolve runs the whole continuation with PETSc's
+implementation (Ritto-Corrêa & Camotim exact correction with partial updates by
+default).  We give it the residual R(q, λ) with λ from SNESNewtonALGetLoadParameter
+and the tangent load -∂R/∂λ, and a convergence test that (1) applies the same force
+yardstick as our driver, (2) on each converged increment commits the plastic history,
+records the increment and (3) ends the run with SNES_DIVERGED_USER when the stop
+criterion is met (distinguished from a real failure here).
+
+Differences to ours (README): a fixed step size (-snes_newtonal_step_size, set from
+`arc_length` or from `initial_load_factor` by the tangent predictor), the plain
+Euclidean norm of all coordinates (slopes unscaled; petsc4py exposes no diagonal
+scaling), no cut-back of a failed increment.  Any -snes_newtonal_* option overrides.
+"""
+import math
+
+from petsc4py import PETSc
+
+from .arclength import ArcLengthFailure, Increment
 
 
 def run_newtonal(analysis, problem, on_step, log=print):
-    raise NotImplementedError
+    s = analysis
+    opts = PETSc.Options()
+    snes = PETSc.SNES().create(comm=problem.J.getComm())
+    x = problem.x
+    problem.X0.copy(x)
+    f = x.duplicate()
+
+    def lam():
+        return snes.getNewtonALLoadParameter()
+
+    snes.setFunction(lambda snes_, X, F: problem.residual(X, F, lam()), f)
+    snes.setJacobian(lambda snes_, X, J, P: problem.jacobian(X, J, lam()), problem.J)
+    if s.get("arc_length"):
+        step = s["arc_length"]
+    else:
+        # the step giving the initial load factor with the tangent predictor (Euclidean norm)
+        problem.jacobian(x, problem.J, 0.0)
+        ksp = PETSc.KSP().create(comm=problem.J.getComm())
+        ksp.setOperators(problem.J)
+        ksp.setFromOptions()
+        v, dq = x.duplicate(), x.duplicate()
+        problem.load_vector(x, v)
+        ksp.solve(v, dq)
+        step = abs(s["initial_load_factor"]) * dq.norm()
+        ksp.destroy()
+    defaults = {"snes_type": "newtonal", "snes_newtonal_step_size": step, "snes_newtonal_psisq": 0.0,
+                "snes_newtonal_lambda_max": 1e300, "snes_newtonal_max_continuation_steps": s["max_steps"],
+                "snes_max_it": s["max_iterations"]}
+    for k, val in defaults.items():
+        if not opts.hasName(k):
+            opts.setValue(k, str(val))
+    snes.setFromOptions()
+    # type-specific: only after the type is set
+    snes.setNewtonALFunction(lambda snes_, X, Q: problem.load_vector(X, Q))
+
+    state = {"step": 0, "its_at_last": 0, "stopped": False, "arc": 0.0, "history": []}
+
+    def converged(snes_, it, norms):
+        xnorm, ynorm, fnorm = norms
+        state["history"].append(fnorm)
+        if not math.isfinite(fnorm):
+            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
+        if it == state["its_at_last"]:          # the predictor's residual: iterate
+            return PETSc.SNES.ConvergedReason.ITERATING
+        ref = problem.force_scale(lam())
+        if fnorm > s["tolerance"] * max(ref, 1e-300):
+            return PETSc.SNES.ConvergedReason.ITERATING
+        state["step"] += 1
+        state["arc"] += step
+        inc = Increment(state["step"], lam(), state["arc"], it - state["its_at_last"], state["history"])
+        state["its_at_last"] = it
+        state["history"] = []
+        problem.commit(snes_.getSolution())
+        if on_step(inc, snes_.getSolution()):
+            state["stopped"] = True
+            return PETSc.SNES.ConvergedReason.DIVERGED_USER
+        return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
+
+    snes.setConvergenceTest(converged)
+    snes.solve(None, x)
+    reason = snes.getConvergedReason()
+    total = snes.getIterationNumber()
+    snes.destroy()
+    if state["stopped"]:
+        return state["step"], total, True
+    if reason < 0:
+        raise ArcLengthFailure(f"SNESNEWTONAL stopped after {state['step']} increments: reason {reason}")
+    return state["step"], total, False

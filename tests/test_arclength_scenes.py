@@ -1,0 +1,95 @@
+"""Arc length on shells: Sze et al. §3.8 roof, agreement with Newton, the §5.2 pinched cylinder."""
+import re
+
+import numpy as np
+import pytest
+
+from conftest import RUNS, read_history, reference_table, run_cli
+
+
+def first_crossing(x, y, target):
+    """y where x first reaches target (linear between the two increments around it)."""
+    k = int(np.argmax(x >= target))
+    assert x[k] >= target
+    return y[k - 1] + (y[k] - y[k - 1]) * (target - x[k - 1]) / (x[k] - x[k - 1])
+
+
+def test_hinged_roof_follows_sze_through_both_limit_points(tmp_path):
+    run_cli(["run", RUNS / "sze_3_8_hinged_roof.toml", "--out", tmp_path, "--quiet"])
+    h = read_history(tmp_path)
+    w, P = -h["W_C"], h["load_factor"]                     # P / Pmax, Pmax = 3000
+    ref = reference_table("sze2004_3_8_hinged_roof_h12p7_isotropic.csv")
+    Pr, wr = ref[:, 0], ref[:, 1]
+    assert w[-1] >= 30.0                                    # through the whole tabulated path
+    # limit loads: the maximum before the snap and the minimum after it, within 3 %
+    assert abs(P[w < 15].max() / Pr[wr < 15].max() - 1) < 0.03
+    assert abs(P[(w > 15) & (w < 25)].min() / Pr[(wr > 15) & (wr < 25)].min() - 1) < 0.03
+    # the descending branch is traced: the load falls between the two limit points
+    k_max, k_min = np.argmax(np.where(w < 15, P, -1)), np.argmin(np.where((w > 15) & (w < 25), P, 9))
+    assert k_max < k_min and np.all(np.diff(P[k_max:k_min + 1]) < 0)
+    # rising branches: displacement at matched load within 3 % (8x8 mesh; S4R table)
+    rising1 = (wr > 0) & (wr < 10.0)
+    ours1 = np.interp(Pr[rising1], P[:k_max + 1], w[:k_max + 1])
+    assert np.all(np.abs(ours1 / wr[rising1] - 1) < 0.03)
+    rising2 = wr > 21.0
+    ours2 = np.interp(Pr[rising2], P[k_min:], w[k_min:])
+    assert np.all(np.abs(ours2 / wr[rising2] - 1) < 0.03)
+
+
+ARCLENGTH = """
+[analysis]
+type = "arclength"
+initial_load_factor = 0.05
+max_arc_length = {dl}
+tolerance = 1e-8
+stop = {{ probe = "load_factor", above = 1.0 }}
+"""
+
+
+@pytest.mark.parametrize("scene,column,dl", [("sze_3_1_end_shear.toml", "w_tip", 0.5),
+                                            ("li2021_5_1_strip_elastic.toml", "F", 0.3)],
+                         ids=["force", "prescribed-displacement"])
+def test_bordered_solve_reproduces_newton(tmp_path, scene, column, dl):
+    text = (RUNS / scene).read_text()
+    text = re.sub(r"\[analysis\][^\[]*", ARCLENGTH.format(dl=dl), text, count=1)
+    (tmp_path / "al.toml").write_text(text)
+    run_cli(["run", RUNS / scene, "--out", tmp_path / "newton", "--quiet", "--set", "analysis.steps=40",
+             "--set", "analysis.tolerance=1e-10"])
+    run_cli(["run", tmp_path / "al.toml", "--out", tmp_path / "al", "--quiet"])
+    hn, ha = read_history(tmp_path / "newton"), read_history(tmp_path / "al")
+    assert len(ha["step"]) >= 5 and ha["load_factor"][-1] >= 1.0
+    inside = ha["load_factor"] <= 1.0
+    # Newton's path at 40 equal steps, interpolated (cubic) at the arc-length load
+    # factors: interpolation error of these smooth curves is below 1e-4 relative
+    from numpy.polynomial import polynomial as npp
+    lam_n = np.r_[0.0, hn["load_factor"]]
+    y_n = np.r_[0.0, hn[column]]
+    for lam, y in zip(ha["load_factor"][inside], ha[column][inside]):
+        k = np.clip(np.searchsorted(lam_n, lam) - 2, 0, len(lam_n) - 4)
+        c = npp.polyfit(lam_n[k:k + 4], y_n[k:k + 4], 3)
+        assert abs(npp.polyval(lam, c) - y) <= 1e-4 * np.abs(y_n).max()
+
+
+@pytest.mark.mpi
+def test_roof_one_and_two_ranks_agree(tmp_path):
+    args = ["--quiet", "--set", "analysis.max_steps=30"]
+    run_cli(["run", RUNS / "sze_3_8_hinged_roof.toml", "--out", tmp_path / "n1", *args], check=False)
+    run_cli(["run", RUNS / "sze_3_8_hinged_roof.toml", "--out", tmp_path / "n2", *args], ranks=2, check=False)
+    h1, h2 = read_history(tmp_path / "n1"), read_history(tmp_path / "n2")
+    assert len(h1["step"]) == len(h2["step"]) == 30
+    assert np.array_equal(h1["iterations"], h2["iterations"])
+    for name in ("load_factor", "W_C", "time"):
+        assert np.abs(h1[name] - h2[name]).max() <= 1e-10 * np.abs(h1[name]).max(), name
+
+
+def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet"], ranks=2)
+    h = read_history(tmp_path)
+    w, P = -h["wA"], h["load_factor"]
+    assert w[-1] >= 299.0 and h["eps_p_max"][-1] > 0.1
+    # initial slope against the linear elastic solution (refs: w/P = 1.82488e-2 mm/N for
+    # this geometry, full load): 16x16 is within 5 % of it in the first increment
+    assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
+    # regression values (this code, 16x16, 5 points, 2 ranks; P is the full pinching load, N)
+    values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
+    assert np.allclose(values, [2080.2, 5320.1, 28304.7], rtol=0.01), values
