@@ -248,16 +248,97 @@ def plasticity(args):
     return "\n".join(lines) + "\n"
 
 
+def _run(scene, out, sets=(), ranks=2):
+    cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet"]
+    for k in sets:
+        cmd += ["--set", k]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    subprocess.run(cmd, check=True, cwd=ROOT)
+    from ancf_petsc.plot import read_history
+    return read_history(out), json.loads((Path(out) / "run.json").read_text())
+
+
+def _first_crossing(x, y, target):
+    k = int(np.argmax(x >= target))
+    return y[k - 1] + (y[k] - y[k - 1]) * (target - x[k - 1]) / (x[k] - x[k - 1])
+
+
+def arclength(args):
+    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"
+    lines = ["## Arc-length benchmark (`scripts/bench arclength`)", ""]
+    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs, failed = {}, {}
+        for n in list(args.meshes) + [args.reference_mesh]:
+            try:
+                runs[n] = _run(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
+            except subprocess.CalledProcessError:
+                info = json.loads((Path(tmp) / f"cyl{n}" / "run.json").read_text())
+                failed[n] = info["reason"]
+        P_ref = None
+        if args.reference_mesh in runs:
+            ref_h = runs[args.reference_mesh][0]
+            P_ref = np.array([_first_crossing(-ref_h["wA"], ref_h["load_factor"], t) for t in stations])
+        lines += [f"§5.2 pinched cylinder (2 ranks, 5 points, exact return), run time against error; error = max "
+                  f"over w = {', '.join(f'{t:g}' for t in stations)} of |P - P_ref| / P_ref at the first "
+                  f"crossing of w, reference {args.reference_mesh}x{args.reference_mesh}:", "",
+                  "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
+                  "linear solve / increment [s] | error | P at w = 100, 200, 299 |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for n, (h, info) in runs.items():
+            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+            err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
+            t = info["timings_s"]
+            lines.append(f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+                         f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
+                         f"{err:.4f}{' (reference)' if n == args.reference_mesh else ''} | "
+                         f"{P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+        for n, why in failed.items():
+            lines.append(f"| {n}x{n} | did not reach w = 299: {why} | | | | | | |")
+        lines += ["", "Our Crisfield driver against PETSc's SNESNEWTONAL (`analysis.driver = \"petsc\"`, "
+                  "fixed step from the same first increment, Euclidean norm), 1 rank:", "",
+                  "| scene | driver | increments | iterations | wall [s] | first limit load | result at the end |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, scene, probe, extra in (("Sze §3.8 roof", roof, "W_C", []),
+                                           ("§5.2 cylinder 8x8", cyl, "wA", ["body.cyl.divisions=[8,8]"])):
+            for driver in ("crisfield", "petsc"):
+                try:
+                    h, info = _run(scene, Path(tmp) / f"{driver}{probe}", extra + [f'analysis.driver="{driver}"'],
+                                   ranks=1)
+                except subprocess.CalledProcessError:
+                    lines.append(f"| {label} | {driver} | failed | | | | |")
+                    continue
+                w, P = -h[probe], h["load_factor"]
+                first_limit = P[:int(np.argmax(np.diff(P) < 0)) + 1].max() if (np.diff(P) < 0).any() else P.max()
+                lines.append(f"| {label} | {driver} | {info['steps']} | {info['iterations']} | "
+                             f"{info['wall_time_s']:.2f} | {first_limit:.4g} | w = {w[-1]:.1f}, P = {P[-1]:.4g} |")
+        lines += ["", "Factorisation reuse (one MUMPS factorisation, two back-substitutions per iteration, "
+                  "against factoring again for the second right-hand side), §5.2 cylinder 16x16 to w = 100, "
+                  "1 rank:", "", "| reuse | linear solve [s] | wall [s] |", "|---|---|---|"]
+        for reuse in ("true", "false"):
+            h, info = _run(cyl, Path(tmp) / f"reuse{reuse}", [f"analysis.reuse_factorization={reuse}",
+                                                              "analysis.stop={probe=\"wA\", below=-100.0}"],
+                           ranks=1)
+            lines.append(f"| {reuse} | {info['timings_s']['linear_solve']:.2f} | {info['wall_time_s']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", nargs="*", default=["foundation", "plasticity"], choices=["foundation", "plasticity"])
+    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength"],
+                   choices=["foundation", "plasticity", "arclength"])
+    p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
+                   help="arclength: pinched-cylinder meshes n (n x n on the octant)")
+    p.add_argument("--reference-mesh", type=int, default=32, help="arclength: the reference mesh")
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
     args = p.parse_args()
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
-        text = {"foundation": foundation, "plasticity": plasticity}[which](args)
+        text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)

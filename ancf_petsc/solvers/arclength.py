@@ -17,7 +17,10 @@ twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); 
 - convergence: |R| <= tolerance · (|λ F_ext| + |reactions|), the forces in equilibrium;
 - adaptive length Δl ← Δl √(N_desired/N) clipped to [1/2, 2] per increment;
 - a failed increment (no convergence in max_iterations, non-finite residual) restores
-  the converged state and halves Δl; plastic history is committed only on convergence.
+  the converged state and halves Δl, from the second retry on alternating the tangent
+  predictor with the secant one (along the last converged increment: near a
+  bifurcation the tangent is nearly singular); plastic history is committed only on
+  convergence.
 
 The driver knows nothing of elements: it needs a `problem` with residual(x, f, λ),
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
@@ -85,24 +88,35 @@ class ArcLength:
             raise ArcLengthFailure(f"linear solve failed ({reason})")
 
     # --------------------------------------------------------------- one increment
-    def increment(self, x_n, lam_n, dl, dq_prev, first):
-        """Returns (x, λ, Δq, iterations, residual history) or raises ArcLengthFailure."""
+    def increment(self, x_n, lam_n, dl, dq_prev, first, secant=None):
+        """Returns (x, λ, Δq, iterations, residual history, Δl) or raises ArcLengthFailure.
+
+        secant = (Δq_prev, Δλ_prev): predict along the last converged increment instead of
+        the tangent (the retry near a bifurcation, where K is nearly singular and δq_F
+        points anywhere)."""
         p, s = self.p, self.s
         x = x_n.copy()
-        self._tangent_solves(x, lam_n, need_residual_solve=False)
-        nF = math.sqrt(max(self.dot(self.dF, self.dF), 0.0))
-        if not nF > 0.0 or not math.isfinite(nF):
-            raise ArcLengthFailure("the tangent load response is zero or not finite")
-        if first and s.get("initial_load_factor"):
-            dl = abs(s["initial_load_factor"]) * nF
-            sign = math.copysign(1.0, s["initial_load_factor"])
-        elif dq_prev is None:
-            sign = 1.0
+        if secant is not None:
+            dq_s, dlam_s = secant
+            scale = dl / math.sqrt(self.dot(dq_s, dq_s))
+            dq = dq_s.copy()
+            dq.scale(scale)
+            dlam = dlam_s * scale
         else:
-            sign = 1.0 if self.dot(dq_prev, self.dF) >= 0.0 else -1.0        # Feng et al.
-        dlam = sign * dl / nF
-        dq = self.dF.copy()
-        dq.scale(dlam)
+            self._tangent_solves(x, lam_n, need_residual_solve=False)
+            nF = math.sqrt(max(self.dot(self.dF, self.dF), 0.0))
+            if not nF > 0.0 or not math.isfinite(nF):
+                raise ArcLengthFailure("the tangent load response is zero or not finite")
+            if first and s.get("initial_load_factor"):
+                dl = abs(s["initial_load_factor"]) * nF
+                sign = math.copysign(1.0, s["initial_load_factor"])
+            elif dq_prev is None:
+                sign = 1.0
+            else:
+                sign = 1.0 if self.dot(dq_prev, self.dF) >= 0.0 else -1.0        # Feng et al.
+            dlam = sign * dl / nF
+            dq = self.dF.copy()
+            dq.scale(dlam)
         x.axpy(1.0, dq)
         lam = lam_n + dlam
         history = []
@@ -183,13 +197,16 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None):
     solver = ArcLength(problem, M, s, log=log)
     x_n = problem.x
     problem.X0.copy(x_n)
-    lam_n, dq_prev, arc = 0.0, None, 0.0
+    lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
     dl = s.get("arc_length") or 0.0
     dl_max = s.get("max_arc_length") or math.inf
     step, cutbacks, total_its = 0, 0, 0
     while step < s["max_steps"]:
         try:
-            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl, dq_prev, first=(step == 0))
+            # after two failed tries with the tangent predictor, alternate with the secant one
+            secant = (dq_prev, dlam_prev) if dq_prev is not None and cutbacks >= 2 and cutbacks % 2 == 0 else None
+            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl, dq_prev, first=(step == 0),
+                                                              secant=secant)
         except ArcLengthFailure as err:
             cutbacks += 1
             if cutbacks > s["max_cutbacks"]:
@@ -207,6 +224,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None):
         total_its += its
         arc += dl
         dq_prev = dq
+        dlam_prev = lam - lam_n
         lam_n = lam
         cutbacks = 0
         if on_step(Increment(step, lam, arc, its, hist), x_n):
