@@ -39,3 +39,19 @@ def reference_table(name):
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def petsc_options():
+    """The in-process PETSc options database, restored after the test (tests that run
+    solvers in-process set options; they must not leak into the next test)."""
+    from petsc4py import PETSc
+    opts = PETSc.Options()
+    before = opts.getAll()
+    yield opts
+    after = opts.getAll()
+    for k in after:
+        if k not in before:
+            opts.delValue(k)
+    for k, v in before.items():
+        opts.setValue(k, v)

@@ -66,9 +66,10 @@ SETTINGS = {"tolerance": 1e-10, "max_iterations": 20, "max_steps": 400, "max_cut
             "desired_iterations": 4, "arc_length": 0.05, "max_arc_length": 0.1}
 
 
-def trace(model, stop_u):
-    PETSc.Options().setValue("ksp_type", "preonly")
-    PETSc.Options().setValue("pc_type", "lu")
+def trace(model, stop_u, opts):
+    opts.setValue("ksp_type", "preonly")
+    opts.setValue("pc_type", "lu")
+    opts.setValue("pc_factor_mat_solver_type", "petsc")     # dense 1x1 / 2x2 matrices
     pts = []
 
     def on_step(inc, x):
@@ -80,8 +81,8 @@ def trace(model, stop_u):
     return np.array(pts)
 
 
-def test_snap_through_one_dof():
-    pts = trace(SeriesModel(), 2.6)
+def test_snap_through_one_dof(petsc_options):
+    pts = trace(SeriesModel(), 2.6, petsc_options)
     u, lam = pts[:, 0], pts[:, 1]
     assert np.allclose(lam, g(u), atol=1e-9)                 # on the analytic path
     assert np.all(np.diff(u) > 0)                            # never doubles back along the path
@@ -95,9 +96,9 @@ def test_snap_through_one_dof():
     assert np.all(np.diff(lam[descending]) < 0)
 
 
-def test_snap_back_two_dofs():
+def test_snap_back_two_dofs(petsc_options):
     k = 0.25
-    pts = trace(SeriesModel(k), 2.6)
+    pts = trace(SeriesModel(k), 2.6, petsc_options)
     u, v, lam = pts[:, 0], pts[:, 1], pts[:, 2]
     assert np.allclose(lam, g(u), atol=1e-9)
     assert np.allclose(v, u + g(u) / k, atol=1e-8)

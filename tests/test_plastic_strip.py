@@ -146,13 +146,13 @@ def test_plastic_strip_one_and_two_ranks_agree(tmp_path):
     assert np.abs(h1["F"] - h2["F"]).max() <= 1e-9 * np.abs(h1["F"]).max()
 
 
-def test_newton_converges_quadratically_in_the_plastic_range():
+def test_newton_converges_quadratically_in_the_plastic_range(petsc_options):
     from ancf_petsc.assembly.assembler import Assembler
     from ancf_petsc.runner import prepare
     from ancf_petsc.solvers import options
     from ancf_petsc.solvers.static import run_static
     scene, model = prepare(RUNS / "li2021_5_1_strip_plastic.toml")
-    opts = PETSc.Options()
+    opts = petsc_options
     opts.setValue("snes_rtol", "1e-10")        # a few more iterations than the scene's 1e-6
     opts.setValue("snes_stol", "0")
     options.insert_solver_defaults()
@@ -160,8 +160,6 @@ def test_newton_converges_quadratically_in_the_plastic_range():
     histories = []
     run_static(scene["analysis"], asm, lambda res, x, solver: histories.append(
         (res.step, asm.max_plastic_strain({"strip"}), solver.residual_history)), log=lambda *a: None)
-    opts.delValue("snes_rtol")
-    opts.delValue("snes_stol")
     step, eps_p, r = histories[-1]                      # w = 4: deep in the plastic range
     assert eps_p > 0.01
     r = np.array(r)

@@ -54,9 +54,16 @@ class LocalBlock:
             sk.internal_force(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress, self.Fe)
 
     def commit(self, q):
-        """Accept the state q as converged: its trial history becomes the committed one."""
-        self.resultants(q, want_moduli=False)
-        self.section.commit()           # the committed state changed: cached moduli are stale
+        """Accept the state q as converged: its trial history becomes the committed one.
+
+        The moduli of that last evaluation stay cached for q: the next tangent at q (the
+        arc-length predictor, or Newton's first iteration without extrapolation) is then
+        the consistent elasto-plastic tangent of the converged step.  Recomputed from the
+        new committed state it would be the elastic one (the trial stress sits on the
+        yield surface), which turns predictors at limit points towards elastic unloading."""
+        if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
+            self.resultants(q, want_moduli=True)
+        self.section.commit()
 
     def strain_energy(self, q):
         """Stored elastic energy at q (trial state from the committed history)."""
