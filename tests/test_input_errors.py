@@ -35,6 +35,20 @@ CASES = {
 }
 
 
+ROOF = (RUNS / "sze_3_8_hinged_roof.toml").read_text()
+ARC_CASES = {
+    "both_first_steps": (ROOF.replace("initial_load_factor = 0.05", "initial_load_factor = 0.05\narc_length = 2.0"),
+                         r"analysis\.arc_length: give exactly one of arc_length and initial_load_factor"),
+    "unknown_stop_probe": (ROOF.replace('probe = "W_C", below', 'probe = "WC", below'),
+                           r"analysis\.stop\.probe: no \[\[probe\]\] named 'WC'"),
+    "static_key_in_arclength": (ROOF.replace("max_steps = 300", "max_steps = 300\nsteps = 10"),
+                                r"analysis\.steps: not a key of analysis\.type = 'arclength'"),
+    "bad_driver": (ROOF.replace("max_steps = 300", 'max_steps = 300\ndriver = "riks"'),
+                   r"analysis\.driver: must be one of 'crisfield', 'petsc'"),
+}
+CASES.update(ARC_CASES)
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_bad_scene_is_rejected_before_computing(tmp_path, case):
     text, pattern = CASES[case]
@@ -74,25 +88,3 @@ def test_missing_scene_file(tmp_path):
     proc = run_cli(["run", tmp_path / "nope.toml"], check=False)
     assert proc.returncode == 2 and "nope.toml: cannot read the scene file" in proc.stderr
 
-
-ROOF = (RUNS / "sze_3_8_hinged_roof.toml").read_text()
-ARC_CASES = {
-    "both_first_steps": (ROOF.replace("initial_load_factor = 0.05", "initial_load_factor = 0.05\narc_length = 2.0"),
-                         r"analysis\.arc_length: give exactly one of arc_length and initial_load_factor"),
-    "unknown_stop_probe": (ROOF.replace('probe = "W_C", below', 'probe = "WC", below'),
-                           r"analysis\.stop\.probe: no \[\[probe\]\] named 'WC'"),
-    "static_key_in_arclength": (ROOF.replace("max_steps = 300", "max_steps = 300\nsteps = 10"),
-                                r"analysis\.steps: not a key of analysis\.type = 'arclength'"),
-    "bad_driver": (ROOF.replace("max_steps = 300", 'max_steps = 300\ndriver = "riks"'),
-                   r"analysis\.driver: must be one of 'crisfield', 'petsc'"),
-}
-
-
-@pytest.mark.parametrize("case", ARC_CASES)
-def test_bad_arclength_scene(tmp_path, case):
-    text, pattern = ARC_CASES[case]
-    scene = tmp_path / "bad.toml"
-    scene.write_text(text)
-    proc = run_cli(["run", scene, "--out", tmp_path / "out"], check=False)
-    assert proc.returncode == 2 and re.search(pattern, proc.stderr), proc.stderr
-    assert not (tmp_path / "out").exists()
