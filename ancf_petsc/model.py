@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .elements import shape
+from .elements.mass import mass_and_weight
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
 from .geometry.patches import GeometryError, make_patch
 
@@ -113,6 +114,16 @@ def build_model(scene, file="scene"):
     for i, ld in enumerate(scene["load"]):
         key = f"{file}: load[{i}]"
         value = np.asarray(ld["value"])
+        if ld["type"] == "gravity":
+            # consistent body force ρ h g on every shell (Li et al. Eq. 90's external force)
+            heavy = [b for b in blocks if b.material["density"] > 0]
+            if not heavy:
+                raise ModelError(f"{key}: gravity needs a material with density > 0")
+            for b in heavy:
+                _, w = mass_and_weight(model.X0, b.dofs, b.scale, b.material["density"] * b.thickness)
+                f = np.einsum("et,l->etl", w, value).reshape(len(b.dofs), 36)
+                np.add.at(model.force_ref, b.dofs.ravel(), f.ravel())
+            continue
         if ld["type"] == "force":
             for n in _nodes(meshes, ld["at"], f"{key}.at"):
                 model.force_ref[DOFS_PER_NODE * n: DOFS_PER_NODE * n + 3] += value

@@ -51,3 +51,23 @@ def test_analytic_jacobian_against_central_differences(name):
     # central differences: truncation ~h^2 and round-off ~eps|F|/h ~ 1e-10 relative to |K|
     assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()
     assert np.abs(K - K.T).max() < 1e-12 * np.abs(K).max()
+
+
+@pytest.mark.parametrize("name", ["flat", "cylinder"])
+def test_consistent_mass_and_gravity(name):
+    """1ᵀM1 over the position coordinates is the body's mass (partition of unity); the
+    mass matrix is symmetric positive definite; gravity sums to m g."""
+    from ancf_petsc.elements.mass import mass_and_weight
+    model, lb = serial_block(shell_scene(BODIES[name]))
+    b = model.blocks[0]
+    rho_h = 7.0 * 0.05
+    m, w = mass_and_weight(model.X0, b.dofs, b.scale, rho_h)
+    area = 2.0 * 1.0 if name == "flat" else 1.0 * np.pi / 2 * 1.0
+    pos = np.array([1.0, 0, 0] * 4)                       # unit translation: r = 1, slopes 0
+    total = np.einsum("t,ets,s->", pos, m, pos)
+    # flat: exact (4x4 Gauss); cylinder: the area of the interpolated surface, whose
+    # cubic Hermite arcs of 30 degrees are short of the circle by ~θ⁴/720 ≈ 1e-4
+    tol = 1e-13 if name == "flat" else 3e-4
+    assert abs(total / (rho_h * area) - 1) < tol
+    assert abs(np.einsum("t,et->", pos, w) / (rho_h * area) - 1) < tol
+    assert np.allclose(m, m.transpose(0, 2, 1)) and np.all(np.linalg.eigvalsh(m) > 0)

@@ -306,8 +306,13 @@ def validate(raw, file="scene"):
                                                                        "body"})):
         k = f"load[{i}]"
         ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
-        if ltype in ("gravity", "moment"):
-            ctx.fail(f"{k}.type", f"load type {ltype!r} is not available in this version (dynamics issues)")
+        if ltype == "moment":
+            ctx.fail(f"{k}.type", "load type 'moment' (on rigid bodies) is not available in this version")
+        if ltype == "gravity":
+            if "at" in ld:
+                ctx.fail(f"{k}.at", "gravity acts on all bodies: no 'at'")
+            scene["load"].append({"type": ltype, "at": [], "value": _vec(ctx, f"{k}.value", ld.get("value"), 3)})
+            continue
         if "time_function" in ld:
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         if "body" in ld:
