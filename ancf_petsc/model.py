@@ -54,6 +54,7 @@ class Model:
     prescribed: np.ndarray              # displacement at load factor 1 of each constrained coordinate
     force_ref: np.ndarray               # (ndofs,) conservative load vector at load factor 1
     edge_moments: list = field(default_factory=list)
+    force_groups: dict = field(default_factory=dict)   # time function -> load vector (dynamics)
     node_sets: dict = field(default_factory=dict)
 
     @property
@@ -111,55 +112,62 @@ def build_model(scene, file="scene"):
         model.constrained = idx
         model.prescribed = np.array([disp[i] for i in idx])
 
-    for i, ld in enumerate(scene["load"]):
-        key = f"{file}: load[{i}]"
-        value = np.asarray(ld["value"])
-        if ld["type"] == "gravity":
-            # consistent body force ρ h g on every shell (Li et al. Eq. 90's external force)
-            heavy = [b for b in blocks if b.material["density"] > 0]
-            if not heavy:
-                raise ModelError(f"{key}: gravity needs a material with density > 0")
-            for b in heavy:
-                _, w = mass_and_weight(model.X0, b.dofs, b.scale, b.material["density"] * b.thickness)
-                f = np.einsum("et,l->etl", w, value).reshape(len(b.dofs), 36)
-                np.add.at(model.force_ref, b.dofs.ravel(), f.ravel())
-            continue
-        if ld["type"] == "force":
-            for n in _nodes(meshes, ld["at"], f"{key}.at"):
-                model.force_ref[DOFS_PER_NODE * n: DOFS_PER_NODE * n + 3] += value
-            continue
-        for sel in ld["at"]:
-            try:
-                mesh, elems, (fixed, side) = edge_elements(sel, meshes)
-            except SelectorError as err:
-                raise ModelError(f"{key}.at: {err}") from None
-            block = blocks[list(meshes).index(mesh.name)]
-            dofs = block.dofs[elems - 0]
-            tabs, w = _edge_points(fixed, side, 4)          # 4 points: exact for the quartic-cubic products
-            along = 2 if fixed == 0 else 1
-            across = 1 if fixed == 0 else 2
-            S = tabs * block.scale                            # (ngp, 6, 12)
-            X = model.X0[dofs].reshape(len(elems), 12, 3)
-            tang = np.einsum("gt,etl->egl", S[:, along], X)
-            ds = np.linalg.norm(tang, axis=2) * w
-            if ld["type"] == "line_force":
-                f = np.einsum("eg,gt,l->etl", ds, S[:, 0], value).reshape(len(elems), 36)
-                np.add.at(model.force_ref, dofs.ravel(), f.ravel())
-            else:  # edge_moment
-                mag = np.linalg.norm(value)
-                if mag == 0.0:
-                    continue
-                axis = value / mag
-                d0 = np.einsum("gt,etl->egl", S[:, across], X)[0, 0]
-                c1 = d0 - (d0 @ axis) * axis
-                if np.linalg.norm(c1) < 1e-12 * np.linalg.norm(d0):
-                    raise ModelError(f"{key}.value: the moment axis is parallel to the edge's cross direction")
-                c1 /= np.linalg.norm(c1)
-                c2 = np.cross(axis, c1)
-                model.edge_moments.append(EdgeMoment(dofs, np.broadcast_to(S[:, across], (len(elems),) + S[:, across].shape).copy(),
-                                                     ds, value, np.stack([c1, c2], axis=1)))
+    # loads grouped by time function (statics: all 'constant'); force_ref is their sum
+    for tf in sorted({ld["time_function"] for ld in scene["load"]}):
+        model.force_ref = np.zeros(X0.size)
+        for i, ld in enumerate(scene["load"]):
+            if ld["time_function"] != tf:
+                continue
+            key = f"{file}: load[{i}]"
+            value = np.asarray(ld["value"])
+            if ld["type"] == "gravity":
+                # consistent body force ρ h g on every shell (Li et al. Eq. 90's external force)
+                heavy = [b for b in blocks if b.material["density"] > 0]
+                if not heavy:
+                    raise ModelError(f"{key}: gravity needs a material with density > 0")
+                for b in heavy:
+                    _, w = mass_and_weight(model.X0, b.dofs, b.scale, b.material["density"] * b.thickness)
+                    f = np.einsum("et,l->etl", w, value).reshape(len(b.dofs), 36)
+                    np.add.at(model.force_ref, b.dofs.ravel(), f.ravel())
+                continue
+            if ld["type"] == "force":
+                for n in _nodes(meshes, ld["at"], f"{key}.at"):
+                    model.force_ref[DOFS_PER_NODE * n: DOFS_PER_NODE * n + 3] += value
+                continue
+            for sel in ld["at"]:
+                try:
+                    mesh, elems, (fixed, side) = edge_elements(sel, meshes)
+                except SelectorError as err:
+                    raise ModelError(f"{key}.at: {err}") from None
+                block = blocks[list(meshes).index(mesh.name)]
+                dofs = block.dofs[elems - 0]
+                tabs, w = _edge_points(fixed, side, 4)          # 4 points: exact for the quartic-cubic products
+                along = 2 if fixed == 0 else 1
+                across = 1 if fixed == 0 else 2
+                S = tabs * block.scale                            # (ngp, 6, 12)
+                X = model.X0[dofs].reshape(len(elems), 12, 3)
+                tang = np.einsum("gt,etl->egl", S[:, along], X)
+                ds = np.linalg.norm(tang, axis=2) * w
+                if ld["type"] == "line_force":
+                    f = np.einsum("eg,gt,l->etl", ds, S[:, 0], value).reshape(len(elems), 36)
+                    np.add.at(model.force_ref, dofs.ravel(), f.ravel())
+                else:  # edge_moment
+                    mag = np.linalg.norm(value)
+                    if mag == 0.0:
+                        continue
+                    axis = value / mag
+                    d0 = np.einsum("gt,etl->egl", S[:, across], X)[0, 0]
+                    c1 = d0 - (d0 @ axis) * axis
+                    if np.linalg.norm(c1) < 1e-12 * np.linalg.norm(d0):
+                        raise ModelError(f"{key}.value: the moment axis is parallel to the edge's cross direction")
+                    c1 /= np.linalg.norm(c1)
+                    c2 = np.cross(axis, c1)
+                    model.edge_moments.append(EdgeMoment(dofs, np.broadcast_to(S[:, across], (len(elems),) + S[:, across].shape).copy(),
+                                                         ds, value, np.stack([c1, c2], axis=1)))
+        model.force_groups[tf] = model.force_ref
+    model.force_ref = sum(model.force_groups.values(), np.zeros(X0.size))
     for p in scene["probe"]:
-        if p["quantity"] in ("load_factor", "energy_strain", "eps_p_max"):
+        if p["quantity"] in ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic"):
             continue
         model.node_sets[p["name"]] = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
     return model

@@ -24,7 +24,7 @@ class Probes:
     def names(self):
         return [name for name, *_ in self.items]
 
-    def values(self, x, load_factor):
+    def values(self, x, load_factor, dynamics=None):
         xa = x.getArray(readonly=True)
         x0 = self.asm.X0.getArray(readonly=True)
         ra = self.asm.reaction.getArray(readonly=True)
@@ -37,6 +37,8 @@ class Probes:
                 global_only[k] = self.asm.strain_energy(x)
             elif q == "eps_p_max":
                 global_only[k] = self.asm.max_plastic_strain(bodies)
+            elif q == "energy_kinetic":
+                global_only[k] = dynamics.kinetic_energy()
             else:
                 kind, comp = q.split(".")
                 idx = rows + COMPONENT[comp]
@@ -46,6 +48,8 @@ class Probes:
                     local[k] = xa[idx].sum() / count
                 elif kind == "reaction":
                     local[k] = ra[idx].sum()                           # total over the set
+                elif kind == "v":
+                    local[k] = dynamics.v.getArray(readonly=True)[idx].sum() / count
         total = np.array(self.mpi.allreduce(local))
         for k, v in global_only.items():
             total[k] = v

@@ -13,6 +13,7 @@ from .model import build_model
 from .probes import Probes
 from .solvers import options
 from .solvers.arclength import ArcLengthFailure, run_arclength
+from .solvers.dynamic import DynamicFailure, run_dynamic
 from .solvers.newtonal import run_newtonal
 from .solvers.static import StepFailure, run_static
 
@@ -90,10 +91,24 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
             output.fields(x, inc.arc, inc.load_factor)
         return done
 
+    def on_time_step(st, ga):
+        state["iterations"] += st.iterations
+        state["steps"] = st.step
+        lam = ga.groups[0][0](st.time) if ga.groups else 0.0
+        vals = probes.values(ga.q, lam, dynamics=ga)
+        output.history_row([st.step, st.time, lam, st.iterations, *vals])
+        if st.step % scene["output"]["every"] == 0 or st.time >= analysis["t_end"] - 1e-12:
+            output.fields(ga.q, st.time, lam)
+        if st.step % max(1, scene["output"]["every"]) == 0:
+            log(f"step {st.step:6d}  t = {st.time:.6g}  iterations {st.iterations:2d}  "
+                + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
+
     converged, reason = True, "reached the end of the analysis"
     stage_solve.push()
     try:
-        if analysis["type"] == "static":
+        if analysis["type"] == "dynamic":
+            run_dynamic(analysis, asm, on_time_step, log=log)
+        elif analysis["type"] == "static":
             run_static(analysis, asm, on_step, log=log)
         elif analysis["driver"] == "crisfield":
             _, _, stopped = run_arclength(analysis, asm, on_increment, log=log)
@@ -109,7 +124,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
                                            f"the stop criterion {analysis['stop']}"
             else:
                 reason = f"reached the stop criterion {analysis['stop']}"
-    except (StepFailure, ArcLengthFailure) as err:
+    except (StepFailure, ArcLengthFailure, DynamicFailure) as err:
         converged, reason = False, str(err)
     finally:
         stage_solve.pop()

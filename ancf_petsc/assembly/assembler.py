@@ -106,10 +106,8 @@ class Assembler:
             n = len(em.gdofs) * 1296
             self._edge_mat_offsets.append(slice(off, off + n))
             off += n
-        self.J = PETSc.Mat().create(comm=self.comm)
-        self.J.setSizes(((nloc, N), (nloc, N)), bsize=1)
-        self.J.setType(PETSc.Mat.Type.AIJ)
-        self.J.setPreallocationCOO(rows, cols)
+        self._coo = (rows, cols, (nloc, N))
+        self.J = self._coo_matrix()
         # the tangent is symmetric unless a section uses the approximate (Gerstmayr)
         # return or rows are replaced by constraints (their columns stay)
         self.J.setOption(PETSc.Mat.Option.SYMMETRIC,
@@ -134,6 +132,34 @@ class Assembler:
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
         self.con_scale = self._constraint_scale()
         self.mat_values[self._diag_slice] = self.con_scale
+
+    def _coo_matrix(self):
+        rows, cols, (nloc, N) = self._coo
+        A = PETSc.Mat().create(comm=self.comm)
+        A.setSizes(((nloc, N), (nloc, N)), bsize=1)
+        A.setType(PETSc.Mat.Type.AIJ)
+        # copies: PETSc may reorder the index arrays it is given in place
+        A.setPreallocationCOO(rows.copy(), cols.copy())
+        return A
+
+    def mass_matrix(self):
+        """The constant consistent mass matrix ∫ρh SᵀS dA (m ⊗ I3 per element), assembled
+        once, on the tangent's COO pattern; constrained rows are zero."""
+        from ..elements.mass import mass_and_weight
+        values = np.zeros_like(self.mat_values)
+        X0_local = self.model.X0[self.needed]
+        off = 0
+        for lb, block in zip(self.blocks, self.model.blocks):
+            ne = lb.num_elements
+            m, _ = mass_and_weight(X0_local, lb.ldofs, block.scale, block.material["density"] * block.thickness)
+            values[off:off + ne * 1296] = np.einsum("ets,lk->etlsk", m, np.eye(3)).ravel()
+            off += ne * 1296
+        values[self._masked] = 0.0
+        values[self._diag_slice] = 0.0
+        M = self._coo_matrix()
+        M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
+        M.assemble()
+        return M
 
     def _constraint_scale(self):
         """Weight of the constraint rows: the mean |diagonal| of the reference tangent.

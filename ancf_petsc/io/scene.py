@@ -6,6 +6,7 @@ The validated scene is a plain dict with every default filled in.
 """
 import copy
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -95,16 +96,17 @@ SURFACE_OPTIONAL = {
 }
 MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "return_mapping"}
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
+TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse)\(\s*(\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)\s*\))$")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
 STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks", "predictor"}
 ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "stop", "tolerance", "max_iterations",
                   "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization"}
-DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations"}
+DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
-PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction") for c in "xyz"} | {"load_factor"}
-                    | {"energy_strain", "eps_p_max"})
-IMPLEMENTED_ANALYSES = ("static", "arclength")
+PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v") for c in "xyz"} | {"load_factor"}
+                    | {"energy_strain", "eps_p_max", "energy_kinetic"})
+IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
 
@@ -246,12 +248,32 @@ def _validate_analysis(ctx, a, probes=()):
     atype = _str(ctx, "analysis.type", a.get("type", "static"), ("static", "arclength", "dynamic"))
     if atype not in IMPLEMENTED_ANALYSES:
         ctx.fail("analysis.type", f"{atype!r} is not available in this version")
-    allowed = {"static": STATIC_KEYS, "arclength": ARCLENGTH_KEYS}[atype]
+    allowed = {"static": STATIC_KEYS, "arclength": ARCLENGTH_KEYS, "dynamic": DYNAMIC_KEYS}[atype]
     for k in a:
         if k not in allowed:
             ctx.fail(f"analysis.{k}", f"not a key of analysis.type = {atype!r}")
     if atype == "arclength":
         return _validate_arclength(ctx, a, probes)
+    if atype == "dynamic":
+        for k in ("dt", "t_end"):
+            if k not in a:
+                ctx.fail(f"analysis.{k}", "required for analysis.type = 'dynamic'")
+        out = {"type": "dynamic",
+               "dt": _num(ctx, "analysis.dt", a["dt"], lo=0.0, lo_open=True),
+               "t_end": _num(ctx, "analysis.t_end", a["t_end"], lo=0.0, lo_open=True),
+               "rho_inf": _num(ctx, "analysis.rho_inf", a.get("rho_inf", 0.8), lo=0.0, hi=1.0),
+               "integrator": _str(ctx, "analysis.integrator", a.get("integrator", "generalized-alpha"),
+                                  ("generalized-alpha", "alpha2")),
+               "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0,
+                                 lo_open=True),
+               "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 20), lo=1,
+                                      integer=True),
+               "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 8), lo=0, integer=True)}
+        if out["integrator"] == "alpha2":
+            ctx.fail("analysis.integrator", "'alpha2' (PETSc TS) is not available in this version")
+        if out["dt"] > out["t_end"]:
+            ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
+        return out
     out = {"type": atype,
            "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
            "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
@@ -308,17 +330,23 @@ def validate(raw, file="scene"):
         ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
         if ltype == "moment":
             ctx.fail(f"{k}.type", "load type 'moment' (on rigid bodies) is not available in this version")
+        tf = ld.get("time_function", "constant")
+        if "time_function" in ld and raw.get("analysis", {}).get("type") != "dynamic":
+            ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
+        if not isinstance(tf, str) or not TIME_FUNCTION.match(tf):
+            ctx.fail(f"{k}.time_function", f"must be 'constant', 'ramp(T)' or 'pulse(T)' with T > 0, got {tf!r}")
         if ltype == "gravity":
             if "at" in ld:
                 ctx.fail(f"{k}.at", "gravity acts on all bodies: no 'at'")
-            scene["load"].append({"type": ltype, "at": [], "value": _vec(ctx, f"{k}.value", ld.get("value"), 3)})
+            scene["load"].append({"type": ltype, "at": [], "value": _vec(ctx, f"{k}.value", ld.get("value"), 3),
+                                  "time_function": tf})
             continue
-        if "time_function" in ld:
-            ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         if "body" in ld:
             ctx.fail(f"{k}.body", "only for load type 'moment'")
+        if ltype == "edge_moment" and raw.get("analysis", {}).get("type") == "dynamic":
+            ctx.fail(f"{k}.type", "edge_moment is a static load (its potential depends on the load factor)")
         scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
-                              "value": _vec(ctx, f"{k}.value", ld.get("value"), 3)})
+                              "value": _vec(ctx, f"{k}.value", ld.get("value"), 3), "time_function": tf})
     if raw.get("joint"):
         ctx.fail("joint", "joints are not available in this version (dynamics issue)")
     petsc = _table(ctx, "petsc", raw.get("petsc", {}), set(raw.get("petsc", {})))
@@ -340,6 +368,16 @@ def validate(raw, file="scene"):
         at = _strlist(ctx, f"{k}.at", p.get("at", [f"{n}:all" for n in names]))
         scene["probe"].append({"name": name, "at": at, "quantity": q})
     scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}), [p["name"] for p in scene["probe"]])
+    if scene["analysis"]["type"] == "dynamic":
+        if scene["prescribe"]:
+            ctx.fail("prescribe", "prescribed displacements are not available for analysis.type = 'dynamic'")
+        for b in scene["body"]:
+            if scene["material"][b["material"]]["density"] <= 0:
+                ctx.fail(f"material.{b['material']}.density", f"must be > 0 for dynamics (body {b['name']!r})")
+    else:
+        for p in scene["probe"]:
+            if p["quantity"].startswith("v.") or p["quantity"] == "energy_kinetic":
+                ctx.fail(f"probe {p['name']}.quantity", f"{p['quantity']!r} needs analysis.type = 'dynamic'")
     out = _table(ctx, "output", raw.get("output", {}), {"every"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
     return scene

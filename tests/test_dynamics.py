@@ -1,0 +1,97 @@
+"""Generalized-α dynamics (groundwork of the dynamics issue: no joints yet)."""
+import numpy as np
+
+from conftest import read_history, run_cli
+
+STRIP = """
+# plate-strip cantilever (r_v held: cylindrical bending) under a suddenly applied tip load
+[[body]]
+name = "p"
+surface = "rectangle"
+lengths = [1.0, 0.1]
+divisions = [8, 1]
+thickness = 0.01
+material = "m"
+
+[material.m]
+E = 2.1e11
+nu = 0.3
+density = 7800.0
+
+[[fix]]
+at = ["p:u=0"]
+coords = ["r", "r_u", "r_v"]
+
+[[fix]]
+at = ["p:all"]
+coords = ["r_v"]
+
+[[load]]
+type = "line_force"
+at = ["p:u=1"]
+value = [0.0, 0.0, {q}]
+time_function = "{tf}"
+
+[analysis]
+type = "dynamic"
+dt = {dt}
+t_end = {t_end}
+rho_inf = {rho}
+tolerance = 1e-10
+
+[[probe]]
+name = "w"
+at = ["p:u=1"]
+quantity = "u.z"
+
+[[probe]]
+name = "ek"
+at = ["p:all"]
+quantity = "energy_kinetic"
+"""
+E, H, RHO, L, NU = 2.1e11, 0.01, 7800.0, 1.0, 0.3
+D = E * H**3 / (12 * (1 - NU**2))
+
+
+def run(tmp_path, name, **kw):
+    scene = tmp_path / f"{name}.toml"
+    scene.write_text(STRIP.format(**kw))
+    run_cli(["run", scene, "--out", tmp_path / name, "--quiet"])
+    return read_history(tmp_path / name)
+
+
+def test_first_bending_period_and_static_deflection(tmp_path):
+    """Euler-Bernoulli plate strip: f1 = 1.8751²/(2π) √(D/(ρ h L⁴)), static tip deflection
+    q L³/(3D).  A suddenly applied load makes the undamped (ρ∞ = 1) tip oscillate between
+    0 and twice the static value.  Tolerance 0.3 %: 8 cubic elements with the consistent
+    mass give f1 to ~1e-4, the trapezoidal rule's period error is (ωh)²/12 ~ 3e-6, and the
+    higher modes excited by the step load shift the zero crossings by ~0.1 %."""
+    q = 1.0
+    h = run(tmp_path, "period", q=q, dt=1e-4, t_end=0.47, rho=1.0, tf="constant")
+    t, w = h["time"], h["w"]
+    static = q * L**3 / (3 * D)
+    m = w - static
+    k = np.flatnonzero((m[:-1] < 0) & (m[1:] >= 0))                  # upward crossings
+    tc = t[k] - m[k] * (t[k + 1] - t[k]) / (m[k + 1] - m[k])
+    period = np.diff(tc).mean()
+    f1 = 1.8751041**2 / (2 * np.pi) * np.sqrt(D / (RHO * H * L**4))
+    assert len(tc) >= 4
+    assert abs(period * f1 - 1) < 3e-3
+    assert abs(0.5 * (w.max() + w.min()) / static - 1) < 3e-3
+    # undamped: the amplitude does not decay over 4 periods (generalized-α with ρ∞ = 1);
+    # the maxima carry the beating higher modes (~0.6 %), hence 1 %
+    first, last = w[t < 0.12].max(), w[t > 0.35].max()
+    assert abs(last / first - 1) < 1e-2
+
+
+def test_second_order_convergence_in_dt(tmp_path):
+    """A large-amplitude (geometrically nonlinear) response at t = 0.05 under a load
+    ramped over the interval (smooth: the stiff membrane modes, ωh >> 1, stay quiet):
+    errors against dt/8 shrink by ~4 per halving; observed order asserted > 1.8."""
+    q = 2000.0                                      # static deflection ~ 0.035 L: nonlinear
+    res = {dt: run(tmp_path, f"dt{k}", q=q, dt=dt, t_end=0.05, rho=0.8, tf="ramp(0.05)")["w"][-1]
+           for k, dt in enumerate((4e-4, 2e-4, 1e-4, 5e-5))}
+    dts = sorted(res)[::-1]
+    e = [abs(res[d] - res[dts[-1]]) for d in dts[:-1]]
+    order = np.log2(e[0] / e[1]), np.log2(e[1] / e[2])
+    assert min(order) > 1.8, (e, order)
