@@ -110,15 +110,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
             run_dynamic(analysis, asm, on_time_step, log=log)
         elif analysis["type"] == "static":
             run_static(analysis, asm, on_step, log=log)
-        elif analysis["driver"] == "crisfield":
-            _, _, stopped = run_arclength(analysis, asm, on_increment, log=log)
-            if not stopped:
-                converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
-                                           f"the stop criterion {analysis['stop']}"
-            else:
-                reason = f"reached the stop criterion {analysis['stop']}"
         else:
-            _, _, stopped = run_newtonal(analysis, asm, on_increment, log=log)
+            driver = run_arclength if analysis["driver"] == "crisfield" else run_newtonal
+            _, _, stopped = driver(analysis, asm, on_increment, log=log)
             if not stopped:
                 converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
                                            f"the stop criterion {analysis['stop']}"
