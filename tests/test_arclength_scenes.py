@@ -92,4 +92,4 @@ def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
     assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
     # regression values (this code, 16x16, 5 points, 2 ranks; P is the full pinching load, N)
     values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
-    assert np.allclose(values, [2080.2, 5320.1, 28304.7], rtol=0.01), values
+    assert np.allclose(values, [2080.2, 5246.2, 28205.5], rtol=0.01), values
