@@ -116,8 +116,3 @@ class LocalEdgeMoment:
         H = np.einsum("ia,egab,jb->egij", self.basis, h2, self.basis)
         K = np.einsum("eg,egt,egs,egij->etisj", w, self.across, self.across, H).reshape(ne, 36, 36)
         return f, K
-
-    def rotation(self, q):
-        X = q[self.ldofs].reshape(self.ldofs.shape[0], 12, 3)
-        xy = np.einsum("egt,etl->egl", self.across, X) @ self.basis
-        return np.arctan2(xy[..., 1], xy[..., 0])

@@ -33,10 +33,6 @@ class ShellMesh:
     def num_nodes(self):
         return self.X0.shape[0]
 
-    def node(self, i, j):
-        nu1, nv1 = self.grid_shape
-        return self.node_offset + i + nu1 * j
-
 
 def build_shell_mesh(name, patch, divisions, node_offset=0):
     nu, nv = divisions

@@ -40,12 +40,3 @@ def insert_solver_defaults(snes=True):
         insert_defaults(SNES_DEFAULTS)
     if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
         insert_defaults({"pc_factor_mat_solver_type": "mumps"})
-
-
-def options_in_force(names, prefix=""):
-    opts = PETSc.Options()
-    out = {}
-    for name in names:
-        if opts.hasName(prefix + name):
-            out[prefix + name] = opts.getString(prefix + name, "")
-    return out
