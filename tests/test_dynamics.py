@@ -1,5 +1,6 @@
 """Generalized-α dynamics (groundwork of the dynamics issue: no joints yet)."""
 import numpy as np
+import pytest
 
 from conftest import read_history, run_cli
 
@@ -95,3 +96,16 @@ def test_second_order_convergence_in_dt(tmp_path):
     e = [abs(res[d] - res[dts[-1]]) for d in dts[:-1]]
     order = np.log2(e[0] / e[1]), np.log2(e[1] / e[2])
     assert min(order) > 1.8, (e, order)
+
+
+@pytest.mark.mpi
+def test_one_and_two_ranks_agree(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(STRIP.format(q=100.0, dt=1e-4, t_end=0.01, rho=0.8, tf="constant"))
+    run_cli(["run", scene, "--out", tmp_path / "n1", "--quiet"])
+    run_cli(["run", scene, "--out", tmp_path / "n2", "--quiet"], ranks=2)
+    a, b = read_history(tmp_path / "n1"), read_history(tmp_path / "n2")
+    assert len(a["w"]) == len(b["w"]) == 100
+    for name in ("w", "ek"):
+        # round-off only (seen: 2e-15)
+        assert np.abs(a[name] - b[name]).max() <= 1e-10 * np.abs(a[name]).max()
