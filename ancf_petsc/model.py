@@ -140,7 +140,7 @@ def build_model(scene, file="scene"):
                 except SelectorError as err:
                     raise ModelError(f"{key}.at: {err}") from None
                 block = blocks[list(meshes).index(mesh.name)]
-                dofs = block.dofs[elems - 0]
+                dofs = block.dofs[elems]
                 tabs, w = _edge_points(fixed, side, 4)          # 4 points: exact for the quartic-cubic products
                 along = 2 if fixed == 0 else 1
                 across = 1 if fixed == 0 else 2

@@ -1,5 +1,4 @@
 """Run a scene: validate, build, solve, write results (SCENES.md)."""
-import sys
 import time
 from pathlib import Path
 

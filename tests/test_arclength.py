@@ -1,7 +1,6 @@
 """Crisfield's arc-length driver on problems with analytic equilibrium paths."""
 import numpy as np
 import petsc4py
-import pytest
 
 petsc4py.init([])
 from petsc4py import PETSc  # noqa: E402

@@ -38,7 +38,6 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
     # the element + edge-moment tangent (central differences agree to ~1e-9
     # relative); constrained rows are those of the identity, their columns stay
     con = model.constrained
-    free = np.setdiff1d(np.arange(model.ndofs), con)
     assert np.abs(K - Kfd).max() < 1e-6 * np.abs(K).max()
     assert np.array_equal(K[con], asm.con_scale * np.eye(model.ndofs)[con])
 

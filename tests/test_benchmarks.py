@@ -35,7 +35,7 @@ def test_sze_3_2_roll_up_against_analytic(tmp_path):
     16, 24, 32 and 64 elements).  ABAQUS S4R deviates the same way (0.407 vs 0.405 at 0.9)."""
     run_cli(["run", RUNS / "sze_3_2_end_moment.toml", "--out", tmp_path, "--quiet"])
     h = read_history(tmp_path)
-    L, EI = 12.0, 100.0
+    L = 12.0                       # EI = 100, so θ = M L/EI = 2π λ
     theta = h["load_factor"] * 2 * np.pi
     u_exact = L - L / theta * np.sin(theta)
     w_exact = L / theta * (1 - np.cos(theta))

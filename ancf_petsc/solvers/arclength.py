@@ -28,7 +28,6 @@ jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric v
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from petsc4py import PETSc
 
 

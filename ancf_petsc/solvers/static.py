@@ -8,7 +8,6 @@ After a successful increment the nominal increment is regained step by step (dou
 """
 from dataclasses import dataclass
 
-import numpy as np
 from petsc4py import PETSc
 
 
@@ -87,7 +86,6 @@ def run_static(analysis, assembler, on_step, log=print):
         log(f"step {step + 1}: SNES {reason_name} at load factor {lam + dlam:.6g}; cutting the increment "
             f"to {dlam / 2:.4g}")
         dlam /= 2
-        dlam_prev = None if dlam_prev is None else dlam_prev
     return step, total_its
 
 
