@@ -4,7 +4,14 @@ Arguments with a single leading dash belong to PETSc (-snes_monitor, -ksp_type g
 -log_view ...) and override the scene's [petsc] table; anything else unknown is an error.
 """
 import argparse
+import os
 import sys
+
+# one thread per MPI rank: threaded BLAS inside MUMPS otherwise spins on the cores the
+# ranks need (measured: 2 of 3 CPU-minutes in system time on a 2-core machine).  Set
+# before numpy/PETSc load their BLAS; an explicit environment setting wins.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def _parser():

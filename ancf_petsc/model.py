@@ -9,10 +9,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .constraints.joints import JointEquations, ground_joint_equations
 from .elements import shape
 from .elements.mass import mass_and_weight
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
 from .geometry.patches import GeometryError, make_patch
+
+
+# probe quantities of whole bodies (no node set)
+GLOBAL_QUANTITIES = ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic", "energy_potential",
+                     "work_plastic", "work_external")
 
 
 class ModelError(ValueError):
@@ -56,6 +62,8 @@ class Model:
     edge_moments: list = field(default_factory=list)
     force_groups: dict = field(default_factory=dict)   # time function -> load vector (dynamics)
     node_sets: dict = field(default_factory=dict)
+    joints: JointEquations = field(default_factory=JointEquations)   # dynamics: with multipliers
+    gravity: np.ndarray = None          # (ndofs,) consistent gravity force of the 'constant' loads
 
     @property
     def ndofs(self):
@@ -107,12 +115,30 @@ def build_model(scene, file="scene"):
         for n in _nodes(meshes, p["at"], f"{file}: prescribe[{i}].at"):
             for c in p["coords"]:
                 disp[DOFS_PER_NODE * n + c] = p["value"]
+    # joints to the ground: statics holds their coordinates (the same solution, reactions
+    # from the eliminated rows); dynamics keeps them as equations with multipliers
+    ground = [(j["type"], _nodes(meshes, j["at"], f"{file}: joint[{i}].at")) for i, j in enumerate(scene["joint"])]
+    model.joints = ground_joint_equations(ground, X0)
+    held, counts = np.unique(model.joints.coordinate, return_counts=True)
+    if np.any(counts > 1):
+        c = int(held[counts > 1][0])
+        raise ModelError(f"{file}: joint: node {c // DOFS_PER_NODE} is held by more than one joint "
+                         "(its equations would be dependent)")
+    for c in model.joints.held_coordinates():
+        if int(c) in disp:
+            raise ModelError(f"{file}: joint: coordinate {c % DOFS_PER_NODE} of node {c // DOFS_PER_NODE} is "
+                             "both held by a joint and fixed or prescribed")
+    if scene["analysis"]["type"] != "dynamic":
+        for c in model.joints.held_coordinates():
+            disp[int(c)] = 0.0
+        model.joints = JointEquations()
     if disp:
         idx = np.array(sorted(disp), dtype=np.int64)
         model.constrained = idx
         model.prescribed = np.array([disp[i] for i in idx])
 
     # loads grouped by time function (statics: all 'constant'); force_ref is their sum
+    model.gravity = np.zeros(X0.size)
     for tf in sorted({ld["time_function"] for ld in scene["load"]}):
         model.force_ref = np.zeros(X0.size)
         for i, ld in enumerate(scene["load"]):
@@ -129,6 +155,8 @@ def build_model(scene, file="scene"):
                     _, w = mass_and_weight(model.X0, b.dofs, b.scale, b.material["density"] * b.thickness)
                     f = np.einsum("et,l->etl", w, value).reshape(len(b.dofs), 36)
                     np.add.at(model.force_ref, b.dofs.ravel(), f.ravel())
+                    if tf == "constant":
+                        np.add.at(model.gravity, b.dofs.ravel(), f.ravel())
                 continue
             if ld["type"] == "force":
                 for n in _nodes(meshes, ld["at"], f"{key}.at"):
@@ -167,7 +195,7 @@ def build_model(scene, file="scene"):
         model.force_groups[tf] = model.force_ref
     model.force_ref = sum(model.force_groups.values(), np.zeros(X0.size))
     for p in scene["probe"]:
-        if p["quantity"] in ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic"):
+        if p["quantity"] in GLOBAL_QUANTITIES:
             continue
         model.node_sets[p["name"]] = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
     return model

@@ -94,7 +94,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         state["iterations"] += st.iterations
         state["steps"] = st.step
         lam = ga.groups[0][0](st.time) if ga.groups else 0.0
-        vals = probes.values(ga.q, lam, dynamics=ga)
+        vals = probes.values(ga.q, lam, dynamics=ga, time=st.time)
         output.history_row([st.step, st.time, lam, st.iterations, *vals])
         if st.step % scene["output"]["every"] == 0 or st.time >= analysis["t_end"] - 1e-12:
             output.fields(ga.q, st.time, lam)
@@ -119,6 +119,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
                 reason = f"reached the stop criterion {analysis['stop']}"
     except (StepFailure, ArcLengthFailure, DynamicFailure) as err:
         converged, reason = False, str(err)
+    except KeyboardInterrupt:
+        # Ctrl-C / SIGINT: every finished step is already on disk; say so and stop
+        converged, reason = False, f"interrupted after step {state['steps']} (SIGINT)"
     finally:
         stage_solve.pop()
         wall = time.perf_counter() - t_start

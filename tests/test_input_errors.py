@@ -48,6 +48,23 @@ ARC_CASES = {
 }
 CASES.update(ARC_CASES)
 
+PENDULUM = (RUNS / "li2021_5_4_pendulum_plastic.toml").read_text()
+JOINT_CASES = {
+    "joint_type": (PENDULUM.replace('type = "clamp"', 'type = "revolute"'),
+                   r"joint\[0\]\.type: must be one of 'spherical', 'clamp'"),
+    "joint_to_shell": (PENDULUM.replace('to = "ground"', 'to = "plate"'),
+                       r"joint\[0\]\.to: 'plate' is a shell body"),
+    "joint_to_unknown": (PENDULUM.replace('to = "ground"', 'to = "cube"'),
+                         r"joint\[0\]\.to: must be 'ground' or a rigid body's name"),
+    "joint_and_fix": (PENDULUM.replace("[[load]]", '[[fix]]\nat = ["plate:node(0,0)"]\ncoords = ["r.x"]\n\n[[load]]'),
+                      r"joint: coordinate 0 of node 0 is both held by a joint and fixed"),
+    "joint_selector": (PENDULUM.replace('at = ["plate:node(0,0)"]\nto', 'at = ["plate:node(11,0)"]\nto'),
+                       r"joint\[0\]\.at: .*outside the 11x11 node grid"),
+    "time_function": (PENDULUM.replace("value = [0.0, 0.0, -9.81]", 'value = [0.0, 0.0, -9.81]\ntime_function = "step(1)"'),
+                      r"load\[0\]\.time_function: must be 'constant', 'ramp\(T\)', 'pulse\(T\)' or 'smooth\(T\)'"),
+}
+CASES.update(JOINT_CASES)
+
 
 @pytest.mark.parametrize("case", CASES)
 def test_bad_scene_is_rejected_before_computing(tmp_path, case):

@@ -142,9 +142,9 @@ class Assembler:
         A.setPreallocationCOO(rows.copy(), cols.copy())
         return A
 
-    def mass_matrix(self):
-        """The constant consistent mass matrix ∫ρh SᵀS dA (m ⊗ I3 per element), assembled
-        once, on the tangent's COO pattern; constrained rows are zero."""
+    def mass_values(self):
+        """The constant consistent mass ∫ρh SᵀS dA (m ⊗ I3 per element) as values on the
+        tangent's COO pattern (computed once per run); constrained rows are zero."""
         from ..elements.mass import mass_and_weight
         values = np.zeros_like(self.mat_values)
         X0_local = self.model.X0[self.needed]
@@ -156,10 +156,17 @@ class Assembler:
             off += ne * 1296
         values[self._masked] = 0.0
         values[self._diag_slice] = 0.0
+        return values
+
+    def matrix_from_values(self, values):
+        """A new PETSc matrix on the tangent's pattern holding `values`."""
         M = self._coo_matrix()
         M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
         M.assemble()
         return M
+
+    def mass_matrix(self):
+        return self.matrix_from_values(self.mass_values())
 
     def _constraint_scale(self):
         """Weight of the constraint rows: the mean |diagonal| of the reference tangent.
@@ -211,7 +218,9 @@ class Assembler:
         del fa
         self.event_assembly.end()
 
-    def jacobian(self, x, J, load_factor):
+    def tangent_values(self, x, load_factor):
+        """Evaluate the tangent at x into mat_values (COO order; constrained rows replaced)
+        without assembling a matrix: the dynamic solvers combine it with the mass first."""
         self.event_assembly.begin()
         q = self.localize(x)
         for lb in self.blocks:
@@ -220,6 +229,12 @@ class Assembler:
             _, ke = em.evaluate(q, tangent=True)
             self.mat_values[sl] = -load_factor * ke.ravel()
         self.mat_values[self._masked] = 0.0
+        self.event_assembly.end()
+        return self.mat_values
+
+    def jacobian(self, x, J, load_factor):
+        self.tangent_values(x, load_factor)
+        self.event_assembly.begin()
         J.setValuesCOO(self.mat_values, PETSc.InsertMode.INSERT_VALUES)
         J.assemble()
         self.event_assembly.end()
@@ -286,7 +301,11 @@ class Assembler:
         local = max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
         return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
 
-    def strain_energy(self, x):
+    def plastic_work(self, bodies):
+        local = sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
+        return self.comm.tompi4py().allreduce(local)
+
+    def strain_energy(self, x, bodies=None):
         q = self.localize(x)
-        e = sum(lb.strain_energy(q) for lb in self.blocks)
+        e = sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)
         return self.comm.tompi4py().allreduce(e)

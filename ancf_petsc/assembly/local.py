@@ -28,6 +28,7 @@ class LocalBlock:
     Fe: np.ndarray
     Ke: np.ndarray
     _moduli_at: np.ndarray = None     # q of the last evaluation that produced the moduli
+    work_plastic: float = 0.0         # plastic work dissipated up to the last committed state
 
     @property
     def num_elements(self):
@@ -63,6 +64,7 @@ class LocalBlock:
         yield surface), which turns predictors at limit points towards elastic unloading."""
         if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
             self.resultants(q, want_moduli=True)
+        self.work_plastic += self.section.plastic_work_increment(self.dA)
         self.section.commit()
 
     def strain_energy(self, q):

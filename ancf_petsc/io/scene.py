@@ -96,7 +96,7 @@ SURFACE_OPTIONAL = {
 }
 MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "return_mapping"}
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
-TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse)\(\s*(\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)\s*\))$")
+TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse|smooth)\(\s*(\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)\s*\))$")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
 STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks", "predictor"}
@@ -105,7 +105,8 @@ ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "sto
 DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v") for c in "xyz"} | {"load_factor"}
-                    | {"energy_strain", "eps_p_max", "energy_kinetic"})
+                    | {"energy_strain", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
+                       "work_external"})
 IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
@@ -334,7 +335,8 @@ def validate(raw, file="scene"):
         if "time_function" in ld and raw.get("analysis", {}).get("type") != "dynamic":
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         if not isinstance(tf, str) or not TIME_FUNCTION.match(tf):
-            ctx.fail(f"{k}.time_function", f"must be 'constant', 'ramp(T)' or 'pulse(T)' with T > 0, got {tf!r}")
+            ctx.fail(f"{k}.time_function",
+                     f"must be 'constant', 'ramp(T)', 'pulse(T)' or 'smooth(T)' with T > 0, got {tf!r}")
         if ltype == "gravity":
             if "at" in ld:
                 ctx.fail(f"{k}.at", "gravity acts on all bodies: no 'at'")
@@ -347,8 +349,17 @@ def validate(raw, file="scene"):
             ctx.fail(f"{k}.type", "edge_moment is a static load (its potential depends on the load factor)")
         scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
                               "value": _vec(ctx, f"{k}.value", ld.get("value"), 3), "time_function": tf})
-    if raw.get("joint"):
-        ctx.fail("joint", "joints are not available in this version (dynamics issue)")
+    scene["joint"] = []
+    for i, j in enumerate(_tables(ctx, "joint", raw.get("joint", []), {"type", "at", "to"})):
+        k = f"joint[{i}]"
+        jtype = _str(ctx, f"{k}.type", j.get("type"), ("spherical", "clamp"))
+        to = _str(ctx, f"{k}.to", j.get("to", "ground"))
+        if to != "ground":
+            if to in names:
+                ctx.fail(f"{k}.to", f"{to!r} is a shell body: joints connect shell nodes to the ground or to a "
+                                    "rigid body")
+            ctx.fail(f"{k}.to", f"must be 'ground' or a rigid body's name, got {to!r}")
+        scene["joint"].append({"type": jtype, "at": _strlist(ctx, f"{k}.at", j.get("at")), "to": to})
     petsc = _table(ctx, "petsc", raw.get("petsc", {}), set(raw.get("petsc", {})))
     for k, v in petsc.items():
         if k.startswith("-") or not isinstance(v, (str, int, float, bool)):

@@ -38,6 +38,9 @@ class ElasticSection:
     def max_plastic_strain(self):
         return 0.0
 
+    def plastic_work_increment(self, dA):
+        return 0.0
+
 
 class LayeredSection:
     layered = True
@@ -63,6 +66,15 @@ class LayeredSection:
 
     def commit(self):
         self.committed[...] = self.trial
+
+    def plastic_work_increment(self, dA):
+        """Σ dA Σ_k w_k ½(σ_n + σ_{n+1})·(εᵖ_{n+1} - εᵖ_n) from the committed to the trial
+        state (shear strains are engineering ones, so the Voigt dot product is the work):
+        the trapezoidal plastic work, for which stored elastic energy plus plastic work
+        equals the trapezoidal internal work ½(σ_n + σ_{n+1})·Δε of linear elasticity."""
+        c, t = self.committed, self.trial
+        dw = np.einsum("egki,egki->egk", c[..., 4:7] + t[..., 4:7], t[..., 0:3] - c[..., 0:3])
+        return 0.5 * float(np.einsum("egk,k,eg->", dw, self.wz, dA))
 
     def stored_energy(self, eps, stress, dA):
         return j2.layered_stored_energy(eps, self.trial, self.z, self.wz, dA, self.E, self.nu)

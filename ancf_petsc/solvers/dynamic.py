@@ -1,22 +1,30 @@
-"""Generalized-α time integration (Arnold & Brüls 2007; Li et al. §4.2, Eqs. 90-93).
+"""Generalized-α time integration of the index-3 DAE (Arnold & Brüls 2007; Li et al.
+§4.2, Eqs. 90-93).
 
-M q̈ + F_int(q) = Σ_k φ_k(t) F_k with the constant consistent mass M, held coordinates
-eliminated as in statics (rows replaced).  Parameters from ρ∞ (Chung-Hulbert):
-α_m = (2ρ∞-1)/(ρ∞+1), α_f = ρ∞/(ρ∞+1), γ = ½ + α_f - α_m, β = ¼(γ + ½)².
-Step (refs/generalized_alpha.md, Algorithm 1): predictor with q̈_{n+1} = 0 and the
-acceleration-like a_{n+1} = (α_f q̈_n - α_m a_n)/(1 - α_m); Newton on the equations at
-t_{n+1} with the iteration matrix β' M + K_t (β' = (1-α_m)/(h²β(1-α_f)),
-γ' = γ/(hβ)), updating q += Δq, q̇ += γ'Δq, q̈ += β'Δq; then a_{n+1} += (1-α_f)/(1-α_m)
-q̈_{n+1}.  Initial acceleration from M q̈_0 = F(0) - F_int(q_0).  Plastic history is
-committed per converged step; a failed Newton solve halves the step (up to
-max_cutbacks times), and the step grows back by doubling towards dt.
-Lagrange-multiplier joints are not part of this version.
+M q̈ + F_int(q) + Φ_qᵀλ = Σ_k φ_k(t) F_k,  Φ(q) = 0, with the constant consistent mass M,
+joint equations Φ with Lagrange multipliers λ (constraints/joints.py) and held
+coordinates eliminated as in statics (rows replaced).  Parameters from ρ∞
+(Chung-Hulbert): α_m = (2ρ∞-1)/(ρ∞+1), α_f = ρ∞/(ρ∞+1), γ = ½ + α_f - α_m,
+β = ¼(γ + ½)².  Step (refs/generalized_alpha.md, Algorithm 1): predictor with
+q̈_{n+1} = 0, λ_{n+1} = λ_n and the acceleration-like a_{n+1} = (α_f q̈_n - α_m a_n)/(1-α_m);
+Newton on the equations at t_{n+1} (constraints enforced at t_{n+1}) with the iteration
+matrix [β'M + K_t, Φ_qᵀ; Φ_q, 0] (β' = (1-α_m)/(h²β(1-α_f)), γ' = γ/(hβ)), scaled as in
+saddle.py, updating q += Δq, q̇ += γ'Δq, q̈ += β'Δq, λ += Δλ; then
+a_{n+1} += (1-α_f)/(1-α_m) q̈_{n+1}.  Consistent initial acceleration and multipliers from
+[M, Φ_qᵀ; Φ_q, 0][q̈_0; λ_0] = [F(0) - F_int(q_0); 0] (the joints are linear, so
+Φ̈ = Φ_q q̈).  Plastic history is committed per converged step; a failed Newton solve
+halves the step (up to max_cutbacks times), and the step grows back by doubling towards
+dt.
 """
 import math
 import re
 from dataclasses import dataclass
 
+import numpy as np
 from petsc4py import PETSc
+
+from ..constraints.distributed import DistributedJoints
+from .saddle import SaddlePointSystem
 
 
 class DynamicFailure(RuntimeError):
@@ -24,13 +32,22 @@ class DynamicFailure(RuntimeError):
 
 
 def time_function(text):
-    """'constant' | 'ramp(T)' | 'pulse(T)' -> φ(t)."""
+    """'constant' | 'ramp(T)' | 'pulse(T)' | 'smooth(T)' -> φ(t).
+
+    smooth(T) rises from 0 to 1 over T with zero first and second derivatives at both
+    ends (the quintic 10s³ - 15s⁴ + 6s⁵): a load applied without exciting the stiff
+    (membrane) modes, which a ramp's slope jump at t = 0 sets ringing."""
     if text == "constant":
         return lambda t: 1.0
-    kind, T = re.match(r"^(ramp|pulse)\(\s*([^)]+)\)$", text).groups()
+    kind, T = re.match(r"^(ramp|pulse|smooth)\(\s*([^)]+)\)$", text).groups()
     T = float(T)
     if kind == "ramp":
         return lambda t: min(max(t / T, 0.0), 1.0)
+    if kind == "smooth":
+        def smooth(t):
+            s = min(max(t / T, 0.0), 1.0)
+            return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+        return smooth
     return lambda t: 1.0 if t < T else 0.0
 
 
@@ -54,7 +71,8 @@ class GeneralizedAlpha:
         self.asm = assembler
         self.s = settings
         self.log = log
-        self.M = assembler.mass_matrix()
+        self.mass_values = assembler.mass_values()
+        self.M = assembler.matrix_from_values(self.mass_values)
         self.groups = []
         for tf, vec in assembler.model.force_groups.items():
             v = assembler.x.duplicate()
@@ -63,55 +81,83 @@ class GeneralizedAlpha:
             self.groups.append((time_function(tf), v))
         x = assembler.x
         self.q, self.v, self.qdd, self.a = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
-        self.r, self.dq, self.tmp, self.inc = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
-        self.ksp = PETSc.KSP().create(comm=assembler.comm)
-        self.ksp.setOperators(assembler.J)
-        self.ksp.setFromOptions()
+        self.r, self.tmp, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
+        self.joints = DistributedJoints(assembler.model.joints, assembler.owned, assembler.comm)
+        self.lam = np.zeros(self.joints.count)
+        self.system = SaddlePointSystem(assembler, self.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
+        mpi = assembler.comm.tompi4py()
+        # mean diagonal of M over the free coordinates: the scale of the constraint rows
+        d = self.M.getDiagonal().getArray(readonly=True)
+        self.mass_diag = mpi.allreduce(float(np.abs(d).sum())) / max(mpi.allreduce(int((d != 0).sum())), 1)
+
+    def external_force(self, t, out):
+        """out := Σ_k φ_k(t) F_k."""
+        out.zeroEntries()
+        for phi, v in self.groups:
+            out.axpy(phi(t), v)
+        return out
 
     def _external(self, t):
-        """assembler.force_ref := Σ φ_k(t) F_k (the assembler's residual uses it with λ = 1)."""
-        self.asm.force_ref.zeroEntries()
-        for phi, v in self.groups:
-            self.asm.force_ref.axpy(phi(t), v)
+        """assembler.force_ref := F(t) (the assembler's residual uses it with λ = 1)."""
+        self.external_force(t, self.asm.force_ref)
 
-    def _residual(self, q, qdd, t, r):
-        """r = M q̈ + F_int(q) - F(t) on free rows, s (q - q̄) on held ones."""
+    def _residual(self, q, qdd, lam, t, r):
+        """r = M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones."""
         self._external(t)
         self.asm.residual(q, r, 1.0)
         self.M.multAdd(qdd, r, r)
+        if self.joints.count:
+            ra = r.getArray()
+            self.joints.add_force(ra, lam)
+            del ra
         return r.norm()
 
-    def _scale(self, qdd):
+    def _scale(self, qdd, lam):
+        """Size of the forces in play: |M q̈| + |F| + |reactions| + |Φ_qᵀλ|."""
         self.M.mult(qdd, self.tmp)
-        return self.tmp.norm() + self.asm.force_scale(1.0)
+        scale = self.tmp.norm() + self.asm.force_scale(1.0)
+        if self.joints.count:
+            self.tmp.zeroEntries()
+            ta = self.tmp.getArray()
+            self.joints.add_force(ta, lam)
+            del ta
+            scale += self.tmp.norm()
+        return scale
 
     def initialize(self):
         self.asm.X0.copy(self.q)
         self.v.zeroEntries()
-        # M q̈0 = F(0) - F_int(q0): the residual with q̈ = 0 is -(M q̈0)
         self.qdd.zeroEntries()
-        self._residual(self.q, self.qdd, 0.0, self.r)
-        M = self.M.copy()
-        lo = self.asm.owned[0]
-        rows = (self.asm.con_local + lo).astype(PETSc.IntType)
-        M.zeroRows(rows, diag=1.0)          # held coordinates: q̈ = 0
+        self.lam[:] = 0.0
+        self._residual(self.q, self.qdd, self.lam, 0.0, self.r)
         ra = self.r.getArray()
-        ra[self.asm.con_local] = 0.0
+        ra[self.asm.con_local] = 0.0        # held coordinates: q̈ = 0
+        values = self.mass_values.copy()
+        values[self.asm._diag_slice] = self.mass_diag
+        c = self.mass_diag
+        self.system.set_matrix(values, 1.0, c)
+        dq, dlam = self.system.solve(ra, np.zeros(self.joints.count), 1.0, c)
         del ra
-        self.r.scale(-1.0)
-        ksp = PETSc.KSP().create(comm=self.asm.comm)
-        ksp.setOperators(M)
-        ksp.setFromOptions()
-        ksp.solve(self.r, self.qdd)
+        self.qdd.setArray(dq)
+        self.lam += dlam
         self.qdd.copy(self.a)
-        ksp.destroy()
+
+    def joint_reaction(self, out):
+        """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
+        out.zeroEntries()
+        if self.joints.count:
+            oa = out.getArray()
+            self.joints.add_force(oa, self.lam, -1.0)
+            del oa
+        return out
 
     def step(self, t, h):
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept)."""
         am, af, gamma, beta = self.am, self.af, self.gamma, self.beta
         q, v, qdd, a = self.q, self.v, self.qdd, self.a
         q1, v1, qdd1, a1 = q.copy(), v.copy(), q.duplicate(), a.duplicate()
+        lam1 = self.lam.copy()
         # predictor
         qdd1.zeroEntries()
         a.copy(a1)
@@ -124,39 +170,52 @@ class GeneralizedAlpha:
         q1.axpy(h * h * beta, a1)
         bp = (1.0 - am) / (h * h * beta * (1.0 - af))
         gp = gamma / (h * beta)
+        s = beta * h * h
+        c = s * self.asm.con_scale + (1.0 - am) / (1.0 - af) * self.mass_diag
         tn = t + h
         dq_norm = math.inf
+        dqv = self.dq
         for it in range(self.s["max_iterations"] + 1):
-            rnorm = self._residual(q1, qdd1, tn, self.r)
+            rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
             if not math.isfinite(rnorm):
                 raise DynamicFailure("non-finite residual")
+            phi = self.joints.residual(q1.getArray(readonly=True))
             # converged: force residual small against the forces in play, or (at the
             # round-off floor of stiff problems) the last correction small against the
-            # step's displacement increment
+            # step's displacement increment; and the joints closed (to the increment's
+            # tolerance or to the coordinates' round-off)
             self.inc.waxpy(-1.0, q, q1)
-            if (rnorm <= self.s["tolerance"] * self._scale(qdd1)
-                    or dq_norm <= self.s["tolerance"] * self.inc.norm()
-                    or dq_norm <= 1e-13 * q1.norm()):          # corrections at the coordinates' round-off
+            inc_norm = self.inc.norm()
+            q_norm = q1.norm()
+            phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s["tolerance"] * inc_norm, 1e-13 * q_norm))
+            if phi_ok and (rnorm <= self.s["tolerance"] * self._scale(qdd1, lam1)
+                           or dq_norm <= self.s["tolerance"] * inc_norm
+                           or dq_norm <= 1e-13 * q_norm):          # corrections at the coordinates' round-off
                 break
             if it == self.s["max_iterations"]:
-                raise DynamicFailure(f"no convergence in {it} iterations (residual {rnorm:.3e})")
-            self.asm.jacobian(q1, self.asm.J, 1.0)
-            self.asm.J.axpy(bp, self.M, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-            self.ksp.setOperators(self.asm.J)
-            self.r.scale(-1.0)
-            self.ksp.solve(self.r, self.dq)
-            if self.ksp.getConvergedReason() < 0:
-                raise DynamicFailure("linear solve failed")
-            dq_norm = self.dq.norm()
-            q1.axpy(1.0, self.dq)
-            v1.axpy(gp, self.dq)
-            qdd1.axpy(bp, self.dq)
+                raise DynamicFailure(f"no convergence in {it} iterations (residual {rnorm:.3e}, "
+                                     f"joint residual {np.linalg.norm(phi):.3e})")
+            Kt = self.asm.tangent_values(q1, 1.0)
+            self.asm.event_assembly.begin()
+            self.system.set_matrix(Kt + bp * self.mass_values, s, c)
+            self.asm.event_assembly.end()
+            try:
+                dq, dlam = self.system.solve(self.r.getArray(readonly=True), phi, s, c)
+            except np.linalg.LinAlgError as err:
+                raise DynamicFailure(str(err)) from None
+            dqv.setArray(dq)
+            dq_norm = dqv.norm()
+            q1.axpy(1.0, dqv)
+            v1.axpy(gp, dqv)
+            qdd1.axpy(bp, dqv)
+            lam1 += dlam
         a1.axpy((1.0 - af) / (1.0 - am), qdd1)
         self.asm.commit(q1)
         q1.copy(q)
         v1.copy(v)
         qdd1.copy(qdd)
         a1.copy(a)
+        self.lam = lam1
         return it
 
     def kinetic_energy(self):

@@ -1,0 +1,69 @@
+"""The iteration matrix of constrained dynamics as one PETSc matrix (Li et al. Eq. 92).
+
+    [ s K_q   c Φ_qᵀ ] [Δq]   [-s r ]
+    [ c Φ_q     0    ] [Δμ] = [-c Φ ],     Δλ = (c/s) Δμ
+
+K_q = K_t + β' M is the structural block on the assembler's COO pattern (its values are
+combined here, no Mat axpy), Φ_q the constant joint Jacobian.  The row scaling s = βh²
+(Bottasso, Dopico & Trainelli 2008, as in refs/generalized_alpha.md) removes the 1/h²
+growth of the mass block, and c, the mean |diagonal| of s K_q, puts the constraint rows
+on the same scale, so that the factorisation's pivoting sees a balanced matrix for any
+h.  The multipliers are the last m unknowns, owned by the last rank; with no joints the
+system is the structural one.  Solved by the KSP/PC in force (MUMPS LU by default, any
+-ksp_/-pc_ option overrides).
+"""
+import numpy as np
+from petsc4py import PETSc
+
+
+class SaddlePointSystem:
+    def __init__(self, assembler, joints):
+        self.asm = assembler
+        self.joints = joints
+        comm = assembler.comm
+        size, rank = comm.getSize(), comm.getRank()
+        rows, cols, (nloc, N) = assembler._coo
+        self.N, self.m = N, joints.count
+        self.nloc = nloc
+        nloc_aug = nloc + (self.m if rank == size - 1 else 0)
+        jr, jc = joints.coo_entries(N)
+        self._rows = np.concatenate([rows, jr]).astype(PETSc.IntType)
+        self._cols = np.concatenate([cols, jc]).astype(PETSc.IntType)
+        self.A = PETSc.Mat().create(comm=comm)
+        self.A.setSizes(((nloc_aug, N + self.m), (nloc_aug, N + self.m)), bsize=1)
+        self.A.setType(PETSc.Mat.Type.AIJ)
+        self.A.setPreallocationCOO(self._rows.copy(), self._cols.copy())
+        self.values = np.zeros(self._rows.size)
+        self._nq = rows.size
+        self.rhs = self.A.createVecRight()
+        self.sol = self.rhs.duplicate()
+        self.ksp = PETSc.KSP().create(comm=comm)
+        self.ksp.setOperators(self.A)
+        self.ksp.setFromOptions()
+        self._last = rank == size - 1
+
+    def set_matrix(self, structural_values, s, c):
+        """Write s * structural_values and the c-scaled joint Jacobian, assemble."""
+        np.multiply(structural_values, s, out=self.values[:self._nq])
+        self.values[self._nq:] = self.joints.coo_values(c)
+        self.A.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)
+        self.A.assemble()
+        self.ksp.setOperators(self.A)
+
+    def solve(self, r_owned, phi, s, c):
+        """Solve for (Δq, Δλ) with right-hand side (-r, -Φ); returns (Δq owned array, Δλ)."""
+        b = self.rhs.getArray()
+        b[:self.nloc] = -s * r_owned
+        if self._last and self.m:
+            b[self.nloc:] = -c * phi
+        del b
+        self.ksp.solve(self.rhs, self.sol)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise np.linalg.LinAlgError(f"linear solve failed (KSP reason {reason})")
+        z = self.sol.getArray(readonly=True)
+        dq = z[:self.nloc].copy()
+        dmu = z[self.nloc:].copy() if self._last else np.zeros(0)
+        if self.m and self.asm.comm.getSize() > 1:
+            dmu = self.asm.comm.tompi4py().bcast(dmu, root=self.asm.comm.getSize() - 1)
+        return dq, dmu * (c / s) if self.m else np.zeros(0)

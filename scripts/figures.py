@@ -1,0 +1,68 @@
+"""Multi-panel figures of the paper's dynamic examples from result folders (history.csv).
+
+    python scripts/figures.py pendulum ELASTIC_DIR PLASTIC_DIR   # Figs. 12, 13 + energies
+"""
+import sys
+from pathlib import Path
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ancf_petsc.plot import read_history  # noqa: E402
+
+FIG = Path(__file__).resolve().parents[1] / "docs" / "figures"
+
+
+def energies(ax, h, title):
+    total = h["kinetic"] + h["potential"] + h["strain"] + h["plastic"]
+    for name, label in (("kinetic", "kinetic"), ("potential", "gravity potential"), ("strain", "stored elastic"),
+                        ("plastic", "plastic work")):
+        ax.plot(h["time"], h[name], label=label)
+    ax.plot(h["time"], total, "k--", label="sum")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("energy [J]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def pendulum(elastic_dir, plastic_dir):
+    e, p = read_history(elastic_dir), read_history(plastic_dir)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for h, style, label in ((e, "-", "elastic"), (p, "--", "elasto-plastic")):
+        ax[0].plot(h["time"], h["tip_uz"], style, label=label)
+        ax[1].plot(h["time"], h["tip_ux"], style, label=f"X, {label}")
+        ax[1].plot(h["time"], h["tip_uy"], style, lw=0.8, label=f"Y, {label}")
+    ax[0].set_ylabel("tip Z-displacement [m]")
+    ax[1].set_ylabel("tip X-, Y-displacement [m]")
+    for a in ax:
+        a.set_xlabel("t [s]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("Li et al. 2021 §5.4 plate pendulum (Fig. 12): free tip", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_4_tip_displacement.png", dpi=120)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(e["time"], e["tip_vz"], label="elastic")
+    ax.plot(p["time"], p["tip_vz"], "--", label="elasto-plastic")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tip Z-velocity [m/s]")
+    ax.set_title("Li et al. 2021 §5.4 plate pendulum (Fig. 13)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_4_tip_velocity.png", dpi=120)
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    energies(ax[0], e, "elastic (ρ∞ = 0.8: the sum drifts by the scheme's damping)")
+    energies(ax[1], p, "elasto-plastic")
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_4_energies.png", dpi=120)
+    print("wrote", *(FIG / f"li2021_5_4_{n}.png" for n in ("tip_displacement", "tip_velocity", "energies")))
+
+
+if __name__ == "__main__":
+    {"pendulum": pendulum}[sys.argv[1]](*sys.argv[2:])

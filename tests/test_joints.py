@@ -1,0 +1,256 @@
+"""Constrained dynamics: spherical joints with Lagrange multipliers (index-3 DAE, Li et al.
+Eq. 90), their reactions, energies, and order of accuracy with λ."""
+import numpy as np
+import pytest
+
+from conftest import read_history, run_cli
+
+PENDULUM = """
+# a square plate hanging from one corner (spherical joint), released flat under gravity
+[[body]]
+name = "p"
+surface = "rectangle"
+lengths = [0.3, 0.3]
+divisions = [{n}, {n}]
+thickness = {h}
+material = "m"
+thickness_points = {layers}
+inplane_points = {gp}
+
+[material.m]
+model = "{model}"
+E = 2.4e9
+nu = 0.3
+density = 1800.0
+{plastic}
+
+[[joint]]
+type = "{joint}"
+at = ["p:node(0,0)"]
+
+[[load]]
+type = "gravity"
+value = [0.0, 0.0, -9.81]
+time_function = "{gtf}"
+
+[analysis]
+type = "dynamic"
+dt = {dt}
+t_end = {t_end}
+rho_inf = {rho}
+tolerance = {tol}
+
+[output]
+every = {every}
+
+[[probe]]
+name = "tip_z"
+at = ["p:node(-1,-1)"]
+quantity = "u.z"
+
+[[probe]]
+name = "tip_vz"
+at = ["p:node(-1,-1)"]
+quantity = "v.z"
+
+[[probe]]
+name = "pin_x"
+at = ["p:node(0,0)"]
+quantity = "u.x"
+
+[[probe]]
+name = "pin_z"
+at = ["p:node(0,0)"]
+quantity = "u.z"
+
+[[probe]]
+name = "fz"
+at = ["p:node(0,0)"]
+quantity = "reaction.z"
+
+[[probe]]
+name = "fx"
+at = ["p:node(0,0)"]
+quantity = "reaction.x"
+
+[[probe]]
+name = "ek"
+at = ["p"]
+quantity = "energy_kinetic"
+
+[[probe]]
+name = "ep"
+at = ["p"]
+quantity = "energy_potential"
+
+[[probe]]
+name = "es"
+at = ["p"]
+quantity = "energy_strain"
+
+[[probe]]
+name = "wp"
+at = ["p"]
+quantity = "work_plastic"
+"""
+PLASTIC = "yield_stress = {sy}\nhardening = 1.2e7"
+MASS = 1800.0 * 0.3 * 0.3
+
+
+def scene_text(n=4, h=0.35e-3, layers=0, gp=3, model="elastic", sy=6e6, dt=1e-4, t_end=0.01, rho=0.8,
+               tol=1e-8, every=1000, gtf="constant", joint="spherical"):
+    plastic = PLASTIC.format(sy=sy) if model == "j2" else ""
+    return PENDULUM.format(n=n, h=h, layers=layers, gp=gp, model=model, plastic=plastic, dt=dt, t_end=t_end,
+                           rho=rho, tol=tol, every=every, gtf=gtf, joint=joint)
+
+
+def run(tmp_path, name, ranks=1, **kw):
+    scene = tmp_path / f"{name}.toml"
+    scene.write_text(scene_text(**kw))
+    run_cli(["run", scene, "--out", tmp_path / name, "--quiet"], ranks=ranks)
+    return read_history(tmp_path / name)
+
+
+def rigid_corner_pendulum(a, t_end, n=20000):
+    """Rigid square plate (side a) on a spherical joint at a corner, released flat: it
+    swings about the horizontal axis through the pivot normal to the diagonal, with
+    I = m a²/12 + m d² = 7/12 m a² (d = a/√2, the centre's distance) and
+    I θ̈ = m g d cos θ.  Returns t, θ, the joint's vertical force per unit mass
+    g + a_cz = g - d (θ̈ cos θ - θ̇² sin θ), and the far corner's vertical displacement
+    -2 d sin θ (RK4, n steps: exact to plotting accuracy)."""
+    g, d = 9.81, a / np.sqrt(2.0)
+    k = 9.81 * d / (7.0 / 12.0 * a * a)
+    f = lambda y: np.array([y[1], k * np.cos(y[0])])
+    t = np.linspace(0.0, t_end, n + 1)
+    y = np.zeros((n + 1, 2))
+    dt = t[1]
+    for i in range(n):
+        k1 = f(y[i]); k2 = f(y[i] + dt / 2 * k1); k3 = f(y[i] + dt / 2 * k2); k4 = f(y[i] + dt * k3)
+        y[i + 1] = y[i] + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    th, om = y.T
+    acc = k * np.cos(th)
+    return t, th, g - d * (acc * np.cos(th) - om**2 * np.sin(th)), -2 * d * np.sin(th)
+
+
+def test_stiff_pendulum_against_the_rigid_body(tmp_path):
+    """A stiff plate (h = 10 mm: sag ~1e-4 of a) swinging from its corner joint follows the
+    rigid pendulum: the joint's vertical force (from the multiplier) and the far corner's
+    drop agree with the rigid solution once the bending vibration set off by the sudden
+    release has been damped (ρ∞ = 0 with dt = 4e-3 damps those modes, ωh ~ 2.5, within a
+    few steps, while the swing, ωh ~ 0.03, keeps second-order accuracy).  Compared over
+    0.1-0.2 s (the rigid force rises from 0.35 to 1.4 m g there); tolerances 1 % of m g in
+    force and 0.5 % of the drop (seen: 0.3 % and 0.07 %; the residual vibration, the
+    plate's elastic deflection and the O(dt²) error; dt = 2e-3 leaves the vibration
+    undamped at 2 %).  The pinned point stays on its ground point
+    to round-off (|u| < 1e-14 m)."""
+    h = run(tmp_path, "stiff", n=4, h=0.01, dt=4e-3, t_end=0.2, tol=1e-10, rho=0.0)
+    m = 1800.0 * 0.01 * 0.09
+    t, _, fz_per_mass, tip = rigid_corner_pendulum(0.3, 0.2)
+    late = h["time"] >= 0.1
+    fz_rigid = np.interp(h["time"][late], t, fz_per_mass) * m
+    tip_rigid = np.interp(h["time"][late], t, tip)
+    assert np.abs(h["fz"][late] - fz_rigid).max() < 0.01 * m * 9.81
+    assert np.abs(h["tip_z"][late] - tip_rigid).max() < 0.005 * np.abs(tip_rigid).max()
+    assert np.abs(h["pin_x"]).max() < 1e-14 and np.abs(h["pin_z"]).max() < 1e-14
+
+
+def test_second_order_with_multipliers(tmp_path):
+    """Errors of the tip deflection and of the joint force (the multiplier λ), maximum over
+    the coarse step's times in 0-0.04 s against a dt/32 reference, shrink by ~4 per
+    halving of dt (Arnold & Brüls: second order in q and λ with the consistent initial
+    acceleration); observed order > 1.8 asserted (seen 1.98-2.09).  Gravity is applied
+    by smooth(T): a ramp's slope jump at t = 0 sets the membrane modes (ωh ≫ 1) ringing,
+    and λ, which sees them directly, then converges erratically (seen: orders 0.5-3.8)."""
+    dts = (1e-3, 5e-4, 2.5e-4, 3.125e-5)
+    res = {dt: run(tmp_path, f"dt{k}", n=4, h=0.002, dt=dt, t_end=0.04, tol=1e-12, gtf="smooth(0.04)")
+           for k, dt in enumerate(dts)}
+    ref = res[dts[-1]]
+    tc = res[dts[0]]["time"]
+    for name in ("tip_z", "fz"):
+        e = [np.abs(np.interp(tc, res[d]["time"], res[d][name]) - np.interp(tc, ref["time"], ref[name])).max()
+             for d in dts[:-1]]
+        order = np.log2(e[0] / e[1]), np.log2(e[1] / e[2])
+        assert min(order) > 1.8, (name, e, order)
+
+
+def test_energy_conserved_elastic_pendulum(tmp_path):
+    """Elastic plate pendulum (spherical joint, the paper's plate on a 4x4 mesh) over
+    0.5 s with ρ∞ = 1 (no numerical dissipation): kinetic + gravity potential + strain
+    energy stays at its initial 0 within 1e-3 of the largest kinetic energy (seen:
+    1.7e-4; the trapezoidal rule conserves energy only approximately for the nonlinear
+    shell, and the joint's multiplier does no work)."""
+    h = run(tmp_path, "e", n=4, dt=2e-4, t_end=0.5, rho=1.0, tol=1e-8)
+    total = h["ek"] + h["ep"] + h["es"]
+    assert h["ek"].max() > 0.1            # it swings: the tip falls ~0.4 m
+    assert np.abs(total).max() < 1e-3 * h["ek"].max(), np.abs(total).max() / h["ek"].max()
+    assert np.all(h["wp"] == 0.0)
+
+
+def test_energy_balance_with_plastic_dissipation(tmp_path):
+    """Elasto-plastic plate on a clamped corner (which yields at ~0.12 s, as the paper's
+    §5.4), ρ∞ = 1, 0.3 s: kinetic + potential + stored elastic + dissipated plastic work
+    stays constant within 2 % of the largest kinetic energy at dt = 2e-4 (seen 1.4 %; the
+    plastic work is 5.5 % of it, so leaving it out fails), and the imbalance shrinks when
+    dt is halved (seen by 2.4x): it is the integrator's error, not a missing term."""
+    kw = dict(n=4, t_end=0.3, rho=1.0, tol=1e-8, model="j2", layers=3, joint="clamp")
+    drift = {}
+    for dt in (2e-4, 1e-4):
+        h = run(tmp_path, f"p{dt}", dt=dt, **kw)
+        total = h["ek"] + h["ep"] + h["es"] + h["wp"]
+        drift[dt] = np.abs(total).max()
+        assert h["wp"][-1] > 0.04 * h["ek"].max()
+    assert drift[2e-4] < 0.02 * h["ek"].max(), drift
+    assert drift[2e-4] / drift[1e-4] > 1.8, drift
+
+
+@pytest.mark.mpi
+def test_joint_one_and_two_ranks_agree(tmp_path):
+    """With the multipliers owned by the last rank: positions, the joint force and the
+    energies agree to round-off on 1 and 2 ranks (the reaction is a sum of cancelling
+    forces: 1e-9 relative, as in the static parallel test)."""
+    a = run(tmp_path, "n1", n=4, dt=2e-4, t_end=0.02, tol=1e-10, model="j2", layers=3, joint="clamp", sy=1e5)
+    b = run(tmp_path, "n2", ranks=2, n=4, dt=2e-4, t_end=0.02, tol=1e-10, model="j2", layers=3, joint="clamp",
+            sy=1e5)
+    assert len(a["tip_z"]) == len(b["tip_z"]) == 100
+    assert a["wp"][-1] > 0
+    for name, tol in (("tip_z", 1e-10), ("tip_vz", 1e-10), ("ek", 1e-10), ("wp", 1e-9), ("fz", 1e-9)):
+        assert np.abs(a[name] - b[name]).max() <= tol * np.abs(a[name]).max(), name
+
+
+def test_interrupted_run_keeps_finished_steps(tmp_path):
+    """SIGINT in the middle of a dynamic run: the exit status says it did not finish,
+    run.json names the interruption, and history.csv and fields.h5 hold every finished
+    step (fields.xdmf lists exactly the steps in fields.h5)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import h5py
+    from conftest import MPI_ENV, ROOT
+    scene = tmp_path / "long.toml"
+    scene.write_text(scene_text(n=4, dt=1e-4, t_end=10.0, every=10))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out),
+                             "--quiet"], env={**__import__("os").environ, **MPI_ENV}, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        hist = out / "history.csv"
+        if hist.exists() and len(hist.read_text().splitlines()) > 60:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert proc.returncode != 0
+    import json
+    info = json.loads((out / "run.json").read_text())
+    assert not info["converged"] and "interrupted" in info["reason"]
+    h = read_history(out)
+    steps = len(h["step"])
+    assert steps >= 60 and np.array_equal(h["step"], np.arange(1, steps + 1))
+    with h5py.File(out / "fields.h5", "r") as f:
+        pos = f["position"][()]
+    # step 0 and every 10th step, each complete (the last written one may be the step
+    # after the last history row, never a partial one)
+    assert pos.shape[0] in (1 + steps // 10, 2 + steps // 10) and np.isfinite(pos).all()
+    assert (out / "fields.xdmf").read_text().count("<Time ") == pos.shape[0]
