@@ -2,8 +2,12 @@
 
 Rank-agnostic and free of PETSc: every rank builds the same Model (structured meshes
 are cheap); the assembler then evaluates only its own part of each block.
-Global numbering: node-major, nine coordinates per node [r, r_u, r_v], bodies in
-scene order.
+Global numbering: node-major, bodies in scene order; a node of a 3-D body carries nine
+coordinates [r, r_u, r_v], a node of a `dimension = 2` body (in-plane membrane problem in
+the x-y plane, Li et al. §5.3) only the six in-plane ones [r.x, r.y, r_u.x, r_u.y, r_v.x,
+r_v.y].  `node_dof[n, k]` is the global index of slot k (0..8 of [r, r_u, r_v]) of node n,
+or -1 where the body does not carry it; element dof arrays hold those -1 too, and the
+assembler lets the kernels read 0 there (the plane z = 0) and drops their rows.
 """
 from dataclasses import dataclass, field
 
@@ -37,6 +41,8 @@ class ElementBlock:
     thickness: float
     material: dict
     thickness_points: int     # 0: elastic resultants; > 0: Gauss layers with the material law
+    dimension: int = 3        # 2: in-plane membrane (slots without z), see the module docstring
+    full_dofs: np.ndarray = None   # (ne, 36) indices into X0_full.ravel() (all nine slots)
 
 
 @dataclass
@@ -62,12 +68,35 @@ class Model:
     edge_moments: list = field(default_factory=list)
     force_groups: dict = field(default_factory=dict)   # time function -> load vector (dynamics)
     node_sets: dict = field(default_factory=dict)
+    node_dof: np.ndarray = None         # (num_nodes, 9) global coordinate index per slot, -1 if absent
+    X0_full: np.ndarray = None          # (num_nodes, 9) reference slots of every node (z = 0 in 2-D)
     joints: JointEquations = field(default_factory=JointEquations)   # dynamics: with multipliers
     gravity: np.ndarray = None          # (ndofs,) consistent gravity force of the 'constant' loads
 
     @property
     def ndofs(self):
-        return self.num_nodes * DOFS_PER_NODE
+        return self.X0.size
+
+    @property
+    def dof_start(self):
+        """(num_nodes + 1,) first global coordinate of each node (node-contiguous numbering)."""
+        counts = (self.node_dof >= 0).sum(axis=1)
+        return np.concatenate([[0], np.cumsum(counts)])
+
+
+PLANE_SLOTS = (0, 1, 3, 4, 6, 7)     # the in-plane slots of a dimension = 2 node
+
+
+def _scatter_add(vec, dofs, values):
+    """vec[dofs] += values where dofs >= 0 (absent out-of-plane slots dropped)."""
+    dofs, values = np.ravel(dofs), np.ravel(values)
+    keep = dofs >= 0
+    np.add.at(vec, dofs[keep], values[keep])
+
+
+def _planar_value(key, value, body_dims):
+    if 2 in body_dims and value[2] != 0.0:
+        raise ModelError(f"{key}.value: a z component acts on a dimension = 2 (in-plane) body")
 
 
 def _nodes(model_meshes, at, key):
@@ -97,36 +126,64 @@ def build_model(scene, file="scene"):
             raise ModelError(str(err)) from None
         meshes[b["name"]] = mesh
         offset += mesh.num_nodes
+    X0_full = np.concatenate([m.X0 for m in meshes.values()])
+    node_dof = np.full(X0_full.shape, -1, np.int64)
+    count = 0
+    for b, mesh in zip(scene["body"], meshes.values()):
+        slots = list(PLANE_SLOTS if b["dimension"] == 2 else range(DOFS_PER_NODE))
+        if b["dimension"] == 2 and np.abs(mesh.X0[:, [2, 5, 8]]).max() > 0.0:
+            raise ModelError(f"{file}: body.{b['name']}.dimension: a dimension = 2 body must lie in the "
+                             "plane z = 0")
+        rows = slice(mesh.node_offset, mesh.node_offset + mesh.num_nodes)
+        n = mesh.num_nodes * len(slots)
+        block = np.full((mesh.num_nodes, DOFS_PER_NODE), -1, np.int64)
+        block[:, slots] = count + np.arange(n).reshape(mesh.num_nodes, len(slots))
+        node_dof[rows] = block
+        count += n
         mat = scene["material"][b["material"]]
         pts, wts, tab = shape.gauss_tables(b["inplane_points"])
-        dofs = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
+        dofs = node_dof[mesh.elements].reshape(-1, 36)
+        full = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
         blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab,
-                                   b["thickness"], mat, b["thickness_points"]))
-    X0 = np.concatenate([m.X0.ravel() for m in meshes.values()])
+                                   b["thickness"], mat, b["thickness_points"], b["dimension"], full))
+    X0 = np.zeros(count)
+    X0[node_dof[node_dof >= 0]] = X0_full[node_dof >= 0]
     model = Model(scene, meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
+    model.node_dof, model.X0_full = node_dof, X0_full
+    dims = {b["name"]: b["dimension"] for b in scene["body"]}
+    body_of_node = np.concatenate([[name] * m.num_nodes for name, m in meshes.items()])
 
     # constraints: fix first, prescribe overrides (a coordinate listed twice keeps the last)
     disp = {}
+
+    def held(n, coords, key):
+        idx = [int(node_dof[n, c]) for c in coords if node_dof[n, c] >= 0]
+        if not idx:
+            raise ModelError(f"{key}.coords: none of these coordinates exists on node {n} of the "
+                             f"dimension = 2 body {body_of_node[n]!r} (it has no z components)")
+        return idx
+
     for i, f in enumerate(scene["fix"]):
         for n in _nodes(meshes, f["at"], f"{file}: fix[{i}].at"):
-            for c in f["coords"]:
-                disp[DOFS_PER_NODE * n + c] = 0.0
+            for d in held(n, f["coords"], f"{file}: fix[{i}]"):
+                disp[d] = 0.0
     for i, p in enumerate(scene["prescribe"]):
         for n in _nodes(meshes, p["at"], f"{file}: prescribe[{i}].at"):
-            for c in p["coords"]:
-                disp[DOFS_PER_NODE * n + c] = p["value"]
+            for d in held(n, p["coords"], f"{file}: prescribe[{i}]"):
+                disp[d] = p["value"]
     # joints to the ground: statics holds their coordinates (the same solution, reactions
     # from the eliminated rows); dynamics keeps them as equations with multipliers
     ground = [(j["type"], _nodes(meshes, j["at"], f"{file}: joint[{i}].at")) for i, j in enumerate(scene["joint"])]
-    model.joints = ground_joint_equations(ground, X0)
+    model.joints = ground_joint_equations(ground, X0, node_dof)
     held, counts = np.unique(model.joints.coordinate, return_counts=True)
     if np.any(counts > 1):
         c = int(held[counts > 1][0])
-        raise ModelError(f"{file}: joint: node {c // DOFS_PER_NODE} is held by more than one joint "
+        raise ModelError(f"{file}: joint: coordinate {c} is held by more than one joint "
                          "(its equations would be dependent)")
     for c in model.joints.held_coordinates():
         if int(c) in disp:
-            raise ModelError(f"{file}: joint: coordinate {c % DOFS_PER_NODE} of node {c // DOFS_PER_NODE} is "
+            node, slot = np.argwhere(node_dof == c)[0]
+            raise ModelError(f"{file}: joint: coordinate {slot} of node {node} is "
                              "both held by a joint and fixed or prescribed")
     if scene["analysis"]["type"] != "dynamic":
         for c in model.joints.held_coordinates():
@@ -151,16 +208,19 @@ def build_model(scene, file="scene"):
                 heavy = [b for b in blocks if b.material["density"] > 0]
                 if not heavy:
                     raise ModelError(f"{key}: gravity needs a material with density > 0")
+                _planar_value(key, value, {b.dimension for b in heavy})
                 for b in heavy:
-                    _, w = mass_and_weight(model.X0, b.dofs, b.scale, b.material["density"] * b.thickness)
+                    _, w = mass_and_weight(X0_full.ravel(), b.full_dofs, b.scale, b.material["density"] * b.thickness)
                     f = np.einsum("et,l->etl", w, value).reshape(len(b.dofs), 36)
-                    np.add.at(model.force_ref, b.dofs.ravel(), f.ravel())
+                    _scatter_add(model.force_ref, b.dofs, f)
                     if tf == "constant":
-                        np.add.at(model.gravity, b.dofs.ravel(), f.ravel())
+                        _scatter_add(model.gravity, b.dofs, f)
                 continue
             if ld["type"] == "force":
-                for n in _nodes(meshes, ld["at"], f"{key}.at"):
-                    model.force_ref[DOFS_PER_NODE * n: DOFS_PER_NODE * n + 3] += value
+                nodes = _nodes(meshes, ld["at"], f"{key}.at")
+                _planar_value(key, value, {dims[body_of_node[n]] for n in nodes})
+                for n in nodes:
+                    _scatter_add(model.force_ref, node_dof[n, :3], value)
                 continue
             for sel in ld["at"]:
                 try:
@@ -169,16 +229,20 @@ def build_model(scene, file="scene"):
                     raise ModelError(f"{key}.at: {err}") from None
                 block = blocks[list(meshes).index(mesh.name)]
                 dofs = block.dofs[elems]
+                _planar_value(key, value, {block.dimension})
+                if block.dimension == 2 and ld["type"] == "edge_moment":
+                    raise ModelError(f"{key}.type: edge_moment needs bending: not on the dimension = 2 body "
+                                     f"{mesh.name!r}")
                 tabs, w = _edge_points(fixed, side, 4)          # 4 points: exact for the quartic-cubic products
                 along = 2 if fixed == 0 else 1
                 across = 1 if fixed == 0 else 2
                 S = tabs * block.scale                            # (ngp, 6, 12)
-                X = model.X0[dofs].reshape(len(elems), 12, 3)
+                X = X0_full.ravel()[block.full_dofs[elems]].reshape(len(elems), 12, 3)
                 tang = np.einsum("gt,etl->egl", S[:, along], X)
                 ds = np.linalg.norm(tang, axis=2) * w
                 if ld["type"] == "line_force":
                     f = np.einsum("eg,gt,l->etl", ds, S[:, 0], value).reshape(len(elems), 36)
-                    np.add.at(model.force_ref, dofs.ravel(), f.ravel())
+                    _scatter_add(model.force_ref, dofs, f)
                 else:  # edge_moment
                     mag = np.linalg.norm(value)
                     if mag == 0.0:
@@ -197,5 +261,9 @@ def build_model(scene, file="scene"):
     for p in scene["probe"]:
         if p["quantity"] in GLOBAL_QUANTITIES:
             continue
-        model.node_sets[p["name"]] = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
+        nodes = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
+        if p["quantity"].endswith(".z") and all(dims[body_of_node[n]] == 2 for n in nodes):
+            raise ModelError(f"{file}: probe {p['name']}.quantity: {p['quantity']!r} on a dimension = 2 "
+                             "(in-plane) body, which has no z coordinates")
+        model.node_sets[p["name"]] = nodes
     return model

@@ -25,8 +25,9 @@ class Probes:
             q = p["quantity"]
             rows = None
             if p["name"] in model.node_sets:
-                rows = assembler.owned_nodes_of(model.node_sets[p["name"]])
-                count = len(model.node_sets[p["name"]])
+                nodes = model.node_sets[p["name"]]
+                rows = assembler.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
+                count = len(nodes)
             else:
                 count = 1
             bodies = {sel.split(":", 1)[0] for sel in p["at"]}
@@ -111,8 +112,8 @@ class Probes:
                 scale = 1.0 if dynamics is not None else load_factor
                 local[k] = -scale * float(np.dot(self.gravity, xa - self.x0))
             else:
-                kind, comp = q.split(".")
-                idx = rows + COMPONENT[comp]
+                kind = q.split(".")[0]
+                idx = rows
                 if kind == "u":
                     local[k] = (xa[idx] - self.x0[idx]).sum() / count       # mean over the set
                 elif kind == "r":

@@ -11,6 +11,7 @@ from .io.scene import load_scene
 from .model import build_model
 from .probes import Probes
 from .solvers import options
+from .solvers.alpha2 import Alpha2
 from .solvers.arclength import ArcLengthFailure, run_arclength
 from .solvers.dynamic import DynamicFailure, run_dynamic
 from .solvers.newtonal import run_newtonal
@@ -49,7 +50,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     options.insert_defaults(scene["petsc"])
     if analysis["type"] == "static":
         options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
-    options.insert_solver_defaults(snes=analysis["type"] == "static")
+    options.insert_solver_defaults(snes=analysis["type"] == "static" or analysis.get("integrator") == "alpha2")
     out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
     asm = Assembler(model, comm)
     probes = Probes(scene, model, asm)
@@ -105,7 +106,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     converged, reason = True, "reached the end of the analysis"
     stage_solve.push()
     try:
-        if analysis["type"] == "dynamic":
+        if analysis["type"] == "dynamic" and analysis["integrator"] == "alpha2":
+            Alpha2(asm, analysis).run(on_time_step)
+        elif analysis["type"] == "dynamic":
             run_dynamic(analysis, asm, on_time_step, log=log)
         elif analysis["type"] == "static":
             run_static(analysis, asm, on_step, log=log)

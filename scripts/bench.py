@@ -1,5 +1,7 @@
 """Benchmarks of ancf_petsc (run through scripts/bench).
 
+  dynamics:   §5.3 cantilever and §5.4 pendulum, run time against error over mesh and dt
+              sweeps, generalized-α against TS alpha2, plastic against elastic cost.
   foundation: element kernel throughput (residual; residual + Jacobian) in elements per
               second per core; time per Newton iteration split into assembly and linear
               solve for flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole
@@ -325,10 +327,96 @@ def arclength(args):
     return "\n".join(lines) + "\n"
 
 
+def _history_error(h, ref, probe):
+    """max over h's times of |probe - probe_ref| / max |probe_ref| (reference interpolated)."""
+    r = np.interp(h["time"], ref["time"], ref[probe])
+    return float(np.abs(h[probe] - r).max() / np.abs(ref[probe]).max())
+
+
+def _dyn_row(label, h, info, err):
+    t, n = info["timings_s"], max(info["steps"], 1)
+    return (f"| {label} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+            f"{1e3 * t['assembly'] / n:.2f} | {1e3 * t['linear_solve'] / n:.2f} | {1e3 * t['output'] / n:.2f} | "
+            f"{err} |")
+
+
+DYN_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | linear solve / step [ms] | "
+              "output / step [ms] | error |", "|---|---|---|---|---|---|---|---|"]
+
+
+def dynamics(args):
+    """§5.3 and §5.4: run time against error (mesh and dt sweeps against fine references),
+    generalized-α against TS alpha2, and the plastic model's cost against the elastic one."""
+    beam = {k: ROOT / "runs" / f"li2021_5_3_cantilever_{k}.toml" for k in ("elastic", "plastic")}
+    plate = {k: ROOT / "runs" / f"li2021_5_4_pendulum_{k}.toml" for k in ("elastic", "plastic")}
+    T_BEAM, T_PLATE = 0.05, 0.2
+    lines = ["## Dynamics benchmark (`scripts/bench dynamics`)", ""]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        # ---- §5.3: meshes at the paper's dt, then dt on 12x6
+        lines += [f"§5.3 plane-stress cantilever, 0-{T_BEAM} s, 2 ranks, error = max over time of |v_A - v_A,ref| / "
+                  "max |v_A,ref|; meshes at dt = 1e-4 against 48x24, time steps on 12x6 against dt = 1.25e-5:", ""]
+        lines += DYN_HEADER
+        for kind in ("elastic", "plastic"):
+            runs = {}
+            for mesh in ((6, 3), (12, 6), (24, 12), (48, 24)):
+                runs[mesh] = _run(beam[kind], tmp / f"b{kind}{mesh[0]}", [f"body.beam.divisions=[{mesh[0]},{mesh[1]}]",
+                                                                      f"analysis.t_end={T_BEAM}"])
+            ref = runs[(48, 24)][0]
+            for mesh, (h, info) in runs.items():
+                err = "reference" if mesh == (48, 24) else f"{_history_error(h, ref, 'vA'):.4f}"
+                lines.append(_dyn_row(f"{kind} {mesh[0]}x{mesh[1]}, dt 1e-4", h, info, err))
+            runs = {}
+            for dt in (4e-4, 2e-4, 1e-4, 1.25e-5):
+                runs[dt] = _run(beam[kind], tmp / f"d{kind}{dt}", ["body.beam.divisions=[12,6]", f"analysis.dt={dt}",
+                                                                   f"analysis.t_end={T_BEAM}"])
+            ref = runs[1.25e-5][0]
+            for dt, (h, info) in runs.items():
+                err = "reference" if dt == 1.25e-5 else f"{_history_error(h, ref, 'vA'):.5f}"
+                lines.append(_dyn_row(f"{kind} 12x6, dt {dt:g}", h, info, err))
+        # ---- generalized-α vs TS alpha2
+        lines += ["", f"Our generalized-α (Arnold-Brüls) against PETSc TSALPHA2 (`analysis.integrator = \"alpha2\"`), "
+                  f"both ρ∞ = 0.8, §5.3 elastic 12x6, 0-{T_BEAM} s, 1 rank; error against our dt = 1.25e-5 run:", ""]
+        lines += DYN_HEADER
+        ref = _run(beam["elastic"], tmp / "ga_ref", ["body.beam.divisions=[12,6]", "analysis.dt=1.25e-5",
+                                                     f"analysis.t_end={T_BEAM}"], ranks=1)[0]
+        for integ in ("generalized-alpha", "alpha2"):
+            for dt in (4e-4, 2e-4, 1e-4):
+                h, info = _run(beam["elastic"], tmp / f"{integ}{dt}", ["body.beam.divisions=[12,6]", f"analysis.dt={dt}",
+                                                                       f"analysis.t_end={T_BEAM}",
+                                                                       f'analysis.integrator="{integ}"'], ranks=1)
+                lines.append(_dyn_row(f"{integ}, dt {dt:g}", h, info, f"{_history_error(h, ref, 'vA'):.5f}"))
+        # ---- §5.4
+        lines += ["", f"§5.4 plate pendulum (clamped corner), 0-{T_PLATE} s, 2 ranks, error = max over time of "
+                  "|u_z,tip - ref| / max |ref|; meshes at dt = 1e-4 against 16x16, time steps on 6x6 against "
+                  "dt = 2.5e-5:", ""]
+        lines += DYN_HEADER
+        for kind in ("elastic", "plastic"):
+            runs = {}
+            for n in (4, 6, 10, 16):
+                runs[n] = _run(plate[kind], tmp / f"p{kind}{n}", [f"body.plate.divisions=[{n},{n}]",
+                                                                  f"analysis.t_end={T_PLATE}"])
+            ref = runs[16][0]
+            for n, (h, info) in runs.items():
+                err = "reference" if n == 16 else f"{_history_error(h, ref, 'tip_uz'):.4f}"
+                lines.append(_dyn_row(f"{kind} {n}x{n}, dt 1e-4", h, info, err))
+            runs = {}
+            for dt in (4e-4, 2e-4, 1e-4, 2.5e-5):
+                runs[dt] = _run(plate[kind], tmp / f"q{kind}{dt}", ["body.plate.divisions=[6,6]", f"analysis.dt={dt}",
+                                                                    f"analysis.t_end={T_PLATE}"])
+            ref = runs[2.5e-5][0]
+            for dt, (h, info) in runs.items():
+                err = "reference" if dt == 2.5e-5 else f"{_history_error(h, ref, 'tip_uz'):.5f}"
+                lines.append(_dyn_row(f"{kind} 6x6, dt {dt:g}", h, info, err))
+    lines += ["", "The plastic model's cost is the ratio of the plastic to the elastic rows at equal mesh and dt "
+              "(the elastic §5.4 scene uses closed-form resultants, the plastic one 5 layers)."]
+    return "\n".join(lines) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength"],
-                   choices=["foundation", "plasticity", "arclength"])
+    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength", "dynamics"],
+                   choices=["foundation", "plasticity", "arclength", "dynamics"])
     p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
                    help="arclength: pinched-cylinder meshes n (n x n on the octant)")
     p.add_argument("--reference-mesh", type=int, default=32, help="arclength: the reference mesh")
@@ -338,7 +426,8 @@ def main():
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
-        text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength}[which](args)
+        text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
+                "dynamics": dynamics}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)

@@ -1,6 +1,8 @@
 """Multi-panel figures of the paper's dynamic examples from result folders (history.csv).
 
     python scripts/figures.py pendulum ELASTIC_DIR PLASTIC_DIR   # Figs. 12, 13 + energies
+    python scripts/figures.py cantilever DIR...                 # Fig. 10 (a, b) + energies
+(cantilever folders are named ..._{elastic|plastic}_{mesh}, as scripts/li2021_5_3 writes them)
 """
 import sys
 from pathlib import Path
@@ -64,5 +66,41 @@ def pendulum(elastic_dir, plastic_dir):
     print("wrote", *(FIG / f"li2021_5_4_{n}.png" for n in ("tip_displacement", "tip_velocity", "energies")))
 
 
+def cantilever(*dirs):
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    finest = {}
+    for d in dirs:
+        kind, mesh = Path(d).name.split("_")[-2:]
+        h = read_history(d)
+        a = ax[0] if kind == "plastic" else ax[1]
+        a.plot(h["time"], h["vA"] * 1e3, label=mesh)
+        finest[kind] = (d, h)
+    for a, title in zip(ax, ("(a) elasto-plastic (perfect plasticity)", "(b) elastic")):
+        a.set_xlabel("t [s]")
+        a.set_ylabel("vertical displacement of A [mm]")
+        a.set_title(title, fontsize=9)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("Li et al. 2021 §5.3 plane-stress cantilever (Fig. 10)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_3_cantilever.png", dpi=120)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for a, kind in zip(ax, ("elastic", "plastic")):
+        d, h = finest[kind]
+        total = h["kinetic"] + h["strain"] + h["plastic"]
+        for name, label in (("kinetic", "kinetic"), ("strain", "stored elastic"), ("plastic", "plastic work"),
+                            ("work", "work of P")):
+            a.plot(h["time"], h[name], label=label)
+        a.plot(h["time"], total, "k--", label="kinetic + elastic + plastic")
+        a.set_title(f"{kind}, {Path(d).name.split('_')[-1]}", fontsize=9)
+        a.set_xlabel("t [s]")
+        a.set_ylabel("energy [J]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_3_energies.png", dpi=120)
+    print("wrote", FIG / "li2021_5_3_cantilever.png", FIG / "li2021_5_3_energies.png")
+
+
 if __name__ == "__main__":
-    {"pendulum": pendulum}[sys.argv[1]](*sys.argv[2:])
+    {"pendulum": pendulum, "cantilever": cantilever}[sys.argv[1]](*sys.argv[2:])

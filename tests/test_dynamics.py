@@ -109,3 +109,24 @@ def test_one_and_two_ranks_agree(tmp_path):
     for name in ("w", "ek"):
         # round-off only (seen: 2e-15)
         assert np.abs(a[name] - b[name]).max() <= 1e-10 * np.abs(a[name]).max()
+
+
+def test_petsc_alpha2_matches_generalized_alpha(tmp_path):
+    """TSALPHA2 (PETSc, Chung-Hulbert form, its own start-up) and our Arnold-Brüls
+    generalized-α, both at ρ∞ = 0.8 on the nonlinear ramp-loaded strip: for the linear
+    SDOF the two give the same displacement sequence (refs/generalized_alpha.md); here the
+    difference is the start-up and where the nonlinear forces are evaluated, O(dt²):
+    within 0.5 % of the response at dt = 2e-4, and both converge to the dt = 2.5e-5
+    solution (alpha2 at second order: observed > 1.8)."""
+    text = STRIP.format(q=2000.0, dt="{dt}", t_end=0.05, rho=0.8, tf="ramp(0.05)")
+    res = {}
+    for integ in ("generalized-alpha", "alpha2"):
+        for k, dt in enumerate((4e-4, 2e-4, 1e-4, 2.5e-5)):
+            scene = tmp_path / f"{integ}{k}.toml"
+            scene.write_text(text.format(dt=dt).replace('rho_inf = 0.8', f'rho_inf = 0.8\nintegrator = "{integ}"'))
+            run_cli(["run", scene, "--out", tmp_path / f"{integ}{k}", "--quiet"])
+            res[integ, dt] = read_history(tmp_path / f"{integ}{k}")["w"][-1]
+    w = res["generalized-alpha", 2.5e-5]
+    assert abs(res["alpha2", 2e-4] / res["generalized-alpha", 2e-4] - 1) < 5e-3
+    e = [abs(res["alpha2", dt] - w) for dt in (4e-4, 2e-4, 1e-4)]
+    assert min(np.log2(e[0] / e[1]), np.log2(e[1] / e[2])) > 1.8, e

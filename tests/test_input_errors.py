@@ -58,12 +58,32 @@ JOINT_CASES = {
                          r"joint\[0\]\.to: must be 'ground' or a rigid body's name"),
     "joint_and_fix": (PENDULUM.replace("[[load]]", '[[fix]]\nat = ["plate:node(0,0)"]\ncoords = ["r.x"]\n\n[[load]]'),
                       r"joint: coordinate 0 of node 0 is both held by a joint and fixed"),
+    "alpha2_with_joint": (PENDULUM.replace("rho_inf = 0.8\ntolerance", 'rho_inf = 0.8\nintegrator = "alpha2"\ntolerance'),
+                          r"analysis\.integrator: 'alpha2' \(PETSc TSALPHA2\) takes no joints"),
     "joint_selector": (PENDULUM.replace('at = ["plate:node(0,0)"]\nto', 'at = ["plate:node(11,0)"]\nto'),
                        r"joint\[0\]\.at: .*outside the 11x11 node grid"),
     "time_function": (PENDULUM.replace("value = [0.0, 0.0, -9.81]", 'value = [0.0, 0.0, -9.81]\ntime_function = "step(1)"'),
                       r"load\[0\]\.time_function: must be 'constant', 'ramp\(T\)', 'pulse\(T\)' or 'smooth\(T\)'"),
 }
 CASES.update(JOINT_CASES)
+
+BEAM = (RUNS / "li2021_5_3_cantilever_plastic.toml").read_text()
+PLANE_CASES = {
+    "plane_curved": (BEAM.replace('surface = "rectangle"\nlengths = [4.0, 0.5]',
+                                  'surface = "cylinder"\nradius = 1.0\nlength = 4.0'),
+                     r"body\.beam\.dimension: dimension = 2 needs a flat surface"),
+    "plane_layers": (BEAM.replace("thickness_points = 0", "thickness_points = 5"),
+                     r"body\.beam\.thickness_points: a dimension = 2 body is a membrane"),
+    "plane_probe_z": (BEAM.replace('quantity = "u.y"', 'quantity = "u.z"'),
+                      r"probe vA\.quantity: 'u\.z' on a dimension = 2"),
+    "plane_force_z": (BEAM.replace("value = [0.0, -1e4, 0.0]", "value = [0.0, -1e4, 5.0]"),
+                      r"load\[0\]\.value: a z component acts on a dimension = 2"),
+    "plane_fix_z": (BEAM.replace('coords = ["r", "r_v"]', 'coords = ["r.z"]'),
+                    r"fix\[0\]\.coords: none of these coordinates exists"),
+    "dynamic_predictor": (BEAM.replace("rho_inf = 0.8\ntolerance", 'rho_inf = 0.8\npredictor = "secant"\ntolerance'),
+                          r"analysis\.predictor: must be one of 'acceleration', 'velocity', 'none'"),
+}
+CASES.update(PLANE_CASES)
 
 
 @pytest.mark.parametrize("case", CASES)

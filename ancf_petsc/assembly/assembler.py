@@ -17,7 +17,6 @@ constrained coordinates it is the support reaction F_int - λ F_ext.
 import numpy as np
 from petsc4py import PETSc
 
-from ..geometry.mesh import DOFS_PER_NODE
 from .local import LocalEdgeMoment, make_local_block
 
 
@@ -39,7 +38,9 @@ class Assembler:
         self.model = model
         size, rank = self.comm.getSize(), self.comm.getRank()
         n0, n1 = split(model.num_nodes, size, rank)
-        self.owned = (n0 * DOFS_PER_NODE, n1 * DOFS_PER_NODE)
+        start = model.dof_start
+        self.owned = (int(start[n0]), int(start[n1]))
+        self.node_range = (n0, n1)
         N = model.ndofs
         nloc = self.owned[1] - self.owned[0]
 
@@ -47,16 +48,24 @@ class Assembler:
         parts = [(b, np.arange(*split(len(b.dofs), size, rank))) for b in model.blocks]
         edge_parts = [(em, np.arange(*split(len(em.dofs), size, rank))) for em in model.edge_moments]
         touched = [b.dofs[el].ravel() for b, el in parts] + [em.dofs[el].ravel() for em, el in edge_parts]
-        self.needed = np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
-        g2l = lambda g: np.searchsorted(self.needed, g)
-        X0_local = model.X0[self.needed]
+        needed = np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
+        self.needed = needed[needed >= 0]
+        # absent (out-of-plane) slots of in-plane bodies read the extra last entry, always 0
+        self._zero_slot = len(self.needed)
+
+        def g2l(g):
+            return np.where(g >= 0, np.searchsorted(self.needed, np.maximum(g, 0)), self._zero_slot)
+        self.q_ext = np.zeros(len(self.needed) + 1)
+        X0_local = np.append(model.X0[self.needed], 0.0)
         self.blocks = [make_local_block(b, el, g2l, X0_local) for b, el in parts]
         self.edge_moments = [LocalEdgeMoment(g2l(em.dofs[el]), em.dofs[el], em.across[el], em.ds[el],
                                              float(np.linalg.norm(em.moment)), em.basis)
                              for em, el in edge_parts]
+        # in-plane blocks: the element slots that exist (kernels fill all 36; these are kept)
+        self._keep = [None if b.dimension == 3 else np.flatnonzero(b.dofs[0] >= 0) for b, _ in parts]
 
         # PETSc objects
-        self.x = PETSc.Vec().createMPI((nloc, N), bsize=DOFS_PER_NODE, comm=self.comm)
+        self.x = PETSc.Vec().createMPI((nloc, N), comm=self.comm)
         self.X0 = self.x.duplicate()
         self.X0.setArray(model.X0[self.owned[0]:self.owned[1]])
         self.force_ref = self.x.duplicate()
@@ -77,10 +86,12 @@ class Assembler:
 
         # COO patterns: element blocks, then edge moments, then owned constraint diagonals
         rows, cols, vrows = [], [], []
-        for lb in self.blocks:
-            rows.append(np.repeat(lb.gdofs, 36, axis=1).ravel())
-            cols.append(np.tile(lb.gdofs, (1, 36)).ravel())
-            vrows.append(lb.gdofs.ravel())
+        for lb, keep in zip(self.blocks, self._keep):
+            g = lb.gdofs if keep is None else lb.gdofs[:, keep]
+            k = g.shape[1]
+            rows.append(np.repeat(g, k, axis=1).ravel())
+            cols.append(np.tile(g, (1, k)).ravel())
+            vrows.append(g.ravel())
         for em in self.edge_moments:
             rows.append(np.repeat(em.gdofs, 36, axis=1).ravel())
             cols.append(np.tile(em.gdofs, (1, 36)).ravel())
@@ -95,11 +106,19 @@ class Assembler:
         self.mat_values[self._diag_slice] = 1.0
         self._masked = np.flatnonzero(is_con[rows])
         self._masked = self._masked[self._masked < self._diag_slice.start]
-        # element tangents are written by the kernels straight into mat_values
+        # element tangents are written by the kernels straight into mat_values (3-D
+        # blocks), or gathered there from the kernels' 36x36 arrays (in-plane blocks)
         off = 0
-        for lb in self.blocks:
-            n = lb.num_elements * 1296
-            lb.Ke = self.mat_values[off:off + n].reshape(lb.num_elements, 36, 36)
+        self._block_mat = []
+        for lb, keep in zip(self.blocks, self._keep):
+            k = 36 if keep is None else keep.size
+            n = lb.num_elements * k * k
+            sl = slice(off, off + n)
+            if keep is None:
+                lb.Ke = self.mat_values[sl].reshape(lb.num_elements, 36, 36)
+                self._block_mat.append((sl, None))
+            else:
+                self._block_mat.append((sl, (keep[:, None] * 36 + keep[None, :]).ravel()))
             off += n
         self._edge_mat_offsets = []
         for em in self.edge_moments:
@@ -120,9 +139,13 @@ class Assembler:
         self.vec_values = np.zeros(vrows.size)
         self.f_local = self.q_local.duplicate()
         off = 0
-        for lb in self.blocks:
-            n = lb.num_elements * 36
-            lb.Fe = self.vec_values[off:off + n].reshape(lb.num_elements, 36)
+        self._block_vec = []
+        for lb, keep in zip(self.blocks, self._keep):
+            n = lb.num_elements * (36 if keep is None else keep.size)
+            sl = slice(off, off + n)
+            if keep is None:
+                lb.Fe = self.vec_values[sl].reshape(lb.num_elements, 36)
+            self._block_vec.append((sl, keep))
             off += n
         self._edge_vec_offsets = []
         for em in self.edge_moments:
@@ -147,13 +170,12 @@ class Assembler:
         tangent's COO pattern (computed once per run); constrained rows are zero."""
         from ..elements.mass import mass_and_weight
         values = np.zeros_like(self.mat_values)
-        X0_local = self.model.X0[self.needed]
-        off = 0
-        for lb, block in zip(self.blocks, self.model.blocks):
+        X0_local = np.append(self.model.X0[self.needed], 0.0)
+        for lb, block, (sl, flat) in zip(self.blocks, self.model.blocks, self._block_mat):
             ne = lb.num_elements
             m, _ = mass_and_weight(X0_local, lb.ldofs, block.scale, block.material["density"] * block.thickness)
-            values[off:off + ne * 1296] = np.einsum("ets,lk->etlsk", m, np.eye(3)).ravel()
-            off += ne * 1296
+            me = np.einsum("ets,lk->etlsk", m, np.eye(3)).reshape(ne, 1296)
+            values[sl] = (me if flat is None else me[:, flat]).ravel()
         values[self._masked] = 0.0
         values[self._diag_slice] = 0.0
         return values
@@ -176,19 +198,33 @@ class Assembler:
         prescribed increment; with s = 1 a small prescribed step would give a first
         residual of a few length units and make Newton's relative tolerance unreachable."""
         total, count = 0.0, 0
-        X0_local = self.model.X0[self.needed]
-        for lb in self.blocks:
+        X0_local = np.append(self.model.X0[self.needed], 0.0)
+        for lb, keep in zip(self.blocks, self._keep):
             lb.evaluate(X0_local, tangent=True)
-            total += np.abs(np.diagonal(lb.Ke, axis1=1, axis2=2)).sum()
-            count += lb.Ke.shape[0] * 36
+            d = np.abs(np.diagonal(lb.Ke, axis1=1, axis2=2))
+            d = d if keep is None else d[:, keep]
+            total += d.sum()
+            count += d.size
         mpi = self.comm.tompi4py()
         total, count = mpi.allreduce(total), mpi.allreduce(count)
         return total / count if count and total > 0 else 1.0
 
     # ------------------------------------------------------------------ state
     def localize(self, x):
+        """The coordinates this rank's elements touch, plus the always-zero absent slot."""
         self.scatter.scatter(x, self.q_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
-        return self.q_local.getArray(readonly=True)
+        self.q_ext[:-1] = self.q_local.getArray(readonly=True)
+        return self.q_ext
+
+    def _gather_forces(self):
+        for lb, (sl, keep) in zip(self.blocks, self._block_vec):
+            if keep is not None:
+                self.vec_values[sl] = lb.Fe[:, keep].ravel()
+
+    def _gather_tangents(self):
+        for lb, (sl, flat) in zip(self.blocks, self._block_mat):
+            if flat is not None:
+                self.mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
 
     def apply_constraints(self, x, load_factor):
         """Set constrained coordinates of x to their values at this load factor."""
@@ -203,6 +239,7 @@ class Assembler:
         q = self.localize(x)
         for lb in self.blocks:
             lb.evaluate(q, tangent=False)
+        self._gather_forces()
         for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
             fe, _ = em.evaluate(q, tangent=False)
             self.vec_values[sl] = -load_factor * fe.ravel()
@@ -225,6 +262,7 @@ class Assembler:
         q = self.localize(x)
         for lb in self.blocks:
             lb.evaluate(q, tangent=True)
+        self._gather_tangents()
         for em, sl in zip(self.edge_moments, self._edge_mat_offsets):
             _, ke = em.evaluate(q, tangent=True)
             self.mat_values[sl] = -load_factor * ke.ravel()
@@ -273,22 +311,25 @@ class Assembler:
         b² on r_v (a, b the parameter sizes of the body's elements), so every term is a
         squared length (slope times element size); the load factor does not enter
         (cylindrical constraint)."""
-        w = np.ones(self.model.ndofs).reshape(-1, DOFS_PER_NODE)
+        w = np.ones(self.model.ndofs)
+        nd = self.model.node_dof
         for mesh in self.model.meshes.values():
             a, b = mesh.element_size
-            nodes = slice(mesh.node_offset, mesh.node_offset + mesh.num_nodes)
-            w[nodes, 3:6] = a * a
-            w[nodes, 6:9] = b * b
+            nodes = nd[mesh.node_offset:mesh.node_offset + mesh.num_nodes]
+            for slots, value in ((slice(3, 6), a * a), (slice(6, 9), b * b)):
+                d = nodes[:, slots]
+                w[d[d >= 0]] = value
         m = self.x.duplicate()
-        m.setArray(w.ravel()[self.owned[0]:self.owned[1]])
+        m.setArray(w[self.owned[0]:self.owned[1]])
         return m
 
     # ------------------------------------------------------------------ quantities
-    def owned_nodes_of(self, nodes):
-        """(local row offsets of the owned nodes among `nodes`)."""
-        lo, hi = self.owned[0] // DOFS_PER_NODE, self.owned[1] // DOFS_PER_NODE
-        sel = nodes[(nodes >= lo) & (nodes < hi)]
-        return (sel - lo) * DOFS_PER_NODE
+    def owned_slots_of(self, nodes, slot):
+        """Indices into the owned array of `slot` (0..8 of [r, r_u, r_v]) of the owned nodes
+        among `nodes` that carry it."""
+        d = self.model.node_dof[nodes, slot]
+        d = d[(d >= self.owned[0]) & (d < self.owned[1])]
+        return d - self.owned[0]
 
     def commit(self, x):
         """A step converged at x: commit the plastic history of every section."""

@@ -81,7 +81,7 @@ def make_local_block(block, elements, glob_to_loc, X0_local):
     scale = np.ascontiguousarray(np.broadcast_to(block.scale, (ne, 12)))
     tables = np.ascontiguousarray(block.tables)
     ref_gb, W, dA = sk.reference_quantities(X0_local, ld, tables, block.weights, scale)
-    section = make_section(block.material, block.thickness, block.thickness_points, (ne, ngp))
+    section = make_section(block.material, block.thickness, block.thickness_points, (ne, ngp), block.dimension)
     return LocalBlock(block.body, ld, gd, tables, scale, ref_gb, W, dA, section,
                       np.zeros((ne, ngp, 6)), np.zeros((ne, ngp, 6)), np.zeros((ne, 36)), np.zeros((ne, 36, 36)))
 

@@ -40,14 +40,15 @@ class JointEquations:
         return np.unique(self.coordinate)
 
 
-def ground_joint_equations(joints, X0):
+def ground_joint_equations(joints, X0, node_dof):
     """joints: [(type, nodes)] with `to = ground`; returns JointEquations with G rows of the
-    identity on the held coordinates and g their reference values."""
+    identity on the held coordinates and g their reference values (a node of an in-plane
+    body has no z slots: its spherical joint holds r.x and r.y)."""
     coords = []
     out = JointEquations()
     for k, (jtype, nodes) in enumerate(joints):
-        offs = np.array(JOINT_COORDS[jtype])
-        coords.append((DOFS_PER_NODE * nodes[:, None] + offs).ravel())
+        c = node_dof[nodes][:, list(JOINT_COORDS[jtype])].ravel()
+        coords.append(c[c >= 0])
         out.labels.append((k, jtype))
     if not coords:
         return out

@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
-from ..geometry.mesh import DOFS_PER_NODE
 
 
 class Output:
@@ -36,8 +35,13 @@ class Output:
             self._csv_file.flush()
         comm.barrier()
         lo, hi = assembler.owned
-        n_own = (hi - lo) // DOFS_PER_NODE
+        n0, n1 = assembler.node_range
+        n_own = n1 - n0
         N = assembler.model.num_nodes
+        # positions of the owned nodes from the owned coordinates (in-plane bodies: z = 0)
+        d = assembler.model.node_dof[n0:n1, :3]
+        self._pos_index = np.where(d >= 0, d - lo, 0)
+        self._pos_present = d >= 0
         self.position = PETSc.Vec().createMPI((3 * n_own, 3 * N), bsize=3, comm=comm)
         self.position.setName("position")
         self.displacement = self.position.duplicate()
@@ -85,10 +89,11 @@ class Output:
 
     def fields(self, x, time, load_factor):
         self.event.begin()
-        xa = x.getArray(readonly=True).reshape(-1, DOFS_PER_NODE)
-        x0 = self.asm.X0.getArray(readonly=True).reshape(-1, DOFS_PER_NODE)
-        self.position.setArray(xa[:, :3].ravel())
-        self.displacement.setArray((xa[:, :3] - x0[:, :3]).ravel())
+        xa = x.getArray(readonly=True)
+        x0 = self.asm.X0.getArray(readonly=True)
+        pos = np.where(self._pos_present, xa[self._pos_index], 0.0)
+        self.position.setArray(pos.ravel())
+        self.displacement.setArray((pos - np.where(self._pos_present, x0[self._pos_index], 0.0)).ravel())
         k = len(self.steps_written)
         mode = PETSc.Viewer.FileMode.WRITE if k == 0 else PETSc.Viewer.FileMode.APPEND
         viewer = PETSc.ViewerHDF5().create(str(self.dir / "fields.h5"), mode=mode, comm=self.comm)

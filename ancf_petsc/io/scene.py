@@ -102,7 +102,8 @@ LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
 STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks", "predictor"}
 ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "stop", "tolerance", "max_iterations",
                   "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization"}
-DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks"}
+DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks",
+                "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v") for c in "xyz"} | {"load_factor"}
                     | {"energy_strain", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
@@ -176,8 +177,17 @@ def _validate_body(ctx, key, b, materials):
     if out["dimension"] not in (2, 3):
         ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
     if out["dimension"] == 2:
-        ctx.fail(f"{key}.dimension", "dimension = 2 (in-plane problems) is not available in this version")
-    if materials[mat]["model"] == "j2" and out["thickness_points"] < 2:
+        # Li et al. §5.3: an in-plane (plane-stress membrane) problem, "zero Gauss points
+        # through the thickness": the stress is uniform through the thickness
+        if surface not in ("rectangle", "annulus"):
+            ctx.fail(f"{key}.dimension", f"dimension = 2 needs a flat surface in the x-y plane (rectangle or "
+                                         f"annulus), got {surface!r}")
+        if out.get("origin", [0.0, 0.0, 0.0])[2] != 0.0:
+            ctx.fail(f"{key}.origin", "a dimension = 2 body lies in the plane z = 0")
+        if out["thickness_points"] != 0:
+            ctx.fail(f"{key}.thickness_points", "a dimension = 2 body is a membrane (stress uniform through the "
+                                                f"thickness): thickness_points must be 0, got {out['thickness_points']}")
+    elif materials[mat]["model"] == "j2" and out["thickness_points"] < 2:
         ctx.fail(f"{key}.thickness_points", f"material {mat!r} is plastic (model 'j2'): it needs layers through "
                                             f"the thickness, thickness_points >= 2 (got {out['thickness_points']})")
     return out
@@ -269,9 +279,9 @@ def _validate_analysis(ctx, a, probes=()):
                                  lo_open=True),
                "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 20), lo=1,
                                       integer=True),
-               "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 8), lo=0, integer=True)}
-        if out["integrator"] == "alpha2":
-            ctx.fail("analysis.integrator", "'alpha2' (PETSc TS) is not available in this version")
+               "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 8), lo=0, integer=True),
+               "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "acceleration"),
+                                 ("acceleration", "velocity", "none"))}
         if out["dt"] > out["t_end"]:
             ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
         return out
@@ -389,6 +399,9 @@ def validate(raw, file="scene"):
         for p in scene["probe"]:
             if p["quantity"].startswith("v.") or p["quantity"] == "energy_kinetic":
                 ctx.fail(f"probe {p['name']}.quantity", f"{p['quantity']!r} needs analysis.type = 'dynamic'")
+    if scene["analysis"].get("integrator") == "alpha2" and scene["joint"]:
+        ctx.fail("analysis.integrator", "'alpha2' (PETSc TSALPHA2) takes no joints: its constraints would be "
+                                        "enforced at the alpha-intermediate state; use 'generalized-alpha'")
     out = _table(ctx, "output", raw.get("output", {}), {"every"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
     return scene

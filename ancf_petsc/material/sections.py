@@ -87,7 +87,11 @@ class LayeredSection:
         return float(self.committed[..., 3].max()) if self.committed.size else 0.0
 
 
-def make_section(material, thickness, thickness_points, shape):
+def make_section(material, thickness, thickness_points, shape, dimension=3):
+    if dimension == 2 and material["model"] == "j2":
+        # in-plane membrane: the return map at the mid-surface only (one point, weight h);
+        # its bending moduli Σwz, Σwz² vanish, as the plane problem needs
+        return LayeredSection(material, thickness, 1, shape)
     if thickness_points == 0:
         return ElasticSection(material, thickness, shape)
     return LayeredSection(material, thickness, thickness_points, shape)

@@ -152,8 +152,19 @@ class GeneralizedAlpha:
             del oa
         return out
 
-    def step(self, t, h):
-        """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept)."""
+    def step(self, t, h, predictor="acceleration"):
+        """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
+
+        predictor "acceleration": Newton starts from Algorithm 1's extrapolation (q̈ = 0,
+        a from a_n and q̈_n); "velocity": from q_n + h q̇_n; "none": from q_n.  The latter
+        two keep q̇ and q̈ consistent with the shifted start (q̇ += γ'Δ, q̈ += β'Δ), so only
+        Newton's starting point changes, not the scheme.  A point load on a plastic
+        membrane (§5.3) shows why both are needed: the consistent mass spreads the load's
+        initial acceleration into an oscillating field whose extrapolation pushes the
+        loaded corner deep into spurious plastic flow, and Newton chatters (3662
+        iterations in 470 steps with cut-backs, against 472 iterations in 200 steps from
+        q_n), while on smooth motions the extrapolation saves iterations (the §5.4
+        pendulum: 2173 against 3020)."""
         am, af, gamma, beta = self.am, self.af, self.gamma, self.beta
         q, v, qdd, a = self.q, self.v, self.qdd, self.a
         q1, v1, qdd1, a1 = q.copy(), v.copy(), q.duplicate(), a.duplicate()
@@ -175,10 +186,29 @@ class GeneralizedAlpha:
         tn = t + h
         dq_norm = math.inf
         dqv = self.dq
+        if predictor != "acceleration":
+            self.inc.waxpy(-1.0, q1, q)
+            if predictor == "velocity":
+                self.inc.axpy(h, v)
+            q1.axpy(1.0, self.inc)
+            v1.axpy(gp, self.inc)
+            qdd1.axpy(bp, self.inc)
+        r_prev, alpha, backtracks = math.inf, 1.0, 0
         for it in range(self.s["max_iterations"] + 1):
             rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
+            if (not math.isfinite(rnorm) or rnorm > r_prev) and backtracks < 6 and it < self.s["max_iterations"]:
+                # the full Newton correction made the residual grow (yield fronts jumping
+                # under a sudden load, Li et al. §5.3): take half of it back, and again
+                alpha *= 0.5
+                q1.axpy(-alpha, dqv)
+                v1.axpy(-alpha * gp, dqv)
+                qdd1.axpy(-alpha * bp, dqv)
+                lam1 -= alpha * dlam
+                backtracks += 1
+                continue
             if not math.isfinite(rnorm):
                 raise DynamicFailure("non-finite residual")
+            r_prev, alpha, backtracks = rnorm, 1.0, 0
             phi = self.joints.residual(q1.getArray(readonly=True))
             # converged: force residual small against the forces in play, or (at the
             # round-off floor of stiff problems) the last correction small against the
@@ -230,10 +260,18 @@ def run_dynamic(analysis, assembler, on_step, log=print):
     t, h, dt = 0.0, analysis["dt"], analysis["dt"]
     k, total, cutbacks = 0, 0, 0
     t_end = analysis["t_end"]
+    predictor = analysis.get("predictor", "acceleration")
     while t < t_end - 1e-12 * dt:
         h = min(h, t_end - t)
         try:
-            its = ga.step(t, h)
+            try:
+                its = ga.step(t, h, predictor)
+            except DynamicFailure as err:
+                if predictor == "none":
+                    raise
+                # first retry the same step from q_n (see GeneralizedAlpha.step)
+                log(f"step {k + 1} at t = {t:.6g}: {err}; retrying from the last state")
+                its = ga.step(t, h, "none")
         except DynamicFailure as err:
             cutbacks += 1
             if cutbacks > analysis["max_cutbacks"]:
