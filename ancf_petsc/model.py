@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .constraints.joints import JointEquations, ground_joint_equations
+from .constraints import rigid
+from .constraints.joints import JointEquations, joint_equations
 from .elements import shape
 from .elements.mass import mass_and_weight
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
@@ -22,7 +23,7 @@ from .geometry.patches import GeometryError, make_patch
 
 # probe quantities of whole bodies (no node set)
 GLOBAL_QUANTITIES = ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic", "energy_potential",
-                     "work_plastic", "work_external")
+                     "work_plastic", "work_external", "constraint_residual")
 
 
 class ModelError(ValueError):
@@ -56,6 +57,17 @@ class EdgeMoment:
 
 
 @dataclass
+class RigidBody:
+    """A rigid body in natural coordinates [r, e1, e2, e3] (constraints/rigid.py)."""
+    name: str
+    mass: float
+    inertia: np.ndarray       # (3, 3) about the centre of mass, body axes
+    J: np.ndarray             # (3, 3) second moments ½ tr(I) 1 - I
+    dofs: np.ndarray          # (12,) global coordinate indices
+    M: np.ndarray             # (12, 12) constant mass matrix
+
+
+@dataclass
 class Model:
     scene: dict
     meshes: dict
@@ -72,6 +84,9 @@ class Model:
     X0_full: np.ndarray = None          # (num_nodes, 9) reference slots of every node (z = 0 in 2-D)
     joints: JointEquations = field(default_factory=JointEquations)   # dynamics: with multipliers
     gravity: np.ndarray = None          # (ndofs,) consistent gravity force of the 'constant' loads
+    rigid_bodies: list = field(default_factory=list)
+    V0: np.ndarray = None               # (ndofs,) initial velocities (rigid bodies' velocity, angular_velocity)
+    moments: list = field(default_factory=list)     # (rigid body index, moment (3,), time function)
 
     @property
     def ndofs(self):
@@ -117,7 +132,8 @@ def _edge_points(fixed, side, n):
 
 def build_model(scene, file="scene"):
     meshes, blocks, offset = {}, [], 0
-    for b in scene["body"]:
+    shells = [b for b in scene["body"] if b["type"] == "shell"]
+    for b in shells:
         key = f"{file}: body.{b['name']}"
         try:
             patch = make_patch(b, key)
@@ -126,10 +142,10 @@ def build_model(scene, file="scene"):
             raise ModelError(str(err)) from None
         meshes[b["name"]] = mesh
         offset += mesh.num_nodes
-    X0_full = np.concatenate([m.X0 for m in meshes.values()])
+    X0_full = np.concatenate([m.X0 for m in meshes.values()]) if meshes else np.zeros((0, DOFS_PER_NODE))
     node_dof = np.full(X0_full.shape, -1, np.int64)
     count = 0
-    for b, mesh in zip(scene["body"], meshes.values()):
+    for b, mesh in zip(shells, meshes.values()):
         slots = list(PLANE_SLOTS if b["dimension"] == 2 else range(DOFS_PER_NODE))
         if b["dimension"] == 2 and np.abs(mesh.X0[:, [2, 5, 8]]).max() > 0.0:
             raise ModelError(f"{file}: body.{b['name']}.dimension: a dimension = 2 body must lie in the "
@@ -146,12 +162,32 @@ def build_model(scene, file="scene"):
         full = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
         blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab,
                                    b["thickness"], mat, b["thickness_points"], b["dimension"], full))
+    # rigid bodies after all shell nodes: [r, e1, e2, e3], axes parallel to x, y, z at the start
+    rigid_bodies = []
+    X0_rigid = []
+    for b in scene["body"]:
+        if b["type"] == "rigid":
+            inertia = np.array(b["inertia"])
+            rigid_bodies.append(RigidBody(b["name"], b["mass"], inertia,
+                                          0.5 * np.trace(inertia) * np.eye(3) - inertia,
+                                          count + np.arange(12), rigid.mass_matrix(b["mass"], inertia)))
+            X0_rigid.append(np.concatenate([b["position"], np.eye(3).ravel()]))
+            count += 12
     X0 = np.zeros(count)
     X0[node_dof[node_dof >= 0]] = X0_full[node_dof >= 0]
+    V0 = np.zeros(count)
+    if rigid_bodies:
+        X0[rigid_bodies[0].dofs[0]:] = np.concatenate(X0_rigid)
+        for rb, b in zip(rigid_bodies, [b for b in scene["body"] if b["type"] == "rigid"]):
+            w = np.asarray(b["angular_velocity"])
+            V0[rb.dofs] = np.concatenate([b["velocity"], np.cross(w, np.eye(3)).ravel()])   # ė_k = ω × e_k
     model = Model(scene, meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
     model.node_dof, model.X0_full = node_dof, X0_full
-    dims = {b["name"]: b["dimension"] for b in scene["body"]}
-    body_of_node = np.concatenate([[name] * m.num_nodes for name, m in meshes.items()])
+    model.rigid_bodies = rigid_bodies
+    model.V0 = V0
+    rigid_index = {rb.name: k for k, rb in enumerate(rigid_bodies)}
+    dims = {b["name"]: b["dimension"] for b in shells}
+    body_of_node = np.concatenate([[name] * m.num_nodes for name, m in meshes.items()]) if meshes else []
 
     # constraints: fix first, prescribe overrides (a coordinate listed twice keeps the last)
     disp = {}
@@ -164,7 +200,13 @@ def build_model(scene, file="scene"):
         return idx
 
     for i, f in enumerate(scene["fix"]):
-        for n in _nodes(meshes, f["at"], f"{file}: fix[{i}].at"):
+        for name in [sel for sel in f["at"] if sel in rigid_index]:       # a rigid body held in place
+            for d in rigid_bodies[rigid_index[name]].dofs:
+                disp[int(d)] = 0.0
+        shell_sel = [sel for sel in f["at"] if sel not in rigid_index]
+        if not shell_sel:
+            continue
+        for n in _nodes(meshes, shell_sel, f"{file}: fix[{i}].at"):
             for d in held(n, f["coords"], f"{file}: fix[{i}]"):
                 disp[d] = 0.0
     for i, p in enumerate(scene["prescribe"]):
@@ -173,9 +215,15 @@ def build_model(scene, file="scene"):
                 disp[d] = p["value"]
     # joints to the ground: statics holds their coordinates (the same solution, reactions
     # from the eliminated rows); dynamics keeps them as equations with multipliers
-    ground = [(j["type"], _nodes(meshes, j["at"], f"{file}: joint[{i}].at")) for i, j in enumerate(scene["joint"])]
-    model.joints = ground_joint_equations(ground, X0, node_dof)
-    held, counts = np.unique(model.joints.coordinate, return_counts=True)
+    joints = []
+    for i, j in enumerate(scene["joint"]):
+        nodes = _nodes(meshes, j["at"], f"{file}: joint[{i}].at")
+        body = None if j["to"] == "ground" else rigid_bodies[rigid_index[j["to"]]].dofs
+        if body is not None and any(dims[body_of_node[n]] == 2 for n in nodes):
+            raise ModelError(f"{file}: joint[{i}].to: a dimension = 2 body cannot be joined to a rigid body")
+        joints.append((j["type"], nodes, body))
+    model.joints = joint_equations(joints, X0, node_dof, [rb.dofs for rb in rigid_bodies])
+    held, counts = np.unique(model.joints.held, return_counts=True)
     if np.any(counts > 1):
         c = int(held[counts > 1][0])
         raise ModelError(f"{file}: joint: coordinate {c} is held by more than one joint "
@@ -185,7 +233,7 @@ def build_model(scene, file="scene"):
             node, slot = np.argwhere(node_dof == c)[0]
             raise ModelError(f"{file}: joint: coordinate {slot} of node {node} is "
                              "both held by a joint and fixed or prescribed")
-    if scene["analysis"]["type"] != "dynamic":
+    if scene["analysis"]["type"] != "dynamic":       # (rigid bodies, hence body joints, are dynamic only)
         for c in model.joints.held_coordinates():
             disp[int(c)] = 0.0
         model.joints = JointEquations()
@@ -206,8 +254,12 @@ def build_model(scene, file="scene"):
             if ld["type"] == "gravity":
                 # consistent body force ρ h g on every shell (Li et al. Eq. 90's external force)
                 heavy = [b for b in blocks if b.material["density"] > 0]
-                if not heavy:
-                    raise ModelError(f"{key}: gravity needs a material with density > 0")
+                if not heavy and not rigid_bodies:
+                    raise ModelError(f"{key}: gravity needs a material with density > 0 or a rigid body")
+                for rb in rigid_bodies:                     # m g on the centre of mass
+                    model.force_ref[rb.dofs[:3]] += rb.mass * value
+                    if tf == "constant":
+                        model.gravity[rb.dofs[:3]] += rb.mass * value
                 _planar_value(key, value, {b.dimension for b in heavy})
                 for b in heavy:
                     _, w = mass_and_weight(X0_full.ravel(), b.full_dofs, b.scale, b.material["density"] * b.thickness)
@@ -215,6 +267,9 @@ def build_model(scene, file="scene"):
                     _scatter_add(model.force_ref, b.dofs, f)
                     if tf == "constant":
                         _scatter_add(model.gravity, b.dofs, f)
+                continue
+            if ld["type"] == "moment":
+                model.moments.append((rigid_index[ld["body"]], value, tf))
                 continue
             if ld["type"] == "force":
                 nodes = _nodes(meshes, ld["at"], f"{key}.at")
@@ -259,8 +314,17 @@ def build_model(scene, file="scene"):
         model.force_groups[tf] = model.force_ref
     model.force_ref = sum(model.force_groups.values(), np.zeros(X0.size))
     for p in scene["probe"]:
-        if p["quantity"] in GLOBAL_QUANTITIES:
+        if p["quantity"] in GLOBAL_QUANTITIES or p["quantity"].startswith("angular_momentum."):
             continue
+        if any(sel in rigid_index for sel in p["at"]):
+            if not all(sel in rigid_index for sel in p["at"]) or len(p["at"]) != 1:
+                raise ModelError(f"{file}: probe {p['name']}.at: a rigid body is probed alone: at = [\"NAME\"]")
+            if p["quantity"].split(".")[0] not in ("r", "u", "v", "omega"):
+                raise ModelError(f"{file}: probe {p['name']}.quantity: {p['quantity']!r} is not a rigid-body "
+                                 "quantity (r.*, u.*, v.*, omega.*, energies, angular_momentum.*)")
+            continue
+        if p["quantity"].startswith("omega."):
+            raise ModelError(f"{file}: probe {p['name']}.quantity: omega.* is a rigid-body quantity")
         nodes = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
         if p["quantity"].endswith(".z") and all(dims[body_of_node[n]] == 2 for n in nodes):
             raise ModelError(f"{file}: probe {p['name']}.quantity: {p['quantity']!r} on a dimension = 2 "

@@ -21,9 +21,16 @@ class Probes:
         self.asm = assembler
         self.mpi = assembler.comm.tompi4py()
         self.items = []
+        rigid_index = {rb.name: k for k, rb in enumerate(model.rigid_bodies)}
         for p in scene["probe"]:
             q = p["quantity"]
             rows = None
+            if p["at"][0] in rigid_index and not q.startswith("angular_momentum") and "." in q:
+                # a rigid body's centre (r, u, v) or angular velocity, on the rank owning it
+                k = rigid_index[p["at"][0]]
+                here = [i for i, rb in enumerate(assembler.rigid) if rb.name == p["at"][0]]
+                self.items.append((p["name"], "rigid:" + q, here, k, set(p["at"])))
+                continue
             if p["name"] in model.node_sets:
                 nodes = model.node_sets[p["name"]]
                 rows = assembler.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
@@ -49,7 +56,7 @@ class Probes:
         """The non-potential generalised external force on the owned rows."""
         asm, f = self.asm, self._fvec
         if dynamics is not None:
-            dynamics.external_force(time, f)
+            dynamics.external_force(time, f, x)
             fa = f.getArray()
             fa -= self.gravity
         else:
@@ -87,6 +94,20 @@ class Probes:
         del ra
         return r.getArray(readonly=True)
 
+    def _rigid_value(self, quantity, body, xa, dynamics):
+        from .constraints import rigid
+        kind, comp = quantity.split(".")
+        idx = self.asm.rigid_local[body]
+        c = COMPONENT[comp]
+        if kind == "r":
+            return xa[idx[c]]
+        if kind == "u":
+            return xa[idx[c]] - self.x0[idx[c]]
+        va = dynamics.v.getArray(readonly=True)
+        if kind == "v":
+            return va[idx[c]]
+        return rigid.angular_velocity(xa[idx][None], va[idx][None])[0, c]     # omega
+
     def values(self, x, load_factor, dynamics=None, time=None):
         """Probe values after a converged step (call once per step: work_external accumulates)."""
         if self._track_work:
@@ -104,10 +125,17 @@ class Probes:
                 global_only[k] = self.asm.max_plastic_strain(bodies)
             elif q == "energy_kinetic":
                 global_only[k] = dynamics.kinetic_energy()
+            elif q == "constraint_residual":
+                global_only[k] = float(np.abs(dynamics.joints.residual(xa)).max()) if dynamics.joints.count else 0.0
             elif q == "work_plastic":
                 global_only[k] = self.asm.plastic_work(bodies)
             elif q == "work_external":
                 global_only[k] = self._work
+            elif q.startswith("rigid:"):
+                if rows:                                   # this rank owns the body
+                    local[k] = self._rigid_value(q[6:], rows[0], xa, dynamics)
+            elif q.startswith("angular_momentum."):
+                global_only[k] = dynamics.angular_momentum(bodies)[COMPONENT[q.split(".")[1]]]
             elif q == "energy_potential":
                 scale = 1.0 if dynamics is not None else load_factor
                 local[k] = -scale * float(np.dot(self.gravity, xa - self.x0))

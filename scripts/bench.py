@@ -344,6 +344,16 @@ DYN_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | li
               "output / step [ms] | error |", "|---|---|---|---|---|---|---|---|"]
 
 
+def _sweep(scene, tmp, tag, variants, probe, extra=(), ranks=2):
+    """Run `scene` once per (label, [--set ...]) in variants; the last is the reference.
+    Returns table rows with the error of `probe` against it."""
+    runs = [(label, *_run(scene, tmp / f"{tag}{k}", list(sets) + list(extra), ranks=ranks))
+            for k, (label, sets) in enumerate(variants)]
+    ref = runs[-1][1]
+    return [_dyn_row(label, h, info, "reference" if k == len(runs) - 1 else f"{_history_error(h, ref, probe):.5f}")
+            for k, (label, h, info) in enumerate(runs)]
+
+
 def dynamics(args):
     """§5.3 and §5.4: run time against error (mesh and dt sweeps against fine references),
     generalized-α against TS alpha2, and the plastic model's cost against the elastic one."""
@@ -353,61 +363,36 @@ def dynamics(args):
     lines = ["## Dynamics benchmark (`scripts/bench dynamics`)", ""]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        # ---- §5.3: meshes at the paper's dt, then dt on 12x6
         lines += [f"§5.3 plane-stress cantilever, 0-{T_BEAM} s, 2 ranks, error = max over time of |v_A - v_A,ref| / "
                   "max |v_A,ref|; meshes at dt = 1e-4 against 48x24, time steps on 12x6 against dt = 1.25e-5:", ""]
         lines += DYN_HEADER
         for kind in ("elastic", "plastic"):
-            runs = {}
-            for mesh in ((6, 3), (12, 6), (24, 12), (48, 24)):
-                runs[mesh] = _run(beam[kind], tmp / f"b{kind}{mesh[0]}", [f"body.beam.divisions=[{mesh[0]},{mesh[1]}]",
-                                                                      f"analysis.t_end={T_BEAM}"])
-            ref = runs[(48, 24)][0]
-            for mesh, (h, info) in runs.items():
-                err = "reference" if mesh == (48, 24) else f"{_history_error(h, ref, 'vA'):.4f}"
-                lines.append(_dyn_row(f"{kind} {mesh[0]}x{mesh[1]}, dt 1e-4", h, info, err))
-            runs = {}
-            for dt in (4e-4, 2e-4, 1e-4, 1.25e-5):
-                runs[dt] = _run(beam[kind], tmp / f"d{kind}{dt}", ["body.beam.divisions=[12,6]", f"analysis.dt={dt}",
-                                                                   f"analysis.t_end={T_BEAM}"])
-            ref = runs[1.25e-5][0]
-            for dt, (h, info) in runs.items():
-                err = "reference" if dt == 1.25e-5 else f"{_history_error(h, ref, 'vA'):.5f}"
-                lines.append(_dyn_row(f"{kind} 12x6, dt {dt:g}", h, info, err))
-        # ---- generalized-α vs TS alpha2
-        lines += ["", f"Our generalized-α (Arnold-Brüls) against PETSc TSALPHA2 (`analysis.integrator = \"alpha2\"`), "
+            t_end = [f"analysis.t_end={T_BEAM}"]
+            lines += _sweep(beam[kind], tmp, f"bm{kind}", [(f"{kind} {nu}x{nv}, dt 1e-4", [f"body.beam.divisions=[{nu},{nv}]"])
+                                                          for nu, nv in ((6, 3), (12, 6), (24, 12), (48, 24))],
+                            "vA", t_end)
+            lines += _sweep(beam[kind], tmp, f"bt{kind}", [(f"{kind} 12x6, dt {dt:g}", [f"analysis.dt={dt}"])
+                                                          for dt in (4e-4, 2e-4, 1e-4, 1.25e-5)],
+                            "vA", t_end + ["body.beam.divisions=[12,6]"])
+        lines += ["", "Our generalized-α (Arnold-Brüls) against PETSc TSALPHA2 (`analysis.integrator = \"alpha2\"`), "
                   f"both ρ∞ = 0.8, §5.3 elastic 12x6, 0-{T_BEAM} s, 1 rank; error against our dt = 1.25e-5 run:", ""]
         lines += DYN_HEADER
-        ref = _run(beam["elastic"], tmp / "ga_ref", ["body.beam.divisions=[12,6]", "analysis.dt=1.25e-5",
-                                                     f"analysis.t_end={T_BEAM}"], ranks=1)[0]
-        for integ in ("generalized-alpha", "alpha2"):
-            for dt in (4e-4, 2e-4, 1e-4):
-                h, info = _run(beam["elastic"], tmp / f"{integ}{dt}", ["body.beam.divisions=[12,6]", f"analysis.dt={dt}",
-                                                                       f"analysis.t_end={T_BEAM}",
-                                                                       f'analysis.integrator="{integ}"'], ranks=1)
-                lines.append(_dyn_row(f"{integ}, dt {dt:g}", h, info, f"{_history_error(h, ref, 'vA'):.5f}"))
-        # ---- §5.4
+        variants = [(f"{integ}, dt {dt:g}", [f"analysis.dt={dt}", f'analysis.integrator="{integ}"'])
+                    for integ in ("generalized-alpha", "alpha2") for dt in (4e-4, 2e-4, 1e-4)]
+        variants.append(("generalized-alpha, dt 1.25e-05", ["analysis.dt=1.25e-5"]))
+        lines += _sweep(beam["elastic"], tmp, "integ", variants, "vA",
+                        [f"analysis.t_end={T_BEAM}", "body.beam.divisions=[12,6]"], ranks=1)
         lines += ["", f"§5.4 plate pendulum (clamped corner), 0-{T_PLATE} s, 2 ranks, error = max over time of "
                   "|u_z,tip - ref| / max |ref|; meshes at dt = 1e-4 against 16x16, time steps on 6x6 against "
                   "dt = 2.5e-5:", ""]
         lines += DYN_HEADER
         for kind in ("elastic", "plastic"):
-            runs = {}
-            for n in (4, 6, 10, 16):
-                runs[n] = _run(plate[kind], tmp / f"p{kind}{n}", [f"body.plate.divisions=[{n},{n}]",
-                                                                  f"analysis.t_end={T_PLATE}"])
-            ref = runs[16][0]
-            for n, (h, info) in runs.items():
-                err = "reference" if n == 16 else f"{_history_error(h, ref, 'tip_uz'):.4f}"
-                lines.append(_dyn_row(f"{kind} {n}x{n}, dt 1e-4", h, info, err))
-            runs = {}
-            for dt in (4e-4, 2e-4, 1e-4, 2.5e-5):
-                runs[dt] = _run(plate[kind], tmp / f"q{kind}{dt}", ["body.plate.divisions=[6,6]", f"analysis.dt={dt}",
-                                                                    f"analysis.t_end={T_PLATE}"])
-            ref = runs[2.5e-5][0]
-            for dt, (h, info) in runs.items():
-                err = "reference" if dt == 2.5e-5 else f"{_history_error(h, ref, 'tip_uz'):.5f}"
-                lines.append(_dyn_row(f"{kind} 6x6, dt {dt:g}", h, info, err))
+            t_end = [f"analysis.t_end={T_PLATE}"]
+            lines += _sweep(plate[kind], tmp, f"pm{kind}", [(f"{kind} {n}x{n}, dt 1e-4", [f"body.plate.divisions=[{n},{n}]"])
+                                                           for n in (4, 6, 10, 16)], "tip_uz", t_end)
+            lines += _sweep(plate[kind], tmp, f"pt{kind}", [(f"{kind} 6x6, dt {dt:g}", [f"analysis.dt={dt}"])
+                                                           for dt in (4e-4, 2e-4, 1e-4, 2.5e-5)],
+                            "tip_uz", t_end + ["body.plate.divisions=[6,6]"])
     lines += ["", "The plastic model's cost is the ratio of the plastic to the elastic rows at equal mesh and dt "
               "(the elastic §5.4 scene uses closed-form resultants, the plastic one 5 layers)."]
     return "\n".join(lines) + "\n"

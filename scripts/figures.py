@@ -59,7 +59,7 @@ def pendulum(elastic_dir, plastic_dir):
     fig.savefig(FIG / "li2021_5_4_tip_velocity.png", dpi=120)
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    energies(ax[0], e, "elastic (ρ∞ = 0.8: the sum drifts by the scheme's damping)")
+    energies(ax[0], e, "elastic (ρ∞ = 0.8)")
     energies(ax[1], p, "elasto-plastic")
     fig.tight_layout()
     fig.savefig(FIG / "li2021_5_4_energies.png", dpi=120)

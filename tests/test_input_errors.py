@@ -59,7 +59,7 @@ JOINT_CASES = {
     "joint_and_fix": (PENDULUM.replace("[[load]]", '[[fix]]\nat = ["plate:node(0,0)"]\ncoords = ["r.x"]\n\n[[load]]'),
                       r"joint: coordinate 0 of node 0 is both held by a joint and fixed"),
     "alpha2_with_joint": (PENDULUM.replace("rho_inf = 0.8\ntolerance", 'rho_inf = 0.8\nintegrator = "alpha2"\ntolerance'),
-                          r"analysis\.integrator: 'alpha2' \(PETSc TSALPHA2\) takes no joints"),
+                          r"analysis\.integrator: 'alpha2' \(PETSc TSALPHA2\) takes no joints or rigid bodies"),
     "joint_selector": (PENDULUM.replace('at = ["plate:node(0,0)"]\nto', 'at = ["plate:node(11,0)"]\nto'),
                        r"joint\[0\]\.at: .*outside the 11x11 node grid"),
     "time_function": (PENDULUM.replace("value = [0.0, 0.0, -9.81]", 'value = [0.0, 0.0, -9.81]\ntime_function = "step(1)"'),

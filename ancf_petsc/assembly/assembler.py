@@ -39,9 +39,15 @@ class Assembler:
         size, rank = self.comm.getSize(), self.comm.getRank()
         n0, n1 = split(model.num_nodes, size, rank)
         start = model.dof_start
-        self.owned = (int(start[n0]), int(start[n1]))
-        self.node_range = (n0, n1)
         N = model.ndofs
+        last = rank == size - 1
+        # rigid bodies' natural coordinates come after all shell nodes: the last rank owns them
+        self.owned = (int(start[n0]), N if last else int(start[n1]))
+        self.node_range = (n0, n1)
+        self.rigid = model.rigid_bodies if last else []
+        self.rigid_local = (np.array([rb.dofs for rb in self.rigid], np.int64).reshape(-1, 12) - self.owned[0])
+        self.moments = [(k, np.asarray(v, float)) for k, v, _ in model.moments] if last else []
+        self.moment_factors = np.ones(len(model.moments))     # φ_k(t) of each moment (dynamics sets them)
         nloc = self.owned[1] - self.owned[0]
 
         # this rank's elements and edge loads
@@ -96,6 +102,9 @@ class Assembler:
             rows.append(np.repeat(em.gdofs, 36, axis=1).ravel())
             cols.append(np.tile(em.gdofs, (1, 36)).ravel())
             vrows.append(em.gdofs.ravel())
+        for rb in self.rigid:             # 12 x 12 per rigid body: mass, moment tangents, Φ Hessian
+            rows.append(np.repeat(rb.dofs, 12))
+            cols.append(np.tile(rb.dofs, 12))
         diag = con[own]
         rows.append(diag)
         cols.append(diag)
@@ -125,12 +134,15 @@ class Assembler:
             n = len(em.gdofs) * 1296
             self._edge_mat_offsets.append(slice(off, off + n))
             off += n
+        self.rigid_slice = slice(off, off + 144 * len(self.rigid))
+        off += 144 * len(self.rigid)
         self._coo = (rows, cols, (nloc, N))
         self.J = self._coo_matrix()
         # the tangent is symmetric unless a section uses the approximate (Gerstmayr)
         # return or rows are replaced by constraints (their columns stay)
         self.J.setOption(PETSc.Mat.Option.SYMMETRIC,
-                         all(lb.section.symmetric for lb in self.blocks) and con.size == 0)
+                         all(lb.section.symmetric for lb in self.blocks) and con.size == 0
+                         and not model.moments)
         # element forces: written by the kernels into vec_values, summed into the rank's
         # local (ghosted) array with one bincount, then added into the global vector by
         # the reverse scatter (petsc4py has no Vec COO interface)
@@ -176,6 +188,8 @@ class Assembler:
             m, _ = mass_and_weight(X0_local, lb.ldofs, block.scale, block.material["density"] * block.thickness)
             me = np.einsum("ets,lk->etlsk", m, np.eye(3)).reshape(ne, 1296)
             values[sl] = (me if flat is None else me[:, flat]).ravel()
+        if self.rigid:
+            values[self.rigid_slice] = np.concatenate([rb.M.ravel() for rb in self.rigid])
         values[self._masked] = 0.0
         values[self._diag_slice] = 0.0
         return values
@@ -248,6 +262,11 @@ class Assembler:
         self.reaction.zeroEntries()
         self.scatter.scatter(self.f_local, self.reaction, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
         self.reaction.axpy(-load_factor, self.force_ref)
+        if self.moments:
+            fm, _ = self._moment_forces(x)
+            ra = self.reaction.getArray()
+            np.subtract.at(ra, self.rigid_local.ravel(), fm.ravel())
+            del ra
         self.reaction.copy(f)
         fa = f.getArray()
         xa = x.getArray(readonly=True)
@@ -266,9 +285,23 @@ class Assembler:
         for em, sl in zip(self.edge_moments, self._edge_mat_offsets):
             _, ke = em.evaluate(q, tangent=True)
             self.mat_values[sl] = -load_factor * ke.ravel()
+        if self.rigid:
+            _, km = self._moment_forces(x)
+            self.mat_values[self.rigid_slice] = -km.ravel()
         self.mat_values[self._masked] = 0.0
         self.event_assembly.end()
         return self.mat_values
+
+    def _moment_forces(self, x):
+        """Generalised forces (nb, 12) of the moments on this rank's rigid bodies at x, scaled
+        by their time functions, and their derivatives (nb, 12, 12) (constraints/rigid.py)."""
+        from ..constraints import rigid
+        xa = x.getArray(readonly=True)
+        q = xa[self.rigid_local]
+        M = np.zeros((len(self.rigid), 3))
+        for k, ((b, m), phi) in enumerate(zip(self.moments, self.moment_factors)):
+            M[b] += phi * m
+        return rigid.moment_force(q, M)
 
     def jacobian(self, x, J, load_factor):
         self.tangent_values(x, load_factor)
@@ -341,6 +374,34 @@ class Assembler:
     def max_plastic_strain(self, bodies):
         local = max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
         return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
+
+    def angular_momentum(self, x, v, bodies):
+        """Σ ∫ρ r × ṙ about the origin over the named bodies: shells from the element mass
+        (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their natural coordinates."""
+        from ..constraints import rigid
+        from ..elements.mass import mass_and_weight
+        if not hasattr(self, "_element_mass"):
+            X0_local = np.append(self.model.X0[self.needed], 0.0)
+            self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
+                                                  blk.material["density"] * blk.thickness)[0]
+                                  for lb, blk in zip(self.blocks, self.model.blocks)]
+            self._v_local = self.q_local.duplicate()
+        q = self.localize(x).copy()
+        self.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+        qd = np.append(self._v_local.getArray(readonly=True), 0.0)
+        L = np.zeros(3)
+        for lb, m in zip(self.blocks, self._element_mass):
+            if lb.body in bodies:
+                X = q[lb.ldofs].reshape(-1, 12, 3)
+                MV = np.einsum("eab,ebk->eak", m, qd[lb.ldofs].reshape(-1, 12, 3))
+                L += np.cross(X, MV).sum(axis=(0, 1))
+        mine = [k for k, rb in enumerate(self.rigid) if rb.name in bodies]
+        if mine:
+            xa, va = x.getArray(readonly=True), v.getArray(readonly=True)
+            idx = self.rigid_local[mine]
+            L += rigid.angular_momentum(xa[idx], va[idx], np.array([self.rigid[k].mass for k in mine]),
+                                        np.array([self.rigid[k].J for k in mine])).sum(axis=0)
+        return np.array(self.comm.tompi4py().allreduce(L))
 
     def plastic_work(self, bodies):
         local = sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)

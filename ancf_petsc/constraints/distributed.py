@@ -1,18 +1,33 @@
-"""The joint equations on a rank: its share of Φ(q), Φ_qᵀλ and the COO entries of Φ_q.
+"""The constraint equations on a rank: its share of Φ(q), Φ_qᵀλ and the COO entries of Φ_q.
 
-Each rank holds the triplets whose coordinate it owns; Φ is completed by one allreduce
-(the number of equations is small: a few per joint).  The multipliers λ are kept
-replicated on every rank; in the saddle-point matrix they are the last m unknowns,
-owned by the last rank.
+Linear joint equations (joints.py) come as triplets; each rank holds those whose
+coordinate it owns, and Φ is completed by one allreduce (a few equations per joint).
+After them come the six normality/orthogonality equations of each rigid body
+(rigid.py), evaluated by the last rank, which owns the bodies' natural coordinates; their
+Jacobian changes with q and their Hessian Σλ∂²Φ enters the structural block.  The
+multipliers λ are replicated on every rank; in the saddle-point matrix they are the last
+m unknowns, owned by the last rank.
 """
 import numpy as np
 
+from . import rigid
+
 
 class DistributedJoints:
-    def __init__(self, equations, owned, comm):
+    def __init__(self, equations, owned, comm, rigid_local=None, held_local=()):
         self.mpi = comm.tompi4py()
-        self.count = equations.count
         lo, hi = owned
+        self.linear_count = equations.count
+        rigid_all = np.zeros((0, 12), np.int64) if rigid_local is None else rigid_local
+        # a rigid body held in place ([[fix]] at = ["BODY"]) satisfies its six equations
+        # identically: they are left out (their multipliers would be undetermined)
+        held = np.zeros(hi - lo, bool)
+        held[np.asarray(held_local, np.int64)] = True
+        self._rigid_active = ~held[rigid_all].any(axis=1) if len(rigid_all) else np.zeros(0, bool)
+        self._n_rigid_all = len(rigid_all)
+        self.rigid_local = rigid_all[self._rigid_active]
+        self.nb = self.mpi.allreduce(len(self.rigid_local))
+        self.count = self.linear_count + rigid.EQUATIONS_PER_BODY * self.nb
         mine = (equations.coordinate >= lo) & (equations.coordinate < hi)
         self.equation = equations.equation[mine]
         self.coordinate = equations.coordinate[mine]           # global
@@ -26,21 +41,67 @@ class DistributedJoints:
         for e, c in first.items():
             if lo <= c < hi:
                 self._target_share[e] = equations.target[e]
+        # held coordinates' rows are the identity (assembler.py): the constraint forces
+        # Φ_qᵀλ must not enter them (a joint to a held rigid body touches such coordinates)
+        self._free_row = ~held
+        # rigid bodies (all on the last rank, or none here): equation rows and e-columns
+        self._lo = lo
+        nb_here = len(self.rigid_local)
+        self._rigid_eq = (self.linear_count + np.arange(rigid.EQUATIONS_PER_BODY * nb_here)
+                          ).reshape(nb_here, rigid.EQUATIONS_PER_BODY)
+        self._rigid_e = self.rigid_local[:, 3:] + lo                 # (nb, 9) global
 
     def residual(self, x_owned):
         """Φ(q) (m,), the same on every rank."""
         phi = -self._target_share.copy()
         np.add.at(phi, self.equation, self.coefficient * x_owned[self.local])
+        if len(self.rigid_local):
+            phi[self._rigid_eq.ravel()] += rigid.residual(x_owned[self.rigid_local]).ravel()
         return np.array(self.mpi.allreduce(phi)) if self.mpi.Get_size() > 1 else phi
 
-    def add_force(self, f_owned, lam, factor=1.0):
-        """f += factor Φ_qᵀ λ on the owned rows."""
-        np.add.at(f_owned, self.local, factor * self.coefficient * lam[self.equation])
+    def velocity_term(self, x_owned, v_owned):
+        """(Φ_q q̇)_q q̇ (m,): zero for the linear joints, the rigid bodies' from rigid.py."""
+        out = np.zeros(self.count)
+        if len(self.rigid_local):
+            out[self._rigid_eq.ravel()] = rigid.velocity_term(v_owned[self.rigid_local]).ravel()
+        return np.array(self.mpi.allreduce(out)) if self.mpi.Get_size() > 1 else out
+
+    def add_force(self, f_owned, lam, factor=1.0, x_owned=None):
+        """f += factor Φ_qᵀ λ on the owned rows (x_owned: the state, for rigid bodies)."""
+        free = self._free_row[self.local]
+        np.add.at(f_owned, self.local[free], factor * (self.coefficient * lam[self.equation])[free])
+        if len(self.rigid_local):
+            G = rigid.jacobian(x_owned[self.rigid_local])                    # (nb, 6, 9)
+            fe = np.einsum("bkj,bk->bj", G, lam[self._rigid_eq]).ravel()
+            rows = self.rigid_local[:, 3:].ravel()
+            free = self._free_row[rows]
+            np.add.at(f_owned, rows[free], factor * fe[free])
 
     def coo_entries(self, first_multiplier):
         """(rows, cols) of Φ_q (rows first_multiplier + equation) then of Φ_qᵀ."""
         lam = first_multiplier + self.equation
-        return np.concatenate([lam, self.coordinate]), np.concatenate([self.coordinate, lam])
+        rows, cols = [lam], [self.coordinate]
+        if len(self.rigid_local):
+            r = np.repeat(first_multiplier + self._rigid_eq, 9, axis=1).ravel()     # (nb*6*9,)
+            c = np.tile(self._rigid_e, (1, rigid.EQUATIONS_PER_BODY)).ravel()
+            rows.append(r)
+            cols.append(c)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        return np.concatenate([rows, cols]), np.concatenate([cols, rows])
 
-    def coo_values(self, scale):
-        return np.concatenate([scale * self.coefficient, scale * self.coefficient])
+    def coo_values(self, scale, x_owned=None):
+        """Φ_q entries, then the Φ_qᵀ ones (zero in held coordinates' rows)."""
+        v = [scale * self.coefficient]
+        free = [self._free_row[self.local]]
+        if len(self.rigid_local):
+            v.append(scale * rigid.jacobian(x_owned[self.rigid_local]).ravel())
+            free.append(np.tile(self._free_row[self.rigid_local[:, 3:]], (1, rigid.EQUATIONS_PER_BODY)).ravel())
+        v = np.concatenate(v)
+        return np.concatenate([v, v * np.concatenate(free)])
+
+    def hessian_values(self, lam):
+        """Σ λ ∂²Φ of the rigid bodies, (nb, 12, 12) (zero in the r rows/columns)."""
+        H = np.zeros((self._n_rigid_all, 12, 12))
+        if len(self.rigid_local):
+            H[self._rigid_active, 3:, 3:] = rigid.hessian(lam[self._rigid_eq])
+        return H

@@ -1,8 +1,11 @@
 """Joint equations Φ(q) = 0 of a model (SCENES.md [[joint]]), free of PETSc.
 
-Joints to the ground are linear in the absolute nodal coordinates, Φ(q) = G q - g with
-a constant G: a `spherical` joint ties a node's position r to its reference point (three
-equations per node), a `clamp` ties r, r_u and r_v (nine).  G is stored as triplets
+Joints are linear in the absolute nodal and natural coordinates, Φ(q) = G q - g with a
+constant G: a `spherical` joint ties a node's position r to its reference point (three
+equations per node), a `clamp` ties r, r_u and r_v (nine); to a rigid body (natural
+coordinates r_b, e_k, rigid.py) the node's position follows r_b + Σ x̄_k e_k and its
+slopes Σ ā_k e_k, with x̄, ā its reference offset and slopes in the body's axes (which
+start parallel to x, y, z): again linear, so the constraint Jacobian stays constant.  G is stored as triplets
 (equation, coordinate, coefficient) so that the distributed operator (distributed.py)
 and the constant constraint Jacobian of the index-3 DAE (Li et al. Eq. 90) come from
 the same data.  In dynamics the equations enter with Lagrange multipliers λ, the
@@ -24,6 +27,7 @@ class JointEquations:
     coefficient: np.ndarray = field(default_factory=lambda: np.zeros(0))          # (nnz,)
     target: np.ndarray = field(default_factory=lambda: np.zeros(0))               # (m,) g
     labels: list = field(default_factory=list)        # (joint index, type) per joint, for messages
+    held: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))       # shell coordinates tied
 
     @property
     def count(self):
@@ -36,25 +40,45 @@ class JointEquations:
         return phi
 
     def held_coordinates(self):
-        """The coordinates a ground joint holds (statics eliminates them)."""
-        return np.unique(self.coordinate)
+        """The shell coordinates the joints tie (statics holds those of ground joints)."""
+        return self.held
 
 
-def ground_joint_equations(joints, X0, node_dof):
-    """joints: [(type, nodes)] with `to = ground`; returns JointEquations with G rows of the
-    identity on the held coordinates and g their reference values (a node of an in-plane
-    body has no z slots: its spherical joint holds r.x and r.y)."""
-    coords = []
+def joint_equations(joints, X0, node_dof, rigid_dofs):
+    """joints: [(type, nodes, body)] with body None (ground) or the 12 natural coordinates
+    of a rigid body; returns JointEquations (a node of an in-plane body has no z slots:
+    its spherical joint to the ground holds r.x and r.y)."""
+    eq, co, cf, tg, held = [], [], [], [], []
+    m = 0
     out = JointEquations()
-    for k, (jtype, nodes) in enumerate(joints):
-        c = node_dof[nodes][:, list(JOINT_COORDS[jtype])].ravel()
-        coords.append(c[c >= 0])
+    for k, (jtype, nodes, body) in enumerate(joints):
         out.labels.append((k, jtype))
-    if not coords:
-        return out
-    c = np.concatenate(coords).astype(np.int64)
-    out.equation = np.arange(c.size, dtype=np.int64)
-    out.coordinate = c
-    out.coefficient = np.ones(c.size)
-    out.target = X0[c].copy()
+        slots = JOINT_COORDS[jtype]
+        for n in nodes:
+            for slot in slots:
+                d = int(node_dof[n, slot])
+                if d < 0:
+                    continue
+                held.append(d)
+                eq.append(m), co.append(d), cf.append(1.0)
+                if body is None:
+                    tg.append(X0[d])
+                else:
+                    comp, vec = slot % 3, slot // 3          # vec 0: r, 1: r_u, 2: r_v
+                    if vec == 0:                              # r - r_b - Σ x̄_k e_k
+                        eq.append(m), co.append(int(body[comp])), cf.append(-1.0)
+                        xbar = X0[node_dof[n, 0:3]] - X0[body[0:3]]
+                    else:                                     # r_α - Σ ā_k e_k
+                        xbar = X0[node_dof[n, 3 * vec:3 * vec + 3]]
+                    for kk in range(3):
+                        if xbar[kk] != 0.0:
+                            eq.append(m), co.append(int(body[3 + 3 * kk + comp])), cf.append(-xbar[kk])
+                    tg.append(0.0)
+                m += 1
+    if m:
+        out.equation = np.array(eq, np.int64)
+        out.coordinate = np.array(co, np.int64)
+        out.coefficient = np.array(cf)
+        out.target = np.array(tg)
+        out.held = np.array(held, np.int64)
     return out

@@ -60,7 +60,8 @@ class Output:
         size = comm.getSize()
         offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
         self.cell_order = np.concatenate([offsets[k] + np.arange(*split(len(b.dofs), size, r))
-                                          for r in range(size) for k, b in enumerate(asm.model.blocks)])
+                                          for r in range(size) for k, b in enumerate(asm.model.blocks)]
+                                         or [np.zeros(0, np.int64)])
         if not self.layers:
             return
         n_own = sum(lb.num_elements for lb in asm.blocks)
@@ -88,6 +89,8 @@ class Output:
             self._csv_file.flush()
 
     def fields(self, x, time, load_factor):
+        if self.asm.model.num_nodes == 0:        # rigid bodies only: history.csv holds their motion
+            return
         self.event.begin()
         xa = x.getArray(readonly=True)
         x0 = self.asm.X0.getArray(readonly=True)

@@ -86,7 +86,7 @@ TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "a
 SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
               "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
               "material", "thickness_points", "inplane_points", "dimension"}
-RIGID_KEYS = {"name", "type", "mass", "inertia", "position"}
+RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity"}
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
     "annulus": {"inner_radius", "outer_radius"},
@@ -105,9 +105,10 @@ ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "sto
 DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks",
                 "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
-PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v") for c in "xyz"} | {"load_factor"}
+PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum") for c in "xyz"}
+                    | {"load_factor"}
                     | {"energy_strain", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
-                       "work_external"})
+                       "work_external", "constraint_residual"})
 IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
@@ -128,7 +129,26 @@ def _validate_body(ctx, key, b, materials):
     btype = _str(ctx, f"{key}.type", b.get("type", "shell"), ("shell", "rigid"))
     if btype == "rigid":
         _table(ctx, key, b, RIGID_KEYS)
-        ctx.fail(f"{key}.type", "rigid bodies are not available in this version (multibody issue)")
+        if "mass" not in b:
+            ctx.fail(f"{key}.mass", "required for a rigid body")
+        mass = _num(ctx, f"{key}.mass", b["mass"], lo=0.0, lo_open=True)
+        inertia = b.get("inertia")
+        if not (isinstance(inertia, list) and len(inertia) == 3 and all(isinstance(r, list) for r in inertia)):
+            ctx.fail(f"{key}.inertia", "required: a 3x3 table of numbers [[Ixx, Ixy, Ixz], [...], [...]]")
+        rows = [_vec(ctx, f"{key}.inertia", r, 3) for r in inertia]
+        I = [[rows[i][j] for j in range(3)] for i in range(3)]
+        if any(abs(I[i][j] - I[j][i]) > 1e-12 * max(1.0, abs(I[i][j])) for i in range(3) for j in range(3)):
+            ctx.fail(f"{key}.inertia", "must be symmetric")
+        import numpy as _np
+        ev = _np.linalg.eigvalsh(_np.array(I))
+        if ev.min() <= 0 or 2 * ev.max() > ev.sum() * (1 + 1e-12):
+            ctx.fail(f"{key}.inertia", f"principal moments {ev.tolist()} are not those of a body (all > 0 and "
+                                       "each at most the sum of the other two)")
+        return {"name": b["name"], "type": "rigid", "mass": mass, "inertia": I,
+                "position": _vec(ctx, f"{key}.position", b.get("position", [0.0, 0.0, 0.0]), 3),
+                "velocity": _vec(ctx, f"{key}.velocity", b.get("velocity", [0.0, 0.0, 0.0]), 3),
+                "angular_velocity": _vec(ctx, f"{key}.angular_velocity", b.get("angular_velocity", [0.0, 0.0, 0.0]),
+                                         3)}
     _table(ctx, key, b, SHELL_KEYS)
     surface = _str(ctx, f"{key}.surface", b.get("surface"), tuple(SURFACE_KEYS))
     allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
@@ -321,6 +341,7 @@ def validate(raw, file="scene"):
         names.append(name)
         scene["body"].append(_validate_body(ctx, f"body.{name}", b, materials))
 
+    rigid_names = [b["name"] for b in scene["body"] if b["type"] == "rigid"]
     scene["fix"] = []
     for i, f in enumerate(_tables(ctx, "fix", raw.get("fix", []), {"at", "coords"})):
         k = f"fix[{i}]"
@@ -339,14 +360,22 @@ def validate(raw, file="scene"):
                                                                        "body"})):
         k = f"load[{i}]"
         ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
-        if ltype == "moment":
-            ctx.fail(f"{k}.type", "load type 'moment' (on rigid bodies) is not available in this version")
         tf = ld.get("time_function", "constant")
         if "time_function" in ld and raw.get("analysis", {}).get("type") != "dynamic":
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         if not isinstance(tf, str) or not TIME_FUNCTION.match(tf):
             ctx.fail(f"{k}.time_function",
                      f"must be 'constant', 'ramp(T)', 'pulse(T)' or 'smooth(T)' with T > 0, got {tf!r}")
+        if ltype == "moment":
+            body = ld.get("body")
+            if body not in rigid_names:
+                ctx.fail(f"{k}.body", f"a moment acts on a rigid body: one of {', '.join(rigid_names) or 'none'} "
+                                      f"(got {body!r})")
+            if "at" in ld:
+                ctx.fail(f"{k}.at", "a moment names its rigid body with 'body', not 'at'")
+            scene["load"].append({"type": ltype, "body": body, "at": [], "value": _vec(ctx, f"{k}.value",
+                                  ld.get("value"), 3), "time_function": tf})
+            continue
         if ltype == "gravity":
             if "at" in ld:
                 ctx.fail(f"{k}.at", "gravity acts on all bodies: no 'at'")
@@ -364,7 +393,7 @@ def validate(raw, file="scene"):
         k = f"joint[{i}]"
         jtype = _str(ctx, f"{k}.type", j.get("type"), ("spherical", "clamp"))
         to = _str(ctx, f"{k}.to", j.get("to", "ground"))
-        if to != "ground":
+        if to != "ground" and to not in rigid_names:
             if to in names:
                 ctx.fail(f"{k}.to", f"{to!r} is a shell body: joints connect shell nodes to the ground or to a "
                                     "rigid body")
@@ -386,21 +415,26 @@ def validate(raw, file="scene"):
         q = _str(ctx, f"{k}.quantity", p.get("quantity"))
         if q not in PROBE_QUANTITIES:
             ctx.fail(f"{k}.quantity", f"unknown quantity {q!r} (one of {', '.join(sorted(PROBE_QUANTITIES))})")
-        at = _strlist(ctx, f"{k}.at", p.get("at", [f"{n}:all" for n in names]))
+        default_at = [n if n in rigid_names else f"{n}:all" for n in names]
+        at = _strlist(ctx, f"{k}.at", p.get("at", default_at))
         scene["probe"].append({"name": name, "at": at, "quantity": q})
     scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}), [p["name"] for p in scene["probe"]])
     if scene["analysis"]["type"] == "dynamic":
         if scene["prescribe"]:
             ctx.fail("prescribe", "prescribed displacements are not available for analysis.type = 'dynamic'")
         for b in scene["body"]:
-            if scene["material"][b["material"]]["density"] <= 0:
+            if b["type"] == "shell" and scene["material"][b["material"]]["density"] <= 0:
                 ctx.fail(f"material.{b['material']}.density", f"must be > 0 for dynamics (body {b['name']!r})")
     else:
+        if rigid_names:
+            ctx.fail(f"body.{rigid_names[0]}.type", "rigid bodies need analysis.type = 'dynamic' (their "
+                                                    "normality constraints carry multipliers)")
         for p in scene["probe"]:
-            if p["quantity"].startswith("v.") or p["quantity"] == "energy_kinetic":
+            if (p["quantity"].split(".")[0] in ("v", "omega", "angular_momentum")
+                    or p["quantity"] in ("energy_kinetic", "constraint_residual")):
                 ctx.fail(f"probe {p['name']}.quantity", f"{p['quantity']!r} needs analysis.type = 'dynamic'")
-    if scene["analysis"].get("integrator") == "alpha2" and scene["joint"]:
-        ctx.fail("analysis.integrator", "'alpha2' (PETSc TSALPHA2) takes no joints: its constraints would be "
+    if scene["analysis"].get("integrator") == "alpha2" and (scene["joint"] or rigid_names):
+        ctx.fail("analysis.integrator", "'alpha2' (PETSc TSALPHA2) takes no joints or rigid bodies: constraints would be "
                                         "enforced at the alpha-intermediate state; use 'generalized-alpha'")
     out = _table(ctx, "output", raw.get("output", {}), {"every"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}

@@ -20,7 +20,7 @@ from .options import insert_defaults
 
 class Alpha2:
     def __init__(self, assembler, settings):
-        if assembler.model.joints.count:
+        if assembler.model.joints.count or assembler.model.rigid_bodies:
             raise DynamicFailure("integrator 'alpha2' does not take joints (Lagrange multipliers): "
                                  "use integrator = 'generalized-alpha'")
         self.asm = assembler
@@ -37,6 +37,9 @@ class Alpha2:
         self.v = assembler.x.duplicate()
         self.tmp = assembler.x.duplicate()
         self.lam = np.zeros(0)
+        from ..constraints.distributed import DistributedJoints
+        from ..constraints.joints import JointEquations
+        self.joints = DistributedJoints(JointEquations(), assembler.owned, assembler.comm)
         insert_defaults({"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
                          "snes_max_it": settings["max_iterations"]})
         ts = self.ts = PETSc.TS().create(comm=assembler.comm)
@@ -49,7 +52,7 @@ class Alpha2:
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
         ts.setFromOptions()
 
-    def external_force(self, t, out):
+    def external_force(self, t, out, x=None):
         out.zeroEntries()
         for phi, v in self.groups:
             out.axpy(phi(t), v)
@@ -71,6 +74,9 @@ class Alpha2:
     def joint_reaction(self, out):
         out.zeroEntries()
         return out
+
+    def angular_momentum(self, bodies):
+        return self.asm.angular_momentum(self.q, self.v, bodies)
 
     def kinetic_energy(self):
         self.M.mult(self.v, self.tmp)

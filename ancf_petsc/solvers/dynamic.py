@@ -82,7 +82,9 @@ class GeneralizedAlpha:
         x = assembler.x
         self.q, self.v, self.qdd, self.a = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
         self.r, self.tmp, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
-        self.joints = DistributedJoints(assembler.model.joints, assembler.owned, assembler.comm)
+        self.joints = DistributedJoints(assembler.model.joints, assembler.owned, assembler.comm,
+                                        assembler.rigid_local, assembler.con_local)
+        self.moment_functions = [time_function(tf) for _, _, tf in assembler.model.moments]
         self.lam = np.zeros(self.joints.count)
         self.system = SaddlePointSystem(assembler, self.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
@@ -91,16 +93,28 @@ class GeneralizedAlpha:
         d = self.M.getDiagonal().getArray(readonly=True)
         self.mass_diag = mpi.allreduce(float(np.abs(d).sum())) / max(mpi.allreduce(int((d != 0).sum())), 1)
 
-    def external_force(self, t, out):
-        """out := Σ_k φ_k(t) F_k."""
+    def external_force(self, t, out, x=None):
+        """out := Σ_k φ_k(t) F_k (+ the rigid bodies' moments at the state x, if given)."""
         out.zeroEntries()
         for phi, v in self.groups:
             out.axpy(phi(t), v)
+        if x is not None and self.asm.moments:
+            self._set_moment_factors(t)
+            fm, _ = self.asm._moment_forces(x)
+            oa = out.getArray()
+            np.add.at(oa, self.asm.rigid_local.ravel(), fm.ravel())
+            del oa
         return out
 
+    def _set_moment_factors(self, t):
+        for k, phi in enumerate(self.moment_functions):
+            self.asm.moment_factors[k] = phi(t)
+
     def _external(self, t):
-        """assembler.force_ref := F(t) (the assembler's residual uses it with λ = 1)."""
+        """assembler.force_ref := F(t) and the moments' φ_k(t) (the assembler's residual
+        uses them with λ = 1)."""
         self.external_force(t, self.asm.force_ref)
+        self._set_moment_factors(t)
 
     def _residual(self, q, qdd, lam, t, r):
         """r = M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones."""
@@ -109,25 +123,26 @@ class GeneralizedAlpha:
         self.M.multAdd(qdd, r, r)
         if self.joints.count:
             ra = r.getArray()
-            self.joints.add_force(ra, lam)
+            self.joints.add_force(ra, lam, x_owned=q.getArray(readonly=True))
             del ra
         return r.norm()
 
-    def _scale(self, qdd, lam):
+    def _scale(self, q, qdd, lam):
         """Size of the forces in play: |M q̈| + |F| + |reactions| + |Φ_qᵀλ|."""
         self.M.mult(qdd, self.tmp)
         scale = self.tmp.norm() + self.asm.force_scale(1.0)
         if self.joints.count:
             self.tmp.zeroEntries()
             ta = self.tmp.getArray()
-            self.joints.add_force(ta, lam)
+            self.joints.add_force(ta, lam, x_owned=q.getArray(readonly=True))
             del ta
             scale += self.tmp.norm()
         return scale
 
     def initialize(self):
         self.asm.X0.copy(self.q)
-        self.v.zeroEntries()
+        lo, hi = self.asm.owned
+        self.v.setArray(self.asm.model.V0[lo:hi])
         self.qdd.zeroEntries()
         self.lam[:] = 0.0
         self._residual(self.q, self.qdd, self.lam, 0.0, self.r)
@@ -136,8 +151,10 @@ class GeneralizedAlpha:
         values = self.mass_values.copy()
         values[self.asm._diag_slice] = self.mass_diag
         c = self.mass_diag
-        self.system.set_matrix(values, 1.0, c)
-        dq, dlam = self.system.solve(ra, np.zeros(self.joints.count), 1.0, c)
+        self.system.set_matrix(values, 1.0, c, self.q.getArray(readonly=True))
+        # acceleration level: Φ_q q̈ = -(Φ_q q̇)_q q̇ (solve's right-hand side is -c Φ)
+        phi = self.joints.velocity_term(self.q.getArray(readonly=True), self.v.getArray(readonly=True))
+        dq, dlam = self.system.solve(ra, phi, 1.0, c)
         del ra
         self.qdd.setArray(dq)
         self.lam += dlam
@@ -148,7 +165,7 @@ class GeneralizedAlpha:
         out.zeroEntries()
         if self.joints.count:
             oa = out.getArray()
-            self.joints.add_force(oa, self.lam, -1.0)
+            self.joints.add_force(oa, self.lam, -1.0, x_owned=self.q.getArray(readonly=True))
             del oa
         return out
 
@@ -218,7 +235,7 @@ class GeneralizedAlpha:
             inc_norm = self.inc.norm()
             q_norm = q1.norm()
             phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s["tolerance"] * inc_norm, 1e-13 * q_norm))
-            if phi_ok and (rnorm <= self.s["tolerance"] * self._scale(qdd1, lam1)
+            if phi_ok and (rnorm <= self.s["tolerance"] * self._scale(q1, qdd1, lam1)
                            or dq_norm <= self.s["tolerance"] * inc_norm
                            or dq_norm <= 1e-13 * q_norm):          # corrections at the coordinates' round-off
                 break
@@ -227,7 +244,11 @@ class GeneralizedAlpha:
                                      f"joint residual {np.linalg.norm(phi):.3e})")
             Kt = self.asm.tangent_values(q1, 1.0)
             self.asm.event_assembly.begin()
-            self.system.set_matrix(Kt + bp * self.mass_values, s, c)
+            values = Kt + bp * self.mass_values
+            if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
+                values[self.asm.rigid_slice] += self.joints.hessian_values(lam1).ravel()
+                values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
+            self.system.set_matrix(values, s, c, q1.getArray(readonly=True))
             self.asm.event_assembly.end()
             try:
                 dq, dlam = self.system.solve(self.r.getArray(readonly=True), phi, s, c)
@@ -247,6 +268,9 @@ class GeneralizedAlpha:
         a1.copy(a)
         self.lam = lam1
         return it
+
+    def angular_momentum(self, bodies):
+        return self.asm.angular_momentum(self.q, self.v, bodies)
 
     def kinetic_energy(self):
         self.M.mult(self.v, self.tmp)

@@ -42,10 +42,10 @@ class SaddlePointSystem:
         self.ksp.setFromOptions()
         self._last = rank == size - 1
 
-    def set_matrix(self, structural_values, s, c):
-        """Write s * structural_values and the c-scaled joint Jacobian, assemble."""
+    def set_matrix(self, structural_values, s, c, x_owned=None):
+        """Write s * structural_values and the c-scaled constraint Jacobian at x, assemble."""
         np.multiply(structural_values, s, out=self.values[:self._nq])
-        self.values[self._nq:] = self.joints.coo_values(c)
+        self.values[self._nq:] = self.joints.coo_values(c, x_owned)
         self.A.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)
         self.A.assemble()
         self.ksp.setOperators(self.A)

@@ -1,0 +1,164 @@
+"""Rigid bodies in natural coordinates (multibody issue): free motion against closed forms."""
+import numpy as np
+
+from conftest import read_history, run_cli
+
+BODY = """
+[[body]]
+name = "box"
+type = "rigid"
+mass = 2.0
+inertia = [[{I1}, 0, 0], [0, {I2}, 0], [0, 0, {I3}]]
+position = [1.0, 0.5, 0.0]
+angular_velocity = {w0}
+{loads}
+[analysis]
+type = "dynamic"
+dt = {dt}
+t_end = {t_end}
+rho_inf = 1.0
+tolerance = 1e-10
+
+[output]
+every = 100
+"""
+PROBES = "".join(f'\n[[probe]]\nname = "{n}"\nat = ["box"]\nquantity = "{q}"\n' for n, q in (
+    ("wx", "omega.x"), ("wy", "omega.y"), ("wz", "omega.z"), ("Lx", "angular_momentum.x"),
+    ("Ly", "angular_momentum.y"), ("Lz", "angular_momentum.z"), ("ek", "energy_kinetic"),
+    ("W", "work_external"), ("ux", "u.x"), ("phi", "constraint_residual")))
+
+
+def run(tmp_path, name, I=(1.0, 2.0, 2.5), w0=(0.0, 0.0, 0.0), loads="", dt=1e-3, t_end=1.0):
+    scene = tmp_path / f"{name}.toml"
+    scene.write_text(BODY.format(I1=I[0], I2=I[1], I3=I[2], w0=list(w0), loads=loads, dt=dt, t_end=t_end) + PROBES)
+    run_cli(["run", scene, "--out", tmp_path / name, "--quiet"])
+    return read_history(tmp_path / name)
+
+
+def jacobi(u, m):
+    """sn, cn, dn by the descending Landen (AGM) transformation, Abramowitz & Stegun 16.4."""
+    a, b, c = [1.0], [np.sqrt(1.0 - m)], [np.sqrt(m)]
+    while abs(c[-1]) > 1e-16:
+        a.append(0.5 * (a[-1] + b[-1]))
+        b.append(np.sqrt(a[-2] * b[-1]))
+        c.append(0.5 * (a[-2] - b[-2]))
+    n = len(a) - 1
+    phi = 2**n * a[n] * np.asarray(u, float)
+    for k in range(n, 0, -1):
+        phi = 0.5 * (phi + np.arcsin(c[k] / a[k] * np.sin(phi)))
+    sn, cn = np.sin(phi), np.cos(phi)
+    return sn, cn, np.sqrt(1.0 - m * sn**2)
+
+
+def euler_torque_free(I, w0, t):
+    """Body-frame ω(t) of a free asymmetric body I1 < I2 < I3 with ω2(0) = 0 and
+    L² < 2E I2 (Landau & Lifshitz, Mechanics §37): Jacobi elliptic functions."""
+    I1, I2, I3 = I
+    E2 = I1 * w0[0]**2 + I3 * w0[2]**2
+    L2 = I1**2 * w0[0]**2 + I3**2 * w0[2]**2
+    assert L2 < E2 * I2
+    tau = t * np.sqrt((I2 - I1) * (E2 * I3 - L2) / (I1 * I2 * I3))
+    sn, cn, dn = jacobi(tau, (I3 - I2) * (L2 - E2 * I1) / ((I2 - I1) * (E2 * I3 - L2)))
+    return np.stack([np.sqrt((E2 * I3 - L2) / (I1 * (I3 - I1))) * dn,
+                     np.sqrt((L2 - E2 * I1) / (I2 * (I2 - I1))) * sn,
+                     np.sqrt((L2 - E2 * I1) / (I3 * (I3 - I1))) * cn], axis=1)
+
+
+def test_constant_moment_about_a_principal_axis(tmp_path):
+    """M = 0.5 about z (principal, I_z = 2.5) from rest: ω = M t / I_z, L = M t, kinetic
+    energy = work of the moment, the centre stays put, the normality/orthogonality
+    equations hold to round-off.  Tolerance 1e-8: the Newton tolerance (1e-10 relative)."""
+    h = run(tmp_path, "spin", loads='[[load]]\ntype = "moment"\nbody = "box"\nvalue = [0.0, 0.0, 0.5]\n')
+    t = h["time"]
+    assert np.abs(h["wz"] - 0.5 * t / 2.5).max() < 1e-8
+    assert np.abs(h["Lz"] - 0.5 * t).max() < 1e-8
+    assert np.abs(h["wx"]).max() < 1e-12 and np.abs(h["ux"]).max() < 1e-12
+    assert np.abs(h["ek"] - h["W"]).max() < 1e-8 * h["W"].max()
+    assert h["phi"].max() < 1e-12
+
+
+def test_torque_free_precession_of_an_asymmetric_body(tmp_path):
+    """I = (1, 2, 2.5), ω0 = (2, 0, 1) in body (= global) axes, no load, 5 s with ρ∞ = 1,
+    dt = 1e-3: |ω(t)| (frame-independent) follows Euler's closed form (Jacobi elliptic
+    functions) within 5e-4 relative (the scheme's phase error, second order: seen 1.0e-3,
+    2.5e-4, 6.4e-5 at dt = 2e-3, 1e-3, 5e-4); the angular momentum stays constant in
+    space within 5e-4 and the energy within 1e-3 (seen 1.7e-4 and 4.8e-4, both falling 4x
+    when dt is halved: index-3 generalized-α with ρ∞ = 1 conserves neither exactly on the
+    quadratic constraints), and the constraints hold to round-off (1e-12) throughout."""
+    I, w0 = (1.0, 2.0, 2.5), (2.0, 0.0, 1.0)
+    h = run(tmp_path, "free", I=I, w0=w0, dt=1e-3, t_end=5.0)
+    w = np.stack([h["wx"], h["wy"], h["wz"]], axis=1)
+    ref = euler_torque_free(I, w0, h["time"])
+    mag, mag_ref = np.linalg.norm(w, axis=1), np.linalg.norm(ref, axis=1)
+    assert mag_ref.max() / mag_ref.min() > 1.03                # |ω| varies by 4 %: a real precession
+    assert np.abs(mag / mag_ref - 1).max() < 5e-4
+    L0 = np.array([I[0] * w0[0], I[1] * w0[1], I[2] * w0[2]])
+    L = np.stack([h["Lx"], h["Ly"], h["Lz"]], axis=1)
+    assert np.abs(L - L0).max() < 5e-4 * np.linalg.norm(L0)
+    e0 = 0.5 * sum(i * x * x for i, x in zip(I, w0))
+    assert np.abs(h["ek"] / e0 - 1).max() < 1e-3
+    assert h["phi"].max() < 1e-12
+
+
+CLAMPED = """
+[[body]]
+name = "arm"
+surface = "rectangle"
+lengths = [0.5, 0.1]
+origin = [0.2, -0.05, 0.0]
+divisions = [6, 2]
+thickness = 0.002
+material = "m"
+
+[[body]]
+name = "hub"
+type = "rigid"
+mass = 5.0
+inertia = [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]]
+
+[material.m]
+E = 2.0e9
+nu = 0.3
+density = 1200.0
+
+{support}
+
+[[load]]
+type = "gravity"
+value = [0.0, 0.0, -9.81]
+
+[analysis]
+type = "dynamic"
+dt = 1e-3
+t_end = 0.05
+tolerance = 1e-10
+
+[[probe]]
+name = "tip"
+at = ["arm:u=1"]
+quantity = "u.z"
+
+[[probe]]
+name = "fz"
+at = ["arm:u=0"]
+quantity = "reaction.z"
+"""
+TO_GROUND = '[[joint]]\ntype = "clamp"\nat = ["arm:u=0"]\nto = "ground"'
+TO_HELD_HUB = '[[joint]]\ntype = "clamp"\nat = ["arm:u=0"]\nto = "hub"\n\n[[fix]]\nat = ["hub"]'
+
+
+def test_shell_clamped_to_a_held_body_equals_the_ground_clamp(tmp_path):
+    """The arm's root edge clamped (positions and slopes, with multipliers) to a rigid hub
+    that is itself held in place moves exactly as the arm clamped to the ground: tip
+    deflection and root reaction to 1e-9 relative (the two saddle-point systems differ,
+    so round-off and the Newton tolerance 1e-10 set the bound)."""
+    out = {}
+    for name, support in (("ground", TO_GROUND), ("hub", TO_HELD_HUB)):
+        scene = tmp_path / f"{name}.toml"
+        scene.write_text(CLAMPED.format(support=support))
+        run_cli(["run", scene, "--out", tmp_path / name, "--quiet"])
+        out[name] = read_history(tmp_path / name)
+    a, b = out["ground"], out["hub"]
+    assert a["tip"].min() < -1e-3                      # it sags under gravity
+    for k in ("tip", "fz"):
+        assert np.abs(a[k] - b[k]).max() <= 1e-9 * np.abs(a[k]).max(), k
