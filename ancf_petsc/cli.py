@@ -27,6 +27,9 @@ def _parser():
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene value by dotted path, value in TOML syntax (repeatable)")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument("--restart", metavar="DIR",
+                   help="continue the dynamic run whose results are in DIR from its last checkpoint (written "
+                        "with every field output step); same scene (t_end may grow) and rank count")
     c = sub.add_parser("check", help="validate a scene and build its mesh without solving")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -96,6 +99,7 @@ def main(argv=None):
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
+    from .io.restart import RestartError
     from .io.scene import SceneError
     from .model import ModelError
     from .runner import RunFailed, prepare, run
@@ -108,10 +112,10 @@ def main(argv=None):
                       f"{sum(len(b.dofs) for b in model.blocks)} elements, "
                       f"{len(model.constrained)} constrained coordinates)")
             return 0
-        run(args.scene, args.out, args.set, quiet=args.quiet)
+        run(args.scene, args.out, args.set, quiet=args.quiet, restart=args.restart)
         _warn_unused(petsc_args, rank)
         return 0
-    except (SceneError, ModelError) as err:
+    except (SceneError, ModelError, RestartError) as err:
         if rank == 0:
             print(f"ancf-petsc: error: {err}", file=sys.stderr)
         return 2

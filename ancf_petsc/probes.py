@@ -48,6 +48,18 @@ class Probes:
         self._fvec = assembler.x.duplicate()
         self._reaction = assembler.x.duplicate()
 
+    def state_arrays(self):
+        """The running work integral (restart checkpoints)."""
+        out = {"probe_work": np.array(self._work)}
+        if self._prev is not None:
+            out["probe_prev_q"], out["probe_prev_f"] = self._prev
+        return out
+
+    def restore(self, arrays):
+        self._work = float(arrays["probe_work"])
+        if "probe_prev_q" in arrays:
+            self._prev = (arrays["probe_prev_q"], arrays["probe_prev_f"])
+
     @property
     def names(self):
         return [name for name, *_ in self.items]

@@ -6,6 +6,7 @@ from petsc4py import PETSc
 
 from . import __version__
 from .assembly.assembler import Assembler
+from .io import restart as restart_io
 from .io.output import Output
 from .io.scene import load_scene
 from .model import build_model
@@ -36,7 +37,8 @@ def prepare(scene_file, overrides=()):
     return scene, model
 
 
-def run(scene_file, out_dir=None, overrides=(), quiet=False):
+def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
+    """Run a scene; restart = a result folder with a checkpoint to continue (dynamics)."""
     t_start = time.perf_counter()
     comm = PETSc.COMM_WORLD
     rank = comm.getRank()
@@ -51,18 +53,28 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
     if analysis["type"] == "static":
         options.insert_defaults({"snes_rtol": analysis["tolerance"], "snes_max_it": analysis["max_iterations"]})
     options.insert_solver_defaults(snes=analysis["type"] == "static" or analysis.get("integrator") == "alpha2")
-    out_dir = Path(out_dir or Path("results") / Path(scene_file).stem)
+    out_dir = Path(restart or out_dir or Path("results") / Path(scene_file).stem)
+    resume = None
+    if restart is not None:
+        if analysis["type"] != "dynamic" or analysis["integrator"] != "generalized-alpha":
+            raise restart_io.RestartError("--restart continues dynamic runs (integrator 'generalized-alpha')")
+        meta, arrays = restart_io.load(restart, comm)
+        resume = (arrays, meta)
     asm = Assembler(model, comm)
     probes = Probes(scene, model, asm)
-    output = Output(out_dir, asm, probes.names, comm)
+    if resume is not None:
+        probes.restore(resume[0])
+    output = Output(out_dir, asm, probes.names, comm, resume=resume[1] if resume else None)
     t_setup = time.perf_counter() - t_start
     stage_setup.pop()
     log(f"ancf-petsc {__version__}: {scene['title'] or scene_file} | {model.ndofs} coordinates, "
         f"{sum(len(b.dofs) for b in model.blocks)} elements, {comm.getSize()} rank(s) -> {out_dir}")
 
-    state = {"iterations": 0, "steps": 0}
+    state = {"iterations": resume[1]["iterations"] if resume else 0, "steps": resume[1]["step"] if resume else 0,
+             "t0": resume[1]["time"] if resume else 0.0, "clock": time.perf_counter()}
     stage_solve.push()
-    output.fields(asm.X0, 0.0, 0.0)        # the reference state is field step 0
+    if resume is None:
+        output.fields(asm.X0, 0.0, 0.0)        # the reference state is field step 0
     stage_solve.pop()
 
     def on_step(res, x, solver):
@@ -99,8 +111,17 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         output.history_row([st.step, st.time, lam, st.iterations, *vals])
         if st.step % scene["output"]["every"] == 0 or st.time >= analysis["t_end"] - 1e-12:
             output.fields(ga.q, st.time, lam)
+            # a checkpoint beside every field step: --restart continues from here
+            restart_io.save(out_dir, comm, {"step": st.step, "time": st.time, "next_dt": st.next_dt,
+                                            "iterations": state["iterations"], "t_end": analysis["t_end"],
+                                            "steps_written": output.steps_written},
+                            {**ga.state_arrays(), **probes.state_arrays()})
         if st.step % max(1, scene["output"]["every"]) == 0:
-            log(f"step {st.step:6d}  t = {st.time:.6g}  iterations {st.iterations:2d}  "
+            # progress on rank 0 (--quiet: none): step, time, iterations, estimated time left
+            elapsed = time.perf_counter() - state["clock"]
+            rate = (st.time - state["t0"]) / elapsed if elapsed > 0 else 0.0
+            eta = (analysis["t_end"] - st.time) / rate if rate > 0 else float("nan")
+            log(f"step {st.step:6d}  t = {st.time:.6g}  iterations {st.iterations:2d}  ETA {eta:7.1f} s  "
                 + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
 
     converged, reason = True, "reached the end of the analysis"
@@ -109,7 +130,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False):
         if analysis["type"] == "dynamic" and analysis["integrator"] == "alpha2":
             Alpha2(asm, analysis).run(on_time_step)
         elif analysis["type"] == "dynamic":
-            run_dynamic(analysis, asm, on_time_step, log=log)
+            run_dynamic(analysis, asm, on_time_step, log=log, restart=resume)
         elif analysis["type"] == "static":
             run_static(analysis, asm, on_step, log=log)
         else:

@@ -102,5 +102,37 @@ def cantilever(*dirs):
     print("wrote", FIG / "li2021_5_3_cantilever.png", FIG / "li2021_5_3_energies.png")
 
 
+def multibody(elastic_dir, plastic_dir):
+    e, p = read_history(elastic_dir), read_history(plastic_dir)
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+    for a, c in zip(ax, "xyz"):
+        a.plot(e["time"], e[f"u{c}"], label="elastic")
+        a.plot(p["time"], p[f"u{c}"], "--", label="elasto-plastic")
+        a.set_xlabel("t [s]")
+        a.set_ylabel(f"{c.upper()}-displacement [m]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("Li et al. 2021 §5.5 (Fig. 16): midpoint of the +X arm's free edge", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_5_free_edge.png", dpi=120)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for h, style, label in ((e, "-", "elastic"), (p, "--", "elasto-plastic")):
+        ax[0].plot(h["time"], h["kinetic"], style, label=f"kinetic, {label}")
+        ax[0].plot(h["time"], h["strain"] + h["plastic"], style, label=f"stored + plastic, {label}")
+        ax[0].plot(h["time"], h["work"], style, lw=0.8, label=f"work of the moments, {label}")
+        ax[1].plot(h["time"], h["Ly"], style, label=f"L_y, {label}")
+        ax[1].plot(h["time"], h["Lz"], style, label=f"L_z, {label}")
+    ax[1].plot(e["time"], 1e4 * e["time"] ** 2 / (2 * 8.35), "k:", label="impulse of each moment")
+    ax[0].set_ylabel("energy [J]")
+    ax[1].set_ylabel("angular momentum [N m s]")
+    for a in ax:
+        a.set_xlabel("t [s]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(FIG / "li2021_5_5_energy_momentum.png", dpi=120)
+    print("wrote", FIG / "li2021_5_5_free_edge.png", FIG / "li2021_5_5_energy_momentum.png")
+
+
 if __name__ == "__main__":
-    {"pendulum": pendulum, "cantilever": cantilever}[sys.argv[1]](*sys.argv[2:])
+    {"pendulum": pendulum, "cantilever": cantilever, "multibody": multibody}[sys.argv[1]](*sys.argv[2:])

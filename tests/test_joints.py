@@ -254,3 +254,31 @@ def test_interrupted_run_keeps_finished_steps(tmp_path):
     # after the last history row, never a partial one)
     assert pos.shape[0] in (1 + steps // 10, 2 + steps // 10) and np.isfinite(pos).all()
     assert (out / "fields.xdmf").read_text().count("<Time ") == pos.shape[0]
+    # and it continues from its last checkpoint (the last field step)
+    t_ckpt = json.loads((out / "restart" / "state.json").read_text())["time"]
+    run_cli(["run", scene, "--restart", out, "--set", f"analysis.t_end={t_ckpt + 0.002!r}", "--quiet"])
+    h2 = read_history(out)
+    assert np.array_equal(h2["step"], np.arange(1, len(h2["step"]) + 1))
+    assert abs(h2["time"][-1] - (t_ckpt + 0.002)) < 1e-12 and h2["time"][-1] > h["time"][-1] - 0.001
+
+
+def test_restart_equals_the_uninterrupted_run(tmp_path):
+    """An elasto-plastic pendulum (clamped corner: it yields) run to 0.02 s in one go, and
+    run to 0.01 s then continued with --restart to 0.02 s: the same history.csv to
+    round-off (1e-12 relative; the state, multipliers, committed plastic history, plastic
+    work and the work integral all come back from the checkpoint), and fields.xdmf lists
+    the steps of both parts."""
+    kw = dict(n=4, dt=2e-4, tol=1e-10, model="j2", layers=3, joint="clamp", sy=2e5, every=10)
+    whole = tmp_path / "whole.toml"
+    whole.write_text(scene_text(t_end=0.02, **kw))
+    run_cli(["run", whole, "--out", tmp_path / "whole", "--quiet"])
+    part = tmp_path / "part.toml"
+    part.write_text(scene_text(t_end=0.01, **kw))
+    run_cli(["run", part, "--out", tmp_path / "part", "--quiet"])
+    run_cli(["run", part, "--restart", tmp_path / "part", "--set", "analysis.t_end=0.02", "--quiet"])
+    a, b = read_history(tmp_path / "whole"), read_history(tmp_path / "part")
+    assert len(a["step"]) == len(b["step"]) == 100
+    assert a["wp"][-1] > 0
+    for k in a:
+        assert np.abs(a[k] - b[k]).max() <= 1e-12 * max(np.abs(a[k]).max(), 1e-300), k
+    assert (tmp_path / "part" / "fields.xdmf").read_text().count("<Time ") == 11

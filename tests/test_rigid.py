@@ -1,7 +1,7 @@
 """Rigid bodies in natural coordinates (multibody issue): free motion against closed forms."""
 import numpy as np
 
-from conftest import read_history, run_cli
+from conftest import RUNS, read_history, run_cli
 
 BODY = """
 [[body]]
@@ -162,3 +162,36 @@ def test_shell_clamped_to_a_held_body_equals_the_ground_clamp(tmp_path):
     assert a["tip"].min() < -1e-3                      # it sags under gravity
     for k in ("tip", "fz"):
         assert np.abs(a[k] - b[k]).max() <= 1e-9 * np.abs(a[k]).max(), k
+
+
+def test_cube_with_arms_under_a_moment_pulse(tmp_path):
+    """The §5.5 system, coarse and elastic (arms 4x2, resultants), ρ∞ = 1: a moment pulse
+    1e4 N m about z (and 5e3 about y) for 0.0205 s (the edge between two steps of 1e-3:
+    generalized-α with ρ∞ = 1 integrates the momentum balance by the trapezoidal rule, so
+    the discrete impulse of the step is then exactly M T; an edge on a step time would lose
+    half a step).  After the pulse the angular momentum
+    of cube + arms equals the impulse (1e-6 relative: the moment's generalised force is
+    exact, the scheme conserves linear and angular momentum only up to O(dt²) on the
+    quadratic constraints, seen 4e-7), and the total energy (kinetic + strain; the arms
+    store 40 % of it at times) stays constant within 2e-3 (seen 1.1e-3 at dt = 1e-3 and
+    2.7e-4 at 5e-4: the scheme's second-order error, as for the free body); the
+    constraints hold to 1e-12."""
+    scene = (RUNS / "li2021_5_5_multibody_elastic.toml").read_text()
+    scene = scene.replace('value = [0.0, 1e4, 0.0]\ntime_function = "ramp(8.35)"',
+                          'value = [0.0, 5e3, 0.0]\ntime_function = "pulse(0.0205)"')
+    scene = scene.replace('value = [0.0, 0.0, 1e4]\ntime_function = "ramp(8.35)"',
+                          'value = [0.0, 0.0, 1e4]\ntime_function = "pulse(0.0205)"')
+    f = tmp_path / "pulse.toml"
+    f.write_text(scene)
+    run_cli(["run", f, "--out", tmp_path / "pulse", "--quiet", "--set", "body.arm1.divisions=[4,2]",
+             "--set", "body.arm2.divisions=[4,2]", "--set", "body.arm1.inplane_points=3",
+             "--set", "body.arm2.inplane_points=3", "--set", "analysis.dt=1e-3", "--set", "analysis.t_end=0.2",
+             "--set", "analysis.rho_inf=1.0", "--set", "analysis.tolerance=1e-10", "--set", "output.every=50"])
+    h = read_history(tmp_path / "pulse")
+    after = h["time"] > 0.0205
+    assert np.abs(h["Lz"][after] / 205.0 - 1).max() < 1e-6
+    assert np.abs(h["Ly"][after] / 102.5 - 1).max() < 1e-6
+    energy = (h["kinetic"] + h["strain"])[after]
+    assert h["strain"].max() > 1e-3 * energy[0]             # the arms do bend
+    assert np.abs(energy / energy[0] - 1).max() < 2e-3
+    assert h["constraints"].max() < 1e-12

@@ -16,13 +16,28 @@ from petsc4py import PETSc
 
 
 class Output:
-    def __init__(self, out_dir, assembler, probe_names, comm):
+    def __init__(self, out_dir, assembler, probe_names, comm, resume=None):
+        """resume: the state.json of a checkpoint (io/restart.py): keep the folder, cut
+        history.csv back to the checkpoint's step and continue fields.h5 after its field
+        steps (later ones, written before an interruption, are overwritten)."""
         self.dir = Path(out_dir)
         self.asm = assembler
         self.comm = comm
         self.rank = comm.getRank()
         self.steps_written = []          # (index in fields.h5, time, load factor)
-        if self.rank == 0:
+        if resume is not None:
+            self.steps_written = [tuple(s) for s in resume["steps_written"]]
+            if self.rank == 0:
+                with open(self.dir / "history.csv", newline="") as f:
+                    rows = list(csv.reader(f))
+                if rows[0] != ["step", "time", "load_factor", "iterations", *probe_names]:
+                    from .restart import RestartError
+                    raise RestartError(f"{self.dir / 'history.csv'}: its columns are not this scene's probes")
+                self._csv_file = open(self.dir / "history.csv", "w", newline="")
+                self._csv = csv.writer(self._csv_file)
+                self._csv.writerows([rows[0]] + [r for r in rows[1:] if int(r[0]) <= resume["step"]])
+                self._csv_file.flush()
+        elif self.rank == 0:
             self.dir.mkdir(parents=True, exist_ok=True)
             for f in ("history.csv", "fields.h5", "fields.xdmf", "run.json"):
                 try:

@@ -64,6 +64,7 @@ class Step:
     step: int
     time: float
     iterations: int
+    next_dt: float = 0.0      # the step size the integrator tries next (restart state)
 
 
 class GeneralizedAlpha:
@@ -159,6 +160,32 @@ class GeneralizedAlpha:
         self.qdd.setArray(dq)
         self.lam += dlam
         self.qdd.copy(self.a)
+
+    def state_arrays(self):
+        """This rank's integrator state and committed material state, for a checkpoint."""
+        out = {"q": self.q.getArray(readonly=True).copy(), "v": self.v.getArray(readonly=True).copy(),
+               "qdd": self.qdd.getArray(readonly=True).copy(), "a": self.a.getArray(readonly=True).copy(),
+               "lam": self.lam.copy()}
+        for i, lb in enumerate(self.asm.blocks):
+            out[f"work_plastic_{i}"] = np.array(lb.work_plastic)
+            if lb.section.layered:
+                out[f"history_{i}"] = lb.section.committed
+        return out
+
+    def restore(self, arrays):
+        for name in ("q", "v", "qdd", "a"):
+            vec = getattr(self, name)
+            if arrays[name].size != vec.getLocalSize():
+                from ..io.restart import RestartError
+                raise RestartError("the checkpoint does not match this scene (different number of coordinates)")
+            vec.setArray(arrays[name])
+        self.lam = arrays["lam"].copy()
+        for i, lb in enumerate(self.asm.blocks):
+            lb.work_plastic = float(arrays[f"work_plastic_{i}"])
+            if lb.section.layered:
+                lb.section.committed[...] = arrays[f"history_{i}"]
+                lb.section.trial[...] = arrays[f"history_{i}"]
+            lb._moduli_at = None
 
     def joint_reaction(self, out):
         """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
@@ -277,12 +304,18 @@ class GeneralizedAlpha:
         return 0.5 * self.tmp.dot(self.v)
 
 
-def run_dynamic(analysis, assembler, on_step, log=print):
-    """Integrate to t_end; on_step(Step, integrator) after each converged step."""
+def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
+    """Integrate to t_end; on_step(Step, integrator) after each converged step.
+    restart: (state arrays, meta) of a checkpoint (io/restart.py) to continue from."""
     ga = GeneralizedAlpha(assembler, analysis, log=log)
-    ga.initialize()
     t, h, dt = 0.0, analysis["dt"], analysis["dt"]
     k, total, cutbacks = 0, 0, 0
+    if restart is None:
+        ga.initialize()
+    else:
+        arrays, meta = restart
+        ga.restore(arrays)
+        t, h, k = meta["time"], meta["next_dt"], meta["step"]
     t_end = analysis["t_end"]
     predictor = analysis.get("predictor", "acceleration")
     while t < t_end - 1e-12 * dt:
@@ -308,6 +341,6 @@ def run_dynamic(analysis, assembler, on_step, log=print):
         t += h
         k += 1
         total += its
-        on_step(Step(k, t, its), ga)
         h = min(2.0 * h, dt)
+        on_step(Step(k, t, its, h), ga)
     return k, total
