@@ -112,10 +112,11 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
         if st.step % scene["output"]["every"] == 0 or st.time >= analysis["t_end"] - 1e-12:
             output.fields(ga.q, st.time, lam)
             # a checkpoint beside every field step: --restart continues from here
-            restart_io.save(out_dir, comm, {"step": st.step, "time": st.time, "next_dt": st.next_dt,
-                                            "iterations": state["iterations"], "t_end": analysis["t_end"],
-                                            "steps_written": output.steps_written},
-                            {**ga.state_arrays(), **probes.state_arrays()})
+            if analysis["integrator"] == "generalized-alpha":
+                restart_io.save(out_dir, comm, {"step": st.step, "time": st.time, "next_dt": st.next_dt,
+                                                "iterations": state["iterations"], "t_end": analysis["t_end"],
+                                                "steps_written": output.steps_written},
+                                {**ga.state_arrays(), **probes.state_arrays()})
         if st.step % max(1, scene["output"]["every"]) == 0:
             # progress on rank 0 (--quiet: none): step, time, iterations, estimated time left
             elapsed = time.perf_counter() - state["clock"]

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -122,7 +123,8 @@ def multibody(elastic_dir, plastic_dir):
         ax[0].plot(h["time"], h["work"], style, lw=0.8, label=f"work of the moments, {label}")
         ax[1].plot(h["time"], h["Ly"], style, label=f"L_y, {label}")
         ax[1].plot(h["time"], h["Lz"], style, label=f"L_z, {label}")
-    ax[1].plot(e["time"], 1e4 * e["time"] ** 2 / (2 * 8.35), "k:", label="impulse of each moment")
+    t = e["time"]
+    ax[1].plot(t, 1e4 * np.where(t < 4.0, t ** 2 / 8.0, t - 2.0), "k:", label="impulse of each moment (ramp(4.0))")
     ax[0].set_ylabel("energy [J]")
     ax[1].set_ylabel("angular momentum [N m s]")
     for a in ax:

@@ -1,5 +1,6 @@
 """Rigid bodies in natural coordinates (multibody issue): free motion against closed forms."""
 import numpy as np
+import pytest
 
 from conftest import RUNS, read_history, run_cli
 
@@ -177,9 +178,9 @@ def test_cube_with_arms_under_a_moment_pulse(tmp_path):
     2.7e-4 at 5e-4: the scheme's second-order error, as for the free body); the
     constraints hold to 1e-12."""
     scene = (RUNS / "li2021_5_5_multibody_elastic.toml").read_text()
-    scene = scene.replace('value = [0.0, 1e4, 0.0]\ntime_function = "ramp(8.35)"',
+    scene = scene.replace('value = [0.0, 1e4, 0.0]\ntime_function = "ramp(4.0)"',
                           'value = [0.0, 5e3, 0.0]\ntime_function = "pulse(0.0205)"')
-    scene = scene.replace('value = [0.0, 0.0, 1e4]\ntime_function = "ramp(8.35)"',
+    scene = scene.replace('value = [0.0, 0.0, 1e4]\ntime_function = "ramp(4.0)"',
                           'value = [0.0, 0.0, 1e4]\ntime_function = "pulse(0.0205)"')
     f = tmp_path / "pulse.toml"
     f.write_text(scene)
@@ -195,3 +196,24 @@ def test_cube_with_arms_under_a_moment_pulse(tmp_path):
     assert h["strain"].max() > 1e-3 * energy[0]             # the arms do bend
     assert np.abs(energy / energy[0] - 1).max() < 2e-3
     assert h["constraints"].max() < 1e-12
+
+
+@pytest.mark.mpi
+def test_multibody_one_and_two_ranks_agree(tmp_path):
+    """Cube + elasto-plastic arms (coarse §5.5, constant moments: the roots yield at once) on 1 and 2 ranks:
+    the rigid body's coordinates and multipliers live on the last rank, the arms are split;
+    histories agree to 1e-10 relative (reactions and plastic work: 1e-9)."""
+    sets = ["body.arm1.divisions=[4,2]", "body.arm2.divisions=[4,2]", "body.arm1.thickness_points=3",
+            "body.arm2.thickness_points=3", "body.arm1.inplane_points=3", "body.arm2.inplane_points=3",
+            'load.0.time_function="constant"', 'load.1.time_function="constant"', "material.panel.yield_stress=2e5",
+            "analysis.dt=1e-3", "analysis.t_end=0.05",
+            "analysis.tolerance=1e-10", "output.every=10"]
+    args = [a for s in sets for a in ("--set", s)]
+    scene = RUNS / "li2021_5_5_multibody_plastic.toml"
+    run_cli(["run", scene, "--out", tmp_path / "n1", "--quiet", *args])
+    run_cli(["run", scene, "--out", tmp_path / "n2", "--quiet", *args], ranks=2)
+    a, b = read_history(tmp_path / "n1"), read_history(tmp_path / "n2")
+    assert len(a["step"]) == len(b["step"]) == 50 and a["plastic"][-1] > 0
+    for k in ("ux", "uy", "uz", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain"):
+        assert np.abs(a[k] - b[k]).max() <= 1e-10 * np.abs(a[k]).max(), k
+    assert np.abs(a["plastic"] - b["plastic"]).max() <= 1e-9 * a["plastic"].max()
