@@ -2,9 +2,8 @@
 import json
 
 import numpy as np
-import pytest
 
-from conftest import RUNS, read_history, run_cli
+from conftest import read_history, run_cli
 
 E, NU, RHO, L, W, H, P = 2.1e11, 0.3, 7800.0, 4.0, 0.5, 0.01, 1e4
 I_, A_ = H * W**3 / 12, W * H

@@ -21,8 +21,6 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from petsc4py import PETSc
-
 from ..constraints.distributed import DistributedJoints
 from .saddle import SaddlePointSystem
 
@@ -238,9 +236,11 @@ class GeneralizedAlpha:
             v1.axpy(gp, self.inc)
             qdd1.axpy(bp, self.inc)
         r_prev, alpha, backtracks = math.inf, 1.0, 0
+        dlam = np.zeros(self.joints.count)
         for it in range(self.s["max_iterations"] + 1):
             rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
-            if (not math.isfinite(rnorm) or rnorm > r_prev) and backtracks < 6 and it < self.s["max_iterations"]:
+            if (it > 0 and (not math.isfinite(rnorm) or rnorm > r_prev) and backtracks < 6
+                    and it < self.s["max_iterations"]):
                 # the full Newton correction made the residual grow (yield fronts jumping
                 # under a sudden load, Li et al. §5.3): take half of it back, and again
                 alpha *= 0.5
