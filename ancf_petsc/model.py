@@ -222,7 +222,7 @@ def build_model(scene, file="scene"):
         if body is not None and any(dims[body_of_node[n]] == 2 for n in nodes):
             raise ModelError(f"{file}: joint[{i}].to: a dimension = 2 body cannot be joined to a rigid body")
         joints.append((j["type"], nodes, body))
-    model.joints = joint_equations(joints, X0, node_dof, [rb.dofs for rb in rigid_bodies])
+    model.joints = joint_equations(joints, X0, node_dof)
     held, counts = np.unique(model.joints.held, return_counts=True)
     if np.any(counts > 1):
         c = int(held[counts > 1][0])

@@ -45,7 +45,6 @@ class DistributedJoints:
         # Φ_qᵀλ must not enter them (a joint to a held rigid body touches such coordinates)
         self._free_row = ~held
         # rigid bodies (all on the last rank, or none here): equation rows and e-columns
-        self._lo = lo
         nb_here = len(self.rigid_local)
         self._rigid_eq = (self.linear_count + np.arange(rigid.EQUATIONS_PER_BODY * nb_here)
                           ).reshape(nb_here, rigid.EQUATIONS_PER_BODY)

@@ -44,7 +44,7 @@ class JointEquations:
         return self.held
 
 
-def joint_equations(joints, X0, node_dof, rigid_dofs):
+def joint_equations(joints, X0, node_dof):
     """joints: [(type, nodes, body)] with body None (ground) or the 12 natural coordinates
     of a rigid body; returns JointEquations (a node of an in-plane body has no z slots:
     its spherical joint to the ground holds r.x and r.y)."""
