@@ -7,6 +7,7 @@ from petsc4py import PETSc
 from . import __version__
 from .assembly.assembler import Assembler
 from .io import restart as restart_io
+from .io.interrupt import StepBoundaryInterrupt
 from .io.output import Output
 from .io.scene import load_scene
 from .model import build_model
@@ -86,6 +87,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
             output.fields(x, res.load_factor, res.load_factor)
         log(f"step {res.step:4d}  load factor {res.load_factor:.5f}  iterations {res.iterations:2d}  "
             + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
+        stop_if_interrupted()
 
     def on_increment(inc, x):
         state["iterations"] += inc.iterations
@@ -101,6 +103,7 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
         done = value >= stop["above"] if "above" in stop else value <= stop["below"]
         if done and inc.step % scene["output"]["every"] != 0:
             output.fields(x, inc.arc, inc.load_factor)
+        stop_if_interrupted()
         return done
 
     def on_time_step(st, ga):
@@ -124,9 +127,16 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
             eta = (analysis["t_end"] - st.time) / rate if rate > 0 else float("nan")
             log(f"step {st.step:6d}  t = {st.time:.6g}  iterations {st.iterations:2d}  ETA {eta:7.1f} s  "
                 + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
+        stop_if_interrupted()
+
+    def stop_if_interrupted():
+        # after a finished step, all ranks together (io/interrupt.py)
+        if interrupt.requested(comm):
+            raise KeyboardInterrupt
 
     converged, reason = True, "reached the end of the analysis"
     stage_solve.push()
+    interrupt = StepBoundaryInterrupt().install()
     try:
         if analysis["type"] == "dynamic" and analysis["integrator"] == "alpha2":
             Alpha2(asm, analysis).run(on_time_step)
@@ -146,8 +156,9 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
         converged, reason = False, str(err)
     except KeyboardInterrupt:
         # Ctrl-C / SIGINT: every finished step is already on disk; say so and stop
-        converged, reason = False, f"interrupted after step {state['steps']} (SIGINT)"
+        converged, reason = False, f"interrupted after step {state['steps']} ({interrupt.signal_name or 'SIGINT'})"
     finally:
+        interrupt.restore()
         stage_solve.pop()
         wall = time.perf_counter() - t_start
         stages = (stage_setup, stage_solve)

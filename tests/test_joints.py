@@ -217,21 +217,35 @@ def test_joint_one_and_two_ranks_agree(tmp_path):
         assert np.abs(a[name] - b[name]).max() <= tol * np.abs(a[name]).max(), name
 
 
-def test_interrupted_run_keeps_finished_steps(tmp_path):
-    """SIGINT in the middle of a dynamic run: the exit status says it did not finish,
-    run.json names the interruption, and history.csv and fields.h5 hold every finished
-    step (fields.xdmf lists exactly the steps in fields.h5)."""
+@pytest.mark.parametrize("case", ["generalized-alpha, SIGINT", "2 ranks, SIGINT to mpirun", "alpha2, SIGTERM"])
+def test_interrupted_run_keeps_finished_steps(tmp_path, case):
+    """A signal in the middle of a dynamic run stops it after a finished step: the exit
+    status says it did not finish, run.json names the interruption, and history.csv and
+    fields.h5 hold every finished step (fields.xdmf lists exactly the steps in fields.h5:
+    an output step is never cut between the two, io/interrupt.py).  Under mpirun, which
+    forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step.  The
+    generalized-α runs then continue from their last checkpoint."""
+    import os
     import signal
     import subprocess
     import sys
     import time
     import h5py
     from conftest import MPI_ENV, ROOT
+    text = scene_text(n=4, dt=1e-4, t_end=10.0, every=10)
+    if case.startswith("alpha2"):
+        # TSALPHA2 takes no joints: the corner is held instead
+        text = text.replace('[[joint]]\ntype = "spherical"', '[[fix]]\ncoords = ["r"]')
+        text = text.replace('[analysis]\n', '[analysis]\nintegrator = "alpha2"\n')
+        text = text.split("[[probe]]\nname = \"fz\"")[0]
+    ranks = 2 if case.startswith("2 ranks") else 1
     scene = tmp_path / "long.toml"
-    scene.write_text(scene_text(n=4, dt=1e-4, t_end=10.0, every=10))
+    scene.write_text(text)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out),
-                             "--quiet"], env={**__import__("os").environ, **MPI_ENV}, cwd=ROOT,
+    cmd = [sys.executable, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet"]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", "2", *cmd]
+    proc = subprocess.Popen(cmd, env={**os.environ, **MPI_ENV}, cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline:
@@ -239,24 +253,27 @@ def test_interrupted_run_keeps_finished_steps(tmp_path):
         if hist.exists() and len(hist.read_text().splitlines()) > 60:
             break
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=120)
+    proc.send_signal(signal.SIGTERM if "SIGTERM" in case else signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0
     import json
     info = json.loads((out / "run.json").read_text())
-    assert not info["converged"] and "interrupted" in info["reason"]
+    assert not info["converged"] and "interrupted" in info["reason"], (info["reason"], err)
     h = read_history(out)
     steps = len(h["step"])
     assert steps >= 60 and np.array_equal(h["step"], np.arange(1, steps + 1))
+    assert f"after step {steps} " in info["reason"]
     with h5py.File(out / "fields.h5", "r") as f:
         pos = f["position"][()]
-    # step 0 and every 10th step, each complete (the last written one may be the step
-    # after the last history row, never a partial one)
-    assert pos.shape[0] in (1 + steps // 10, 2 + steps // 10) and np.isfinite(pos).all()
+    # step 0 and every 10th step, each complete and each in fields.xdmf
+    assert pos.shape[0] == 1 + steps // 10 and np.isfinite(pos).all()
     assert (out / "fields.xdmf").read_text().count("<Time ") == pos.shape[0]
-    # and it continues from its last checkpoint (the last field step)
+    if case.startswith("alpha2"):
+        return
+    # it continues from its last checkpoint (the last field step)
     t_ckpt = json.loads((out / "restart" / "state.json").read_text())["time"]
-    run_cli(["run", scene, "--restart", out, "--set", f"analysis.t_end={t_ckpt + 0.002!r}", "--quiet"])
+    run_cli(["run", scene, "--restart", out, "--set", f"analysis.t_end={t_ckpt + 0.002!r}", "--quiet"],
+            ranks=ranks)
     h2 = read_history(out)
     assert np.array_equal(h2["step"], np.arange(1, len(h2["step"]) + 1))
     assert abs(h2["time"][-1] - (t_ckpt + 0.002)) < 1e-12 and h2["time"][-1] > h["time"][-1] - 0.001

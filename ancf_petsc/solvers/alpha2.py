@@ -86,7 +86,7 @@ class Alpha2:
         U, V = self.asm.X0.copy(), self.asm.x.duplicate()
         V.zeroEntries()
         self.ts.setSolution2(U, V)
-        state = {"steps": 0, "iterations": 0}
+        state = {"steps": 0, "iterations": 0, "interrupted": False}
 
         def post_step(ts):
             U1, V1 = ts.getSolution2()
@@ -96,10 +96,17 @@ class Alpha2:
             its = ts.getSNES().getIterationNumber()
             state["steps"] += 1
             state["iterations"] += its
-            on_step(Step(state["steps"], ts.getTime(), its), self)
+            try:
+                on_step(Step(state["steps"], ts.getTime(), its), self)
+            except KeyboardInterrupt:
+                # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
+                state["interrupted"] = True
+                ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
 
         self.ts.setPostStep(post_step)
         self.ts.solve(U)
+        if state["interrupted"]:
+            raise KeyboardInterrupt
         reason = self.ts.getConvergedReason()
         if reason < 0:
             raise DynamicFailure(f"TS alpha2 stopped at t = {self.ts.getTime():.6g}: "
