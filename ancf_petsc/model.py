@@ -65,6 +65,7 @@ class RigidBody:
     J: np.ndarray             # (3, 3) second moments ½ tr(I) 1 - I
     dofs: np.ndarray          # (12,) global coordinate indices
     M: np.ndarray             # (12, 12) constant mass matrix
+    box: np.ndarray = None    # (3,) edge lengths of the box drawn in fields.xdmf (body axes), or None
 
 
 @dataclass
@@ -170,7 +171,8 @@ def build_model(scene, file="scene"):
             inertia = np.array(b["inertia"])
             rigid_bodies.append(RigidBody(b["name"], b["mass"], inertia,
                                           0.5 * np.trace(inertia) * np.eye(3) - inertia,
-                                          count + np.arange(12), rigid.mass_matrix(b["mass"], inertia)))
+                                          count + np.arange(12), rigid.mass_matrix(b["mass"], inertia),
+                                          _drawn_box(b, inertia)))
             X0_rigid.append(np.concatenate([b["position"], np.eye(3).ravel()]))
             count += 12
     X0 = np.zeros(count)
@@ -331,3 +333,16 @@ def build_model(scene, file="scene"):
                              "(in-plane) body, which has no z coordinates")
         model.node_sets[p["name"]] = nodes
     return model
+
+
+def _drawn_box(body, inertia):
+    """Edge lengths of the box that shows a rigid body in fields.xdmf: `size` if given,
+    else, for an inertia tensor diagonal in body axes, the box of the same mass and second
+    moments (J_ii = m a_i² / 12, J = ½ tr(I) 1 - I), e.g. the §5.5 cube of 800 kg and
+    533.3 kg m² is drawn with side 2 m; else none (the body is in history.csv only)."""
+    if body.get("size") is not None:
+        return np.asarray(body["size"], float)
+    if np.count_nonzero(inertia - np.diag(np.diag(inertia))):
+        return None
+    J = 0.5 * np.trace(inertia) - np.diag(inertia)
+    return np.sqrt(12.0 * np.maximum(J, 0.0) / body["mass"])

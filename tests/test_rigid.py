@@ -78,6 +78,38 @@ def test_constant_moment_about_a_principal_axis(tmp_path):
     assert h["phi"].max() < 1e-12
 
 
+def test_rigid_body_drawn_as_its_box_in_fields(tmp_path):
+    """fields.xdmf shows a rigid body as a hexahedron: without `size`, the box of the same
+    mass and second moments (I = (1, 2, 2.5), m = 2: edges sqrt(12 J_ii / m) = 3.240,
+    2.121, 1.225), its corners moving with the natural coordinates.  Under M = 0.5 about z
+    it turns by θ = M t² / (2 I_z) about the vertical through its centre; the corners
+    follow that rotation within 1e-8 of the box size (the scheme's phase error at dt = 1e-3
+    for this uniformly accelerated spin: seen 1.1e-9 at 1 s, angle 0.2 rad) and keep their
+    edge lengths to round-off."""
+    import xml.etree.ElementTree as ET
+    from test_outputs import resolve_hyperslab
+    run(tmp_path, "spin", loads='[[load]]\ntype = "moment"\nbody = "box"\nvalue = [0.0, 0.0, 0.5]\n')
+    out = tmp_path / "spin"
+    root = ET.parse(out / "fields.xdmf").getroot()
+    grids = root.find("Domain").find("Grid").findall("Grid")
+    assert len(grids) == 11 and grids[0].find("Topology").get("TopologyType") == "Hexahedron"
+    edges = np.sqrt(12.0 * (0.5 * 5.5 - np.array([1.0, 2.0, 2.5])) / 2.0)
+    signs = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                      [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)
+    centre = np.array([1.0, 0.5, 0.0])
+    for grid in grids:
+        t = float(grid.find("Time").get("Value"))
+        corners = resolve_hyperslab(grid.find("Geometry").find("DataItem"), out)
+        disp = resolve_hyperslab(grid.find("Attribute").find("DataItem"), out)
+        th = 0.5 * 0.5 * t * t / 2.5
+        R = np.array([[np.cos(th), -np.sin(th), 0.0], [np.sin(th), np.cos(th), 0.0], [0.0, 0.0, 1.0]])
+        ref = centre + (0.5 * signs * edges) @ R.T
+        assert np.abs(corners - ref).max() < 1e-8 * edges.max(), t
+        assert np.allclose(disp, corners - (centre + 0.5 * signs * edges), atol=1e-14)
+        for a, b, k in ((0, 1, 0), (0, 3, 1), (0, 4, 2), (6, 7, 0)):
+            assert abs(np.linalg.norm(corners[b] - corners[a]) - edges[k]) < 1e-12
+
+
 def test_torque_free_precession_of_an_asymmetric_body(tmp_path):
     """I = (1, 2, 2.5), ω0 = (2, 0, 1) in body (= global) axes, no load, 5 s with ρ∞ = 1,
     dt = 1e-3: |ω(t)| (frame-independent) follows Euler's closed form (Jacobi elliptic
@@ -217,3 +249,9 @@ def test_multibody_one_and_two_ranks_agree(tmp_path):
     for k in ("ux", "uy", "uz", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain"):
         assert np.abs(a[k] - b[k]).max() <= 1e-10 * np.abs(a[k]).max(), k
     assert np.abs(a["plastic"] - b["plastic"]).max() <= 1e-9 * a["plastic"].max()
+    # the cube drawn in fields.h5 (written by the last rank) is the same box
+    import h5py
+    with h5py.File(tmp_path / "n1" / "fields.h5") as f1, h5py.File(tmp_path / "n2" / "fields.h5") as f2:
+        c1, c2 = f1["rigid_position"][()], f2["rigid_position"][()]
+    assert c1.shape == (6, 8, 3) and np.abs(c1 - c2).max() < 1e-10 * np.abs(c1).max()
+    assert np.allclose(np.abs(c1[0]), 1.0)                  # the 2 m cube about the origin

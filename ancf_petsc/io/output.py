@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
-
+# corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
+HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                        [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)
 
 class Output:
     def __init__(self, out_dir, assembler, probe_names, comm, resume=None):
@@ -63,6 +65,30 @@ class Output:
         self.displacement.setName("displacement")
         self.event = PETSc.Log.Event("ANCFOutput")
         self._setup_cell_fields()
+        self._setup_boxes()
+
+    def _setup_boxes(self):
+        """Rigid bodies are drawn as boxes (model.RigidBody.box) whose 8 corners follow the
+        natural coordinates: corner = r + Σ_k c_k a_k / 2 e_k.  The last rank owns the rigid
+        coordinates and writes the corners (datasets rigid_position, rigid_displacement)."""
+        rbs = self.asm.model.rigid_bodies
+        self.boxes = [k for k, rb in enumerate(rbs) if rb.box is not None]
+        if not self.boxes:
+            return
+        n = 24 * len(self.boxes)
+        last = self.rank == self.comm.getSize() - 1
+        self.box_position = PETSc.Vec().createMPI((n if last else 0, n), bsize=3, comm=self.comm)
+        self.box_position.setName("rigid_position")
+        self.box_displacement = self.box_position.duplicate()
+        self.box_displacement.setName("rigid_displacement")
+        self._box_offsets = np.stack([0.5 * HEX_CORNERS * rbs[k].box for k in self.boxes])   # (nb, 8, 3)
+        if last:
+            self._box_local = self.asm.rigid_local[self.boxes]
+            self._box_ref = self._box_corners(self.asm.X0.getArray(readonly=True))
+
+    def _box_corners(self, xa):
+        q = xa[self._box_local]                                  # (nb, 12): r, e1, e2, e3
+        return q[:, None, :3] + np.einsum("bck,bkj->bcj", self._box_offsets, q[:, 3:].reshape(-1, 3, 3))
 
     def _setup_cell_fields(self):
         """Effective plastic strain per element: per layer (max over in-plane points) and
@@ -104,21 +130,30 @@ class Output:
             self._csv_file.flush()
 
     def fields(self, x, time, load_factor):
-        if self.asm.model.num_nodes == 0:        # rigid bodies only: history.csv holds their motion
+        shells = self.asm.model.num_nodes > 0
+        if not shells and not self.boxes:        # nothing to draw: history.csv holds the motion
             return
         self.event.begin()
         xa = x.getArray(readonly=True)
-        x0 = self.asm.X0.getArray(readonly=True)
-        pos = np.where(self._pos_present, xa[self._pos_index], 0.0)
-        self.position.setArray(pos.ravel())
-        self.displacement.setArray((pos - np.where(self._pos_present, x0[self._pos_index], 0.0)).ravel())
         k = len(self.steps_written)
         mode = PETSc.Viewer.FileMode.WRITE if k == 0 else PETSc.Viewer.FileMode.APPEND
         viewer = PETSc.ViewerHDF5().create(str(self.dir / "fields.h5"), mode=mode, comm=self.comm)
         viewer.pushTimestepping()
         viewer.setTimestep(k)
-        viewer.view(self.position)
-        viewer.view(self.displacement)
+        if shells:
+            x0 = self.asm.X0.getArray(readonly=True)
+            pos = np.where(self._pos_present, xa[self._pos_index], 0.0)
+            self.position.setArray(pos.ravel())
+            self.displacement.setArray((pos - np.where(self._pos_present, x0[self._pos_index], 0.0)).ravel())
+            viewer.view(self.position)
+            viewer.view(self.displacement)
+        if self.boxes:
+            if self.box_position.getLocalSize():
+                corners = self._box_corners(xa)
+                self.box_position.setArray(corners.ravel())
+                self.box_displacement.setArray((corners - self._box_ref).ravel())
+            viewer.view(self.box_position)
+            viewer.view(self.box_displacement)
         if self.layers:
             self._fill_cell_fields()
             viewer.view(self.eps_p_layers)
@@ -131,50 +166,82 @@ class Output:
         self.event.end()
 
     def _write_xdmf(self):
+        """One grid per field step: the shells (quadrilaterals) and the rigid bodies' boxes
+        (hexahedra), together a spatial collection when both are present."""
         model = self.asm.model
-        nn = model.num_nodes
-        conn = np.concatenate([m.elements for m in model.meshes.values()])[self.cell_order]
-        ne = len(conn)
         nsteps = len(self.steps_written)
-        conn_text = "\n".join(" ".join(map(str, row)) for row in conn)
+        items = []
+        if model.num_nodes:
+            conn = np.concatenate([m.elements for m in model.meshes.values()])[self.cell_order]
+            items.append(f'<DataItem Name="connectivity" Dimensions="{len(conn)} 4" NumberType="Int" Format="XML">'
+                         + "\n".join(" ".join(map(str, row)) for row in conn) + "</DataItem>")
+        if self.boxes:
+            nb = len(self.boxes)
+            items.append(f'<DataItem Name="rigid_connectivity" Dimensions="{nb} 8" NumberType="Int" Format="XML">'
+                         + " ".join(map(str, range(8 * nb))) + "</DataItem>")
         grids = []
         for k, t, lam in self.steps_written:
-            def slab(name):
-                return (f'<DataItem ItemType="HyperSlab" Dimensions="{nn} 3" Type="HyperSlab">'
-                        f'<DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {nn} 3</DataItem>'
-                        f'<DataItem Dimensions="{nsteps} {nn} 3" Format="HDF" NumberType="Float" Precision="8">'
-                        f'fields.h5:/{name}</DataItem></DataItem>')
-            cells = ""
-            if self.layers:
-                def cslab(name, first, count, dims):
-                    return (f'<DataItem ItemType="HyperSlab" Dimensions="{ne}" Type="HyperSlab">'
-                            f'<DataItem Dimensions="3 {len(dims)}" Format="XML">{first} '
-                            f'{" ".join(["1"] * len(dims))} {count}</DataItem>'
-                            f'<DataItem Dimensions="{" ".join(map(str, dims))}" Format="HDF" NumberType="Float" '
-                            f'Precision="8">fields.h5:/{name}</DataItem></DataItem>')
-                cells += (f'<Attribute Name="eps_p_max" AttributeType="Scalar" Center="Cell">'
-                          f'{cslab("eps_p_max", f"{k} 0", f"1 {ne}", (nsteps, ne))}</Attribute>')
-                for layer in range(self.layers):
-                    cells += (f'<Attribute Name="eps_p_layer{layer}" AttributeType="Scalar" Center="Cell">'
-                              f'{cslab("eps_p_layers", f"{k} 0 {layer}", f"1 {ne} 1", (nsteps, ne, self.layers))}'
-                              '</Attribute>')
-            grids.append(
-                f'<Grid Name="step{k}" GridType="Uniform"><Time Value="{t!r}"/>'
-                f'<Topology TopologyType="Quadrilateral" NumberOfElements="{len(conn)}">'
-                f'<DataItem Reference="XML">/Xdmf/Domain/DataItem[@Name="connectivity"]</DataItem></Topology>'
-                f'<Geometry GeometryType="XYZ">{slab("position")}</Geometry>'
-                f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">{slab("displacement")}</Attribute>'
-                f'<Attribute Name="load_factor" AttributeType="Scalar" Center="Grid">'
-                f'<DataItem Dimensions="1" Format="XML">{lam!r}</DataItem></Attribute>'
-                f'{cells}</Grid>')
-        text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>'
-                f'<DataItem Name="connectivity" Dimensions="{len(conn)} 4" NumberType="Int" Format="XML">'
-                f'{conn_text}</DataItem>'
-                '<Grid Name="history" GridType="Collection" CollectionType="Temporal">'
+            parts = []
+            if model.num_nodes:
+                parts.append(self._shell_grid(k, nsteps, len(conn)))
+            if self.boxes:
+                parts.append(self._box_grid(k, nsteps))
+            time_tag = f'<Time Value="{t!r}"/>'
+            lam_tag = (f'<Attribute Name="load_factor" AttributeType="Scalar" Center="Grid">'
+                       f'<DataItem Dimensions="1" Format="XML">{lam!r}</DataItem></Attribute>')
+            if len(parts) == 1:
+                name, body = parts[0]
+                grids.append(f'<Grid Name="step{k}" GridType="Uniform">{time_tag}{body}{lam_tag}</Grid>')
+            else:
+                grids.append(f'<Grid Name="step{k}" GridType="Collection" CollectionType="Spatial">{time_tag}'
+                             + "".join(f'<Grid Name="{name}" GridType="Uniform">{body}{lam_tag}</Grid>'
+                                       for name, body in parts) + "</Grid>")
+        text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>' + "".join(items)
+                + '<Grid Name="history" GridType="Collection" CollectionType="Temporal">'
                 + "".join(grids) + "</Grid></Domain></Xdmf>\n")
         tmp = self.dir / "fields.xdmf.tmp"
         tmp.write_text(text)
         os.replace(tmp, self.dir / "fields.xdmf")
+
+    @staticmethod
+    def _slab(name, k, nsteps, n):
+        """Step k of an (nsteps, n, 3) dataset of fields.h5."""
+        return (f'<DataItem ItemType="HyperSlab" Dimensions="{n} 3" Type="HyperSlab">'
+                f'<DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {n} 3</DataItem>'
+                f'<DataItem Dimensions="{nsteps} {n} 3" Format="HDF" NumberType="Float" Precision="8">'
+                f'fields.h5:/{name}</DataItem></DataItem>')
+
+    def _shell_grid(self, k, nsteps, ne):
+        nn = self.asm.model.num_nodes
+        cells = ""
+        if self.layers:
+            def cslab(name, first, count, dims):
+                return (f'<DataItem ItemType="HyperSlab" Dimensions="{ne}" Type="HyperSlab">'
+                        f'<DataItem Dimensions="3 {len(dims)}" Format="XML">{first} '
+                        f'{" ".join(["1"] * len(dims))} {count}</DataItem>'
+                        f'<DataItem Dimensions="{" ".join(map(str, dims))}" Format="HDF" NumberType="Float" '
+                        f'Precision="8">fields.h5:/{name}</DataItem></DataItem>')
+            cells += (f'<Attribute Name="eps_p_max" AttributeType="Scalar" Center="Cell">'
+                      f'{cslab("eps_p_max", f"{k} 0", f"1 {ne}", (nsteps, ne))}</Attribute>')
+            for layer in range(self.layers):
+                cells += (f'<Attribute Name="eps_p_layer{layer}" AttributeType="Scalar" Center="Cell">'
+                          f'{cslab("eps_p_layers", f"{k} 0 {layer}", f"1 {ne} 1", (nsteps, ne, self.layers))}'
+                          '</Attribute>')
+        return "shells", (
+            f'<Topology TopologyType="Quadrilateral" NumberOfElements="{ne}">'
+            f'<DataItem Reference="XML">/Xdmf/Domain/DataItem[@Name="connectivity"]</DataItem></Topology>'
+            f'<Geometry GeometryType="XYZ">{self._slab("position", k, nsteps, nn)}</Geometry>'
+            f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">'
+            f'{self._slab("displacement", k, nsteps, nn)}</Attribute>{cells}')
+
+    def _box_grid(self, k, nsteps):
+        nb = len(self.boxes)
+        return "rigid_bodies", (
+            f'<Topology TopologyType="Hexahedron" NumberOfElements="{nb}">'
+            f'<DataItem Reference="XML">/Xdmf/Domain/DataItem[@Name="rigid_connectivity"]</DataItem></Topology>'
+            f'<Geometry GeometryType="XYZ">{self._slab("rigid_position", k, nsteps, 8 * nb)}</Geometry>'
+            f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">'
+            f'{self._slab("rigid_displacement", k, nsteps, 8 * nb)}</Attribute>')
 
     def run_json(self, info):
         if self.rank == 0:

@@ -86,7 +86,7 @@ TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "a
 SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
               "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
               "material", "thickness_points", "inplane_points", "dimension"}
-RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity"}
+RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity", "size"}
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
     "annulus": {"inner_radius", "outer_radius"},
@@ -144,7 +144,12 @@ def _validate_body(ctx, key, b, materials):
         if ev.min() <= 0 or 2 * ev.max() > ev.sum() * (1 + 1e-12):
             ctx.fail(f"{key}.inertia", f"principal moments {ev.tolist()} are not those of a body (all > 0 and "
                                        "each at most the sum of the other two)")
-        return {"name": b["name"], "type": "rigid", "mass": mass, "inertia": I,
+        size = None
+        if "size" in b:
+            size = _vec(ctx, f"{key}.size", b["size"], 3)
+            if min(size) <= 0:
+                ctx.fail(f"{key}.size", f"edge lengths of the box drawn in fields.xdmf must be > 0, got {size}")
+        return {"name": b["name"], "type": "rigid", "mass": mass, "inertia": I, "size": size,
                 "position": _vec(ctx, f"{key}.position", b.get("position", [0.0, 0.0, 0.0]), 3),
                 "velocity": _vec(ctx, f"{key}.velocity", b.get("velocity", [0.0, 0.0, 0.0]), 3),
                 "angular_velocity": _vec(ctx, f"{key}.angular_velocity", b.get("angular_velocity", [0.0, 0.0, 0.0]),
