@@ -2,6 +2,9 @@
 
   dynamics:   §5.3 cantilever and §5.4 pendulum, run time against error over mesh and dt
               sweeps, generalized-α against TS alpha2, plastic against elastic cost.
+  multibody:  §5.5 cube with two arms: time per step on 1 and 2 ranks split into assembly,
+              solve and output, -log_view stages, run time against error for dt and mesh,
+              plastic against elastic cost; the 7 s runs of scripts/li2021_5_5 if present.
   foundation: element kernel throughput (residual; residual + Jacobian) in elements per
               second per core; time per Newton iteration split into assembly and linear
               solve for flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole
@@ -250,8 +253,8 @@ def plasticity(args):
     return "\n".join(lines) + "\n"
 
 
-def _run(scene, out, sets=(), ranks=2):
-    cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet"]
+def _run(scene, out, sets=(), ranks=2, petsc_options=()):
+    cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet", *petsc_options]
     for k in sets:
         cmd += ["--set", k]
     if ranks > 1:
@@ -398,10 +401,87 @@ def dynamics(args):
     return "\n".join(lines) + "\n"
 
 
+def _log_view_summary(path):
+    """The stage summary and our events from a -log_view file."""
+    text = Path(path).read_text().splitlines()
+    keep, on = [], False
+    for line in text:
+        if line.startswith("Summary of Stages:"):
+            on = True
+        elif on and line.startswith("----"):
+            break
+        if on:
+            keep.append(line)
+    for line in text:
+        if line.split()[:1] and line.split()[0] in ("ANCFAssembly", "ANCFOutput", "KSPSolve", "PCSetUp",
+                                                     "MatLUFactorNum", "MatSolve", "MatAssemblyEnd") \
+                and line not in keep:
+            keep.append(line)
+    return keep
+
+
+def multibody(args):
+    """§5.5: where the time goes and how it falls with ranks, dt and mesh.  The scene's ramped
+    moments reach the first yield only at 1.15 s; the sweeps use constant moments (the roots
+    yield at 0.28 s) over 0-T s so that they include plastic flow at a fraction of 7 s."""
+    plastic = ROOT / "runs" / "li2021_5_5_multibody_plastic.toml"
+    elastic = ROOT / "runs" / "li2021_5_5_multibody_elastic.toml"
+    T = args.multibody_t_end
+    base = ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
+            "output.every=1000"]
+    mesh = lambda nu, nv: [f"body.arm1.divisions=[{nu},{nv}]", f"body.arm2.divisions=[{nu},{nv}]"]
+    lines = ["## Multibody benchmark (`scripts/bench multibody`)", ""]
+    full = [(kind, ROOT / "results" / f"li2021_5_5_multibody_{kind}" / "run.json") for kind in ("plastic", "elastic")]
+    full = [(kind, json.loads(f.read_text())) for kind, f in full if f.exists()]
+    if full:
+        lines += ["The 7 s runs of `scripts/li2021_5_5` (run.json in results/; a run continued by `--restart` "
+                  "reports its last part only, from the step it restarted at), 2 ranks:", "",
+                  "| scene | steps | iterations | wall [s] | assembly [s] | linear solve [s] | output [s] | "
+                  "reason |", "|---|---|---|---|---|---|---|---|"]
+        for kind, info in full:
+            t = info["timings_s"]
+            lines.append(f"| {kind} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.0f} | "
+                         f"{t['assembly']:.0f} | {t['linear_solve']:.0f} | {t['output']:.0f} | {info['reason']} |")
+        lines.append("")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        log_file = tmp / "log_view.txt"
+        runs = {}
+        for label, scene, ranks, extra in (("plastic, 2 ranks", plastic, 2, []), ("plastic, 1 rank", plastic, 1, []),
+                                           ("elastic, 2 ranks", elastic, 2, [])):
+            opts = ["-log_view", f":{log_file}"] if label == "plastic, 2 ranks" else []
+            runs[label] = _run(scene, tmp / label.replace(", ", "_").replace(" ", ""), base + extra, ranks, opts)
+        lines += [f"Cost per step, 20x4 arms, 5x5 in-plane points (plastic: 5 layers; elastic: closed-form "
+                  f"resultants), dt = 1e-4, constant moments, 0-{T} s:", ""]
+        lines += DYN_HEADER
+        for label, (h, info) in runs.items():
+            lines.append(_dyn_row(label, h, info, f"first yield at {h['time'][np.argmax(h['eps_p'] > 0)]:.4f} s"
+                                  if (h["eps_p"] > 0).any() else "no yield"))
+        one, two = runs["plastic, 1 rank"][1], runs["plastic, 2 ranks"][1]
+        el = runs["elastic, 2 ranks"][1]
+        lines += ["", f"Speed-up 1 -> 2 ranks: {one['wall_time_s'] / two['wall_time_s']:.2f}x (wall); "
+                  f"plastic / elastic cost on 2 ranks: {two['wall_time_s'] / el['wall_time_s']:.2f}x (wall), "
+                  f"{two['iterations'] / el['iterations']:.2f}x (Newton iterations).", "",
+                  "`-log_view` of the 2-rank plastic run (stages and the main events):", "", "```"]
+        lines += _log_view_summary(log_file) + ["```", ""]
+        lines += [f"Run time against error, plastic, 2 ranks, 0-{T} s, constant moments; error = max over time of "
+                  "|u_z - u_z,ref| / max |u_z,ref| at the midpoint of the free edge; time steps on 20x4 against "
+                  "dt = 5e-5, meshes at dt = 2e-4 against 40x8:", ""]
+        lines += DYN_HEADER
+        lines += _sweep(plastic, tmp, "dt", [(f"20x4, dt {dt:g}", [f"analysis.dt={dt}"])
+                                             for dt in (4e-4, 2e-4, 1e-4, 5e-5)], "uz", base)
+        lines += _sweep(plastic, tmp, "mesh", [(f"{nu}x{nv}, dt 2e-4", mesh(nu, nv))
+                                               for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz",
+                        base + ["analysis.dt=2e-4"])
+    return "\n".join(lines) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength", "dynamics"],
-                   choices=["foundation", "plasticity", "arclength", "dynamics"])
+    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength", "dynamics", "multibody"],
+                   choices=["foundation", "plasticity", "arclength", "dynamics", "multibody"])
+    p.add_argument("--multibody-t-end", type=float, default=0.4,
+                   help="multibody: simulated seconds of each run (constant moments: first yield at 0.28 s)")
     p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
                    help="arclength: pinched-cylinder meshes n (n x n on the octant)")
     p.add_argument("--reference-mesh", type=int, default=32, help="arclength: the reference mesh")
@@ -412,7 +492,7 @@ def main():
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
-                "dynamics": dynamics}[which](args)
+                "dynamics": dynamics, "multibody": multibody}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)
