@@ -145,8 +145,14 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
         elif analysis["type"] == "static":
             run_static(analysis, asm, on_step, log=log)
         else:
-            driver = run_arclength if analysis["driver"] == "crisfield" else run_newtonal
-            _, _, stopped = driver(analysis, asm, on_increment, log=log)
+            if analysis["driver"] == "petsc":
+                _, _, stopped = run_newtonal(analysis, asm, on_increment, log=log)
+            else:
+                control = None
+                if analysis.get("control"):
+                    probe = next(p for p in scene["probe"] if p["name"] == analysis["control"])
+                    control = asm.mean_selector(model.node_sets[probe["name"]], "xyz".index(probe["quantity"][-1]))
+                _, _, stopped = run_arclength(analysis, asm, on_increment, log=log, control=control)
             if not stopped:
                 converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
                                            f"the stop criterion {analysis['stop']}"

@@ -302,6 +302,58 @@ def arclength(args):
                          f"{P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
         for n, why in failed.items():
             lines.append(f"| {n}x{n} | did not reach w = 299: {why} | | | | | | |")
+        # the same meshes under displacement control of the load point (analysis.control)
+        ctl = ['analysis.control="wA"', "analysis.max_arc_length=2.0"]
+        lines += ["", "The same with displacement control of the load point (`analysis.control = \"wA\"`, "
+                  f"Δw at most 2), reference {args.reference_mesh}x{args.reference_mesh} under the same control:",
+                  "", "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
+                  "linear solve / increment [s] | error | P at w = 100, 200, 299 |", "|---|---|---|---|---|---|---|---|"]
+        cruns = {n: _run(cyl, Path(tmp) / f"ctl{n}", [f"body.cyl.divisions=[{n},{n}]"] + ctl)
+                 for n in list(args.meshes) + [args.reference_mesh]}
+        cref = np.array([_first_crossing(-cruns[args.reference_mesh][0]["wA"],
+                                         cruns[args.reference_mesh][0]["load_factor"], t) for t in stations])
+        for n, (h, info) in cruns.items():
+            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+            t = info["timings_s"]
+            lines.append(f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+                         f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
+                         f"{np.abs(P / cref - 1).max():.4f}{' (reference)' if n == args.reference_mesh else ''} | "
+                         f"{P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+        # the increment size is an error source of its own: incremental plasticity on a path
+        # with local buckles; 16x16 under control with Δw_max from 4 to 0.5, and the cylindrical run
+        lines += ["", "Increment size, 16x16: P at the stations under displacement control with Δw at most "
+                  "4, 2, 1, 0.5, and with the cylindrical constraint (table 1); difference = max over the "
+                  "stations against Δw ≤ 0.5:", "",
+                  "| run | increments | wall [s] | P at w = 50, 100, 150, 200, 250, 299 | difference |",
+                  "|---|---|---|---|---|"]
+        steps = {}
+        for dw in (4.0, 2.0, 1.0, 0.5):
+            steps[f"control, Δw ≤ {dw:g}"] = (cruns[16] if dw == 2.0 and 16 in cruns else
+                                              _run(cyl, Path(tmp) / f"dw{dw}", ["body.cyl.divisions=[16,16]",
+                                                                               'analysis.control="wA"',
+                                                                               f"analysis.max_arc_length={dw}",
+                                                                               "analysis.max_steps=3000"]))
+        if 16 in runs:
+            steps["cylindrical"] = runs[16]
+        finest = np.array([_first_crossing(-steps["control, Δw ≤ 0.5"][0]["wA"],
+                                           steps["control, Δw ≤ 0.5"][0]["load_factor"], t) for t in stations])
+        for label, (h, info) in steps.items():
+            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+            lines.append(f"| {label} | {info['steps']} | {info['wall_time_s']:.1f} | "
+                         f"{', '.join(f'{v:.0f}' for v in P)} | {np.abs(P / finest - 1).max():.4f} |")
+        res = {n: ROOT / "results" / f"li2021_5_2_{n}x{n}_exact" for n in (32, 48)}
+        if all((d / "history.csv").exists() for d in res.values()):
+            from ancf_petsc.plot import read_history
+            h32, h48 = (read_history(res[n]) for n in (32, 48))
+            lines += ["", "32x32 against 48x48 (the runs of `scripts/li2021_5_2 32 48`, cylindrical, 2 ranks): "
+                      "P at matched w, and w at matched P (first crossings):", "",
+                      "| w | P 32x32 | P 48x48 | P difference | w of 32x32 at P of 48x48 | w difference |",
+                      "|---|---|---|---|---|---|"]
+            for t in (100.0, 200.0, 299.0):
+                p32, p48 = (_first_crossing(-h["wA"], h["load_factor"], t) for h in (h32, h48))
+                w32 = _first_crossing(h32["load_factor"], -h32["wA"], p48)
+                lines.append(f"| {t:g} | {p32:.0f} | {p48:.0f} | {p32 / p48 - 1:+.4f} | {w32:.2f} | "
+                             f"{w32 / t - 1:+.4f} |")
         lines += ["", "Our Crisfield driver against PETSc's SNESNEWTONAL (`analysis.driver = \"petsc\"`, "
                   "fixed step from the same first increment, Euclidean norm), 1 rank:", "",
                   "| scene | driver | increments | iterations | wall [s] | first limit load | result at the end |",

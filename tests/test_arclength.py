@@ -127,3 +127,49 @@ def test_complex_roots_pseudo_line_search():
     eta, dlam = constraint_correction(F @ F, F @ Q, F @ Rv, Q @ Q, Q @ Rv, Rv @ Rv, dl)
     new = Q + Rv + dlam * F
     assert eta == 1.0 and abs(np.linalg.norm(new) - dl) < 1e-12 and new @ Q > 0
+
+
+def trace_controlled(model, dof, stop_u, opts):
+    """Displacement control on `dof`: the linear constraint e_dofᵀΔq = Δl."""
+    opts.setValue("ksp_type", "preonly")
+    opts.setValue("pc_type", "lu")
+    opts.setValue("pc_factor_mat_solver_type", "petsc")
+    c = model.x.duplicate()
+    c.set(0.0)
+    c.setValue(dof, 1.0)
+    c.assemble()
+    pts = []
+
+    def on_step(inc, x):
+        pts.append((*x.getArray(readonly=True).copy(), inc.load_factor, inc.iterations))
+        return x.getArray(readonly=True)[0] > stop_u
+
+    run_arclength(SETTINGS, model, on_step, log=lambda *a: None, control=c)
+    return np.array(pts)
+
+
+def test_displacement_control_through_load_limits(petsc_options):
+    """Displacement control (analysis.control) of u: both load limit points of the 1-dof
+    spring and of the series model pass on the analytic path, u growing by the arc
+    length's steps (0.05, at most 0.1) — no roots, no sign choice."""
+    for model in (SeriesModel(), SeriesModel(0.25)):
+        pts = trace_controlled(model, 0, 2.6, petsc_options)
+        u, lam = pts[:, 0], pts[:, -2]
+        assert np.allclose(lam, g(u), atol=1e-9)
+        du = np.diff(u)
+        assert np.all(du > 0) and du.max() <= 0.1 + 1e-12 and u[-1] > 2.6
+        assert np.count_nonzero(np.diff(np.sign(np.diff(lam))) != 0) == 2
+
+
+def test_displacement_control_jumps_a_snap_back_of_the_control(petsc_options):
+    """Controlling v of the series model, which snaps back (v turns at u = 1 - 1/√6, where
+    dv/du = 1 + g'(u)/k = 0): displacement control cannot follow the turn and, like the
+    dynamic snap of a displacement-driven test, lands on the far part of the path with
+    the same v (u = 1.83 at v = 1.32).  Every converged point is on the path and v grows;
+    none lies on the skipped part (0.6 < u < 1.7).  The cylindrical constraint follows it
+    (test_snap_back_two_dofs): control the displacement that does not turn."""
+    pts = trace_controlled(SeriesModel(0.25), 1, 2.6, petsc_options)
+    u, v, lam = pts[:, 0], pts[:, 1], pts[:, 2]
+    assert np.allclose(lam, g(u), atol=1e-9) and np.all(np.diff(v) > 0)
+    assert not ((u > 0.6) & (u < 1.7)).any()
+    assert (u < 0.6).sum() > 3 and (u > 1.7).sum() > 3

@@ -93,3 +93,20 @@ def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
     # regression values (this code, 16x16, 5 points, 2 ranks; P is the full pinching load, N)
     values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
     assert np.allclose(values, [2080.2, 5246.2, 28205.5], rtol=0.01), values
+
+
+def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
+    """On 8x8 the cylindrical constraint turns back at a local buckle (w = 124, P = 2600)
+    onto the elastic unloading branch that plasticity opens and never reaches 299 (see
+    bench/arclength.md); controlling the load point's displacement (analysis.control =
+    "wA") gets through every load drop to 299 unattended, w growing at every increment.
+    Regression values (this code, 8x8, 1 rank; the mesh is too coarse to be accurate: the
+    16x16 values are 2080, 5246, 28205)."""
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
+             "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.control="wA"'])
+    h = read_history(tmp_path)
+    w, P = -h["wA"], h["load_factor"]
+    assert w[-1] >= 299.0 and np.all(np.diff(w) > 0) and np.diff(w).max() <= 8.0 + 1e-9
+    assert (np.diff(P) < 0).any()                      # load drops passed (local buckles)
+    values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
+    assert np.allclose(values, [1863.0, 6495.0, 33219.0], rtol=0.01), values

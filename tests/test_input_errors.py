@@ -45,6 +45,10 @@ ARC_CASES = {
                                 r"analysis\.steps: not a key of analysis\.type = 'arclength'"),
     "bad_driver": (ROOF.replace("max_steps = 300", 'max_steps = 300\ndriver = "riks"'),
                    r"analysis\.driver: must be one of 'crisfield', 'petsc'"),
+    "control_not_a_displacement": (ROOF.replace("max_steps = 300", 'max_steps = 300\ncontrol = "load_factor"'),
+                                   r"analysis\.control: must name a \[\[probe\]\] of a displacement"),
+    "control_with_petsc_driver": (ROOF.replace("max_steps = 300", 'max_steps = 300\ncontrol = "W_C"\ndriver = "petsc"'),
+                                  r"analysis\.control: displacement control is a mode of our driver"),
 }
 CASES.update(ARC_CASES)
 

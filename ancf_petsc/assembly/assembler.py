@@ -357,6 +357,15 @@ class Assembler:
         return m
 
     # ------------------------------------------------------------------ quantities
+    def mean_selector(self, nodes, slot):
+        """The vector c with cᵀq = mean of `slot` over `nodes` (displacement control)."""
+        c = self.x.duplicate()
+        c.zeroEntries()
+        a = c.getArray()
+        a[self.owned_slots_of(nodes, slot)] = 1.0 / len(nodes)
+        c.setArray(a)
+        return c
+
     def owned_slots_of(self, nodes, slot):
         """Indices into the owned array of `slot` (0..8 of [r, r_u, r_v]) of the owned nodes
         among `nodes` that carry it."""

@@ -101,7 +101,8 @@ COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
 STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", "max_cutbacks", "predictor"}
 ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "stop", "tolerance", "max_iterations",
-                  "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization"}
+                  "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization",
+                  "control"}
 DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks",
                 "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
@@ -276,6 +277,8 @@ def _validate_arclength(ctx, a, probes):
         ctx.fail("analysis.stop", "give exactly one of above and below")
     side = "above" if "above" in stop else "below"
     out["stop"] = {"probe": name, side: _num(ctx, f"analysis.stop.{side}", stop[side])}
+    if "control" in a:
+        out["control"] = _str(ctx, "analysis.control", a["control"])
     return out
 
 
@@ -424,6 +427,15 @@ def validate(raw, file="scene"):
         at = _strlist(ctx, f"{k}.at", p.get("at", default_at))
         scene["probe"].append({"name": name, "at": at, "quantity": q})
     scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}), [p["name"] for p in scene["probe"]])
+    control = scene["analysis"].get("control")
+    if control is not None:
+        probe = next((p for p in scene["probe"] if p["name"] == control), None)
+        if probe is None or probe["quantity"].split(".")[0] not in ("u", "r") or "." not in probe["quantity"]:
+            ctx.fail("analysis.control", f"must name a [[probe]] of a displacement (u.x|y|z or r.x|y|z) at shell "
+                                         f"nodes, e.g. the loaded point; got {control!r}"
+                                         + (f" (quantity {probe['quantity']!r})" if probe else ""))
+        if scene["analysis"]["driver"] != "crisfield":
+            ctx.fail("analysis.control", "displacement control is a mode of our driver (driver = 'crisfield')")
     if scene["analysis"]["type"] == "dynamic":
         if scene["prescribe"]:
             ctx.fail("prescribe", "prescribed displacements are not available for analysis.type = 'dynamic'")

@@ -22,6 +22,13 @@ twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); 
   bifurcation the tangent is nearly singular); plastic history is committed only on
   convergence.
 
+Displacement control (`analysis.control = PROBE`, Batoz & Dhatt 1979): the quadratic
+constraint is replaced by the linear one cᵀΔq = ±Δl, c the probe's selector (mean of one
+displacement component over its nodes): δλ = (±Δl - cᵀ(Δq + δq_R)) / cᵀδq_F, no roots.
+It follows the controlled displacement monotonically (the sign of the first increment)
+through load maxima and minima, where the cylindrical constraint, on a path with a local
+buckle, may turn back along the elastic unloading branch that plasticity makes available.
+
 The driver knows nothing of elements: it needs a `problem` with residual(x, f, λ),
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
 """
@@ -45,9 +52,11 @@ class Increment:
 
 
 class ArcLength:
-    def __init__(self, problem, metric, settings, prefix="", log=print):
+    def __init__(self, problem, metric, settings, prefix="", log=print, control=None):
         self.p = problem
         self.M = metric
+        self.c = control              # displacement control: the selector vector, else None
+        self.direction = None         # its sign, fixed by the first increment
         self.s = settings
         self.log = log
         self.ksp = PETSc.KSP().create(comm=problem.J.getComm())
@@ -97,7 +106,10 @@ class ArcLength:
         x = x_n.copy()
         if secant is not None:
             dq_s, dlam_s = secant
-            scale = dl / math.sqrt(self.dot(dq_s, dq_s))
+            if self.c is not None:
+                scale = self.direction * dl / self.c.dot(dq_s)
+            else:
+                scale = dl / math.sqrt(self.dot(dq_s, dq_s))
             dq = dq_s.copy()
             dq.scale(scale)
             dlam = dlam_s * scale
@@ -106,14 +118,17 @@ class ArcLength:
             nF = math.sqrt(max(self.dot(self.dF, self.dF), 0.0))
             if not nF > 0.0 or not math.isfinite(nF):
                 raise ArcLengthFailure("the tangent load response is zero or not finite")
-            if first and s.get("initial_load_factor"):
+            if self.c is not None:
+                dlam, dl = self._controlled_predictor(dl, first)
+            elif first and s.get("initial_load_factor"):
                 dl = abs(s["initial_load_factor"]) * nF
                 sign = math.copysign(1.0, s["initial_load_factor"])
             elif dq_prev is None:
                 sign = 1.0
             else:
                 sign = 1.0 if self.dot(dq_prev, self.dF) >= 0.0 else -1.0        # Feng et al.
-            dlam = sign * dl / nF
+            if self.c is None:
+                dlam = sign * dl / nF
             dq = self.dF.copy()
             dq.scale(dlam)
         x.axpy(1.0, dq)
@@ -131,14 +146,22 @@ class ArcLength:
             if rnorm <= s["tolerance"] * max(ref, 1e-300):
                 return x, lam, dq, it - 1, history, dl
             self._tangent_solves(x, lam, need_residual_solve=True)
-            # constraint |dq + η dR + δλ dF|_M = dl
-            FF = self.dot(self.dF, self.dF)
-            FQ = self.dot(self.dF, dq)
-            FR = self.dot(self.dF, self.dR)
-            QQ = self.dot(dq, dq)
-            QR = self.dot(dq, self.dR)
-            RR = self.dot(self.dR, self.dR)
-            eta, best = constraint_correction(FF, FQ, FR, QQ, QR, RR, dl)
+            if self.c is not None:
+                # cᵀ(Δq + δq_R + δλ δq_F) = ±Δl
+                cF = self.c.dot(self.dF)
+                if cF == 0.0 or not math.isfinite(cF):
+                    raise ArcLengthFailure("the controlled displacement does not respond to the load (a limit "
+                                           "point of the control: try the cylindrical constraint)")
+                eta, best = 1.0, (self.direction * dl - self.c.dot(dq) - self.c.dot(self.dR)) / cF
+            else:
+                # constraint |dq + η dR + δλ dF|_M = dl
+                FF = self.dot(self.dF, self.dF)
+                FQ = self.dot(self.dF, dq)
+                FR = self.dot(self.dF, self.dR)
+                QQ = self.dot(dq, dq)
+                QR = self.dot(dq, self.dR)
+                RR = self.dot(self.dR, self.dR)
+                eta, best = constraint_correction(FF, FQ, FR, QQ, QR, RR, dl)
             dq.axpy(eta, self.dR)
             dq.axpy(best, self.dF)
             x.axpy(eta, self.dR)
@@ -146,6 +169,19 @@ class ArcLength:
             lam += best
         raise ArcLengthFailure(f"no convergence in {s['max_iterations']} iterations "
                                f"(residual {history[-1]:.3e}, target {s['tolerance'] * ref:.3e})")
+
+    def _controlled_predictor(self, dl, first):
+        """Displacement control: (δλ, Δl) of the tangent predictor; the first increment
+        fixes the direction (load growing, or the sign of initial_load_factor)."""
+        cF = self.c.dot(self.dF)
+        if cF == 0.0 or not math.isfinite(cF):
+            raise ArcLengthFailure("the controlled displacement does not respond to the load")
+        if first:
+            lam0 = self.s.get("initial_load_factor")
+            dlam = lam0 if lam0 else dl / abs(cF)
+            self.direction = math.copysign(1.0, dlam * cF)
+            return dlam, abs(dlam * cF)
+        return self.direction * dl / cF, dl
 
 
 def constraint_correction(FF, FQ, FR, QQ, QR, RR, dl):
@@ -187,13 +223,14 @@ def _largest_root_in_unit(A, B, C):
     return 0.999 * max(inside) if inside else 1e-12
 
 
-def run_arclength(analysis, problem, on_step, log=print, metric=None):
+def run_arclength(analysis, problem, on_step, log=print, metric=None, control=None):
     """Trace the path. on_step(Increment, x) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
-    Returns (increments, iterations, stopped)."""
+    control: the selector vector of a controlled displacement (else the cylindrical
+    constraint).  Returns (increments, iterations, stopped)."""
     s = analysis
     M = metric if metric is not None else problem.arclength_metric()
-    solver = ArcLength(problem, M, s, log=log)
+    solver = ArcLength(problem, M, s, log=log, control=control)
     x_n = problem.x
     problem.X0.copy(x_n)
     lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
