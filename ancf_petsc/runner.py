@@ -89,19 +89,37 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
             + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
         stop_if_interrupted()
 
+    stages = scene["output"].get("stages")
+    stage_next = [0]
+
+    def reached_stage(vals):
+        """True when the stage probe has reached one or more further stage values."""
+        if not stages:
+            return False
+        values, v = stages["values"], vals[probes.names.index(stages["probe"])]
+        sign = 1.0 if len(values) < 2 or values[1] > values[0] else -1.0
+        hit = False
+        while stage_next[0] < len(values) and \
+                sign * (v - values[stage_next[0]]) >= -1e-9 * max(abs(values[stage_next[0]]), 1.0):
+            stage_next[0] += 1
+            hit = True
+        return hit
+
     def on_increment(inc, x):
         state["iterations"] += inc.iterations
         state["steps"] = inc.step
         vals = probes.values(x, inc.load_factor)
         output.history_row([inc.step, inc.arc, inc.load_factor, inc.iterations, *vals])
-        if inc.step % scene["output"]["every"] == 0:
+        at_stage = reached_stage(vals)
+        written = inc.step % scene["output"]["every"] == 0 or at_stage
+        if written:
             output.fields(x, inc.arc, inc.load_factor)
         log(f"increment {inc.step:4d}  load factor {inc.load_factor:.5f}  arc {inc.arc:.4g}  iterations "
             f"{inc.iterations:2d}  " + "  ".join(f"{n}={v:.6g}" for n, v in zip(probes.names, vals)))
         stop = analysis["stop"]
         value = inc.load_factor if stop["probe"] == "load_factor" else vals[probes.names.index(stop["probe"])]
         done = value >= stop["above"] if "above" in stop else value <= stop["below"]
-        if done and inc.step % scene["output"]["every"] != 0:
+        if done and not written:
             output.fields(x, inc.arc, inc.load_factor)
         stop_if_interrupted()
         return done
@@ -148,11 +166,16 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None):
             if analysis["driver"] == "petsc":
                 _, _, stopped = run_newtonal(analysis, asm, on_increment, log=log)
             else:
-                control = None
+                control, targets = None, []
                 if analysis.get("control"):
                     probe = next(p for p in scene["probe"] if p["name"] == analysis["control"])
                     control = asm.mean_selector(model.node_sets[probe["name"]], "xyz".index(probe["quantity"][-1]))
-                _, _, stopped = run_arclength(analysis, asm, on_increment, log=log, control=control)
+                    if stages and stages["probe"] == probe["name"]:
+                        # land on the stages exactly: cᵀx = value (+ cᵀX0 for a displacement u.*)
+                        offset = control.dot(asm.X0) if probe["quantity"].startswith("u.") else 0.0
+                        targets = [v + offset for v in stages["values"]]
+                _, _, stopped = run_arclength(analysis, asm, on_increment, log=log, control=control,
+                                              targets=targets)
             if not stopped:
                 converged, reason = False, f"max_steps = {analysis['max_steps']} increments without reaching " \
                                            f"the stop criterion {analysis['stop']}"

@@ -100,8 +100,11 @@ def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
     onto the elastic unloading branch that plasticity opens and never reaches 299 (see
     bench/arclength.md); controlling the load point's displacement (analysis.control =
     "wA") gets through every load drop to 299 unattended, w growing at every increment.
-    Regression values (this code, 8x8, 1 rank; the mesh is too coarse to be accurate: the
-    16x16 values are 2080, 5246, 28205)."""
+    The increments land exactly on the paper's Fig. 7 stages (output.stages), and
+    fields.h5 holds the shape at each.  Regression values (this code, 8x8, 1 rank; the
+    mesh is too coarse to be accurate: the 16x16 values are 2080, 5246, 28205; the landing
+    steps alone move them by 2 %: the path is sensitive to increments, bench/arclength.md)."""
+    import h5py
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
              "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.control="wA"'])
     h = read_history(tmp_path)
@@ -109,4 +112,11 @@ def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
     assert w[-1] >= 299.0 and np.all(np.diff(w) > 0) and np.diff(w).max() <= 8.0 + 1e-9
     assert (np.diff(P) < 0).any()                      # load drops passed (local buckles)
     values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
-    assert np.allclose(values, [1863.0, 6495.0, 33219.0], rtol=0.01), values
+    assert np.allclose(values, [1825.0, 6507.2, 33287.7], rtol=0.01), values
+    stages = [52.2, 100.5, 152.8, 180.4, 210.4, 234.7, 265.1, 299.0]
+    for st in stages:
+        assert np.abs(w - st).min() < 1e-9 * st, st
+    with h5py.File(tmp_path / "fields.h5") as f:
+        wf = -f["displacement"][:, -1, 2]                  # the loaded node is the last one
+    for st in stages:
+        assert np.abs(wf - st).min() < 1e-9 * st, st

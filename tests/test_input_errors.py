@@ -47,6 +47,10 @@ ARC_CASES = {
                    r"analysis\.driver: must be one of 'crisfield', 'petsc'"),
     "control_not_a_displacement": (ROOF.replace("max_steps = 300", 'max_steps = 300\ncontrol = "load_factor"'),
                                    r"analysis\.control: must name a \[\[probe\]\] of a displacement"),
+    "stages_not_monotonic": (ROOF + '\n[output]\nstages = { probe = "W_C", values = [-5.0, -3.0, -10.0] }\n',
+                             r"output\.stages\.values: must be strictly monotonic"),
+    "stages_unknown_probe": (ROOF + '\n[output]\nstages = { probe = "w", values = [-5.0] }\n',
+                             r"output\.stages\.probe: no \[\[probe\]\] named 'w'"),
     "control_with_petsc_driver": (ROOF.replace("max_steps = 300", 'max_steps = 300\ncontrol = "W_C"\ndriver = "petsc"'),
                                   r"analysis\.control: displacement control is a mode of our driver"),
 }

@@ -453,8 +453,24 @@ def validate(raw, file="scene"):
     if scene["analysis"].get("integrator") == "alpha2" and (scene["joint"] or rigid_names):
         ctx.fail("analysis.integrator", "'alpha2' (PETSc TSALPHA2) takes no joints or rigid bodies: constraints would be "
                                         "enforced at the alpha-intermediate state; use 'generalized-alpha'")
-    out = _table(ctx, "output", raw.get("output", {}), {"every"})
+    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
+    if "stages" in out:
+        # field output where a probe reaches given values (Li et al. Fig. 7: w = 52.2 ... 299)
+        st = _table(ctx, "output.stages", out["stages"], {"probe", "values"})
+        name = _str(ctx, "output.stages.probe", st.get("probe"))
+        if name not in [p["name"] for p in scene["probe"]]:
+            ctx.fail("output.stages.probe", f"no [[probe]] named {name!r}")
+        values = st.get("values")
+        if not isinstance(values, list) or not values:
+            ctx.fail("output.stages.values", "a non-empty list of probe values")
+        values = [_num(ctx, "output.stages.values", v) for v in values]
+        steps = [b - a for a, b in zip(values, values[1:])]
+        if any(d == 0 for d in steps) or (steps and not (all(d > 0 for d in steps) or all(d < 0 for d in steps))):
+            ctx.fail("output.stages.values", "must be strictly monotonic (the order the probe reaches them)")
+        if scene["analysis"]["type"] != "arclength":
+            ctx.fail("output.stages", "field output at probe values is for analysis.type = 'arclength'")
+        scene["output"]["stages"] = {"probe": name, "values": values}
     return scene
 
 

@@ -223,11 +223,14 @@ def _largest_root_in_unit(A, B, C):
     return 0.999 * max(inside) if inside else 1e-12
 
 
-def run_arclength(analysis, problem, on_step, log=print, metric=None, control=None):
+def run_arclength(analysis, problem, on_step, log=print, metric=None, control=None, targets=()):
     """Trace the path. on_step(Increment, x) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
-    control: the selector vector of a controlled displacement (else the cylindrical
-    constraint).  Returns (increments, iterations, stopped)."""
+    control: the selector vector c of a controlled displacement (else the cylindrical
+    constraint); targets: values of cᵀx that increments land on exactly (shortened, the
+    step size itself kept), e.g. the stages of a figure.  Returns (increments, iterations,
+    stopped)."""
+    targets = list(targets)
     s = analysis
     M = metric if metric is not None else problem.arclength_metric()
     solver = ArcLength(problem, M, s, log=log, control=control)
@@ -241,7 +244,8 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
         try:
             # after two failed tries with the tangent predictor, alternate with the secant one
             secant = (dq_prev, dlam_prev) if dq_prev is not None and cutbacks >= 2 and cutbacks % 2 == 0 else None
-            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl, dq_prev, first=(step == 0),
+            dl_try = _landing_length(control, solver.direction, x_n, targets, dl) if step else dl
+            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl_try, dq_prev, first=(step == 0),
                                                               secant=secant)
         except ArcLengthFailure as err:
             cutbacks += 1
@@ -253,7 +257,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
                 s = {**s, "initial_load_factor": s["initial_load_factor"] / 2.0}
             log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
             continue
-        dl = dl_used
+        dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
         problem.commit(x)
         x.copy(x_n)
         step += 1
@@ -268,3 +272,16 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
         factor = math.sqrt(s["desired_iterations"] / max(its, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
     return step, total_its, False
+
+
+def _landing_length(control, direction, x_n, targets, dl):
+    """The step that lands the controlled displacement on the next target it has not
+    passed (targets are dropped as they are reached), or dl."""
+    if control is None or direction is None or not targets:
+        return dl
+    cx = control.dot(x_n)
+    while targets and direction * (targets[0] - cx) <= 1e-9 * max(abs(targets[0]), 1.0):
+        targets.pop(0)
+    if targets and direction * (targets[0] - cx) < dl:
+        return direction * (targets[0] - cx)
+    return dl
