@@ -173,3 +173,33 @@ def test_displacement_control_jumps_a_snap_back_of_the_control(petsc_options):
     assert np.allclose(lam, g(u), atol=1e-9) and np.all(np.diff(v) > 0)
     assert not ((u > 0.6) & (u < 1.7)).any()
     assert (u < 0.6).sum() > 3 and (u > 1.7).sum() > 3
+
+
+def test_a_stalled_path_is_reported_not_crawled(petsc_options):
+    """A path that ends (here the residual is not finite beyond u = 0.95, as for a material
+    that fails; in the pinched cylinder with Gerstmayr's return, a snap-back of the
+    controlled deflection): converged increments get ever shorter between cut-backs.  The
+    driver stops with a message once the arc length is 1e-6 of the first increment's,
+    instead of crawling through max_steps increments of nothing."""
+    import pytest
+    from ancf_petsc.solvers.arclength import ArcLengthFailure
+
+    class Ending(SeriesModel):
+        def residual(self, x, f, lam):
+            super().residual(x, f, lam)
+            if x.getArray(readonly=True)[0] >= 0.95:
+                f.set(np.nan)
+
+    model = Ending()
+    opts = petsc_options
+    opts.setValue("ksp_type", "preonly")
+    opts.setValue("pc_type", "lu")
+    opts.setValue("pc_factor_mat_solver_type", "petsc")
+    c = model.x.duplicate()
+    c.set(1.0)
+    steps = []
+    with pytest.raises(ArcLengthFailure, match="the path stalls here"):
+        run_arclength({**SETTINGS, "max_steps": 100000, "max_cutbacks": 30}, model,
+                      lambda inc, x: steps.append(x.getArray(readonly=True)[0]) and False,
+                      log=lambda *a: None, control=c)
+    assert 0.95 - 1e-6 < steps[-1] < 0.95 and len(steps) < 200

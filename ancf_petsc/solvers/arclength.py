@@ -239,7 +239,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
     lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
     dl = s.get("arc_length") or 0.0
     dl_max = s.get("max_arc_length") or math.inf
-    step, cutbacks, total_its = 0, 0, 0
+    step, cutbacks, total_its, dl_first = 0, 0, 0, 0.0
     while step < s["max_steps"]:
         try:
             # after two failed tries with the tangent predictor, alternate with the secant one
@@ -252,12 +252,19 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
             if cutbacks > s["max_cutbacks"]:
                 raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}) failed after "
                                        f"{cutbacks - 1} cut-backs: {err}") from None
+            if dl_first and dl < 1e-6 * dl_first:
+                # cut-backs between tiny converged increments: the path does not go on from here
+                # (a bifurcation, or under displacement control a snap-back of the controlled value)
+                raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}): the arc length fell to "
+                                       f"{dl:.3g}, 1e-6 of the first increment's: the path stalls here "
+                                       f"({err})") from None
             dl = (dl or 0.0) / 2.0
             if step == 0 and s.get("initial_load_factor"):
                 s = {**s, "initial_load_factor": s["initial_load_factor"] / 2.0}
             log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
             continue
         dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
+        dl_first = dl_first or dl_used
         problem.commit(x)
         x.copy(x_n)
         step += 1
