@@ -14,28 +14,16 @@ Plastic history is committed at U_{n+1} after each converged step (post-step hoo
 import numpy as np
 from petsc4py import PETSc
 
-from .dynamic import DynamicFailure, Step, time_function
+from .dynamic import DynamicFailure, DynamicProblem, Step
 from .options import insert_defaults
 
 
-class Alpha2:
+class Alpha2(DynamicProblem):
     def __init__(self, assembler, settings):
         if assembler.model.joints.count or assembler.model.rigid_bodies:
             raise DynamicFailure("integrator 'alpha2' does not take joints (Lagrange multipliers): "
                                  "use integrator = 'generalized-alpha'")
-        self.asm = assembler
-        self.s = settings
-        self.mass_values = assembler.mass_values()
-        self.M = assembler.matrix_from_values(self.mass_values)
-        lo, hi = assembler.owned
-        self.groups = []
-        for tf, vec in assembler.model.force_groups.items():
-            v = assembler.x.duplicate()
-            v.setArray(vec[lo:hi])
-            self.groups.append((time_function(tf), v))
-        self.q = assembler.x.duplicate()
-        self.v = assembler.x.duplicate()
-        self.tmp = assembler.x.duplicate()
+        super().__init__(assembler, settings)
         self.lam = np.zeros(0)
         from ..constraints.distributed import DistributedJoints
         from ..constraints.joints import JointEquations
@@ -51,12 +39,6 @@ class Alpha2:
         ts.setMaxSteps(10 ** 9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
         ts.setFromOptions()
-
-    def external_force(self, t, out, x=None):
-        out.zeroEntries()
-        for phi, v in self.groups:
-            out.axpy(phi(t), v)
-        return out
 
     def _function(self, ts, t, U, V, A, F):
         self.external_force(t, self.asm.force_ref)
@@ -74,13 +56,6 @@ class Alpha2:
     def joint_reaction(self, out):
         out.zeroEntries()
         return out
-
-    def angular_momentum(self, bodies):
-        return self.asm.angular_momentum(self.q, self.v, bodies)
-
-    def kinetic_energy(self):
-        self.M.mult(self.v, self.tmp)
-        return 0.5 * self.tmp.dot(self.v)
 
     def run(self, on_step):
         U, V = self.asm.X0.copy(), self.asm.x.duplicate()

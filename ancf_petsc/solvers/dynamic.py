@@ -65,22 +65,46 @@ class Step:
     next_dt: float = 0.0      # the step size the integrator tries next (restart state)
 
 
-class GeneralizedAlpha:
-    def __init__(self, assembler, settings, log=print):
+class DynamicProblem:
+    """What both integrators share: the constant mass matrix (assembled once), the load
+    groups with their time functions, the state (q, q̇) and the quantities the probes ask
+    of a dynamic run (kinetic energy, angular momentum)."""
+
+    def __init__(self, assembler, settings):
         self.asm = assembler
         self.s = settings
-        self.log = log
         self.mass_values = assembler.mass_values()
         self.M = assembler.matrix_from_values(self.mass_values)
+        lo, hi = assembler.owned
         self.groups = []
         for tf, vec in assembler.model.force_groups.items():
             v = assembler.x.duplicate()
-            lo, hi = assembler.owned
             v.setArray(vec[lo:hi])
             self.groups.append((time_function(tf), v))
+        self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
+
+    def external_force(self, t, out, x=None):
+        """out := Σ_k φ_k(t) F_k."""
+        out.zeroEntries()
+        for phi, v in self.groups:
+            out.axpy(phi(t), v)
+        return out
+
+    def angular_momentum(self, bodies):
+        return self.asm.angular_momentum(self.q, self.v, bodies)
+
+    def kinetic_energy(self):
+        self.M.mult(self.v, self.tmp)
+        return 0.5 * self.tmp.dot(self.v)
+
+
+class GeneralizedAlpha(DynamicProblem):
+    def __init__(self, assembler, settings, log=print):
+        super().__init__(assembler, settings)
+        self.log = log
         x = assembler.x
-        self.q, self.v, self.qdd, self.a = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
-        self.r, self.tmp, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
+        self.qdd, self.a = x.duplicate(), x.duplicate()
+        self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
         self.joints = DistributedJoints(assembler.model.joints, assembler.owned, assembler.comm,
                                         assembler.rigid_local, assembler.con_local)
         self.moment_functions = [time_function(tf) for _, _, tf in assembler.model.moments]
@@ -94,9 +118,7 @@ class GeneralizedAlpha:
 
     def external_force(self, t, out, x=None):
         """out := Σ_k φ_k(t) F_k (+ the rigid bodies' moments at the state x, if given)."""
-        out.zeroEntries()
-        for phi, v in self.groups:
-            out.axpy(phi(t), v)
+        super().external_force(t, out)
         if x is not None and self.asm.moments:
             self._set_moment_factors(t)
             fm, _ = self.asm._moment_forces(x)
@@ -296,12 +318,6 @@ class GeneralizedAlpha:
         self.lam = lam1
         return it
 
-    def angular_momentum(self, bodies):
-        return self.asm.angular_momentum(self.q, self.v, bodies)
-
-    def kinetic_energy(self):
-        self.M.mult(self.v, self.tmp)
-        return 0.5 * self.tmp.dot(self.v)
 
 
 def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
