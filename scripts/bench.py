@@ -475,7 +475,7 @@ def _log_view_summary(path):
 def multibody(args):
     """§5.5: where the time goes and how it falls with ranks, dt and mesh.  The scene's ramped
     moments reach the first yield only at 1.15 s; the sweeps use constant moments (the roots
-    yield at 0.28 s) over 0-T s so that they include plastic flow at a fraction of 7 s."""
+    yield at 0.19 s) over 0-T s so that they include plastic flow at a fraction of 7 s."""
     plastic = ROOT / "runs" / "li2021_5_5_multibody_plastic.toml"
     elastic = ROOT / "runs" / "li2021_5_5_multibody_elastic.toml"
     T = args.multibody_t_end
@@ -498,6 +498,8 @@ def multibody(args):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         log_file = tmp / "log_view.txt"
+        # warm the Numba cache first: a first run would otherwise count its JIT compilation
+        _run(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001", "output.every=1000"], ranks=1)
         runs = {}
         for label, scene, ranks, extra in (("plastic, 2 ranks", plastic, 2, []), ("plastic, 1 rank", plastic, 1, []),
                                            ("elastic, 2 ranks", elastic, 2, [])):
@@ -511,9 +513,14 @@ def multibody(args):
                                   if (h["eps_p"] > 0).any() else "no yield"))
         one, two = runs["plastic, 1 rank"][1], runs["plastic, 2 ranks"][1]
         el = runs["elastic, 2 ranks"][1]
-        lines += ["", f"Speed-up 1 -> 2 ranks: {one['wall_time_s'] / two['wall_time_s']:.2f}x (wall); "
-                  f"plastic / elastic cost on 2 ranks: {two['wall_time_s'] / el['wall_time_s']:.2f}x (wall), "
-                  f"{two['iterations'] / el['iterations']:.2f}x (Newton iterations).", "",
+        stepping = lambda info: info["wall_time_s"] - info["timings_s"]["setup"]
+        lines += ["", f"Time stepping (wall minus setup): plastic {stepping(one):.1f} s on 1 rank, "
+                  f"{stepping(two):.1f} s on 2 ranks, speed-up {stepping(one) / stepping(two):.2f}x "
+                  f"(assembly {one['timings_s']['assembly'] / two['timings_s']['assembly']:.2f}x, linear solve "
+                  f"{one['timings_s']['linear_solve'] / two['timings_s']['linear_solve']:.2f}x: MUMPS on "
+                  f"{one['coordinates']} unknowns gains nothing from a second rank); plastic / elastic on 2 ranks: "
+                  f"{stepping(two) / stepping(el):.2f}x, {two['iterations'] / el['iterations']:.2f}x the Newton "
+                  "iterations.", "",
                   "`-log_view` of the 2-rank plastic run (stages and the main events):", "", "```"]
         lines += _log_view_summary(log_file) + ["```", ""]
         lines += [f"Run time against error, plastic, 2 ranks, 0-{T} s, constant moments; error = max over time of "
@@ -522,9 +529,14 @@ def multibody(args):
         lines += DYN_HEADER
         lines += _sweep(plastic, tmp, "dt", [(f"20x4, dt {dt:g}", [f"analysis.dt={dt}"])
                                              for dt in (4e-4, 2e-4, 1e-4, 5e-5)], "uz", base)
-        lines += _sweep(plastic, tmp, "mesh", [(f"{nu}x{nv}, dt 2e-4", mesh(nu, nv))
-                                               for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz",
-                        base + ["analysis.dt=2e-4"])
+        for kind, scene in (("plastic", plastic), ("elastic", elastic)):
+            lines += _sweep(scene, tmp, f"mesh{kind}", [(f"{kind} {nu}x{nv}, dt 2e-4", mesh(nu, nv))
+                                                        for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz",
+                            base + ["analysis.dt=2e-4"])
+        lines += ["", "The elasto-plastic meshes differ far more than the elastic ones: the arms are very "
+                  "flexible (first bending mode about 0.1 Hz), the constant moments make the roots yield at "
+                  "0.19 s, and the plastic hinge that forms there is resolved by the root elements (hardening "
+                  "K = E/200 converges slowly under localisation)."]
     return "\n".join(lines) + "\n"
 
 
@@ -532,8 +544,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength", "dynamics", "multibody"],
                    choices=["foundation", "plasticity", "arclength", "dynamics", "multibody"])
-    p.add_argument("--multibody-t-end", type=float, default=0.4,
-                   help="multibody: simulated seconds of each run (constant moments: first yield at 0.28 s)")
+    p.add_argument("--multibody-t-end", type=float, default=0.3,
+                   help="multibody: simulated seconds of each run (constant moments: first yield at 0.19 s)")
     p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
                    help="arclength: pinched-cylinder meshes n (n x n on the octant)")
     p.add_argument("--reference-mesh", type=int, default=32, help="arclength: the reference mesh")
