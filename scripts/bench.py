@@ -305,38 +305,50 @@ def arclength(args):
         # the same meshes under displacement control of the load point (analysis.control)
         ctl = ['analysis.control="wA"', "analysis.max_arc_length=2.0"]
         lines += ["", "The same with displacement control of the load point (`analysis.control = \"wA\"`, "
-                  f"Δw at most 2), reference {args.reference_mesh}x{args.reference_mesh} under the same control:",
-                  "", "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
+                  f"Δw at most 2); error against the same reference ({args.reference_mesh}x{args.reference_mesh}, "
+                  "cylindrical):", "",
+                  "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
                   "linear solve / increment [s] | error | P at w = 100, 200, 299 |", "|---|---|---|---|---|---|---|---|"]
-        cruns = {n: _run(cyl, Path(tmp) / f"ctl{n}", [f"body.cyl.divisions=[{n},{n}]"] + ctl)
-                 for n in list(args.meshes) + [args.reference_mesh]}
-        cref = np.array([_first_crossing(-cruns[args.reference_mesh][0]["wA"],
-                                         cruns[args.reference_mesh][0]["load_factor"], t) for t in stations])
+        cruns = {}
+        for n in list(args.meshes) + [args.reference_mesh]:
+            try:
+                cruns[n] = _run(cyl, Path(tmp) / f"ctl{n}", [f"body.cyl.divisions=[{n},{n}]"] + ctl)
+            except subprocess.CalledProcessError:
+                info = json.loads((Path(tmp) / f"ctl{n}" / "run.json").read_text())
+                lines.append(f"| {n}x{n} | did not reach w = 299: {info['reason']} | | | | | | |")
         for n, (h, info) in cruns.items():
             P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+            err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
             t = info["timings_s"]
             lines.append(f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
                          f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
-                         f"{np.abs(P / cref - 1).max():.4f}{' (reference)' if n == args.reference_mesh else ''} | "
-                         f"{P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+                         f"{err:.4f} | {P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
         # the increment size is an error source of its own: incremental plasticity on a path
         # with local buckles; 16x16 under control with Δw_max from 4 to 0.5, and the cylindrical run
         lines += ["", "Increment size, 16x16: P at the stations under displacement control with Δw at most "
                   "4, 2, 1, 0.5, and with the cylindrical constraint (table 1); difference = max over the "
-                  "stations against Δw ≤ 0.5:", "",
+                  "stations against the finest run that got through:", "",
                   "| run | increments | wall [s] | P at w = 50, 100, 150, 200, 250, 299 | difference |",
                   "|---|---|---|---|---|"]
         steps = {}
         for dw in (4.0, 2.0, 1.0, 0.5):
-            steps[f"control, Δw ≤ {dw:g}"] = (cruns[16] if dw == 2.0 and 16 in cruns else
-                                              _run(cyl, Path(tmp) / f"dw{dw}", ["body.cyl.divisions=[16,16]",
-                                                                               'analysis.control="wA"',
-                                                                               f"analysis.max_arc_length={dw}",
-                                                                               "analysis.max_steps=3000"]))
+            label = f"control, Δw ≤ {dw:g}"
+            if dw == 2.0 and 16 in cruns:
+                steps[label] = cruns[16]
+                continue
+            try:
+                steps[label] = _run(cyl, Path(tmp) / f"dw{dw}", ["body.cyl.divisions=[16,16]",
+                                                                 'analysis.control="wA"',
+                                                                 f"analysis.max_arc_length={dw}",
+                                                                 "analysis.max_steps=3000"])
+            except subprocess.CalledProcessError:
+                info = json.loads((Path(tmp) / f"dw{dw}" / "run.json").read_text())
+                lines.append(f"| {label} | did not reach w = 299: {info['reason']} | | | |")
         if 16 in runs:
             steps["cylindrical"] = runs[16]
-        finest = np.array([_first_crossing(-steps["control, Δw ≤ 0.5"][0]["wA"],
-                                           steps["control, Δw ≤ 0.5"][0]["load_factor"], t) for t in stations])
+        ref_label = next((k for k in ("control, Δw ≤ 0.5", "control, Δw ≤ 1", "cylindrical") if k in steps), None)
+        finest = np.array([_first_crossing(-steps[ref_label][0]["wA"], steps[ref_label][0]["load_factor"], t)
+                           for t in stations]) if ref_label else np.full(len(stations), np.nan)
         for label, (h, info) in steps.items():
             P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
             lines.append(f"| {label} | {info['steps']} | {info['wall_time_s']:.1f} | "
