@@ -3,8 +3,9 @@
   dynamics:   §5.3 cantilever and §5.4 pendulum, run time against error over mesh and dt
               sweeps, generalized-α against TS alpha2, plastic against elastic cost.
   multibody:  §5.5 cube with two arms: time per step on 1 and 2 ranks split into assembly,
-              solve and output, -log_view stages, run time against error for dt and mesh,
-              plastic against elastic cost; the 7 s runs of scripts/li2021_5_5 if present.
+              solve and output, -log_view stages, run time against error for dt, plastic
+              against elastic cost; the 7 s runs of scripts/li2021_5_5 if present.
+  multibody_mesh: §5.5 run time against error over the arms' mesh, elastic and plastic.
   foundation: element kernel throughput (residual; residual + Jacobian) in elements per
               second per core; time per Newton iteration split into assembly and linear
               solve for flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole
@@ -537,25 +538,40 @@ def multibody(args):
         lines += _log_view_summary(log_file) + ["```", ""]
         lines += [f"Run time against error, plastic, 2 ranks, 0-{T} s, constant moments; error = max over time of "
                   "|u_z - u_z,ref| / max |u_z,ref| at the midpoint of the free edge; time steps on 20x4 against "
-                  "dt = 5e-5, meshes at dt = 2e-4 against 40x8:", ""]
+                  "dt = 5e-5 (meshes: `scripts/bench multibody_mesh`):", ""]
         lines += DYN_HEADER
         lines += _sweep(plastic, tmp, "dt", [(f"20x4, dt {dt:g}", [f"analysis.dt={dt}"])
                                              for dt in (4e-4, 2e-4, 1e-4, 5e-5)], "uz", base)
+    return "\n".join(lines) + "\n"
+
+
+def multibody_mesh(args):
+    """§5.5 run time against error over the arms' mesh, elastic and elasto-plastic, constant
+    moments, 0-T s, dt = 2e-4, against 40x8 (the probes sit at the free edge's midpoint,
+    nearest(6, 0, 0), the same point on every mesh)."""
+    plastic = ROOT / "runs" / "li2021_5_5_multibody_plastic.toml"
+    elastic = ROOT / "runs" / "li2021_5_5_multibody_elastic.toml"
+    T = args.multibody_t_end
+    base = ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
+            "output.every=1000", "analysis.dt=2e-4"]
+    mesh = lambda nu, nv: [f"body.arm1.divisions=[{nu},{nv}]", f"body.arm2.divisions=[{nu},{nv}]"]
+    lines = ["## Multibody mesh benchmark (`scripts/bench multibody_mesh`)", "",
+             f"§5.5, 2 ranks, 0-{T} s, constant moments, dt = 2e-4; error = max over time of |u_z - u_z,ref| / "
+             "max |u_z,ref| at the midpoint of the +X arm's free edge, reference 40x8:", ""]
+    lines += DYN_HEADER
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        _run(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001"], ranks=1)
         for kind, scene in (("plastic", plastic), ("elastic", elastic)):
-            lines += _sweep(scene, tmp, f"mesh{kind}", [(f"{kind} {nu}x{nv}, dt 2e-4", mesh(nu, nv))
-                                                        for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz",
-                            base + ["analysis.dt=2e-4"])
-        lines += ["", "The elasto-plastic meshes differ far more than the elastic ones: the arms are very "
-                  "flexible (first bending mode about 0.1 Hz), the constant moments make the roots yield at "
-                  "0.19 s, and the plastic hinge that forms there is resolved by the root elements (hardening "
-                  "K = E/200 converges slowly under localisation)."]
+            lines += _sweep(scene, tmp, f"mesh{kind}", [(f"{kind} {nu}x{nv}", mesh(nu, nv))
+                                                        for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz", base)
     return "\n".join(lines) + "\n"
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", nargs="*", default=["foundation", "plasticity", "arclength", "dynamics", "multibody"],
-                   choices=["foundation", "plasticity", "arclength", "dynamics", "multibody"])
+    sections = ["foundation", "plasticity", "arclength", "dynamics", "multibody", "multibody_mesh"]
+    p.add_argument("which", nargs="*", default=sections, choices=sections)
     p.add_argument("--multibody-t-end", type=float, default=0.3,
                    help="multibody: simulated seconds of each run (constant moments: first yield at 0.19 s)")
     p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
@@ -568,7 +584,7 @@ def main():
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
-                "dynamics": dynamics, "multibody": multibody}[which](args)
+                "dynamics": dynamics, "multibody": multibody, "multibody_mesh": multibody_mesh}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)
