@@ -494,7 +494,6 @@ def multibody(args):
     T = args.multibody_t_end
     base = ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
             "output.every=1000"]
-    mesh = lambda nu, nv: [f"body.arm1.divisions=[{nu},{nv}]", f"body.arm2.divisions=[{nu},{nv}]"]
     lines = ["## Multibody benchmark (`scripts/bench multibody`)", ""]
     full = [(kind, ROOT / "results" / f"li2021_5_5_multibody_{kind}" / "run.json") for kind in ("plastic", "elastic")]
     full = [(kind, json.loads(f.read_text())) for kind, f in full if f.exists()]
