@@ -270,6 +270,31 @@ def _first_crossing(x, y, target):
     return y[k - 1] + (y[k] - y[k - 1]) * (target - x[k - 1]) / (x[k] - x[k - 1])
 
 
+def _try_run(scene, out, sets, ranks=2):
+    """(history, run.json) of a run, or the reason it stopped early (a string)."""
+    try:
+        return _run(scene, out, sets, ranks=ranks)
+    except subprocess.CalledProcessError:
+        return json.loads((Path(out) / "run.json").read_text())["reason"]
+
+
+def _loads_at(h, stations):
+    """The pinched cylinder's load P at the first crossing of each deflection station."""
+    return np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+
+
+def _mesh_row(n, info, P, P_ref, note=""):
+    t = info["timings_s"]
+    err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
+    return (f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+            f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
+            f"{err:.4f}{note} | {P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+
+
+MESH_HEADER = ["| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
+               "linear solve / increment [s] | error | P at w = 100, 200, 299 |", "|---|---|---|---|---|---|---|---|"]
+
+
 def arclength(args):
     cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
     roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"
@@ -278,52 +303,31 @@ def arclength(args):
     with tempfile.TemporaryDirectory() as tmp:
         runs, failed = {}, {}
         for n in list(args.meshes) + [args.reference_mesh]:
-            try:
-                runs[n] = _run(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
-            except subprocess.CalledProcessError:
-                info = json.loads((Path(tmp) / f"cyl{n}" / "run.json").read_text())
-                failed[n] = info["reason"]
-        P_ref = None
-        if args.reference_mesh in runs:
-            ref_h = runs[args.reference_mesh][0]
-            P_ref = np.array([_first_crossing(-ref_h["wA"], ref_h["load_factor"], t) for t in stations])
+            r = _try_run(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
+            (failed if isinstance(r, str) else runs)[n] = r
+        P_ref = _loads_at(runs[args.reference_mesh][0], stations) if args.reference_mesh in runs else None
         lines += [f"§5.2 pinched cylinder (2 ranks, 5 points, exact return), run time against error; error = max "
                   f"over w = {', '.join(f'{t:g}' for t in stations)} of |P - P_ref| / P_ref at the first "
-                  f"crossing of w, reference {args.reference_mesh}x{args.reference_mesh}:", "",
-                  "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
-                  "linear solve / increment [s] | error | P at w = 100, 200, 299 |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  f"crossing of w, reference {args.reference_mesh}x{args.reference_mesh}:", "", *MESH_HEADER]
         for n, (h, info) in runs.items():
-            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
-            err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
-            t = info["timings_s"]
-            lines.append(f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
-                         f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
-                         f"{err:.4f}{' (reference)' if n == args.reference_mesh else ''} | "
-                         f"{P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+            lines.append(_mesh_row(n, info, _loads_at(h, stations), P_ref,
+                                   " (reference)" if n == args.reference_mesh else ""))
         for n, why in failed.items():
             lines.append(f"| {n}x{n} | did not reach w = 299: {why} | | | | | | |")
         # the same meshes under displacement control of the load point (analysis.control)
         ctl = ['analysis.control="wA"', "analysis.max_arc_length=2.0"]
         lines += ["", "The same with displacement control of the load point (`analysis.control = \"wA\"`, "
                   f"Δw at most 2); error against the same reference ({args.reference_mesh}x{args.reference_mesh}, "
-                  "cylindrical):", "",
-                  "| mesh | increments | iterations | wall [s] | assembly / increment [s] | "
-                  "linear solve / increment [s] | error | P at w = 100, 200, 299 |", "|---|---|---|---|---|---|---|---|"]
+                  "cylindrical):", "", *MESH_HEADER]
         cruns = {}
         for n in list(args.meshes) + [args.reference_mesh]:
-            try:
-                cruns[n] = _run(cyl, Path(tmp) / f"ctl{n}", [f"body.cyl.divisions=[{n},{n}]"] + ctl)
-            except subprocess.CalledProcessError:
-                info = json.loads((Path(tmp) / f"ctl{n}" / "run.json").read_text())
-                lines.append(f"| {n}x{n} | did not reach w = 299: {info['reason']} | | | | | | |")
+            r = _try_run(cyl, Path(tmp) / f"ctl{n}", [f"body.cyl.divisions=[{n},{n}]"] + ctl)
+            if isinstance(r, str):
+                lines.append(f"| {n}x{n} | did not reach w = 299: {r} | | | | | | |")
+            else:
+                cruns[n] = r
         for n, (h, info) in cruns.items():
-            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
-            err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
-            t = info["timings_s"]
-            lines.append(f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
-                         f"{t['assembly'] / info['steps']:.4f} | {t['linear_solve'] / info['steps']:.4f} | "
-                         f"{err:.4f} | {P[1]:.0f}, {P[3]:.0f}, {P[5]:.0f} |")
+            lines.append(_mesh_row(n, info, _loads_at(h, stations), P_ref))
         # the increment size is an error source of its own: incremental plasticity on a path
         # with local buckles; 16x16 under control with Δw_max from 4 to 0.5, and the cylindrical run
         lines += ["", "Increment size, 16x16: P at the stations under displacement control with Δw at most "
@@ -337,21 +341,18 @@ def arclength(args):
             if dw == 2.0 and 16 in cruns:
                 steps[label] = cruns[16]
                 continue
-            try:
-                steps[label] = _run(cyl, Path(tmp) / f"dw{dw}", ["body.cyl.divisions=[16,16]",
-                                                                 'analysis.control="wA"',
-                                                                 f"analysis.max_arc_length={dw}",
-                                                                 "analysis.max_steps=3000"])
-            except subprocess.CalledProcessError:
-                info = json.loads((Path(tmp) / f"dw{dw}" / "run.json").read_text())
-                lines.append(f"| {label} | did not reach w = 299: {info['reason']} | | | |")
+            r = _try_run(cyl, Path(tmp) / f"dw{dw}", ["body.cyl.divisions=[16,16]", 'analysis.control="wA"',
+                                                      f"analysis.max_arc_length={dw}", "analysis.max_steps=3000"])
+            if isinstance(r, str):
+                lines.append(f"| {label} | did not reach w = 299: {r} | | | |")
+            else:
+                steps[label] = r
         if 16 in runs:
             steps["cylindrical"] = runs[16]
         ref_label = next((k for k in ("control, Δw ≤ 0.5", "control, Δw ≤ 1", "cylindrical") if k in steps), None)
-        finest = np.array([_first_crossing(-steps[ref_label][0]["wA"], steps[ref_label][0]["load_factor"], t)
-                           for t in stations]) if ref_label else np.full(len(stations), np.nan)
+        finest = _loads_at(steps[ref_label][0], stations) if ref_label else np.full(len(stations), np.nan)
         for label, (h, info) in steps.items():
-            P = np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
+            P = _loads_at(h, stations)
             lines.append(f"| {label} | {info['steps']} | {info['wall_time_s']:.1f} | "
                          f"{', '.join(f'{v:.0f}' for v in P)} | {np.abs(P / finest - 1).max():.4f} |")
         res = {n: ROOT / "results" / f"li2021_5_2_{n}x{n}_exact" for n in (32, 48)}

@@ -120,15 +120,8 @@ class ArcLength:
                 raise ArcLengthFailure("the tangent load response is zero or not finite")
             if self.c is not None:
                 dlam, dl = self._controlled_predictor(dl, first)
-            elif first and s.get("initial_load_factor"):
-                dl = abs(s["initial_load_factor"]) * nF
-                sign = math.copysign(1.0, s["initial_load_factor"])
-            elif dq_prev is None:
-                sign = 1.0
             else:
-                sign = 1.0 if self.dot(dq_prev, self.dF) >= 0.0 else -1.0        # Feng et al.
-            if self.c is None:
-                dlam = sign * dl / nF
+                dlam, dl = self._cylindrical_predictor(dl, nF, first, dq_prev)
             dq = self.dF.copy()
             dq.scale(dlam)
         x.axpy(1.0, dq)
@@ -148,11 +141,7 @@ class ArcLength:
             self._tangent_solves(x, lam, need_residual_solve=True)
             if self.c is not None:
                 # cᵀ(Δq + δq_R + δλ δq_F) = ±Δl
-                cF = self.c.dot(self.dF)
-                if cF == 0.0 or not math.isfinite(cF):
-                    raise ArcLengthFailure("the controlled displacement does not respond to the load (a limit "
-                                           "point of the control: try the cylindrical constraint)")
-                eta, best = 1.0, (self.direction * dl - self.c.dot(dq) - self.c.dot(self.dR)) / cF
+                eta, best = 1.0, (self.direction * dl - self.c.dot(dq) - self.c.dot(self.dR)) / self._control_response()
             else:
                 # constraint |dq + η dR + δλ dF|_M = dl
                 FF = self.dot(self.dF, self.dF)
@@ -170,12 +159,28 @@ class ArcLength:
         raise ArcLengthFailure(f"no convergence in {s['max_iterations']} iterations "
                                f"(residual {history[-1]:.3e}, target {s['tolerance'] * ref:.3e})")
 
+    def _cylindrical_predictor(self, dl, nF, first, dq_prev):
+        """(δλ, Δl) of the tangent predictor on |Δq|_M = Δl, nF = |δq_F|_M: the first
+        increment from arc_length or initial_load_factor, later ones signed by Feng et al."""
+        if first and self.s.get("initial_load_factor"):
+            dl = abs(self.s["initial_load_factor"]) * nF
+            sign = math.copysign(1.0, self.s["initial_load_factor"])
+        else:
+            sign = 1.0 if dq_prev is None or self.dot(dq_prev, self.dF) >= 0.0 else -1.0
+        return sign * dl / nF, dl
+
+    def _control_response(self):
+        """cᵀδq_F: how the controlled displacement responds to the load."""
+        cF = self.c.dot(self.dF)
+        if cF == 0.0 or not math.isfinite(cF):
+            raise ArcLengthFailure("the controlled displacement does not respond to the load (a limit "
+                                   "point of the control: try the cylindrical constraint)")
+        return cF
+
     def _controlled_predictor(self, dl, first):
         """Displacement control: (δλ, Δl) of the tangent predictor; the first increment
         fixes the direction (load growing, or the sign of initial_load_factor)."""
-        cF = self.c.dot(self.dF)
-        if cF == 0.0 or not math.isfinite(cF):
-            raise ArcLengthFailure("the controlled displacement does not respond to the load")
+        cF = self._control_response()
         if first:
             lam0 = self.s.get("initial_load_factor")
             dlam = lam0 if lam0 else dl / abs(cF)
