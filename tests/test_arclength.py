@@ -203,3 +203,31 @@ def test_a_stalled_path_is_reported_not_crawled(petsc_options):
                       lambda inc, x: steps.append(x.getArray(readonly=True)[0]) and False,
                       log=lambda *a: None, control=c)
     assert 0.95 - 1e-6 < steps[-1] < 0.95 and len(steps) < 200
+
+
+def test_failed_first_increment_halves_the_initial_load_factor(petsc_options):
+    """initial_load_factor = 2 puts the first predictor at u = 2, where this model's
+    residual is not finite (beyond u = 0.95): the cut-backs must halve the first load
+    factor itself (2 -> 1 -> 0.5 -> 0.25) until the first increment converges, and the
+    path then starts on the analytic curve."""
+    class Ending(SeriesModel):
+        def residual(self, x, f, lam):
+            super().residual(x, f, lam)
+            if x.getArray(readonly=True)[0] >= 0.95:
+                f.set(np.nan)
+
+    opts = petsc_options
+    opts.setValue("ksp_type", "preonly")
+    opts.setValue("pc_type", "lu")
+    opts.setValue("pc_factor_mat_solver_type", "petsc")
+    settings = {k: v for k, v in SETTINGS.items() if k != "arc_length"}
+    settings["initial_load_factor"] = 2.0
+    pts = []
+
+    def on_step(inc, x):
+        pts.append((x.getArray(readonly=True)[0], inc.load_factor))
+        return True
+
+    run_arclength(settings, Ending(), on_step, log=lambda *a: None)
+    u, lam = pts[0]
+    assert abs(lam - g(u)) < 1e-9 and 0.0 < u < 0.95

@@ -266,6 +266,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
             dl = (dl or 0.0) / 2.0
             if step == 0 and s.get("initial_load_factor"):
                 s = {**s, "initial_load_factor": s["initial_load_factor"] / 2.0}
+                solver.s = s             # the solver sizes the first predictor from its settings
             log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
             continue
         dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
