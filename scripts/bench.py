@@ -2,6 +2,8 @@
 
   dynamics:   §5.3 cantilever and §5.4 pendulum, run time against error over mesh and dt
               sweeps, generalized-α against TS alpha2, plastic against elastic cost.
+  integrators: generalized-α against TS alpha2 on scenes with joints (§5.4 pendulum, a free
+              rigid body, §5.5): error against a fine reference, constraint drift, time.
   multibody:  §5.5 cube with two arms: time per step on 1 and 2 ranks split into assembly,
               solve and output, -log_view stages, run time against error for dt, plastic
               against elastic cost; the 7 s runs of scripts/li2021_5_5 if present.
@@ -467,6 +469,101 @@ def dynamics(args):
     return "\n".join(lines) + "\n"
 
 
+FREE_BODY = """
+# torque-free asymmetric rigid body (natural coordinates), I1 < I2 < I3, spinning about
+# an axis off the principal ones: Euler's precession
+[[body]]
+name = "box"
+type = "rigid"
+mass = 2.0
+inertia = [[1.0, 0, 0], [0, 2.0, 0], [0, 0, 2.5]]
+position = [1.0, 0.5, 0.0]
+angular_velocity = [2.0, 0.0, 1.0]
+
+[analysis]
+type = "dynamic"
+dt = 1e-3
+t_end = 5.0
+rho_inf = 0.8
+tolerance = 1e-10
+
+[output]
+every = 1000
+
+[[probe]]
+name = "wx"
+at = ["box"]
+quantity = "omega.x"
+
+[[probe]]
+name = "wz"
+at = ["box"]
+quantity = "omega.z"
+
+[[probe]]
+name = "constraints"
+at = ["box"]
+quantity = "constraint_residual"
+"""
+CONSTRAINT_PROBE = '\n[[probe]]\nname = "constraints"\nat = ["{body}"]\nquantity = "constraint_residual"\n'
+INTEG_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | linear solve / step [ms] | "
+                "max constraint residual | error |", "|---|---|---|---|---|---|---|---|"]
+
+
+def _integrator_sweep(scene, tmp, tag, dts, ref_dt, probe, extra=(), ranks=2):
+    """Both integrators at each dt (same scene, ρ∞ of the scene), against our run at ref_dt:
+    table rows with the max constraint residual |Φ(q_{n+1})| over the run beside the error."""
+    variants = [(f"{integ}, dt {dt:g}", [f"analysis.dt={dt}", f'analysis.integrator="{integ}"'])
+                for integ in ("generalized-alpha", "alpha2") for dt in dts]
+    variants.append((f"generalized-alpha, dt {ref_dt:g}", [f"analysis.dt={ref_dt}"]))
+    runs = [(label, *_run(scene, tmp / f"{tag}{k}", list(sets) + list(extra), ranks=ranks))
+            for k, (label, sets) in enumerate(variants)]
+    ref = runs[-1][1]
+    rows = []
+    for k, (label, h, info) in enumerate(runs):
+        t, n = info["timings_s"], max(info["steps"], 1)
+        err = "reference" if k == len(runs) - 1 else f"{_history_error(h, ref, probe):.2e}"
+        rows.append(f"| {label} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+                    f"{1e3 * t['assembly'] / n:.2f} | {1e3 * t['linear_solve'] / n:.2f} | "
+                    f"{h['constraints'].max():.1e} | {err} |")
+    return rows
+
+
+def integrators(args):
+    """Our index-3 generalized-α (constraints at t_{n+1}) against PETSc TSALPHA2 with the
+    multipliers as TS unknowns (Chung-Hulbert form: constraints at t_{n+α_f}) on scenes
+    with joints: accuracy against a fine reference, constraint drift, time."""
+    lines = ["## Integrators with constraints (`scripts/bench integrators`)", ""]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        pend = tmp / "pendulum.toml"
+        pend.write_text((ROOT / "runs" / "li2021_5_4_pendulum_plastic.toml").read_text()
+                        + CONSTRAINT_PROBE.format(body="plate"))
+        body = tmp / "free_body.toml"
+        body.write_text(FREE_BODY)
+        mb = tmp / "multibody.toml"
+        mb.write_text((ROOT / "runs" / "li2021_5_5_multibody_plastic.toml").read_text())
+        _run(body, tmp / "warm", ["analysis.t_end=0.01"], ranks=1)          # Numba cache warm
+        lines += ["§5.4 plate pendulum, elasto-plastic, clamped corner (linear joint equations), 6x6, 0-0.2 s, "
+                  "ρ∞ = 0.8, 2 ranks; error = max over time of |u_z,tip - ref| / max |ref|, reference our "
+                  "dt = 2.5e-5:", ""]
+        lines += INTEG_HEADER + _integrator_sweep(pend, tmp, "pend", (4e-4, 2e-4, 1e-4), 2.5e-5, "tip_uz",
+                                                  ["analysis.t_end=0.2", "body.plate.divisions=[6,6]"])
+        lines += ["", "Torque-free asymmetric rigid body (natural coordinates: six quadratic normality/orthogonality "
+                  "equations), I = (1, 2, 2.5), ω0 = (2, 0, 1), 0-5 s, ρ∞ = 0.8, 1 rank; error = max over time "
+                  "of |ω_x - ref| / max |ref|, reference our dt = 1.25e-4:", ""]
+        lines += INTEG_HEADER + _integrator_sweep(body, tmp, "body", (2e-3, 1e-3, 5e-4), 1.25e-4, "wx", ranks=1)
+        T = args.multibody_t_end
+        lines += ["", f"§5.5 cube with two elasto-plastic arms (shells clamped to the body, the body's quadratic "
+                  f"constraints), constant moments, 0-{T} s, ρ∞ = 0.8, 2 ranks; error = max over time of "
+                  "|u_z - ref| / max |ref| at the free edge's midpoint, reference our dt = 5e-5:", ""]
+        lines += INTEG_HEADER + _integrator_sweep(
+            mb, tmp, "mb", (2e-4, 1e-4), 5e-5, "uz",
+            ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
+             "output.every=1000"])
+    return "\n".join(lines) + "\n"
+
+
 def _log_view_summary(path):
     """The stage summary and our events from a -log_view file."""
     text = Path(path).read_text().splitlines()
@@ -570,7 +667,7 @@ def multibody_mesh(args):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sections = ["foundation", "plasticity", "arclength", "dynamics", "multibody", "multibody_mesh"]
+    sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh"]
     p.add_argument("which", nargs="*", default=sections, choices=sections)
     p.add_argument("--multibody-t-end", type=float, default=0.3,
                    help="multibody: simulated seconds of each run (constant moments: first yield at 0.19 s)")
@@ -584,7 +681,7 @@ def main():
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
-                "dynamics": dynamics, "multibody": multibody, "multibody_mesh": multibody_mesh}[which](args)
+                "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh}[which](args)
         stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)

@@ -66,14 +66,30 @@ JOINT_CASES = {
                          r"joint\[0\]\.to: must be 'ground' or a rigid body's name"),
     "joint_and_fix": (PENDULUM.replace("[[load]]", '[[fix]]\nat = ["plate:node(0,0)"]\ncoords = ["r.x"]\n\n[[load]]'),
                       r"joint: coordinate 0 of node 0 is both held by a joint and fixed"),
-    "alpha2_with_joint": (PENDULUM.replace("rho_inf = 0.8\ntolerance", 'rho_inf = 0.8\nintegrator = "alpha2"\ntolerance'),
-                          r"analysis\.integrator: 'alpha2' \(PETSc TSALPHA2\) takes no joints or rigid bodies"),
     "joint_selector": (PENDULUM.replace('at = ["plate:node(0,0)"]\nto', 'at = ["plate:node(11,0)"]\nto'),
                        r"joint\[0\]\.at: .*outside the 11x11 node grid"),
     "time_function": (PENDULUM.replace("value = [0.0, 0.0, -9.81]", 'value = [0.0, 0.0, -9.81]\ntime_function = "step(1)"'),
                       r"load\[0\]\.time_function: must be 'constant', 'ramp\(T\)', 'pulse\(T\)' or 'smooth\(T\)'"),
 }
 CASES.update(JOINT_CASES)
+RIGID_ALPHA2 = """
+[[body]]
+name = "box"
+type = "rigid"
+mass = 2.0
+inertia = [[1.0, 0, 0], [0, 2.0, 0], [0, 0, 2.5]]
+position = [0.0, 0.0, 0.0]
+angular_velocity = [2.0, 0.0, 1.0]
+
+[analysis]
+type = "dynamic"
+integrator = "alpha2"
+dt = 1e-3
+t_end = 0.01
+rho_inf = 1.0
+"""
+CASES["alpha2_rigid_undamped"] = (RIGID_ALPHA2, r"analysis\.rho_inf: must be <= 0\.95 with integrator = 'alpha2' "
+                                                r"and rigid bodies")
 
 BEAM = (RUNS / "li2021_5_3_cantilever_plastic.toml").read_text()
 PLANE_CASES = {

@@ -35,6 +35,7 @@ time_function = "{gtf}"
 
 [analysis]
 type = "dynamic"
+integrator = "{integrator}"
 dt = {dt}
 t_end = {t_end}
 rho_inf = {rho}
@@ -98,10 +99,10 @@ MASS = 1800.0 * 0.3 * 0.3
 
 
 def scene_text(n=4, h=0.35e-3, layers=0, gp=3, model="elastic", sy=6e6, dt=1e-4, t_end=0.01, rho=0.8,
-               tol=1e-8, every=1000, gtf="constant", joint="spherical"):
+               tol=1e-8, every=1000, gtf="constant", joint="spherical", integrator="generalized-alpha"):
     plastic = PLASTIC.format(sy=sy) if model == "j2" else ""
     return PENDULUM.format(n=n, h=h, layers=layers, gp=gp, model=model, plastic=plastic, dt=dt, t_end=t_end,
-                           rho=rho, tol=tol, every=every, gtf=gtf, joint=joint)
+                           rho=rho, tol=tol, every=every, gtf=gtf, joint=joint, integrator=integrator)
 
 
 def run(tmp_path, name, ranks=1, **kw):
@@ -154,16 +155,23 @@ def test_stiff_pendulum_against_the_rigid_body(tmp_path):
     assert np.abs(h["pin_x"]).max() < 1e-14 and np.abs(h["pin_z"]).max() < 1e-14
 
 
-def test_second_order_with_multipliers(tmp_path):
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "alpha2"])
+def test_second_order_with_multipliers(tmp_path, integrator):
     """Errors of the tip deflection and of the joint force (the multiplier λ), maximum over
     the coarse step's times in 0-0.04 s against a dt/32 reference, shrink by ~4 per
     halving of dt (Arnold & Brüls: second order in q and λ with the consistent initial
     acceleration); observed order > 1.8 asserted (seen 1.98-2.09).  Gravity is applied
     by smooth(T): a ramp's slope jump at t = 0 sets the membrane modes (ωh ≫ 1) ringing,
-    and λ, which sees them directly, then converges erratically (seen: orders 0.5-3.8)."""
+    and λ, which sees them directly, then converges erratically (seen: orders 0.5-3.8).
+    The same holds for PETSc's TSALPHA2 with the multipliers as TS unknowns (seen
+    1.93-2.02): the spherical joint is linear, so enforcing it at q_{n+α_f} also holds
+    it at q_{n+1} (the pin stays put to round-off, asserted)."""
     dts = (1e-3, 5e-4, 2.5e-4, 3.125e-5)
-    res = {dt: run(tmp_path, f"dt{k}", n=4, h=0.002, dt=dt, t_end=0.04, tol=1e-12, gtf="smooth(0.04)")
+    res = {dt: run(tmp_path, f"dt{k}", n=4, h=0.002, dt=dt, t_end=0.04, tol=1e-12, gtf="smooth(0.04)",
+                   integrator=integrator)
            for k, dt in enumerate(dts)}
+    for h in res.values():
+        assert np.abs(h["pin_x"]).max() < 1e-14 and np.abs(h["pin_z"]).max() < 1e-14
     ref = res[dts[-1]]
     tc = res[dts[0]]["time"]
     for name in ("tip_z", "fz"):
@@ -232,12 +240,8 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     import time
     import h5py
     from conftest import MPI_ENV, ROOT
-    text = scene_text(n=4, dt=1e-4, t_end=10.0, every=10)
-    if case.startswith("alpha2"):
-        # TSALPHA2 takes no joints: the corner is held instead
-        text = text.replace('[[joint]]\ntype = "spherical"', '[[fix]]\ncoords = ["r"]')
-        text = text.replace('[analysis]\n', '[analysis]\nintegrator = "alpha2"\n')
-        text = text.split("[[probe]]\nname = \"fz\"")[0]
+    text = scene_text(n=4, dt=1e-4, t_end=10.0, every=10,
+                      integrator="alpha2" if case.startswith("alpha2") else "generalized-alpha")
     ranks = 2 if case.startswith("2 ranks") else 1
     scene = tmp_path / "long.toml"
     scene.write_text(text)

@@ -15,9 +15,10 @@ angular_velocity = {w0}
 {loads}
 [analysis]
 type = "dynamic"
+integrator = "{integrator}"
 dt = {dt}
 t_end = {t_end}
-rho_inf = 1.0
+rho_inf = {rho}
 tolerance = 1e-10
 
 [output]
@@ -29,9 +30,12 @@ PROBES = "".join(f'\n[[probe]]\nname = "{n}"\nat = ["box"]\nquantity = "{q}"\n' 
     ("W", "work_external"), ("ux", "u.x"), ("phi", "constraint_residual")))
 
 
-def run(tmp_path, name, I=(1.0, 2.0, 2.5), w0=(0.0, 0.0, 0.0), loads="", dt=1e-3, t_end=1.0):
+def run(tmp_path, name, I=(1.0, 2.0, 2.5), w0=(0.0, 0.0, 0.0), loads="", dt=1e-3, t_end=1.0, rho=1.0,
+        integrator="generalized-alpha"):
     scene = tmp_path / f"{name}.toml"
-    scene.write_text(BODY.format(I1=I[0], I2=I[1], I3=I[2], w0=list(w0), loads=loads, dt=dt, t_end=t_end) + PROBES)
+    text = BODY.format(I1=I[0], I2=I[1], I3=I[2], w0=list(w0), loads=loads, dt=dt, t_end=t_end, rho=rho,
+                       integrator=integrator)
+    scene.write_text(text + PROBES)
     run_cli(["run", scene, "--out", tmp_path / name, "--quiet"])
     return read_history(tmp_path / name)
 
@@ -131,6 +135,26 @@ def test_torque_free_precession_of_an_asymmetric_body(tmp_path):
     e0 = 0.5 * sum(i * x * x for i, x in zip(I, w0))
     assert np.abs(h["ek"] / e0 - 1).max() < 1e-3
     assert h["phi"].max() < 1e-12
+
+
+def test_alpha2_drifts_off_the_quadratic_constraints(tmp_path):
+    """PETSc's TSALPHA2 with the multipliers as TS unknowns (solvers/alpha2.py) enforces the
+    rigid body's normality/orthogonality equations at q_{n+α_f}: at the step ends they
+    drift, boundedly and at second order in dt (the torque-free body of the test above,
+    1 s, ρ∞ = 0.8: max |Φ| falls by > 3.5 per halving, seen 4.4e-6, 1.1e-6, 2.8e-7, the
+    same maxima over 5 s), while our index-3 generalized-α holds them at round-off.  |ω| still follows
+    Euler's solution within 1e-4 (seen 4e-6 at dt = 1e-3)."""
+    I, w0 = (1.0, 2.0, 2.5), (2.0, 0.0, 1.0)
+    drift = []
+    for dt in (2e-3, 1e-3, 5e-4):
+        h = run(tmp_path, f"a2_{dt}", I=I, w0=w0, dt=dt, t_end=1.0, rho=0.8, integrator="alpha2")
+        w = np.linalg.norm(np.stack([h["wx"], h["wy"], h["wz"]], axis=1), axis=1)
+        assert np.abs(w / np.linalg.norm(euler_torque_free(I, w0, h["time"]), axis=1) - 1).max() < 1e-4
+        drift.append(h["phi"].max())
+    assert drift[0] > 1e-7                       # it does drift: not the round-off of ours
+    assert drift[0] / drift[1] > 3.5 and drift[1] / drift[2] > 3.5, drift
+    ours = run(tmp_path, "ga", I=I, w0=w0, dt=2e-3, t_end=1.0, rho=0.8)
+    assert ours["phi"].max() < 1e-12
 
 
 CLAMPED = """

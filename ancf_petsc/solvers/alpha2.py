@@ -1,73 +1,123 @@
-"""PETSc's generalized-α for second-order systems (TSALPHA2) as an alternative integrator.
+"""PETSc's generalized-α for second-order systems (TSALPHA2) as an alternative integrator,
+constraints included.
 
-    F(t, U, U_t, U_tt) = M U_tt + F_int(U) - Σ_k φ_k(t) F_k = 0
+The TS unknown is U = [q; μ] (the saddle-point layout of saddle.py: the multipliers last,
+on the last rank), and the residual handed to TS is
 
-through petsc4py's I2Function/I2Jacobian (J = ∂F/∂U + a ∂F/∂U_tt = K_t + a M, the
-shift a from TS), with held coordinates as rows s (U - Ū).  TSALPHA2 is the
-Chung-Hulbert form: the whole residual is evaluated at the α-weighted intermediate
-state (refs/generalized_alpha.md §3), with its own start-up for the initial acceleration,
-so joints with multipliers (index-3 constraints enforced at t_{n+1} in Arnold & Brüls)
-are not offered here: scenes with joints use `generalized-alpha`.  The radius is the
-scene's rho_inf (-ts_alpha_radius overrides); every -ts_/-snes_/-ksp_/-pc_ option applies.
-Plastic history is committed at U_{n+1} after each converged step (post-step hook).
+    F_q = M q̈ + F_int(q) - Σ_k φ_k(t) F_k + κ Φ_q(q)ᵀ μ,    F_μ = κ Φ(q)
+
+(held coordinates as rows s (q - q̄)), with the multipliers scaled as λ = κ μ,
+κ = s + β'·mean diag(M) (β' = (1-α_m)/(h²β(1-α_f)), our α's from ρ∞): the size of the
+structural diagonal of the iteration matrix, so that the constraint rows and columns sit
+on its scale for any h (the role of the scaling in saddle.py).  The Jacobian TS asks for is
+
+    [K_t + a M + κ Σ μ ∂²Φ,  κ Φ_qᵀ;  κ Φ_q,  0]       (a: TS's shift for U_tt),
+
+assembled on the same COO pattern as our own integrator's matrix and factored by the
+KSP/PC in force (MUMPS LU by default; every -ts_/-snes_/-ksp_/-pc_ option applies; the
+radius is the scene's rho_inf, -ts_alpha_radius overrides).
+
+What differs from `generalized-alpha` is the method itself: TSALPHA2 is the
+Chung-Hulbert form, which evaluates the whole residual at the α-weighted intermediate
+state (refs/generalized_alpha.md §3).  The constraints are therefore enforced at
+q_{n+α_f}, not at q_{n+1} as in Arnold & Brüls: linear joints (to the ground, clamps)
+still hold at every step end (Φ(q_{n+α_f}) = 0 and Φ(q_n) = 0 give Φ(q_{n+1}) = 0), but
+the rigid bodies' quadratic normality constraints drift at q_{n+1}
+(`constraint_residual` shows it; README, Dynamics).  μ is integrated as a second-order
+unknown like q (its rates mean nothing and enter nothing), and TS's own start-up (two
+backward-Euler half steps) provides the initial acceleration and multipliers.
+Plastic history is committed at q_{n+1} after each converged step (post-step hook).
 """
-import numpy as np
 from petsc4py import PETSc
 
-from .dynamic import DynamicFailure, DynamicProblem, Step
+from .dynamic import DynamicFailure, DynamicProblem, Step, alpha_parameters
 from .options import insert_defaults
+from .saddle import SaddlePointSystem
 
 
 class Alpha2(DynamicProblem):
     def __init__(self, assembler, settings):
-        if assembler.model.joints.count or assembler.model.rigid_bodies:
-            raise DynamicFailure("integrator 'alpha2' does not take joints (Lagrange multipliers): "
-                                 "use integrator = 'generalized-alpha'")
         super().__init__(assembler, settings)
-        self.lam = np.zeros(0)
-        from ..constraints.distributed import DistributedJoints
-        from ..constraints.joints import JointEquations
-        self.joints = DistributedJoints(JointEquations(), assembler.owned, assembler.comm)
+        asm = assembler
+        self.system = SaddlePointSystem(asm, self.joints)
+        self.nloc = asm.x.getLocalSize()
+        self._last = asm.comm.getRank() == asm.comm.getSize() - 1
+        am, af, _, beta = alpha_parameters(settings["rho_inf"])
+        h = settings["dt"]
+        self.kappa = asm.con_scale + (1.0 - am) / (h * h * beta * (1.0 - af)) * self.mass_diag
+        self._q, self._f = asm.x.duplicate(), asm.x.duplicate()
         insert_defaults({"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
                          "snes_max_it": settings["max_iterations"]})
-        ts = self.ts = PETSc.TS().create(comm=assembler.comm)
+        ts = self.ts = PETSc.TS().create(comm=asm.comm)
         ts.setType(PETSc.TS.Type.ALPHA2)
-        ts.setI2Function(self._function, assembler.x.duplicate())
-        ts.setI2Jacobian(self._jacobian, assembler.J, assembler.J)
-        ts.setTimeStep(settings["dt"])
+        ts.setI2Function(self._function, self.system.rhs.duplicate())
+        ts.setI2Jacobian(self._jacobian, self.system.A, self.system.A)
+        ts.setTimeStep(h)
         ts.setMaxTime(settings["t_end"])
         ts.setMaxSteps(10 ** 9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
         ts.setFromOptions()
 
+    # -- the augmented vector [q; μ] and its parts -------------------------------------
+    def _split(self, U):
+        """(q owned array, λ on every rank) of an augmented vector."""
+        ua = U.getArray(readonly=True)
+        q = ua[:self.nloc]
+        if not self.joints.count:
+            return q, self.lam
+        mu = ua[self.nloc:].copy() if self._last else None
+        comm = self.asm.comm
+        if comm.getSize() > 1:
+            mu = comm.tompi4py().bcast(mu, root=comm.getSize() - 1)
+        return q, self.kappa * mu
+
     def _function(self, ts, t, U, V, A, F):
-        self.external_force(t, self.asm.force_ref)
-        self.asm.residual(U, F, 1.0)
-        self.M.multAdd(A, F, F)
+        q, lam = self._split(U)
+        self._q.setArray(q)
+        self._external(t)
+        self.asm.residual(self._q, self._f, 1.0)
+        self.tmp.setArray(A.getArray(readonly=True)[:self.nloc])
+        self.M.multAdd(self.tmp, self._f, self._f)
+        fa = F.getArray()
+        fa[:self.nloc] = self._f.getArray(readonly=True)
+        if self.joints.count:
+            self.joints.add_force(fa[:self.nloc], lam, x_owned=q)
+            phi = self.joints.residual(q)
+            if self._last:
+                fa[self.nloc:] = self.kappa * phi
+        del fa
 
     def _jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P):
-        values = self.asm.tangent_values(U, 1.0) + shift_a * self.mass_values
-        J.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
-        J.assemble()
+        q, lam = self._split(U)
+        self._q.setArray(q)
+        self._set_moment_factors(t)
+        values = self.asm.tangent_values(self._q, 1.0) + shift_a * self.mass_values
+        if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
+            values[self.asm.rigid_slice] += self.joints.hessian_values(lam).ravel()
+            values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
+        self.system.set_matrix(values, 1.0, self.kappa, q)
         if P != J:
-            P.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
+            P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)
             P.assemble()
 
-    def joint_reaction(self, out):
-        out.zeroEntries()
-        return out
-
     def run(self, on_step):
-        U, V = self.asm.X0.copy(), self.asm.x.duplicate()
+        U, V = self.system.rhs.duplicate(), self.system.rhs.duplicate()
+        U.zeroEntries()
         V.zeroEntries()
+        lo, hi = self.asm.owned
+        ua, va = U.getArray(), V.getArray()
+        ua[:self.nloc] = self.asm.X0.getArray(readonly=True)
+        va[:self.nloc] = self.asm.model.V0[lo:hi]
+        del ua, va
         self.ts.setSolution2(U, V)
         state = {"steps": 0, "iterations": 0, "interrupted": False}
 
         def post_step(ts):
             U1, V1 = ts.getSolution2()
-            self.asm.commit(U1)
-            U1.copy(self.q)
-            V1.copy(self.v)
+            q, self.lam = self._split(U1)
+            self.q.setArray(q)
+            self.v.setArray(V1.getArray(readonly=True)[:self.nloc])
+            self.asm.commit(self.q)
             its = ts.getSNES().getIterationNumber()
             state["steps"] += 1
             state["iterations"] += its

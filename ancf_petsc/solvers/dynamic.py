@@ -68,8 +68,9 @@ class Step:
 
 class DynamicProblem:
     """What both integrators share: the constant mass matrix (assembled once), the load
-    groups with their time functions, the state (q, q̇) and the quantities the probes ask
-    of a dynamic run (kinetic energy, angular momentum)."""
+    groups and the rigid bodies' moments with their time functions, the joint equations
+    with their multipliers λ, the state (q, q̇) and the quantities the probes ask of a
+    dynamic run (kinetic energy, angular momentum, joint reactions)."""
 
     def __init__(self, assembler, settings):
         self.asm = assembler
@@ -82,36 +83,11 @@ class DynamicProblem:
             v = assembler.x.duplicate()
             v.setArray(vec[lo:hi])
             self.groups.append((time_function(tf), v))
-        self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
-
-    def external_force(self, t, out, x=None):
-        """out := Σ_k φ_k(t) F_k."""
-        out.zeroEntries()
-        for phi, v in self.groups:
-            out.axpy(phi(t), v)
-        return out
-
-    def angular_momentum(self, bodies):
-        return self.asm.angular_momentum(self.q, self.v, bodies)
-
-    def kinetic_energy(self):
-        self.M.mult(self.v, self.tmp)
-        return 0.5 * self.tmp.dot(self.v)
-
-
-class GeneralizedAlpha(DynamicProblem):
-    def __init__(self, assembler, settings, log=print):
-        super().__init__(assembler, settings)
-        self.log = log
-        x = assembler.x
-        self.qdd, self.a = x.duplicate(), x.duplicate()
-        self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
+        self.moment_functions = [time_function(tf) for _, _, tf in assembler.model.moments]
         self.joints = DistributedJoints(assembler.model.joints, assembler.owned, assembler.comm,
                                         assembler.rigid_local, assembler.con_local)
-        self.moment_functions = [time_function(tf) for _, _, tf in assembler.model.moments]
         self.lam = np.zeros(self.joints.count)
-        self.system = SaddlePointSystem(assembler, self.joints)
-        self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
+        self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
         mpi = assembler.comm.tompi4py()
         # mean diagonal of M over the free coordinates: the scale of the constraint rows
         d = self.M.getDiagonal().getArray(readonly=True)
@@ -119,7 +95,9 @@ class GeneralizedAlpha(DynamicProblem):
 
     def external_force(self, t, out, x=None):
         """out := Σ_k φ_k(t) F_k (+ the rigid bodies' moments at the state x, if given)."""
-        super().external_force(t, out)
+        out.zeroEntries()
+        for phi, v in self.groups:
+            out.axpy(phi(t), v)
         if x is not None and self.asm.moments:
             self._set_moment_factors(t)
             fm, _ = self.asm._moment_forces(x)
@@ -137,6 +115,33 @@ class GeneralizedAlpha(DynamicProblem):
         uses them with λ = 1)."""
         self.external_force(t, self.asm.force_ref)
         self._set_moment_factors(t)
+
+    def joint_reaction(self, out):
+        """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
+        out.zeroEntries()
+        if self.joints.count:
+            oa = out.getArray()
+            self.joints.add_force(oa, self.lam, -1.0, x_owned=self.q.getArray(readonly=True))
+            del oa
+        return out
+
+    def angular_momentum(self, bodies):
+        return self.asm.angular_momentum(self.q, self.v, bodies)
+
+    def kinetic_energy(self):
+        self.M.mult(self.v, self.tmp)
+        return 0.5 * self.tmp.dot(self.v)
+
+
+class GeneralizedAlpha(DynamicProblem):
+    def __init__(self, assembler, settings, log=print):
+        super().__init__(assembler, settings)
+        self.log = log
+        x = assembler.x
+        self.qdd, self.a = x.duplicate(), x.duplicate()
+        self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
+        self.system = SaddlePointSystem(assembler, self.joints)
+        self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
 
     def _residual(self, q, qdd, lam, t, r):
         """r = M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones."""
@@ -207,15 +212,6 @@ class GeneralizedAlpha(DynamicProblem):
                 lb.section.committed[...] = arrays[f"history_{i}"]
                 lb.section.trial[...] = arrays[f"history_{i}"]
             lb._moduli_at = None
-
-    def joint_reaction(self, out):
-        """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
-        out.zeroEntries()
-        if self.joints.count:
-            oa = out.getArray()
-            self.joints.add_force(oa, self.lam, -1.0, x_owned=self.q.getArray(readonly=True))
-            del oa
-        return out
 
     def step(self, t, h, predictor="acceleration"):
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
