@@ -98,6 +98,19 @@ def test_second_order_convergence_in_dt(tmp_path):
     assert min(order) > 1.8, (e, order)
 
 
+def test_last_step_lands_on_t_end(tmp_path):
+    """0.03 s in steps of 1e-4: the sum of 300 steps falls short of 0.03 by round-off, and
+    the run must end with the 300th step at t_end, not add a sliver step of ~1e-17 s (whose
+    1/h² Newmark factors turned the last row's velocities into noise: the kinetic energy of
+    a free rigid body jumped by 59 % in the last row before this was fixed).  The last
+    kinetic energy continues the previous rows' trend (within 10 % of the last change)."""
+    h = run(tmp_path, "s", q=100.0, dt=1e-4, t_end=0.03, rho=0.8, tf="constant")
+    assert len(h["time"]) == 300 and h["time"][-1] == 0.03
+    assert np.all(np.diff(h["time"]) > 0.9e-4)
+    trend = 2 * h["ek"][-2] - h["ek"][-3]
+    assert abs(h["ek"][-1] - trend) <= 0.1 * abs(h["ek"][-2] - h["ek"][-3]) + 1e-12 * h["ek"].max()
+
+
 @pytest.mark.mpi
 def test_one_and_two_ranks_agree(tmp_path):
     scene = tmp_path / "s.toml"

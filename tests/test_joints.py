@@ -212,13 +212,15 @@ def test_energy_balance_with_plastic_dissipation(tmp_path):
 
 
 @pytest.mark.mpi
-def test_joint_one_and_two_ranks_agree(tmp_path):
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "alpha2"])
+def test_joint_one_and_two_ranks_agree(tmp_path, integrator):
     """With the multipliers owned by the last rank: positions, the joint force and the
     energies agree to round-off on 1 and 2 ranks (the reaction is a sum of cancelling
-    forces: 1e-9 relative, as in the static parallel test)."""
-    a = run(tmp_path, "n1", n=4, dt=2e-4, t_end=0.02, tol=1e-10, model="j2", layers=3, joint="clamp", sy=1e5)
-    b = run(tmp_path, "n2", ranks=2, n=4, dt=2e-4, t_end=0.02, tol=1e-10, model="j2", layers=3, joint="clamp",
-            sy=1e5)
+    forces: 1e-9 relative, as in the static parallel test), with either integrator."""
+    kw = dict(n=4, dt=2e-4, t_end=0.02, tol=1e-10, model="j2", layers=3, joint="clamp", sy=1e5,
+              integrator=integrator)
+    a = run(tmp_path, "n1", **kw)
+    b = run(tmp_path, "n2", ranks=2, **kw)
     assert len(a["tip_z"]) == len(b["tip_z"]) == 100
     assert a["wp"][-1] > 0
     for name, tol in (("tip_z", 1e-10), ("tip_vz", 1e-10), ("ek", 1e-10), ("wp", 1e-9), ("fz", 1e-9)):

@@ -331,8 +331,17 @@ def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
         t, h, k = meta["time"], meta["next_dt"], meta["step"]
     t_end = analysis["t_end"]
     predictor = analysis.get("predictor", "acceleration")
-    while t < t_end - 1e-12 * dt:
+    while t_end - t > 1e-9 * dt:
         h = min(h, t_end - t)
+        # the last step ends at t_end exactly: the sum of n steps of dt falls short of n·dt
+        # by round-off (0.3 s in steps of 1e-4: by 5e-14 s), and a sliver step of that
+        # size, with the scheme's 1/h² factors, would be pure round-off noise.  A shortfall
+        # at round-off level only moves the clock (h stays dt: a run stopped there and
+        # continued by --restart repeats the uninterrupted one bit for bit); a larger one,
+        # still under 1e-6 dt, stretches the last step.
+        last = t_end - t - h < 1e-6 * dt
+        if last and t_end - t - h > 1e-9 * dt:
+            h = t_end - t
         try:
             try:
                 its = ga.step(t, h, predictor)
@@ -351,7 +360,7 @@ def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
             log(f"step {k + 1} at t = {t:.6g}: {err}; halving the time step to {h:.4g}")
             continue
         cutbacks = 0
-        t += h
+        t = t_end if last else t + h
         k += 1
         total += its
         h = min(2.0 * h, dt)
