@@ -434,6 +434,13 @@ def dynamics(args):
     lines = ["## Dynamics benchmark (`scripts/bench dynamics`)", ""]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        # warm the Numba cache (in-plane, resultant and layered kernels) so that no row
+        # counts JIT compilation
+        for scene, sets in ((beam["plastic"], ["body.beam.divisions=[2,1]"]),
+                            (beam["elastic"], ["body.beam.divisions=[2,1]"]),
+                            (plate["elastic"], ["body.plate.divisions=[2,2]"]),
+                            (plate["plastic"], ["body.plate.divisions=[2,2]"])):
+            _run(scene, tmp / "warm", sets + ["analysis.t_end=0.0005"], ranks=1)
         lines += [f"§5.3 plane-stress cantilever, 0-{T_BEAM} s, 2 ranks, error = max over time of |v_A - v_A,ref| / "
                   "max |v_A,ref|; meshes at dt = 1e-4 against 48x24, time steps on 12x6 against dt = 1.25e-5:", ""]
         lines += DYN_HEADER
@@ -543,7 +550,10 @@ def integrators(args):
         body.write_text(FREE_BODY)
         mb = tmp / "multibody.toml"
         mb.write_text((ROOT / "runs" / "li2021_5_5_multibody_plastic.toml").read_text())
-        _run(body, tmp / "warm", ["analysis.t_end=0.01"], ranks=1)          # Numba cache warm
+        # warm the Numba cache (rigid-body and layered shell kernels): a first run would
+        # otherwise count its JIT compilation
+        _run(body, tmp / "warm_body", ["analysis.t_end=0.01"], ranks=1)
+        _run(pend, tmp / "warm_pend", ["analysis.t_end=0.001", "body.plate.divisions=[2,2]"], ranks=1)
         lines += ["§5.4 plate pendulum, elasto-plastic, clamped corner (linear joint equations), 6x6, 0-0.2 s, "
                   "ρ∞ = 0.8, 2 ranks; error = max over time of |u_z,tip - ref| / max |ref|, reference our "
                   "dt = 2.5e-5:", ""]

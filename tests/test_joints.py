@@ -305,3 +305,28 @@ def test_restart_equals_the_uninterrupted_run(tmp_path):
     for k in a:
         assert np.abs(a[k] - b[k]).max() <= 1e-12 * max(np.abs(a[k]).max(), 1e-300), k
     assert (tmp_path / "part" / "fields.xdmf").read_text().count("<Time ") == 11
+
+
+def test_alpha2_cuts_back_a_failed_step_and_lands_on_t_end(tmp_path):
+    """TSALPHA2 with a failed Newton solve (here forced: -snes_max_it 6 at dt = 4e-3 on
+    the clamped elasto-plastic plate, whose steps need up to 13 iterations): the step is
+    halved and grows back by doubling, the run ends at t_end exactly, and the tip still
+    follows our dt = 5e-4 run within 3 % of its range (seen 1.4 %, against 1.7 % for the
+    same dt without failures: the error of dt = 4e-3 itself).  With -ts_max_step_rejections 0 the
+    same run stops at the first failure and says so."""
+    kw = dict(n=4, dt=4e-3, t_end=0.2, tol=1e-10, model="j2", layers=3, joint="clamp")
+    scene = tmp_path / "a2.toml"
+    scene.write_text(scene_text(integrator="alpha2", **kw))
+    run_cli(["run", scene, "--out", tmp_path / "cut", "--quiet", "-snes_max_it", "6"])
+    h = read_history(tmp_path / "cut")
+    steps = np.diff(np.concatenate([[0.0], h["time"]]))
+    assert steps.min() < 0.6 * 4e-3 and np.isclose(steps, 4e-3).sum() > 10     # cut back, and grown back
+    assert h["time"][-1] == pytest.approx(0.2, abs=1e-12)
+    ref = run(tmp_path, "ref", **{**kw, "dt": 5e-4})
+    tip = np.interp(h["time"], ref["time"], ref["tip_z"])
+    assert np.abs(h["tip_z"] - tip).max() < 0.03 * np.abs(ref["tip_z"]).max()
+    proc = run_cli(["run", scene, "--out", tmp_path / "stop", "--quiet", "-snes_max_it", "6", "-ts_max_step_rejections", "0"],
+                   check=False)
+    assert proc.returncode != 0
+    assert "TS alpha2 stopped at t = " in proc.stderr and "DIVERGED_STEP_REJECTED" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -26,7 +26,9 @@ the rigid bodies' quadratic normality constraints drift at q_{n+1}
 (`constraint_residual` shows it; README, Dynamics).  μ is integrated as a second-order
 unknown like q (its rates mean nothing and enter nothing), and TS's own start-up (two
 backward-Euler half steps) provides the initial acceleration and multipliers.
-Plastic history is committed at q_{n+1} after each converged step (post-step hook).
+Plastic history is committed at q_{n+1} after each converged step (post-step hook); a
+failed Newton solve halves the step up to max_cutbacks times, and it grows back by
+doubling towards dt.
 """
 from petsc4py import PETSc
 
@@ -56,7 +58,15 @@ class Alpha2(DynamicProblem):
         ts.setMaxTime(settings["t_end"])
         ts.setMaxSteps(10 ** 9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
+        # a failed Newton solve halves the step (TSAdapt's scale_solve_failed), up to
+        # max_cutbacks times in a row; the step grows back by doubling (run's post-step
+        # hook) as in our integrator; -ts_max_snes_failures / -ts_max_reject override
+        ts.setMaxSNESFailures(getattr(PETSc, "UNLIMITED", -1))
+        ts.setMaxStepRejections(settings["max_cutbacks"])
+        ts.setErrorIfStepFails(False)        # a failed step ends TSSolve with a reason, reported below
         ts.setFromOptions()
+        # (TSALPHA2's step adaptor is 'none' unless -ts_adapt_type says otherwise)
+        self._grow_back = PETSc.Options().getString("ts_adapt_type", "none") == "none"
 
     # -- the augmented vector [q; μ] and its parts -------------------------------------
     def _split(self, U):
@@ -119,6 +129,11 @@ class Alpha2(DynamicProblem):
             self.v.setArray(V1.getArray(readonly=True)[:self.nloc])
             self.asm.commit(self.q)
             its = ts.getSNES().getIterationNumber()
+            h, left = ts.getTimeStep(), self.s["t_end"] - ts.getTime()
+            if self._grow_back and h < self.s["dt"] and left > h:
+                # after a cut-back (not after TS shortened the step to land on t_end):
+                # double it back, never past t_end
+                ts.setTimeStep(min(2.0 * h, self.s["dt"], left))
             state["steps"] += 1
             state["iterations"] += its
             try:
