@@ -255,11 +255,13 @@ def test_cube_with_arms_under_a_moment_pulse(tmp_path):
 
 
 @pytest.mark.mpi
-def test_multibody_one_and_two_ranks_agree(tmp_path):
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "alpha2"])
+def test_multibody_one_and_two_ranks_agree(tmp_path, integrator):
     """Cube + elasto-plastic arms (coarse §5.5, constant moments: the roots yield at once) on 1 and 2 ranks:
     the rigid body's coordinates and multipliers live on the last rank, the arms are split;
-    histories agree to 1e-10 relative (reactions and plastic work: 1e-9)."""
-    sets = ["body.arm1.divisions=[4,2]", "body.arm2.divisions=[4,2]", "body.arm1.thickness_points=3",
+    histories agree to 1e-10 relative (reactions and plastic work: 1e-9), with our
+    integrator and with TSALPHA2 (its multipliers are TS unknowns on the last rank)."""
+    sets = [f'analysis.integrator="{integrator}"',"body.arm1.divisions=[4,2]", "body.arm2.divisions=[4,2]", "body.arm1.thickness_points=3",
             "body.arm2.thickness_points=3", "body.arm1.inplane_points=3", "body.arm2.inplane_points=3",
             'load.0.time_function="constant"', 'load.1.time_function="constant"', "material.panel.yield_stress=2e5",
             "analysis.dt=1e-3", "analysis.t_end=0.05",
