@@ -157,6 +157,18 @@ def test_alpha2_drifts_off_the_quadratic_constraints(tmp_path):
     assert ours["phi"].max() < 1e-12
 
 
+def test_alpha2_refuses_an_undamped_radius_from_the_command_line(tmp_path):
+    """The scene check refuses rho_inf > 0.95 for TSALPHA2 with rigid bodies (io/scene.py says
+    why); -ts_alpha_radius 1 on the command line is refused the same way, before any step."""
+    scene = tmp_path / "s.toml"
+    text = BODY.format(I1=1.0, I2=2.0, I3=2.5, w0=[2.0, 0.0, 1.0], loads="", dt=1e-3, t_end=0.01, rho=0.8,
+                       integrator="alpha2")
+    scene.write_text(text + PROBES)
+    proc = run_cli(["run", scene, "--out", tmp_path / "o", "--quiet", "-ts_alpha_radius", "1"], check=False)
+    assert proc.returncode != 0
+    assert "-ts_alpha_radius 1: TSALPHA2 with rigid bodies needs a radius <= 0.95" in proc.stderr, proc.stderr
+
+
 CLAMPED = """
 [[body]]
 name = "arm"

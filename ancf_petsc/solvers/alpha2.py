@@ -32,6 +32,7 @@ doubling towards dt.
 """
 from petsc4py import PETSc
 
+from ..io.scene import ALPHA2_RIGID_MAX_RHO
 from .dynamic import DynamicFailure, DynamicProblem, Step, alpha_parameters
 from .options import insert_defaults
 from .saddle import SaddlePointSystem
@@ -50,6 +51,12 @@ class Alpha2(DynamicProblem):
         self._q, self._f = asm.x.duplicate(), asm.x.duplicate()
         insert_defaults({"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
                          "snes_max_it": settings["max_iterations"]})
+        radius = PETSc.Options().getReal("ts_alpha_radius")
+        if asm.model.rigid_bodies and radius > ALPHA2_RIGID_MAX_RHO:
+            # the scene check refuses rho_inf > 0.95 here; -ts_alpha_radius must not slip past it
+            raise DynamicFailure(f"-ts_alpha_radius {radius:g}: TSALPHA2 with rigid bodies needs a radius <= "
+                                 f"{ALPHA2_RIGID_MAX_RHO} (their constraints are enforced at the "
+                                 "alpha-intermediate state, unstable without numerical damping: io/scene.py)")
         ts = self.ts = PETSc.TS().create(comm=asm.comm)
         ts.setType(PETSc.TS.Type.ALPHA2)
         ts.setI2Function(self._function, self.system.rhs.duplicate())
