@@ -411,18 +411,35 @@ def _dyn_row(label, h, info, err):
             f"{err} |")
 
 
+def _integ_row(label, h, info, err):
+    """_dyn_row with the run's max constraint residual |Φ(q_{n+1})| in place of the output time."""
+    t, n = info["timings_s"], max(info["steps"], 1)
+    return (f"| {label} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
+            f"{1e3 * t['assembly'] / n:.2f} | {1e3 * t['linear_solve'] / n:.2f} | {h['constraints'].max():.1e} | "
+            f"{err} |")
+
+
 DYN_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | linear solve / step [ms] | "
               "output / step [ms] | error |", "|---|---|---|---|---|---|---|---|"]
 
 
-def _sweep(scene, tmp, tag, variants, probe, extra=(), ranks=2):
+def _sweep(scene, tmp, tag, variants, probe, extra=(), ranks=2, row=_dyn_row, error_format="{:.5f}"):
     """Run `scene` once per (label, [--set ...]) in variants; the last is the reference.
-    Returns table rows with the error of `probe` against it."""
+    Returns table rows (row(label, history, run.json, error)) with the error of `probe`
+    against it."""
     runs = [(label, *_run(scene, tmp / f"{tag}{k}", list(sets) + list(extra), ranks=ranks))
             for k, (label, sets) in enumerate(variants)]
     ref = runs[-1][1]
-    return [_dyn_row(label, h, info, "reference" if k == len(runs) - 1 else f"{_history_error(h, ref, probe):.5f}")
+    return [row(label, h, info, "reference" if k == len(runs) - 1
+                else error_format.format(_history_error(h, ref, probe)))
             for k, (label, h, info) in enumerate(runs)]
+
+
+def _integrator_variants(dts, ref_dt):
+    """Both integrators at each dt, then our run at ref_dt (the reference), as _sweep variants."""
+    variants = [(f"{integ}, dt {dt:g}", [f"analysis.dt={dt}", f'analysis.integrator="{integ}"'])
+                for integ in ("generalized-alpha", "alpha2") for dt in dts]
+    return variants + [(f"generalized-alpha, dt {ref_dt:g}", [f"analysis.dt={ref_dt}"])]
 
 
 def dynamics(args):
@@ -455,10 +472,7 @@ def dynamics(args):
         lines += ["", "Our generalized-α (Arnold-Brüls) against PETSc TSALPHA2 (`analysis.integrator = \"alpha2\"`), "
                   f"both ρ∞ = 0.8, §5.3 elastic 12x6, 0-{T_BEAM} s, 1 rank; error against our dt = 1.25e-5 run:", ""]
         lines += DYN_HEADER
-        variants = [(f"{integ}, dt {dt:g}", [f"analysis.dt={dt}", f'analysis.integrator="{integ}"'])
-                    for integ in ("generalized-alpha", "alpha2") for dt in (4e-4, 2e-4, 1e-4)]
-        variants.append(("generalized-alpha, dt 1.25e-05", ["analysis.dt=1.25e-5"]))
-        lines += _sweep(beam["elastic"], tmp, "integ", variants, "vA",
+        lines += _sweep(beam["elastic"], tmp, "integ", _integrator_variants((4e-4, 2e-4, 1e-4), 1.25e-5), "vA",
                         [f"analysis.t_end={T_BEAM}", "body.beam.divisions=[12,6]"], ranks=1)
         lines += ["", f"§5.4 plate pendulum (clamped corner), 0-{T_PLATE} s, 2 ranks, error = max over time of "
                   "|u_z,tip - ref| / max |ref|; meshes at dt = 1e-4 against 16x16, time steps on 6x6 against "
@@ -518,22 +532,10 @@ INTEG_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | 
 
 
 def _integrator_sweep(scene, tmp, tag, dts, ref_dt, probe, extra=(), ranks=2):
-    """Both integrators at each dt (same scene, ρ∞ of the scene), against our run at ref_dt:
-    table rows with the max constraint residual |Φ(q_{n+1})| over the run beside the error."""
-    variants = [(f"{integ}, dt {dt:g}", [f"analysis.dt={dt}", f'analysis.integrator="{integ}"'])
-                for integ in ("generalized-alpha", "alpha2") for dt in dts]
-    variants.append((f"generalized-alpha, dt {ref_dt:g}", [f"analysis.dt={ref_dt}"]))
-    runs = [(label, *_run(scene, tmp / f"{tag}{k}", list(sets) + list(extra), ranks=ranks))
-            for k, (label, sets) in enumerate(variants)]
-    ref = runs[-1][1]
-    rows = []
-    for k, (label, h, info) in enumerate(runs):
-        t, n = info["timings_s"], max(info["steps"], 1)
-        err = "reference" if k == len(runs) - 1 else f"{_history_error(h, ref, probe):.2e}"
-        rows.append(f"| {label} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
-                    f"{1e3 * t['assembly'] / n:.2f} | {1e3 * t['linear_solve'] / n:.2f} | "
-                    f"{h['constraints'].max():.1e} | {err} |")
-    return rows
+    """Both integrators at each dt (same scene, ρ∞ of the scene), against our run at ref_dt,
+    with the max constraint residual |Φ(q_{n+1})| of each run beside its error."""
+    return _sweep(scene, tmp, tag, _integrator_variants(dts, ref_dt), probe, extra, ranks=ranks,
+                  row=_integ_row, error_format="{:.2e}")
 
 
 def integrators(args):

@@ -91,14 +91,11 @@ class Alpha2(DynamicProblem):
     def _function(self, ts, t, U, V, A, F):
         q, lam = self._split(U)
         self._q.setArray(q)
-        self._external(t)
-        self.asm.residual(self._q, self._f, 1.0)
         self.tmp.setArray(A.getArray(readonly=True)[:self.nloc])
-        self.M.multAdd(self.tmp, self._f, self._f)
+        self.equations_of_motion(self._q, self.tmp, lam, t, self._f)
         fa = F.getArray()
         fa[:self.nloc] = self._f.getArray(readonly=True)
         if self.joints.count:
-            self.joints.add_force(fa[:self.nloc], lam, x_owned=q)
             phi = self.joints.residual(q)
             if self._last:
                 fa[self.nloc:] = self.kappa * phi
@@ -108,11 +105,7 @@ class Alpha2(DynamicProblem):
         q, lam = self._split(U)
         self._q.setArray(q)
         self._set_moment_factors(t)
-        values = self.asm.tangent_values(self._q, 1.0) + shift_a * self.mass_values
-        if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
-            values[self.asm.rigid_slice] += self.joints.hessian_values(lam).ravel()
-            values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
-        self.system.set_matrix(values, 1.0, self.kappa, q)
+        self.system.set_matrix(self.iteration_values(self._q, shift_a, lam), 1.0, self.kappa, q)
         if P != J:
             P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)
             P.assemble()

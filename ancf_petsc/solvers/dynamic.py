@@ -116,6 +116,26 @@ class DynamicProblem:
         self.external_force(t, self.asm.force_ref)
         self._set_moment_factors(t)
 
+    def equations_of_motion(self, q, qdd, lam, t, r):
+        """r := M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones
+        (Li et al. Eq. 90, the rows of q)."""
+        self._external(t)
+        self.asm.residual(q, r, 1.0)
+        self.M.multAdd(qdd, r, r)
+        if self.joints.count:
+            ra = r.getArray()
+            self.joints.add_force(ra, lam, x_owned=q.getArray(readonly=True))
+            del ra
+
+    def iteration_values(self, q, mass_factor, lam):
+        """COO values of the structural block K_t(q) + mass_factor·M (+ the rigid bodies'
+        Σλ∂²Φ) of the iteration matrix, on the assembler's pattern."""
+        values = self.asm.tangent_values(q, 1.0) + mass_factor * self.mass_values
+        if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
+            values[self.asm.rigid_slice] += self.joints.hessian_values(lam).ravel()
+            values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
+        return values
+
     def joint_reaction(self, out):
         """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
         out.zeroEntries()
@@ -144,14 +164,7 @@ class GeneralizedAlpha(DynamicProblem):
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
 
     def _residual(self, q, qdd, lam, t, r):
-        """r = M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones."""
-        self._external(t)
-        self.asm.residual(q, r, 1.0)
-        self.M.multAdd(qdd, r, r)
-        if self.joints.count:
-            ra = r.getArray()
-            self.joints.add_force(ra, lam, x_owned=q.getArray(readonly=True))
-            del ra
+        self.equations_of_motion(q, qdd, lam, t, r)
         return r.norm()
 
     def _scale(self, q, qdd, lam):
@@ -288,12 +301,8 @@ class GeneralizedAlpha(DynamicProblem):
             if it == self.s["max_iterations"]:
                 raise DynamicFailure(f"no convergence in {it} iterations (residual {rnorm:.3e}, "
                                      f"joint residual {np.linalg.norm(phi):.3e})")
-            Kt = self.asm.tangent_values(q1, 1.0)
+            values = self.iteration_values(q1, bp, lam1)
             self.asm.event_assembly.begin()
-            values = Kt + bp * self.mass_values
-            if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
-                values[self.asm.rigid_slice] += self.joints.hessian_values(lam1).ravel()
-                values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
             self.system.set_matrix(values, s, c, q1.getArray(readonly=True))
             self.asm.event_assembly.end()
             try:
