@@ -29,7 +29,7 @@ def _parser():
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--restart", metavar="DIR",
                    help="continue the dynamic run whose results are in DIR from its last checkpoint (written "
-                        "with every field output step); same scene (t_end may grow) and rank count")
+                        "with every field output step); same scene (t_end may grow), any number of ranks")
     c = sub.add_parser("check", help="validate a scene and build its mesh without solving")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -99,10 +99,7 @@ def main(argv=None):
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
-    from .io.restart import RestartError
-    from .io.scene import SceneError
-    from .model import ModelError
-    from .runner import RunFailed, prepare, run
+    from .runner import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, INPUT_ERRORS, InternalError, RunFailed, prepare, run
     rank = PETSc.COMM_WORLD.getRank()
     try:
         if args.command == "check":
@@ -115,14 +112,27 @@ def main(argv=None):
         run(args.scene, args.out, args.set, quiet=args.quiet, restart=args.restart)
         _warn_unused(petsc_args, rank)
         return 0
-    except (SceneError, ModelError, RestartError) as err:
+    except INPUT_ERRORS as err:
         if rank == 0:
             print(f"ancf-petsc: error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
     except RunFailed as err:
         if rank == 0:
             print(f"ancf-petsc: the analysis stopped early: {err}", file=sys.stderr)
-        return 3
+        return EXIT_STEP
+    except InternalError as err:
+        if rank == 0:
+            print(f"ancf-petsc: internal error: {err} (traceback in {err.log})", file=sys.stderr)
+        return EXIT_INTERNAL
+    except Exception as err:       # before any result folder exists (check, set-up of the options)
+        import tempfile
+        import traceback
+        fd, path = tempfile.mkstemp(prefix="ancf-petsc-error-", suffix=".log")
+        with os.fdopen(fd, "w") as f:
+            f.write("".join(traceback.format_exception(err)))
+        print(f"ancf-petsc: internal error: {type(err).__name__}: {err} (traceback in {path})".splitlines()[0],
+              file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

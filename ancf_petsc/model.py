@@ -131,6 +131,55 @@ def _edge_points(fixed, side, n):
     return np.array([shape.evaluate(*p) for p in pts]), w
 
 
+def estimated_memory(scene):
+    """A rough upper estimate (bytes, all ranks together) of what a run of this scene holds.
+
+    Per shell element: its 36 x 36 COO tangent entries (values, indices, PETSc's COO maps
+    and the AIJ copy: ~48 bytes each), the mass values of dynamics and the layered history
+    (committed and trial plastic strain, equivalent strain and moduli per layer point);
+    per unknown the direct factorisation, whose fill for a structured 2-D mesh under nested
+    dissection grows like N log N (taken as 40 log2(N) entries per unknown, 16 bytes each
+    with MUMPS' integer work arrays).  It is there to refuse a mesh that cannot fit, before
+    anything is allocated, not to size the machine exactly."""
+    total = 0.0
+    unknowns = 0
+    for b in scene["body"]:
+        if b["type"] != "shell":
+            unknowns += 12
+            continue
+        d0, d1 = b["divisions"]
+        ne, nn = d0 * d1, (d0 + 1) * (d1 + 1)
+        layers = max(b["thickness_points"], 1)
+        total += ne * 1296 * (48 + 8) + ne * b["inplane_points"] ** 2 * layers * 24 * 8
+        unknowns += 9 * nn
+    total += unknowns * 40 * max(np.log2(max(unknowns, 2)), 1.0) * 16
+    return total
+
+
+def available_memory():
+    """Bytes the system can still give (MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def check_memory(scene, file="scene", available=None):
+    """Refuse a scene whose estimated memory exceeds what the machine has free (a run
+    would otherwise die in a MemoryError or be killed mid-way)."""
+    available = available_memory() if available is None else available
+    need = estimated_memory(scene)
+    if available is not None and need > available:
+        sizes = ", ".join(f"body.{b['name']}.divisions = {b['divisions']}" for b in scene["body"]
+                          if b["type"] == "shell")
+        raise ModelError(f"{file}: {sizes}: the mesh needs about {need / 2**30:.3g} GiB (estimate) but "
+                         f"{available / 2**30:.3g} GiB are available; use fewer elements")
+
+
 def build_model(scene, file="scene"):
     meshes, blocks, offset = {}, [], 0
     shells = [b for b in scene["body"] if b["type"] == "shell"]
@@ -138,9 +187,12 @@ def build_model(scene, file="scene"):
         key = f"{file}: body.{b['name']}"
         try:
             patch = make_patch(b, key)
-            mesh = build_shell_mesh(b["name"], patch, tuple(b["divisions"]), node_offset=offset)
         except GeometryError as err:
             raise ModelError(str(err)) from None
+        try:
+            mesh = build_shell_mesh(b["name"], patch, tuple(b["divisions"]), node_offset=offset)
+        except GeometryError as err:
+            raise ModelError(f"{key}: {err}") from None
         meshes[b["name"]] = mesh
         offset += mesh.num_nodes
     X0_full = np.concatenate([m.X0 for m in meshes.values()]) if meshes else np.zeros((0, DOFS_PER_NODE))

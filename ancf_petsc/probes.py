@@ -48,17 +48,20 @@ class Probes:
         self._fvec = assembler.x.duplicate()
         self._reaction = assembler.x.duplicate()
 
-    def state_arrays(self):
-        """The running work integral (restart checkpoints)."""
-        out = {"probe_work": np.array(self._work)}
-        if self._prev is not None:
+    def checkpoint_chunks(self):
+        """The running work integral for a checkpoint (io/restart.py): the sum on rank 0,
+        the last step's owned coordinates and forces in the global order."""
+        first = self.asm.comm.getRank() == 0
+        out = {"probe_work": np.array([self._work] if first else [])}
+        if self._track_work and self._prev is not None:
             out["probe_prev_q"], out["probe_prev_f"] = self._prev
         return out
 
-    def restore(self, arrays):
-        self._work = float(arrays["probe_work"])
-        if "probe_prev_q" in arrays:
-            self._prev = (arrays["probe_prev_q"], arrays["probe_prev_f"])
+    def restore(self, checkpoint):
+        self._work = float(checkpoint.read("probe_work", None)[0])
+        if self._track_work:
+            n = self.x0.size
+            self._prev = (checkpoint.read("probe_prev_q", n), checkpoint.read("probe_prev_f", n))
 
     @property
     def names(self):

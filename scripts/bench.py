@@ -8,6 +8,8 @@
               solve and output, -log_view stages, run time against error for dt, plastic
               against elastic cost; the 7 s runs of scripts/li2021_5_5 if present.
   multibody_mesh: §5.5 run time against error over the arms' mesh, elastic and plastic.
+  fuzz:       the scene reader under mutation (tests/scene_fuzz.py): --fuzz-mutants mutants of
+              the runs/ scenes, each run for its first step; outcomes, distinct messages.
   foundation: element kernel throughput (residual; residual + Jacobian) in elements per
               second per core; time per Newton iteration split into assembly and linear
               solve for flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole
@@ -17,6 +19,7 @@ Writes bench/<name>.md (Markdown tables that the README quotes) and prints them.
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -677,10 +680,64 @@ def multibody_mesh(args):
     return "\n".join(lines) + "\n"
 
 
+def fuzz(args):
+    """The long sweep of the scene fuzzer (the test suite runs 300 derandomized mutants):
+    mutants drawn uniformly over (scene, key path, mutation kind) with a fixed seed, each
+    run in-process for its first step; any outcome the promise does not allow stops the
+    sweep with the mutant named."""
+    import random
+    from collections import Counter
+    sys.path.insert(0, str(ROOT / "tests"))
+    import scene_fuzz as fz
+    bases = fz.base_scenes()
+    paths = {name: fz.paths(raw) for name, raw in bases.items()}
+    rng = random.Random(args.fuzz_seed)
+    outcomes, messages, kinds = Counter(), Counter(), Counter()
+    t0 = time.perf_counter()
+    tried = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        while tried < args.fuzz_mutants:
+            name = rng.choice(sorted(bases))
+            path, kind = rng.choice(paths[name]), rng.choice(fz.KINDS)
+            raw = fz.mutate(bases[name], path, kind)
+            if raw is None:
+                continue
+            work = Path(tmp) / str(tried)
+            outcome, message = fz.run_mutant(raw, name, work)
+            shutil.rmtree(work, ignore_errors=True)
+            if outcome is None:
+                continue
+            tried += 1
+            outcomes[outcome] += 1
+            kinds[(kind, outcome)] += 1
+            if message:
+                text = message[len(name) + 2:] if message.startswith(name + ": ") else message
+                messages[(outcome, fz.normalised(text))] += 1
+    wall = time.perf_counter() - t0
+    lines = ["# Scene fuzzing (`scripts/bench fuzz`)", "",
+             f"{tried} mutants of the {len(bases)} scenes of runs/ (seed {args.fuzz_seed}), {wall:.0f} s: "
+             f"{outcomes['ran']} ran their first step, {outcomes['input']} refused with a message naming the key "
+             f"(exit 2, nothing written), {outcomes['step']} reported an unconverged first step (exit 3); "
+             f"no traceback, no internal error. {len(messages)} distinct messages (numbers and quoted values "
+             "removed).", "",
+             "| mutation | ran | refused (2) | step failed (3) |", "|---|---|---|---|"]
+    for kind in fz.KINDS:
+        lines.append(f"| {kind} | {kinds[(kind, 'ran')]} | {kinds[(kind, 'input')]} | {kinds[(kind, 'step')]} |")
+    lines += ["", "The most frequent messages:", "", "| count | exit | message (after the file name) |",
+              "|---|---|---|"]
+    for (outcome, message), count in messages.most_common(25):
+        code = {"input": 2, "step": 3}[outcome]
+        lines.append(f"| {count} | {code} | `{message.replace('|', '/')[:140]}` |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh"]
+    sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
+                "fuzz"]
     p.add_argument("which", nargs="*", default=sections, choices=sections)
+    p.add_argument("--fuzz-mutants", type=int, default=3000, help="fuzz: number of mutants")
+    p.add_argument("--fuzz-seed", type=int, default=20261215, help="fuzz: random seed")
     p.add_argument("--multibody-t-end", type=float, default=0.3,
                    help="multibody: simulated seconds of each run (constant moments: first yield at 0.19 s)")
     p.add_argument("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
@@ -693,8 +750,12 @@ def main():
     out_dir.mkdir(exist_ok=True)
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
-                "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh}[which](args)
-        stamp = f"_{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, `{' '.join(sys.argv[1:]) or 'default'}`_\n\n"
+                "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
+                "fuzz": fuzz}[which](args)
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                text=True).stdout.strip() or "unknown"
+        stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores, "
+                 f"`{' '.join(sys.argv[1:]) or 'default'}`_\n\n")
         (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-REFS = ROOT.parent / "shared" / "refs"
+REFS = ROOT / "tests" / "data" / "refs"     # copies of the published tables, with sources (README there)
 RUNS = ROOT / "runs"
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",

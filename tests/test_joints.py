@@ -233,8 +233,8 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     status says it did not finish, run.json names the interruption, and history.csv and
     fields.h5 hold every finished step (fields.xdmf lists exactly the steps in fields.h5:
     an output step is never cut between the two, io/interrupt.py).  Under mpirun, which
-    forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step.  The
-    generalized-α runs then continue from their last checkpoint."""
+    forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step.  Each
+    run then continues from its last checkpoint."""
     import os
     import signal
     import subprocess
@@ -261,7 +261,9 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM if "SIGTERM" in case else signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode != 0
+    # README: a run that did not finish exits 3 (mpirun, having forwarded a signal itself,
+    # reports its own status 1 whatever the ranks returned)
+    assert proc.returncode == (3 if ranks == 1 else 1), err
     import json
     info = json.loads((out / "run.json").read_text())
     assert not info["converged"] and "interrupted" in info["reason"], (info["reason"], err)
@@ -274,15 +276,33 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     # step 0 and every 10th step, each complete and each in fields.xdmf
     assert pos.shape[0] == 1 + steps // 10 and np.isfinite(pos).all()
     assert (out / "fields.xdmf").read_text().count("<Time ") == pos.shape[0]
-    if case.startswith("alpha2"):
-        return
-    # it continues from its last checkpoint (the last field step)
-    t_ckpt = json.loads((out / "restart" / "state.json").read_text())["time"]
+    # the stopping step has its checkpoint, and the run continues from it (alpha2 too)
+    ckpt = json.loads((out / "restart" / "state.json").read_text())["checkpoints"][0]
+    assert ckpt["step"] == steps
+    t_ckpt = ckpt["time"]
     run_cli(["run", scene, "--restart", out, "--set", f"analysis.t_end={t_ckpt + 0.002!r}", "--quiet"],
             ranks=ranks)
     h2 = read_history(out)
     assert np.array_equal(h2["step"], np.arange(1, len(h2["step"]) + 1))
     assert abs(h2["time"][-1] - (t_ckpt + 0.002)) < 1e-12 and h2["time"][-1] > h["time"][-1] - 0.001
+
+
+# the elasto-plastic pendulum of the restart tests: the clamped corner yields within 0.02 s
+RESTART_CASE = dict(n=4, dt=2e-4, tol=1e-10, model="j2", layers=3, joint="clamp", sy=2e5, every=10)
+
+
+def whole_and_continued(tmp_path, ranks=(1, 1), **kw):
+    """Histories of RESTART_CASE (updated by kw) run to 0.02 s in one go on ranks[0], and
+    run to 0.01 s on ranks[0] then continued by --restart to 0.02 s on ranks[1]."""
+    kw = {**RESTART_CASE, **kw}
+    whole, part = tmp_path / "whole.toml", tmp_path / "part.toml"
+    whole.write_text(scene_text(t_end=0.02, **kw))
+    part.write_text(scene_text(t_end=0.01, **kw))
+    run_cli(["run", whole, "--out", tmp_path / "whole", "--quiet"], ranks=ranks[0])
+    run_cli(["run", part, "--out", tmp_path / "part", "--quiet"], ranks=ranks[0])
+    run_cli(["run", part, "--restart", tmp_path / "part", "--set", "analysis.t_end=0.02", "--quiet"],
+            ranks=ranks[1])
+    return read_history(tmp_path / "whole"), read_history(tmp_path / "part")
 
 
 def test_restart_equals_the_uninterrupted_run(tmp_path):
@@ -291,15 +311,7 @@ def test_restart_equals_the_uninterrupted_run(tmp_path):
     round-off (1e-12 relative; the state, multipliers, committed plastic history, plastic
     work and the work integral all come back from the checkpoint), and fields.xdmf lists
     the steps of both parts."""
-    kw = dict(n=4, dt=2e-4, tol=1e-10, model="j2", layers=3, joint="clamp", sy=2e5, every=10)
-    whole = tmp_path / "whole.toml"
-    whole.write_text(scene_text(t_end=0.02, **kw))
-    run_cli(["run", whole, "--out", tmp_path / "whole", "--quiet"])
-    part = tmp_path / "part.toml"
-    part.write_text(scene_text(t_end=0.01, **kw))
-    run_cli(["run", part, "--out", tmp_path / "part", "--quiet"])
-    run_cli(["run", part, "--restart", tmp_path / "part", "--set", "analysis.t_end=0.02", "--quiet"])
-    a, b = read_history(tmp_path / "whole"), read_history(tmp_path / "part")
+    a, b = whole_and_continued(tmp_path)
     assert len(a["step"]) == len(b["step"]) == 100
     assert a["wp"][-1] > 0
     for k in a:

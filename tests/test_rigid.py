@@ -165,7 +165,7 @@ def test_alpha2_refuses_an_undamped_radius_from_the_command_line(tmp_path):
                        integrator="alpha2")
     scene.write_text(text + PROBES)
     proc = run_cli(["run", scene, "--out", tmp_path / "o", "--quiet", "-ts_alpha_radius", "1"], check=False)
-    assert proc.returncode != 0
+    assert proc.returncode == 2 and not (tmp_path / "o").exists(), proc.stderr     # bad input: nothing written
     assert "-ts_alpha_radius 1: TSALPHA2 with rigid bodies needs a radius <= 0.95" in proc.stderr, proc.stderr
 
 

@@ -42,8 +42,14 @@ class LocalBlock:
         unchanged q reuses them instead of running the layered return maps again."""
         if want_moduli and self._moduli_at is not None and np.array_equal(q, self._moduli_at):
             return
-        sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps)
-        self.section.update(self.eps, self.stress, want_moduli)
+        try:
+            sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps)
+            self.section.update(self.eps, self.stress, want_moduli)
+        except ZeroDivisionError:
+            # an iterate the material law cannot evaluate (e.g. the huge correction of a
+            # singular system): no finite resultants, so the residual is NaN and the solver
+            # treats the iteration as diverged (cut-back or a reported failure)
+            self.stress[...] = np.nan
         self._moduli_at = q.copy() if want_moduli else None
 
     def evaluate(self, q, tangent):
@@ -67,6 +73,22 @@ class LocalBlock:
         self.work_plastic += self.section.plastic_work_increment(self.dA)
         self.section.commit()
 
+    def history_state(self):
+        """The committed plastic history of this rank's elements, flat in element order
+        (empty for elastic sections): what a checkpoint stores."""
+        committed = getattr(self.section, "committed", None)
+        return np.zeros(0) if committed is None else committed.ravel().copy()
+
+    def restore_history(self, flat, work_plastic):
+        """Resume from a checkpoint: committed = trial = the stored history; the cached
+        moduli belong to no state any more."""
+        committed = getattr(self.section, "committed", None)
+        if committed is not None:
+            committed[...] = np.asarray(flat).reshape(committed.shape)
+            self.section.trial[...] = committed
+        self.work_plastic = float(work_plastic)
+        self._moduli_at = None
+
     def strain_energy(self, q):
         """Stored elastic energy at q (trial state from the committed history)."""
         self.resultants(q)
@@ -80,7 +102,15 @@ def make_local_block(block, elements, glob_to_loc, X0_local):
     ne, ngp = len(elements), block.tables.shape[0]
     scale = np.ascontiguousarray(np.broadcast_to(block.scale, (ne, 12)))
     tables = np.ascontiguousarray(block.tables)
-    ref_gb, W, dA = sk.reference_quantities(X0_local, ld, tables, block.weights, scale)
+    try:
+        ref_gb, W, dA = sk.reference_quantities(X0_local, ld, tables, block.weights, scale)
+    except ZeroDivisionError:
+        ref_gb = None
+    if ref_gb is None or not (np.isfinite(dA).all() and (dA > 0).all()):
+        # a reference element without area or normal (the mesh check tests the nodes only)
+        from ..model import ModelError
+        raise ModelError(f"body.{block.body}: an element of the reference surface is degenerate (zero area or "
+                         "no normal at a Gauss point): check the geometry keys and divisions")
     section = make_section(block.material, block.thickness, block.thickness_points, (ne, ngp), block.dimension)
     return LocalBlock(block.body, ld, gd, tables, scale, ref_gb, W, dA, section,
                       np.zeros((ne, ngp, 6)), np.zeros((ne, ngp, 6)), np.zeros((ne, 36)), np.zeros((ne, 36, 36)))

@@ -107,7 +107,7 @@ def select_nodes(selector, meshes):
 def edge_elements(selector, meshes):
     """For an edge selector 'BODY:u=0' etc.: (body mesh, element indices local to the body,
     the edge as (fixed local coordinate index 0 for ξ / 1 for η, its value 0 or 1))."""
-    body, spec = selector.split(":", 1)
+    body, _, spec = selector.partition(":")
     g = _EDGE.match(spec.strip())
     if body not in meshes or not g:
         raise SelectorError(f"selector {selector!r}: line loads need an edge selector BODY:u=0|u=1|v=0|v=1")

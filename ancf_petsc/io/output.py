@@ -8,6 +8,7 @@ that fields.h5 holds.  An interrupted run therefore keeps every finished step re
 import csv
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,9 @@ class Output:
         self.comm = comm
         self.rank = comm.getRank()
         self.steps_written = []          # (index in fields.h5, time, load factor)
+        self._pending = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
+        self._resumed = resume is not None
+        self._shadow_exists = False
         if resume is not None:
             self.steps_written = [tuple(s) for s in resume["steps_written"]]
             if self.rank == 0:
@@ -35,13 +39,22 @@ class Output:
                 if rows[0] != ["step", "time", "load_factor", "iterations", *probe_names]:
                     from .restart import RestartError
                     raise RestartError(f"{self.dir / 'history.csv'}: its columns are not this scene's probes")
-                self._csv_file = open(self.dir / "history.csv", "w", newline="")
+                # cut back to the checkpoint's step through a renamed copy: a kill meanwhile
+                # leaves the old file whole
+                tmp = self.dir / "history.csv.tmp"
+                with open(tmp, "w", newline="") as f:
+                    csv.writer(f).writerows([rows[0]] + [r for r in rows[1:] if int(r[0]) <= resume["step"]])
+                os.replace(tmp, self.dir / "history.csv")
+                self._csv_file = open(self.dir / "history.csv", "a", newline="")
                 self._csv = csv.writer(self._csv_file)
-                self._csv.writerows([rows[0]] + [r for r in rows[1:] if int(r[0]) <= resume["step"]])
-                self._csv_file.flush()
+                shadow = self._recover_shadow()
+            else:
+                shadow = None
+            self._shadow_exists = comm.tompi4py().bcast(shadow, root=0)
         elif self.rank == 0:
             self.dir.mkdir(parents=True, exist_ok=True)
-            for f in ("history.csv", "fields.h5", "fields.xdmf", "run.json"):
+            for f in ("history.csv", "fields.h5", "fields.xdmf", "run.json", self.SHADOW, self.PREVIOUS,
+                      "error.log"):
                 try:
                     (self.dir / f).unlink()
                 except FileNotFoundError:
@@ -92,25 +105,23 @@ class Output:
 
     def _setup_cell_fields(self):
         """Effective plastic strain per element: per layer (max over in-plane points) and
-        the through-thickness maximum.  PETSc vectors need contiguous ownership, so cells
-        are numbered rank by rank (each rank's elements, block after block); the XDMF
-        connectivity is written in that order."""
+        the through-thickness maximum, in the global element order (blocks in scene order,
+        elements in mesh order), whatever the rank count: each rank sets its own elements'
+        values by their global index, so 1, 2 or 3 ranks (and a restart on another count)
+        write the same datasets."""
         from ..assembly.assembler import split
         asm, comm = self.asm, self.comm
         self.layers = max([lb.section.z.size for lb in asm.blocks if lb.section.layered] or [0])
-        size = comm.getSize()
-        offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
-        self.cell_order = np.concatenate([offsets[k] + np.arange(*split(len(b.dofs), size, r))
-                                          for r in range(size) for k, b in enumerate(asm.model.blocks)]
-                                         or [np.zeros(0, np.int64)])
         if not self.layers:
             return
-        n_own = sum(lb.num_elements for lb in asm.blocks)
-        ne = len(self.cell_order)
-        self.eps_p_layers = PETSc.Vec().createMPI((n_own * self.layers, ne * self.layers), bsize=self.layers,
-                                                  comm=comm)
+        size, rank = comm.getSize(), comm.getRank()
+        offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
+        self._cells = np.concatenate([offsets[k] + np.arange(*split(len(b.dofs), size, rank))
+                                      for k, b in enumerate(asm.model.blocks)]).astype(PETSc.IntType)
+        ne = int(offsets[-1])
+        self.eps_p_layers = PETSc.Vec().createMPI((PETSc.DECIDE, ne * self.layers), bsize=self.layers, comm=comm)
         self.eps_p_layers.setName("eps_p_layers")
-        self.eps_p_max = PETSc.Vec().createMPI((n_own, ne), comm=comm)
+        self.eps_p_max = PETSc.Vec().createMPI((PETSc.DECIDE, ne), comm=comm)
         self.eps_p_max.setName("eps_p_max")
 
     def _fill_cell_fields(self):
@@ -121,8 +132,12 @@ class Output:
                 v = lb.section.plastic_strain_layers()
                 vals[row:row + lb.num_elements, :v.shape[1]] = v
             row += lb.num_elements
-        self.eps_p_layers.setArray(vals.ravel())
-        self.eps_p_max.setArray(vals.max(axis=1) if vals.size else vals.ravel())
+        self.eps_p_layers.setValuesBlocked(self._cells, vals.ravel(), PETSc.InsertMode.INSERT_VALUES)
+        self.eps_p_max.setValues(self._cells, vals.max(axis=1) if vals.size else vals.ravel(),
+                                 PETSc.InsertMode.INSERT_VALUES)
+        for v in (self.eps_p_layers, self.eps_p_max):
+            v.assemblyBegin()
+            v.assemblyEnd()
 
     def history_row(self, values):
         if self.rank == 0:
@@ -136,34 +151,78 @@ class Output:
         self.event.begin()
         xa = x.getArray(readonly=True)
         k = len(self.steps_written)
-        mode = PETSc.Viewer.FileMode.WRITE if k == 0 else PETSc.Viewer.FileMode.APPEND
-        viewer = PETSc.ViewerHDF5().create(str(self.dir / "fields.h5"), mode=mode, comm=self.comm)
-        viewer.pushTimestepping()
-        viewer.setTimestep(k)
+        vecs = []
         if shells:
             x0 = self.asm.X0.getArray(readonly=True)
             pos = np.where(self._pos_present, xa[self._pos_index], 0.0)
             self.position.setArray(pos.ravel())
             self.displacement.setArray((pos - np.where(self._pos_present, x0[self._pos_index], 0.0)).ravel())
-            viewer.view(self.position)
-            viewer.view(self.displacement)
+            vecs += [self.position, self.displacement]
         if self.boxes:
             if self.box_position.getLocalSize():
                 corners = self._box_corners(xa)
                 self.box_position.setArray(corners.ravel())
                 self.box_displacement.setArray((corners - self._box_ref).ravel())
-            viewer.view(self.box_position)
-            viewer.view(self.box_displacement)
+            vecs += [self.box_position, self.box_displacement]
         if self.layers:
             self._fill_cell_fields()
-            viewer.view(self.eps_p_layers)
-            viewer.view(self.eps_p_max)
-        viewer.popTimestepping()
-        viewer.destroy()
+            vecs += [self.eps_p_layers, self.eps_p_max]
+        self._write_step(k, vecs)
         self.steps_written.append((k, time, load_factor))
         if self.rank == 0:
             self._write_xdmf()
         self.event.end()
+
+    # fields.h5 is never open for writing: every step is appended to a shadow copy that
+    # lags one step behind, which then replaces fields.h5 by a rename, and the old
+    # fields.h5 (kept by a hard link) becomes the next shadow.  A kill at any moment
+    # (SIGKILL included) therefore leaves fields.h5 complete, with every step up to the
+    # last finished output step; each step is written twice (once into each file).
+    SHADOW, PREVIOUS = ".fields.shadow.h5", ".fields.previous.h5"
+
+    def _write_step(self, k, vecs):
+        snapshot = []
+        for v in vecs:
+            c = v.copy()
+            c.setName(v.getName())
+            snapshot.append(c)
+        self._pending.append((k, snapshot))
+        shadow = self.dir / self.SHADOW
+        mode = PETSc.Viewer.FileMode.APPEND if self._shadow_exists else PETSc.Viewer.FileMode.WRITE
+        viewer = PETSc.ViewerHDF5().create(str(shadow), mode=mode, comm=self.comm)
+        viewer.pushTimestepping()
+        for step, saved in self._pending:
+            viewer.setTimestep(step)
+            for v in saved:
+                viewer.view(v)
+        viewer.popTimestepping()
+        viewer.destroy()
+        self.comm.barrier()
+        if self.rank == 0:
+            published, previous = self.dir / "fields.h5", self.dir / self.PREVIOUS
+            previous.unlink(missing_ok=True)
+            if published.exists():
+                os.link(published, previous)
+            os.replace(shadow, published)
+            if previous.exists():
+                os.replace(previous, shadow)
+        self.comm.barrier()
+        # the new shadow (the old fields.h5) lacks this step only; the first step has no shadow yet
+        self._shadow_exists = k > 0 or self._resumed
+        for _, saved in self._pending[:-1]:
+            for v in saved:
+                v.destroy()
+        self._pending = self._pending[-1:] if self._shadow_exists else self._pending
+
+    def _recover_shadow(self):
+        """On --restart: fields.h5 is complete (see _write_step); make the shadow its copy."""
+        published = self.dir / "fields.h5"
+        (self.dir / self.PREVIOUS).unlink(missing_ok=True)
+        if published.exists():
+            shutil.copyfile(published, self.dir / self.SHADOW)
+            return True
+        (self.dir / self.SHADOW).unlink(missing_ok=True)
+        return False
 
     def _write_xdmf(self):
         """One grid per field step: the shells (quadrilaterals) and the rigid bodies' boxes
@@ -172,7 +231,7 @@ class Output:
         nsteps = len(self.steps_written)
         items = []
         if model.num_nodes:
-            conn = np.concatenate([m.elements for m in model.meshes.values()])[self.cell_order]
+            conn = np.concatenate([m.elements for m in model.meshes.values()])
             items.append(f'<DataItem Name="connectivity" Dimensions="{len(conn)} 4" NumberType="Int" Format="XML">'
                          + "\n".join(" ".join(map(str, row)) for row in conn) + "</DataItem>")
         if self.boxes:
@@ -245,13 +304,18 @@ class Output:
 
     def run_json(self, info):
         if self.rank == 0:
-            tmp = self.dir / "run.json.tmp"
-            tmp.write_text(json.dumps(info, indent=2, default=_json_default) + "\n")
-            os.replace(tmp, self.dir / "run.json")
+            write_run_json(self.dir, info)
 
     def close(self):
         if self.rank == 0 and not self._csv_file.closed:
             self._csv_file.close()
+
+
+def write_run_json(out_dir, info):
+    """run.json, replaced atomically (a reader never sees half of it)."""
+    tmp = Path(out_dir) / "run.json.tmp"
+    tmp.write_text(json.dumps(info, indent=2, default=_json_default) + "\n")
+    os.replace(tmp, Path(out_dir) / "run.json")
 
 
 def _fmt(v):

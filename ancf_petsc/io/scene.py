@@ -28,12 +28,21 @@ def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
+# Largest magnitude of a real input: the element arithmetic multiplies moduli, lengths
+# cubed and their squares (E h³/L² ... in the tangent), and a value beyond this makes
+# those products overflow double precision; no unit system needs more (steel in Pa: 2e11).
+MAX_MAGNITUDE = 1e15
+
+
 def _num(ctx, key, x, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
     if integer:
         if not isinstance(x, int) or isinstance(x, bool):
             ctx.fail(key, f"must be an integer, got {x!r}")
     elif not _is_number(x):
         ctx.fail(key, f"must be a finite number, got {x!r}")
+    elif abs(x) > MAX_MAGNITUDE:
+        ctx.fail(key, f"magnitude above {MAX_MAGNITUDE:g} (got {x!r}): products in the element arithmetic would "
+                      "overflow; choose other units")
     if lo is not None and (x < lo or (lo_open and x == lo)):
         ctx.fail(key, f"must be {'>' if lo_open else '>='} {lo}, got {x!r}")
     if hi is not None and (x > hi or (hi_open and x == hi)):
@@ -44,6 +53,9 @@ def _num(ctx, key, x, lo=None, hi=None, lo_open=False, hi_open=False, integer=Fa
 def _vec(ctx, key, x, n):
     if not isinstance(x, list) or len(x) != n or not all(_is_number(v) for v in x):
         ctx.fail(key, f"must be a list of {n} numbers, got {x!r}")
+    if max(abs(v) for v in x) > MAX_MAGNITUDE:
+        ctx.fail(key, f"magnitude above {MAX_MAGNITUDE:g} (got {x!r}): products in the element arithmetic would "
+                      "overflow; choose other units")
     return [float(v) for v in x]
 
 
@@ -68,7 +80,20 @@ def _table(ctx, key, x, allowed):
         ctx.fail(key, f"must be a table, got {x!r}")
     for k in x:
         if k not in allowed:
-            ctx.fail(f"{key}.{k}", f"unknown key (allowed here: {', '.join(sorted(allowed))})")
+            ctx.fail(f"{key}.{k}" if key else k, f"unknown key (allowed here: {', '.join(sorted(allowed))})")
+    return x
+
+
+def _raw_analysis_type(raw):
+    """analysis.type before the analysis table is validated (the loads' keys depend on it)."""
+    a = raw.get("analysis", {})
+    return a.get("type", "static") if isinstance(a, dict) else None
+
+
+def _open_table(ctx, key, x):
+    """A table whose keys are the user's names (materials, PETSc options)."""
+    if not isinstance(x, dict):
+        ctx.fail(key, f"must be a table, got {x!r}")
     return x
 
 
@@ -182,6 +207,10 @@ def _validate_body(ctx, key, b, materials):
             out[k] = _vec(ctx, f"{key}.{k}", b[k], 2)
             if not out[k][1] > out[k][0]:
                 ctx.fail(f"{key}.{k}", f"must increase, got {b[k]}")
+            if k != "axial" and out[k][1] - out[k][0] > 360.0:
+                ctx.fail(f"{key}.{k}", f"spans more than 360 degrees: {b[k]}")
+    if "polar" in out and not (0.0 <= out["polar"][0] and out["polar"][1] <= 180.0):
+        ctx.fail(f"{key}.polar", f"polar angles lie in [0, 180] degrees, got {b['polar']}")
     if "axis" in b:
         out["axis"] = _str(ctx, f"{key}.axis", b["axis"], ("x", "y", "z"))
     div = b.get("divisions")
@@ -214,6 +243,11 @@ def _validate_body(ctx, key, b, materials):
         if out["thickness_points"] != 0:
             ctx.fail(f"{key}.thickness_points", "a dimension = 2 body is a membrane (stress uniform through the "
                                                 f"thickness): thickness_points must be 0, got {out['thickness_points']}")
+    elif out["thickness_points"] == 1:
+        # one Gauss point sits on the mid-surface (z = 0): the layered section would carry
+        # membrane forces only, with zero bending stiffness (D = Σ w z² C = 0)
+        ctx.fail(f"{key}.thickness_points", "1 point through the thickness (on the mid-surface) has no bending "
+                                            "stiffness: use 0 (elastic resultants) or >= 2 layers")
     elif materials[mat]["model"] == "j2" and out["thickness_points"] < 2:
         ctx.fail(f"{key}.thickness_points", f"material {mat!r} is plastic (model 'j2'): it needs layers through "
                                             f"the thickness, thickness_points >= 2 (got {out['thickness_points']})")
@@ -328,10 +362,12 @@ def _validate_analysis(ctx, a, probes=()):
 def validate(raw, file="scene"):
     """Check a raw scene dict and return it normalised with defaults. Raises SceneError."""
     ctx = _Ctx(file)
-    _table(ctx, "(top level)", raw, TOP_KEYS)
+    if not isinstance(raw, dict):
+        ctx.fail("(top level)", "must be a table of keys")
+    _table(ctx, "", raw, TOP_KEYS)
     scene = {"title": _str(ctx, "title", raw.get("title", ""))}
     materials = {}
-    for name, m in _table(ctx, "material", raw.get("material", {}), set(raw.get("material", {}))).items():
+    for name, m in _open_table(ctx, "material", raw.get("material", {})).items():
         materials[name] = _validate_material(ctx, f"material.{name}", m)
     scene["material"] = materials
     bodies = raw.get("body")
@@ -370,9 +406,12 @@ def validate(raw, file="scene"):
         k = f"load[{i}]"
         ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
         tf = ld.get("time_function", "constant")
-        if "time_function" in ld and raw.get("analysis", {}).get("type") != "dynamic":
+        if "time_function" in ld and _raw_analysis_type(raw) != "dynamic":
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
-        if not isinstance(tf, str) or not TIME_FUNCTION.match(tf):
+        m = TIME_FUNCTION.match(tf) if isinstance(tf, str) else None
+        # T = 0 would divide by zero at t = 0 (ramp, smooth) or switch the load off before
+        # the first step (pulse): never what was meant
+        if m is None or (m.group(3) is not None and not float(m.group(3)) > 0.0):
             ctx.fail(f"{k}.time_function",
                      f"must be 'constant', 'ramp(T)', 'pulse(T)' or 'smooth(T)' with T > 0, got {tf!r}")
         if ltype == "moment":
@@ -393,7 +432,7 @@ def validate(raw, file="scene"):
             continue
         if "body" in ld:
             ctx.fail(f"{k}.body", "only for load type 'moment'")
-        if ltype == "edge_moment" and raw.get("analysis", {}).get("type") == "dynamic":
+        if ltype == "edge_moment" and _raw_analysis_type(raw) == "dynamic":
             ctx.fail(f"{k}.type", "edge_moment is a static load (its potential depends on the load factor)")
         scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
                               "value": _vec(ctx, f"{k}.value", ld.get("value"), 3), "time_function": tf})
@@ -408,10 +447,12 @@ def validate(raw, file="scene"):
                                     "rigid body")
             ctx.fail(f"{k}.to", f"must be 'ground' or a rigid body's name, got {to!r}")
         scene["joint"].append({"type": jtype, "at": _strlist(ctx, f"{k}.at", j.get("at")), "to": to})
-    petsc = _table(ctx, "petsc", raw.get("petsc", {}), set(raw.get("petsc", {})))
+    petsc = _open_table(ctx, "petsc", raw.get("petsc", {}))
     for k, v in petsc.items():
         if k.startswith("-") or not isinstance(v, (str, int, float, bool)):
             ctx.fail(f"petsc.{k}", "keys without the leading dash, values string, number or boolean")
+        if isinstance(v, float) and not math.isfinite(v):
+            ctx.fail(f"petsc.{k}", f"must be a finite number, got {v!r}")
     scene["petsc"] = dict(petsc)
     scene["probe"] = []
     seen = set()
@@ -463,8 +504,13 @@ def validate(raw, file="scene"):
                                      "bodies (TSALPHA2 enforces their constraints at the alpha-intermediate "
                                      "state, which is unstable without numerical damping); or use "
                                      "'generalized-alpha'")
-    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages"})
-    scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True)}
+    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages", "checkpoint_interval"})
+    scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True),
+                       # dynamics: seconds of wall time between two restart checkpoints (at
+                       # field output steps; the last step and an interrupted step always
+                       # get one); 0 = at every field output step
+                       "checkpoint_interval": _num(ctx, "output.checkpoint_interval",
+                                                   out.get("checkpoint_interval", 2.0), lo=0.0)}
     if "stages" in out:
         # field output where a probe reaches given values (Li et al. Fig. 7: w = 52.2 ... 299)
         st = _table(ctx, "output.stages", out["stages"], {"probe", "values"})

@@ -34,7 +34,7 @@ from petsc4py import PETSc
 
 from ..io.scene import ALPHA2_RIGID_MAX_RHO
 from .dynamic import DynamicFailure, DynamicProblem, Step, alpha_parameters
-from .options import insert_defaults
+from .options import SolverOptionError, insert_defaults
 from .saddle import SaddlePointSystem
 
 
@@ -54,7 +54,7 @@ class Alpha2(DynamicProblem):
         radius = PETSc.Options().getReal("ts_alpha_radius")
         if asm.model.rigid_bodies and radius > ALPHA2_RIGID_MAX_RHO:
             # the scene check refuses rho_inf > 0.95 here; -ts_alpha_radius must not slip past it
-            raise DynamicFailure(f"-ts_alpha_radius {radius:g}: TSALPHA2 with rigid bodies needs a radius <= "
+            raise SolverOptionError(f"-ts_alpha_radius {radius:g}: TSALPHA2 with rigid bodies needs a radius <= "
                                  f"{ALPHA2_RIGID_MAX_RHO} (their constraints are enforced at the "
                                  "alpha-intermediate state, unstable without numerical damping: io/scene.py)")
         ts = self.ts = PETSc.TS().create(comm=asm.comm)
@@ -110,17 +110,41 @@ class Alpha2(DynamicProblem):
             P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)
             P.assemble()
 
-    def run(self, on_step):
+    def checkpoint_chunks(self):
+        """The TS state [q; μ] and its rate (global order: coordinates, then multipliers)
+        and the committed material state, for a checkpoint (io/restart.py)."""
+        U, V = self.ts.getSolution2()
+        return {"ts_U": U.getArray(readonly=True).copy(), "ts_V": V.getArray(readonly=True).copy(),
+                **self.material_chunks()}
+
+    def run(self, on_step, restart=None):
+        """Integrate to t_end; restart: a checkpoint (io/restart.Checkpoint) to continue
+        from.  TS then starts afresh from (U, U̇) of the checkpoint: its start-up
+        re-estimates the acceleration, so the continued run agrees with the uninterrupted
+        one to the method's accuracy, not bit for bit (README, What we promise)."""
         U, V = self.system.rhs.duplicate(), self.system.rhs.duplicate()
         U.zeroEntries()
         V.zeroEntries()
-        lo, hi = self.asm.owned
-        ua, va = U.getArray(), V.getArray()
-        ua[:self.nloc] = self.asm.X0.getArray(readonly=True)
-        va[:self.nloc] = self.asm.model.V0[lo:hi]
-        del ua, va
-        self.ts.setSolution2(U, V)
         state = {"steps": 0, "iterations": 0, "interrupted": False}
+        if restart is None:
+            lo, hi = self.asm.owned
+            ua, va = U.getArray(), V.getArray()
+            ua[:self.nloc] = self.asm.X0.getArray(readonly=True)
+            va[:self.nloc] = self.asm.model.V0[lo:hi]
+            del ua, va
+        else:
+            U.setArray(restart.read("ts_U", U.getLocalSize()))
+            V.setArray(restart.read("ts_V", V.getLocalSize()))
+            self.restore_material(restart)
+            meta = restart.meta
+            state["steps"], state["iterations"] = meta["step"], 0
+            self.ts.setTime(meta["time"])
+            self.ts.setStepNumber(meta["step"])
+            self.ts.setTimeStep(meta["next_dt"])
+            q, self.lam = self._split(U)
+            self.q.setArray(q)
+            self.v.setArray(V.getArray(readonly=True)[:self.nloc])
+        self.ts.setSolution2(U, V)
 
         def post_step(ts):
             U1, V1 = ts.getSolution2()
@@ -137,7 +161,7 @@ class Alpha2(DynamicProblem):
             state["steps"] += 1
             state["iterations"] += its
             try:
-                on_step(Step(state["steps"], ts.getTime(), its), self)
+                on_step(Step(state["steps"], ts.getTime(), its, ts.getTimeStep()), self)
             except KeyboardInterrupt:
                 # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
                 state["interrupted"] = True

@@ -145,6 +145,24 @@ class DynamicProblem:
             del oa
         return out
 
+    def material_chunks(self):
+        """The committed plastic history (element order) and the plastic work per block
+        (summed over the ranks, on rank 0) for a checkpoint."""
+        first = self.asm.comm.getRank() == 0
+        work = self.asm.comm.tompi4py().allreduce(np.array([lb.work_plastic for lb in self.asm.blocks]))
+        out = {"work_plastic": work if first else np.zeros(0)}
+        for i, lb in enumerate(self.asm.blocks):
+            out[f"history_{i}"] = lb.history_state()
+        return out
+
+    def restore_material(self, checkpoint):
+        work = checkpoint.read("work_plastic", None)
+        first = self.asm.comm.getRank() == 0
+        for i, lb in enumerate(self.asm.blocks):
+            # the plastic work is a sum over elements: the whole of it on rank 0
+            lb.restore_history(checkpoint.read(f"history_{i}", lb.history_state().size),
+                               work[i] if first else 0.0)
+
     def angular_momentum(self, bodies):
         return self.asm.angular_momentum(self.q, self.v, bodies)
 
@@ -200,31 +218,26 @@ class GeneralizedAlpha(DynamicProblem):
         self.lam += dlam
         self.qdd.copy(self.a)
 
-    def state_arrays(self):
-        """This rank's integrator state and committed material state, for a checkpoint."""
-        out = {"q": self.q.getArray(readonly=True).copy(), "v": self.v.getArray(readonly=True).copy(),
-               "qdd": self.qdd.getArray(readonly=True).copy(), "a": self.a.getArray(readonly=True).copy(),
-               "lam": self.lam.copy()}
-        for i, lb in enumerate(self.asm.blocks):
-            out[f"work_plastic_{i}"] = np.array(lb.work_plastic)
-            if lb.section.layered:
-                out[f"history_{i}"] = lb.section.committed
-        return out
+    def checkpoint_chunks(self):
+        """This rank's parts of the integrator state and of the committed material state,
+        in the global order (io/restart.py: rank-count independent)."""
+        first = self.asm.comm.getRank() == 0
+        out = {name: getattr(self, name).getArray(readonly=True).copy() for name in ("q", "v", "qdd", "a")}
+        out["lam"] = self.lam.copy() if first else np.zeros(0)
+        return {**out, **self.material_chunks()}
 
-    def restore(self, arrays):
+    def restore(self, checkpoint):
+        """Continue from a checkpoint written on any number of ranks."""
+        from .options import SolverOptionError
         for name in ("q", "v", "qdd", "a"):
             vec = getattr(self, name)
-            if arrays[name].size != vec.getLocalSize():
-                from ..io.restart import RestartError
-                raise RestartError("the checkpoint does not match this scene (different number of coordinates)")
-            vec.setArray(arrays[name])
-        self.lam = arrays["lam"].copy()
-        for i, lb in enumerate(self.asm.blocks):
-            lb.work_plastic = float(arrays[f"work_plastic_{i}"])
-            if lb.section.layered:
-                lb.section.committed[...] = arrays[f"history_{i}"]
-                lb.section.trial[...] = arrays[f"history_{i}"]
-            lb._moduli_at = None
+            vec.setArray(checkpoint.read(name, vec.getLocalSize()))
+        lam = checkpoint.read("lam", None)
+        if lam.size != self.joints.count:
+            raise SolverOptionError(f"the checkpoint holds {lam.size} joint multipliers, this scene has "
+                                    f"{self.joints.count}")
+        self.lam = lam
+        self.restore_material(checkpoint)
 
     def step(self, t, h, predictor="acceleration"):
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
@@ -328,15 +341,15 @@ class GeneralizedAlpha(DynamicProblem):
 
 def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
     """Integrate to t_end; on_step(Step, integrator) after each converged step.
-    restart: (state arrays, meta) of a checkpoint (io/restart.py) to continue from."""
+    restart: a checkpoint (io/restart.Checkpoint) to continue from."""
     ga = GeneralizedAlpha(assembler, analysis, log=log)
     t, h, dt = 0.0, analysis["dt"], analysis["dt"]
     k, total, cutbacks = 0, 0, 0
     if restart is None:
         ga.initialize()
     else:
-        arrays, meta = restart
-        ga.restore(arrays)
+        ga.restore(restart)
+        meta = restart.meta
         t, h, k = meta["time"], meta["next_dt"], meta["step"]
     t_end = analysis["t_end"]
     predictor = analysis.get("predictor", "acceleration")

@@ -6,6 +6,11 @@ default value is only inserted where the database has no entry.
 """
 from petsc4py import PETSc
 
+
+class SolverOptionError(ValueError):
+    """A PETSc option or solver setting that the solver refuses (bad input: exit 2)."""
+
+
 # direct LU through MUMPS on any number of ranks (DESIGN.md §4)
 LINEAR_DEFAULTS = {"ksp_type": "preonly", "pc_type": "lu"}
 SNES_DEFAULTS = {

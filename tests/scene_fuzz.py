@@ -1,0 +1,151 @@
+"""Mutation fuzzing of the scene reader (issue "Trust", item 3), shared by the test
+(tests/test_scene_fuzz.py, a few hundred mutants) and the long sweep
+(`scripts/bench fuzz`, bench/fuzz.md).
+
+A mutant is a valid scene of runs/ with one change: a key dropped or misspelt, a value
+of another type, NaN / ±inf / negative / zero / huge, an empty or repeated list, a list
+one entry short or long.  Each mutant is written to a TOML file and run in-process for
+its first step (`runner.run(..., step_limit=1)`).  What is allowed:
+
+- exit 2 (SceneError, ModelError, RestartError, SolverOptionError): the message starts
+  with the file's name and a key of the scene, and nothing was written;
+- exit 0: the first step ran, run.json says so, history.csv has that step;
+- exit 3 (RunFailed): the first step could not be converged (e.g. a load a thousand times
+  the scene's), and run.json says so with converged = false.
+
+Anything else (a traceback, exit 4, a results folder left behind by an input error) is a
+failure.  Meshes are coarsened (at most 6 x 4 elements) before mutating, so that the
+accepted mutants' first steps stay cheap; the reader sees the same keys.
+"""
+import copy
+import json
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import tomli_w
+
+RUNS = Path(__file__).resolve().parents[1] / "runs"
+KINDS = ("drop", "misspell", "string", "number", "list", "table", "bool", "nan", "inf", "-inf", "negative",
+         "zero", "huge", "empty", "repeat", "shorten", "lengthen")
+TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "analysis", "petsc", "probe", "output"}
+
+
+def coarse(raw):
+    """The scene with every shell's divisions capped at 6 x 4."""
+    raw = copy.deepcopy(raw)
+    for b in raw.get("body", []):
+        if "divisions" in b:
+            b["divisions"] = [min(b["divisions"][0], 6), min(b["divisions"][1], 4)]
+    return raw
+
+
+def base_scenes():
+    """{file name: coarsened raw dict} of the scenes in runs/."""
+    return {p.name: coarse(tomllib.loads(p.read_text())) for p in sorted(RUNS.glob("*.toml"))}
+
+
+def paths(node, prefix=()):
+    """Every key path (dict keys and list indices) below node."""
+    out = []
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        out.append(prefix + (k,))
+        out += paths(v, prefix + (k,))
+    return out
+
+
+def mutate(raw, path, kind):
+    """A copy of raw with the value at path changed by `kind`; None when the kind does not
+    apply to that value (the caller draws again)."""
+    raw = copy.deepcopy(raw)
+    parent = raw
+    for p in path[:-1]:
+        parent = parent[p]
+    key = path[-1]
+    value = parent[key]
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind == "drop":
+        del parent[key]
+    elif kind == "misspell":
+        if not isinstance(key, str) or len(key) < 2:
+            return None
+        items = [(k[:-1] if k == key else k, v) for k, v in parent.items()]
+        parent.clear()
+        parent.update(items)
+    elif kind in ("string", "number", "list", "table", "bool"):
+        parent[key] = {"string": "abc", "number": 7, "list": [1, 2], "table": {"a": 1}, "bool": True}[kind]
+    elif kind in ("nan", "inf", "-inf"):
+        parent[key] = float(kind)
+    elif kind == "negative":
+        parent[key] = -abs(value) - 1 if number else -3
+    elif kind == "zero":
+        parent[key] = 0 if isinstance(value, int) else 0.0
+    elif kind == "huge":
+        parent[key] = 10 ** 12 if isinstance(value, int) and not isinstance(value, bool) else 1e300
+    elif kind == "empty":
+        parent[key] = [] if not isinstance(value, dict) else {}
+    elif kind == "repeat":
+        parent[key] = value + value[:1] if isinstance(value, list) and value else [value, value]
+    elif kind in ("shorten", "lengthen"):
+        if not isinstance(value, list) or not value:
+            return None
+        parent[key] = value[:-1] if kind == "shorten" else value + value[-1:]
+    return raw
+
+
+def describe(name, path, kind):
+    return f"{name}: {kind} {'.'.join(map(str, path))}"
+
+
+def run_mutant(raw, name, work, step_limit=1):
+    """Write and run one mutant; returns (outcome, message) with outcome one of 'ran',
+    'input', 'step'; raises AssertionError for anything the promise does not allow."""
+    from petsc4py import PETSc
+    from ancf_petsc import runner
+    work.mkdir(parents=True, exist_ok=True)
+    scene = work / name
+    try:
+        scene.write_text(tomli_w.dumps(raw))
+    except (TypeError, ValueError):
+        return None, None            # not expressible in TOML (tomli_w refuses it): not a mutant
+    out = work / "out"
+    opts = PETSc.Options()
+    before = opts.getAll()
+    try:
+        runner.run(scene, out_dir=out, quiet=True, step_limit=step_limit)
+        outcome, message = "ran", None
+    except runner.INPUT_ERRORS as err:
+        outcome, message = "input", str(err)
+    except runner.RunFailed as err:
+        outcome, message = "step", str(err)
+    finally:
+        for k in opts.getAll():
+            if k not in before:
+                opts.delValue(k)
+        for k, v in before.items():
+            opts.setValue(k, v)
+    if outcome == "input":
+        # "FILE: KEY: what is wrong", KEY a dotted path from a top-level key of the mutant
+        # (a misspelt top-level key is named as it was written)
+        m = re.match(rf"^{re.escape(name)}: ([^:]+): \S", message)
+        first = re.split(r"[.\[ ]", m.group(1))[0] if m else None
+        assert first in TOP_KEYS | set(raw), f"the message names no key: {message}"
+        assert not out.exists(), f"an input error left a results folder: {message}"
+        return outcome, message
+    info = json.loads((out / "run.json").read_text())
+    if outcome == "ran":
+        assert info["converged"] and info["exit_status"] == 0, info
+        rows = (out / "history.csv").read_text().splitlines()
+        assert len(rows) >= 2 and all(math.isfinite(float(v)) for v in rows[1].split(",")[1:3]), rows[:2]
+    else:
+        assert not info["converged"] and info["exit_status"] == 3 and info["reason"] == message, info
+    return outcome, message
+
+
+def normalised(message):
+    """A message with its numbers and quoted values removed: the kind of message."""
+    m = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", message or "")
+    m = re.sub(r"[-+]?\d+(\.\d*)?([eE][-+]?\d+)?|nan|inf", "#", m)
+    return re.sub(r"\[[^\]]*\]", "[…]", m)
