@@ -36,7 +36,6 @@ class ElementBlock:
     body: str
     dofs: np.ndarray          # (ne, 36) global coordinate indices
     scale: np.ndarray         # (12,) slope scale factors (same for all elements of a body)
-    points: np.ndarray        # (ngp, 2) in-plane Gauss points
     weights: np.ndarray       # (ngp,)
     tables: np.ndarray        # (ngp, 6, 12) canonical shape tables
     thickness: float
@@ -70,7 +69,6 @@ class RigidBody:
 
 @dataclass
 class Model:
-    scene: dict
     meshes: dict
     num_nodes: int
     X0: np.ndarray                      # (ndofs,) reference coordinates
@@ -210,10 +208,10 @@ def build_model(scene, file="scene"):
         node_dof[rows] = block
         count += n
         mat = scene["material"][b["material"]]
-        pts, wts, tab = shape.gauss_tables(b["inplane_points"])
+        _, wts, tab = shape.gauss_tables(b["inplane_points"])
         dofs = node_dof[mesh.elements].reshape(-1, 36)
         full = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
-        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), pts, wts, tab,
+        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), wts, tab,
                                    b["thickness"], mat, b["thickness_points"], b["dimension"], full))
     # rigid bodies after all shell nodes: [r, e1, e2, e3], axes parallel to x, y, z at the start
     rigid_bodies = []
@@ -235,7 +233,7 @@ def build_model(scene, file="scene"):
         for rb, b in zip(rigid_bodies, [b for b in scene["body"] if b["type"] == "rigid"]):
             w = np.asarray(b["angular_velocity"])
             V0[rb.dofs] = np.concatenate([b["velocity"], np.cross(w, np.eye(3)).ravel()])   # ė_k = ω × e_k
-    model = Model(scene, meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
+    model = Model(meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
     model.node_dof, model.X0_full = node_dof, X0_full
     model.rigid_bodies = rigid_bodies
     model.V0 = V0

@@ -21,7 +21,9 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
     x = asm.X0.copy()
     rng = np.random.default_rng(7)
     x.setArray(x.getArray() + 0.05 * rng.standard_normal(x.getSize()))
-    asm.apply_constraints(x, lam)
+    a = x.getArray()              # constrained coordinates at their values at this load factor
+    a[asm.con_local] = asm.con_ref + lam * asm.con_disp
+    del a
     f = x.duplicate()
     asm.jacobian(x, asm.J, lam)
     K = dense(asm.J)

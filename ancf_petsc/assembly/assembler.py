@@ -51,7 +51,9 @@ class Assembler:
         nloc = self.owned[1] - self.owned[0]
 
         # this rank's elements and edge loads
-        parts = [(b, np.arange(*split(len(b.dofs), size, rank))) for b in model.blocks]
+        # this rank's elements of each block: [start, stop) in the block's element order
+        self.element_ranges = [split(len(b.dofs), size, rank) for b in model.blocks]
+        parts = [(b, np.arange(*r)) for b, r in zip(model.blocks, self.element_ranges)]
         edge_parts = [(em, np.arange(*split(len(em.dofs), size, rank))) for em in model.edge_moments]
         touched = [b.dofs[el].ravel() for b, el in parts] + [em.dofs[el].ravel() for em, el in edge_parts]
         needed = np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
@@ -168,6 +170,11 @@ class Assembler:
         self.con_scale = self._constraint_scale()
         self.mat_values[self._diag_slice] = self.con_scale
 
+    def coo_pattern(self):
+        """(rows, cols, (local rows, global size)) of the tangent's COO pattern, whose
+        value arrays the evaluations fill (the saddle-point system extends it)."""
+        return self._coo
+
     def _coo_matrix(self):
         rows, cols, (nloc, N) = self._coo
         A = PETSc.Mat().create(comm=self.comm)
@@ -194,15 +201,27 @@ class Assembler:
         values[self._diag_slice] = 0.0
         return values
 
+    def with_held_diagonal(self, values, diagonal):
+        """A copy of COO `values` whose held coordinates' identity rows carry `diagonal`
+        (e.g. the mass matrix made regular for the initial acceleration)."""
+        out = values.copy()
+        out[self._diag_slice] = diagonal
+        return out
+
+    def add_rigid_values(self, values, block):
+        """values += the rigid bodies' (nb, 12, 12) `block` on their slots of the pattern,
+        held coordinates keeping their identity rows."""
+        if self.rigid:
+            values[self.rigid_slice] += np.asarray(block).ravel()
+            values[self._masked] = 0.0
+        return values
+
     def matrix_from_values(self, values):
         """A new PETSc matrix on the tangent's pattern holding `values`."""
         M = self._coo_matrix()
         M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
         M.assemble()
         return M
-
-    def mass_matrix(self):
-        return self.matrix_from_values(self.mass_values())
 
     def _constraint_scale(self):
         """Weight of the constraint rows: the mean |diagonal| of the reference tangent.
@@ -240,15 +259,15 @@ class Assembler:
             if flat is not None:
                 self.mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
 
-    def apply_constraints(self, x, load_factor):
-        """Set constrained coordinates of x to their values at this load factor."""
-        a = x.getArray()
-        a[self.con_local] = self.con_ref + load_factor * self.con_disp
-        del a
-
     # ------------------------------------------------------------------ evaluation
-    def residual(self, x, f, load_factor):
-        """f = F_int(x) - λ F_ext(x), constrained rows replaced by x - x̄."""
+    def set_moment_factors(self, factors):
+        """The time functions' values φ_k(t) of the rigid bodies' moments (dynamics)."""
+        self.moment_factors[:] = factors
+
+    def residual(self, x, f, load_factor, force=None):
+        """f = F_int(x) - λ F_ext(x), constrained rows replaced by x - x̄.  force: the
+        external force vector to use instead of λ F_ext (dynamics: F(t), with λ = 1
+        for the prescribed rows)."""
         self.event_assembly.begin()
         q = self.localize(x)
         for lb in self.blocks:
@@ -261,9 +280,12 @@ class Assembler:
                                           minlength=len(self.needed)))
         self.reaction.zeroEntries()
         self.scatter.scatter(self.f_local, self.reaction, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
-        self.reaction.axpy(-load_factor, self.force_ref)
+        if force is None:
+            self.reaction.axpy(-load_factor, self.force_ref)
+        else:
+            self.reaction.axpy(-1.0, force)
         if self.moments:
-            fm, _ = self._moment_forces(x)
+            fm, _ = self.moment_forces(x)
             ra = self.reaction.getArray()
             np.subtract.at(ra, self.rigid_local.ravel(), fm.ravel())
             del ra
@@ -286,13 +308,13 @@ class Assembler:
             _, ke = em.evaluate(q, tangent=True)
             self.mat_values[sl] = -load_factor * ke.ravel()
         if self.rigid:
-            _, km = self._moment_forces(x)
+            _, km = self.moment_forces(x)
             self.mat_values[self.rigid_slice] = -km.ravel()
         self.mat_values[self._masked] = 0.0
         self.event_assembly.end()
         return self.mat_values
 
-    def _moment_forces(self, x):
+    def moment_forces(self, x):
         """Generalised forces (nb, 12) of the moments on this rank's rigid bodies at x, scaled
         by their time functions, and their derivatives (nb, 12, 12) (constraints/rigid.py)."""
         from ..constraints import rigid
@@ -329,13 +351,15 @@ class Assembler:
         del va
         self.event_assembly.end()
 
-    def force_scale(self, load_factor):
-        """|λ F_ext| + |support reactions| after the last residual evaluation: the size of
-        the forces in equilibrium, the yardstick of the arc-length convergence test (the
-        constraint rows' weight would overstate it for displacement control)."""
+    def force_scale(self, load_factor, force=None):
+        """|λ F_ext| (or |force|) + |support reactions| after the last residual
+        evaluation: the size of the forces in equilibrium, the yardstick of the arc-length
+        convergence test (the constraint rows' weight would overstate it for displacement
+        control)."""
         ra = self.reaction.getArray(readonly=True)
-        fa = self.force_ref.getArray(readonly=True)
-        local = np.array([np.sum((load_factor * fa) ** 2), np.sum(ra[self.con_local] ** 2)])
+        fa = (load_factor * self.force_ref.getArray(readonly=True) if force is None
+              else force.getArray(readonly=True))
+        local = np.array([np.sum(fa ** 2), np.sum(ra[self.con_local] ** 2)])
         total = self.comm.tompi4py().allreduce(local)
         return float(np.sqrt(total[0]) + np.sqrt(total[1]))
 

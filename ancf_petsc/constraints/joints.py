@@ -26,18 +26,11 @@ class JointEquations:
     coordinate: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (nnz,)
     coefficient: np.ndarray = field(default_factory=lambda: np.zeros(0))          # (nnz,)
     target: np.ndarray = field(default_factory=lambda: np.zeros(0))               # (m,) g
-    labels: list = field(default_factory=list)        # (joint index, type) per joint, for messages
     held: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))       # shell coordinates tied
 
     @property
     def count(self):
         return self.target.size
-
-    def residual(self, q):
-        """Φ(q) = G q - g on a full coordinate array (tests and serial checks)."""
-        phi = -self.target.copy()
-        np.add.at(phi, self.equation, self.coefficient * q[self.coordinate])
-        return phi
 
     def held_coordinates(self):
         """The shell coordinates the joints tie (statics holds those of ground joints)."""
@@ -51,8 +44,7 @@ def joint_equations(joints, X0, node_dof):
     eq, co, cf, tg, held = [], [], [], [], []
     m = 0
     out = JointEquations()
-    for k, (jtype, nodes, body) in enumerate(joints):
-        out.labels.append((k, jtype))
+    for jtype, nodes, body in joints:
         slots = JOINT_COORDS[jtype]
         for n in nodes:
             for slot in slots:

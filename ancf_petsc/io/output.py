@@ -109,15 +109,13 @@ class Output:
         elements in mesh order), whatever the rank count: each rank sets its own elements'
         values by their global index, so 1, 2 or 3 ranks (and a restart on another count)
         write the same datasets."""
-        from ..assembly.assembler import split
         asm, comm = self.asm, self.comm
         self.layers = max([lb.section.z.size for lb in asm.blocks if lb.section.layered] or [0])
         if not self.layers:
             return
-        size, rank = comm.getSize(), comm.getRank()
         offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
-        self._cells = np.concatenate([offsets[k] + np.arange(*split(len(b.dofs), size, rank))
-                                      for k, b in enumerate(asm.model.blocks)]).astype(PETSc.IntType)
+        self._cells = np.concatenate([offsets[k] + np.arange(*r)
+                                      for k, r in enumerate(asm.element_ranges)]).astype(PETSc.IntType)
         ne = int(offsets[-1])
         self.eps_p_layers = PETSc.Vec().createMPI((PETSc.DECIDE, ne * self.layers), bsize=self.layers, comm=comm)
         self.eps_p_layers.setName("eps_p_layers")

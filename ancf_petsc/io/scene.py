@@ -10,6 +10,8 @@ import re
 import tomllib
 from pathlib import Path
 
+from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
+
 
 class SceneError(ValueError):
     pass
@@ -128,7 +130,6 @@ STATIC_KEYS = {"type", "steps", "tolerance", "max_iterations", "min_increment", 
 ARCLENGTH_KEYS = {"type", "arc_length", "initial_load_factor", "max_steps", "stop", "tolerance", "max_iterations",
                   "max_cutbacks", "desired_iterations", "max_arc_length", "driver", "reuse_factorization",
                   "control"}
-ALPHA2_RIGID_MAX_RHO = 0.95
 DYNAMIC_KEYS = {"type", "dt", "t_end", "rho_inf", "integrator", "tolerance", "max_iterations", "max_cutbacks",
                 "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
@@ -494,12 +495,7 @@ def validate(raw, file="scene"):
                 ctx.fail(f"probe {p['name']}.quantity", f"{p['quantity']!r} needs analysis.type = 'dynamic'")
     if (scene["analysis"].get("integrator") == "alpha2" and rigid_names
             and scene["analysis"]["rho_inf"] > ALPHA2_RIGID_MAX_RHO):
-        # TSALPHA2 enforces the rigid bodies' quadratic normality constraints at
-        # q_{n+α_f} only; the part of q_{n+1} normal to the constraint manifold then has
-        # an alternating mode that only ρ∞ < 1 damps (at ρ∞ = 1 |Φ(q_{n+1})| alternates
-        # between 1e-6 and 1e-9 from step to step; measured on a free asymmetric body,
-        # dt = 1e-3, 5 s: energy error 1.3e-5 at ρ∞ = 0.8, 2.6e-4 at 0.95, 7e-3 at 0.99,
-        # unbounded growth at 1): refuse instead of blowing up
+        # unstable without numerical damping (solvers/limits.py): refuse instead of blowing up
         ctx.fail("analysis.rho_inf", f"must be <= {ALPHA2_RIGID_MAX_RHO} with integrator = 'alpha2' and rigid "
                                      "bodies (TSALPHA2 enforces their constraints at the alpha-intermediate "
                                      "state, which is unstable without numerical damping); or use "

@@ -32,9 +32,9 @@ doubling towards dt.
 """
 from petsc4py import PETSc
 
-from ..io.scene import ALPHA2_RIGID_MAX_RHO
 from .dynamic import DynamicFailure, DynamicProblem, Step, alpha_parameters
-from .options import SolverOptionError, insert_defaults
+from .limits import ALPHA2_RIGID_MAX_RHO
+from .options import SolverOptionError, insert_defaults, reason_name_of
 from .saddle import SaddlePointSystem
 
 
@@ -56,7 +56,7 @@ class Alpha2(DynamicProblem):
             # the scene check refuses rho_inf > 0.95 here; -ts_alpha_radius must not slip past it
             raise SolverOptionError(f"-ts_alpha_radius {radius:g}: TSALPHA2 with rigid bodies needs a radius <= "
                                  f"{ALPHA2_RIGID_MAX_RHO} (their constraints are enforced at the "
-                                 "alpha-intermediate state, unstable without numerical damping: io/scene.py)")
+                                 "alpha-intermediate state, unstable without numerical damping: solvers/limits.py)")
         ts = self.ts = PETSc.TS().create(comm=asm.comm)
         ts.setType(PETSc.TS.Type.ALPHA2)
         ts.setI2Function(self._function, self.system.rhs.duplicate())
@@ -174,12 +174,7 @@ class Alpha2(DynamicProblem):
         reason = self.ts.getConvergedReason()
         if reason < 0:
             raise DynamicFailure(f"TS alpha2 stopped at t = {self.ts.getTime():.6g}: "
-                                 f"{_reason_name(reason)} (try a smaller dt, or -ts_adapt_type basic)")
+                                 f"{reason_name_of(PETSc.TS.ConvergedReason, reason)} (try a smaller dt, or "
+                                 "-ts_adapt_type basic)")
         return state["steps"], state["iterations"]
 
-
-def _reason_name(code):
-    for name in dir(PETSc.TS.ConvergedReason):
-        if not name.startswith("_") and getattr(PETSc.TS.ConvergedReason, name) == code:
-            return name
-    return str(code)

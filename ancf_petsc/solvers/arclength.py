@@ -48,11 +48,10 @@ class Increment:
     load_factor: float
     arc: float            # accumulated arc length
     iterations: int
-    residual_history: list
 
 
 class ArcLength:
-    def __init__(self, problem, metric, settings, prefix="", log=print, control=None):
+    def __init__(self, problem, metric, settings, log=print, control=None):
         self.p = problem
         self.M = metric
         self.c = control              # displacement control: the selector vector, else None
@@ -60,7 +59,6 @@ class ArcLength:
         self.s = settings
         self.log = log
         self.ksp = PETSc.KSP().create(comm=problem.J.getComm())
-        self.ksp.setOptionsPrefix(prefix)
         self.ksp.setOperators(problem.J)
         self.ksp.setFromOptions()
         x = problem.x
@@ -228,7 +226,7 @@ def _largest_root_in_unit(A, B, C):
     return 0.999 * max(inside) if inside else 1e-12
 
 
-def run_arclength(analysis, problem, on_step, log=print, metric=None, control=None, targets=()):
+def run_arclength(analysis, problem, on_step, log=print, control=None, targets=()):
     """Trace the path. on_step(Increment, x) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
     control: the selector vector c of a controlled displacement (else the cylindrical
@@ -237,7 +235,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
     stopped)."""
     targets = list(targets)
     s = analysis
-    M = metric if metric is not None else problem.arclength_metric()
+    M = problem.arclength_metric()
     solver = ArcLength(problem, M, s, log=log, control=control)
     x_n = problem.x
     problem.X0.copy(x_n)
@@ -250,7 +248,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
             # after two failed tries with the tangent predictor, alternate with the secant one
             secant = (dq_prev, dlam_prev) if dq_prev is not None and cutbacks >= 2 and cutbacks % 2 == 0 else None
             dl_try = _landing_length(control, solver.direction, x_n, targets, dl) if step else dl
-            x, lam, dq, its, hist, dl_used = solver.increment(x_n, lam_n, dl_try, dq_prev, first=(step == 0),
+            x, lam, dq, its, _, dl_used = solver.increment(x_n, lam_n, dl_try, dq_prev, first=(step == 0),
                                                               secant=secant)
         except ArcLengthFailure as err:
             cutbacks += 1
@@ -280,7 +278,7 @@ def run_arclength(analysis, problem, on_step, log=print, metric=None, control=No
         dlam_prev = lam - lam_n
         lam_n = lam
         cutbacks = 0
-        if on_step(Increment(step, lam, arc, its, hist), x_n):
+        if on_step(Increment(step, lam, arc, its), x_n):
             return step, total_its, True
         factor = math.sqrt(s["desired_iterations"] / max(its, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)

@@ -88,6 +88,7 @@ class DynamicProblem:
                                         assembler.rigid_local, assembler.con_local)
         self.lam = np.zeros(self.joints.count)
         self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
+        self.force = assembler.x.duplicate()       # F(t) of the last evaluation
         mpi = assembler.comm.tompi4py()
         # mean diagonal of M over the free coordinates: the scale of the constraint rows
         d = self.M.getDiagonal().getArray(readonly=True)
@@ -100,27 +101,25 @@ class DynamicProblem:
             out.axpy(phi(t), v)
         if x is not None and self.asm.moments:
             self._set_moment_factors(t)
-            fm, _ = self.asm._moment_forces(x)
+            fm, _ = self.asm.moment_forces(x)
             oa = out.getArray()
             np.add.at(oa, self.asm.rigid_local.ravel(), fm.ravel())
             del oa
         return out
 
     def _set_moment_factors(self, t):
-        for k, phi in enumerate(self.moment_functions):
-            self.asm.moment_factors[k] = phi(t)
+        self.asm.set_moment_factors([phi(t) for phi in self.moment_functions])
 
     def _external(self, t):
-        """assembler.force_ref := F(t) and the moments' φ_k(t) (the assembler's residual
-        uses them with λ = 1)."""
-        self.external_force(t, self.asm.force_ref)
+        """self.force := F(t) and the moments' φ_k(t), for the assembler's residual."""
+        self.external_force(t, self.force)
         self._set_moment_factors(t)
 
     def equations_of_motion(self, q, qdd, lam, t, r):
         """r := M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones
         (Li et al. Eq. 90, the rows of q)."""
         self._external(t)
-        self.asm.residual(q, r, 1.0)
+        self.asm.residual(q, r, 1.0, force=self.force)
         self.M.multAdd(qdd, r, r)
         if self.joints.count:
             ra = r.getArray()
@@ -132,8 +131,7 @@ class DynamicProblem:
         Σλ∂²Φ) of the iteration matrix, on the assembler's pattern."""
         values = self.asm.tangent_values(q, 1.0) + mass_factor * self.mass_values
         if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
-            values[self.asm.rigid_slice] += self.joints.hessian_values(lam).ravel()
-            values[self.asm._masked] = 0.0   # held coordinates keep their identity rows
+            self.asm.add_rigid_values(values, self.joints.hessian_values(lam))
         return values
 
     def joint_reaction(self, out):
@@ -188,7 +186,7 @@ class GeneralizedAlpha(DynamicProblem):
     def _scale(self, q, qdd, lam):
         """Size of the forces in play: |M q̈| + |F| + |reactions| + |Φ_qᵀλ|."""
         self.M.mult(qdd, self.tmp)
-        scale = self.tmp.norm() + self.asm.force_scale(1.0)
+        scale = self.tmp.norm() + self.asm.force_scale(1.0, force=self.force)
         if self.joints.count:
             self.tmp.zeroEntries()
             ta = self.tmp.getArray()
@@ -206,8 +204,7 @@ class GeneralizedAlpha(DynamicProblem):
         self._residual(self.q, self.qdd, self.lam, 0.0, self.r)
         ra = self.r.getArray()
         ra[self.asm.con_local] = 0.0        # held coordinates: q̈ = 0
-        values = self.mass_values.copy()
-        values[self.asm._diag_slice] = self.mass_diag
+        values = self.asm.with_held_diagonal(self.mass_values, self.mass_diag)
         c = self.mass_diag
         self.system.set_matrix(values, 1.0, c, self.q.getArray(readonly=True))
         # acceleration level: Φ_q q̈ = -(Φ_q q̇)_q q̇ (solve's right-hand side is -c Φ)

@@ -56,11 +56,10 @@ def run_newtonal(analysis, problem, on_step, log=print):
     # type-specific: only after the type is set
     snes.setNewtonALFunction(lambda snes_, X, Q: problem.load_vector(X, Q))
 
-    state = {"step": 0, "its_at_last": 0, "stopped": False, "arc": 0.0, "history": []}
+    state = {"step": 0, "its_at_last": 0, "stopped": False, "arc": 0.0}
 
     def converged(snes_, it, norms):
         xnorm, ynorm, fnorm = norms
-        state["history"].append(fnorm)
         if not math.isfinite(fnorm):
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if it == state["its_at_last"]:          # the predictor's residual: iterate
@@ -70,9 +69,8 @@ def run_newtonal(analysis, problem, on_step, log=print):
             return PETSc.SNES.ConvergedReason.ITERATING
         state["step"] += 1
         state["arc"] += step
-        inc = Increment(state["step"], lam(), state["arc"], it - state["its_at_last"], state["history"])
+        inc = Increment(state["step"], lam(), state["arc"], it - state["its_at_last"])
         state["its_at_last"] = it
-        state["history"] = []
         problem.commit(snes_.getSolution())
         if on_step(inc, snes_.getSolution()):
             state["stopped"] = True

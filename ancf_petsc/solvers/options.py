@@ -20,21 +20,26 @@ SNES_DEFAULTS = {
 }
 
 
+def reason_name_of(reasons, code):
+    """The name of a PETSc converged-reason code (reasons: e.g. PETSc.SNES.ConvergedReason)."""
+    for name, value in vars(reasons).items():
+        if value == code and not name.startswith("_"):
+            return name
+    return str(code)
+
+
 def _text(v):
     if isinstance(v, bool):
         return "true" if v else "false"
     return str(v)
 
 
-def insert_defaults(values, prefix=""):
-    """Insert {name: value} under `prefix` unless the database already has the name."""
+def insert_defaults(values):
+    """Insert {name: value} unless the database already has the name."""
     opts = PETSc.Options()
     for name, value in values.items():
-        if value is None:
-            continue
-        full = prefix + name
-        if not opts.hasName(full):
-            opts.setValue(full, _text(value))
+        if value is not None and not opts.hasName(name):
+            opts.setValue(name, _text(value))
 
 
 def insert_solver_defaults(snes=True):

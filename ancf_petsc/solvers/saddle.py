@@ -22,7 +22,7 @@ class SaddlePointSystem:
         self.joints = joints
         comm = assembler.comm
         size, rank = comm.getSize(), comm.getRank()
-        rows, cols, (nloc, N) = assembler._coo
+        rows, cols, (nloc, N) = assembler.coo_pattern()
         self.N, self.m = N, joints.count
         self.nloc = nloc
         nloc_aug = nloc + (self.m if rank == size - 1 else 0)

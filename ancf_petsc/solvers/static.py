@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 from petsc4py import PETSc
 
+from .options import reason_name_of
+
 
 class StepFailure(RuntimeError):
     pass
@@ -26,11 +28,10 @@ class StepResult:
 class NewtonSolver:
     """SNES on an Assembler at a given load factor; options prefix '' (plain -snes_*)."""
 
-    def __init__(self, assembler, prefix=""):
+    def __init__(self, assembler):
         self.asm = assembler
         self.load_factor = 0.0
         self.snes = PETSc.SNES().create(comm=assembler.comm)
-        self.snes.setOptionsPrefix(prefix)
         self.f = assembler.x.duplicate()
         self.snes.setFunction(lambda snes, x, f: self.asm.residual(x, f, self.load_factor), self.f)
         self.snes.setJacobian(lambda snes, x, J, P: self.asm.jacobian(x, J, self.load_factor), assembler.J)
@@ -78,7 +79,7 @@ def run_static(analysis, assembler, on_step, log=print):
         # diverged: restore and cut back (the committed history was never touched)
         x_prev.copy(x)
         cutbacks += 1
-        reason_name = _reason_name(reason)
+        reason_name = reason_name_of(PETSc.SNES.ConvergedReason, reason)
         if cutbacks > analysis["max_cutbacks"] or dlam / 2 < analysis["min_increment"]:
             raise StepFailure(f"step {step + 1} (load factor {lam:.6g} -> {lam + dlam:.6g}) did not converge "
                               f"({reason_name}) after {cutbacks - 1} cut-backs; the minimum increment is "
@@ -87,10 +88,3 @@ def run_static(analysis, assembler, on_step, log=print):
             f"to {dlam / 2:.4g}")
         dlam /= 2
     return step, total_its
-
-
-def _reason_name(reason):
-    for k, v in vars(PETSc.SNES.ConvergedReason).items():
-        if v == reason and not k.startswith("_"):
-            return k
-    return str(reason)
