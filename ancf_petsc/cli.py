@@ -99,7 +99,8 @@ def main(argv=None):
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
-    from .runner import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, INPUT_ERRORS, InternalError, RunFailed, prepare, run
+    from .io.run_record import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, InternalError, RunFailed
+    from .runner import INPUT_ERRORS, prepare, run
     rank = PETSc.COMM_WORLD.getRank()
     try:
         if args.command == "check":

@@ -71,9 +71,9 @@ def trace(model, stop_u, opts):
     opts.setValue("pc_factor_mat_solver_type", "petsc")     # dense 1x1 / 2x2 matrices
     pts = []
 
-    def on_step(inc, x):
-        pts.append((*x.getArray(readonly=True).copy(), inc.load_factor, inc.iterations))
-        return x.getArray(readonly=True)[0] > stop_u
+    def on_step(rec):
+        pts.append((*rec.state.getArray(readonly=True).copy(), rec.load_factor, rec.iterations))
+        return rec.state.getArray(readonly=True)[0] > stop_u
 
     steps, its, stopped = run_arclength(SETTINGS, model, on_step, log=lambda *a: None)
     assert stopped
@@ -140,9 +140,9 @@ def trace_controlled(model, dof, stop_u, opts):
     c.assemble()
     pts = []
 
-    def on_step(inc, x):
-        pts.append((*x.getArray(readonly=True).copy(), inc.load_factor, inc.iterations))
-        return x.getArray(readonly=True)[0] > stop_u
+    def on_step(rec):
+        pts.append((*rec.state.getArray(readonly=True).copy(), rec.load_factor, rec.iterations))
+        return rec.state.getArray(readonly=True)[0] > stop_u
 
     run_arclength(SETTINGS, model, on_step, log=lambda *a: None, control=c)
     return np.array(pts)
@@ -200,7 +200,7 @@ def test_a_stalled_path_is_reported_not_crawled(petsc_options):
     steps = []
     with pytest.raises(ArcLengthFailure, match="the path stalls here"):
         run_arclength({**SETTINGS, "max_steps": 100000, "max_cutbacks": 30}, model,
-                      lambda inc, x: steps.append(x.getArray(readonly=True)[0]) and False,
+                      lambda rec: steps.append(rec.state.getArray(readonly=True)[0]) and False,
                       log=lambda *a: None, control=c)
     assert 0.95 - 1e-6 < steps[-1] < 0.95 and len(steps) < 200
 
@@ -224,8 +224,8 @@ def test_failed_first_increment_halves_the_initial_load_factor(petsc_options):
     settings["initial_load_factor"] = 2.0
     pts = []
 
-    def on_step(inc, x):
-        pts.append((x.getArray(readonly=True)[0], inc.load_factor))
+    def on_step(rec):
+        pts.append((rec.state.getArray(readonly=True)[0], rec.load_factor))
         return True
 
     run_arclength(settings, Ending(), on_step, log=lambda *a: None)

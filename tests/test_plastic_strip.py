@@ -155,11 +155,11 @@ def test_newton_converges_quadratically_in_the_plastic_range(petsc_options):
     opts = petsc_options
     opts.setValue("snes_rtol", "1e-10")        # a few more iterations than the scene's 1e-6
     opts.setValue("snes_stol", "0")
-    options.insert_solver_defaults()
+    options.scene_options(scene, options.OptionsScope())    # (the fixture restores the database)
     asm = Assembler(model, PETSc.COMM_SELF)
     histories = []
-    run_static(scene["analysis"], asm, lambda res, x, solver: histories.append(
-        (res.step, asm.max_plastic_strain({"strip"}), solver.residual_history)), log=lambda *a: None)
+    run_static(scene["analysis"], asm, lambda rec: histories.append(
+        (rec.step, asm.max_plastic_strain({"strip"}), rec.solver.residual_history)), log=lambda *a: None)
     step, eps_p, r = histories[-1]                      # w = 4: deep in the plastic range
     assert eps_p > 0.01
     r = np.array(r)

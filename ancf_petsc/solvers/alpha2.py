@@ -32,14 +32,16 @@ doubling towards dt.
 """
 from petsc4py import PETSc
 
-from .dynamic import DynamicFailure, DynamicProblem, Step, alpha_parameters
+from .dynamic import DynamicFailure, DynamicProblem, alpha_parameters
 from .limits import ALPHA2_RIGID_MAX_RHO
-from .options import SolverOptionError, insert_defaults, reason_name_of
+from .options import OptionsScope, SolverOptionError, reason_name_of
+from .records import StepRecord
 from .saddle import SaddlePointSystem
 
 
 class Alpha2(DynamicProblem):
-    def __init__(self, assembler, settings):
+    def __init__(self, assembler, settings, options=None):
+        """options: the OptionsScope of the run, which holds our defaults until it closes."""
         super().__init__(assembler, settings)
         asm = assembler
         self.system = SaddlePointSystem(asm, self.joints)
@@ -49,8 +51,8 @@ class Alpha2(DynamicProblem):
         h = settings["dt"]
         self.kappa = asm.con_scale + (1.0 - am) / (h * h * beta * (1.0 - af)) * self.mass_diag
         self._q, self._f = asm.x.duplicate(), asm.x.duplicate()
-        insert_defaults({"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
-                         "snes_max_it": settings["max_iterations"]})
+        # the scene's values as defaults, under the command line
+        (options if options is not None else OptionsScope()).insert(self.defaults(settings))
         radius = PETSc.Options().getReal("ts_alpha_radius")
         if asm.model.rigid_bodies and radius > ALPHA2_RIGID_MAX_RHO:
             # the scene check refuses rho_inf > 0.95 here; -ts_alpha_radius must not slip past it
@@ -74,6 +76,11 @@ class Alpha2(DynamicProblem):
         ts.setFromOptions()
         # (TSALPHA2's step adaptor is 'none' unless -ts_adapt_type says otherwise)
         self._grow_back = PETSc.Options().getString("ts_adapt_type", "none") == "none"
+
+    @staticmethod
+    def defaults(settings):
+        return {"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
+                "snes_max_it": settings["max_iterations"]}
 
     # -- the augmented vector [q; μ] and its parts -------------------------------------
     def _split(self, U):
@@ -117,15 +124,16 @@ class Alpha2(DynamicProblem):
         return {"ts_U": U.getArray(readonly=True).copy(), "ts_V": V.getArray(readonly=True).copy(),
                 **self.material_chunks()}
 
-    def run(self, on_step, restart=None):
-        """Integrate to t_end; restart: a checkpoint (io/restart.Checkpoint) to continue
-        from.  TS then starts afresh from (U, U̇) of the checkpoint: its start-up
+    def run(self, observer, restart=None):
+        """Integrate to t_end; observer(StepRecord) after each converged step (True stops);
+        restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
+        iterations, stopped by the observer).  TS then starts afresh from (U, U̇) of the checkpoint: its start-up
         re-estimates the acceleration, so the continued run agrees with the uninterrupted
         one to the method's accuracy, not bit for bit (README, What we promise)."""
         U, V = self.system.rhs.duplicate(), self.system.rhs.duplicate()
         U.zeroEntries()
         V.zeroEntries()
-        state = {"steps": 0, "iterations": 0, "interrupted": False}
+        state = {"steps": 0, "iterations": 0, "stopped": False, "error": None}
         if restart is None:
             lo, hi = self.asm.owned
             ua, va = U.getArray(), V.getArray()
@@ -160,21 +168,26 @@ class Alpha2(DynamicProblem):
                 ts.setTimeStep(min(2.0 * h, self.s["dt"], left))
             state["steps"] += 1
             state["iterations"] += its
+            t = ts.getTime()
             try:
-                on_step(Step(state["steps"], ts.getTime(), its, ts.getTimeStep()), self)
-            except KeyboardInterrupt:
+                state["stopped"] = observer(StepRecord(state["steps"], t, self.load_factor(t), its, self.q,
+                                                       dynamics=self, next_dt=ts.getTimeStep()))
+            except BaseException as err:
                 # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
-                state["interrupted"] = True
+                state["error"] = err
+            if state["stopped"] or state["error"] is not None:
                 ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
 
         self.ts.setPostStep(post_step)
         self.ts.solve(U)
-        if state["interrupted"]:
-            raise KeyboardInterrupt
+        if state["error"] is not None:
+            raise state["error"]
+        if state["stopped"]:
+            return state["steps"], state["iterations"], True
         reason = self.ts.getConvergedReason()
         if reason < 0:
             raise DynamicFailure(f"TS alpha2 stopped at t = {self.ts.getTime():.6g}: "
                                  f"{reason_name_of(PETSc.TS.ConvergedReason, reason)} (try a smaller dt, or "
                                  "-ts_adapt_type basic)")
-        return state["steps"], state["iterations"]
+        return state["steps"], state["iterations"], False
 

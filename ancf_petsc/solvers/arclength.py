@@ -33,21 +33,14 @@ The driver knows nothing of elements: it needs a `problem` with residual(x, f, �
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
 """
 import math
-from dataclasses import dataclass
 
 from petsc4py import PETSc
+
+from .records import StepRecord
 
 
 class ArcLengthFailure(RuntimeError):
     pass
-
-
-@dataclass
-class Increment:
-    step: int
-    load_factor: float
-    arc: float            # accumulated arc length
-    iterations: int
 
 
 class ArcLength:
@@ -226,8 +219,8 @@ def _largest_root_in_unit(A, B, C):
     return 0.999 * max(inside) if inside else 1e-12
 
 
-def run_arclength(analysis, problem, on_step, log=print, control=None, targets=()):
-    """Trace the path. on_step(Increment, x) is called after each converged increment and
+def run_arclength(analysis, problem, observer, log=print, control=None, targets=()):
+    """Trace the path. observer(StepRecord) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
     control: the selector vector c of a controlled displacement (else the cylindrical
     constraint); targets: values of cᵀx that increments land on exactly (shortened, the
@@ -278,7 +271,7 @@ def run_arclength(analysis, problem, on_step, log=print, control=None, targets=(
         dlam_prev = lam - lam_n
         lam_n = lam
         cutbacks = 0
-        if on_step(Increment(step, lam, arc, its), x_n):
+        if observer(StepRecord(step, arc, lam, its, x_n)):
             return step, total_its, True
         factor = math.sqrt(s["desired_iterations"] / max(its, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)

@@ -18,11 +18,11 @@ dt.
 """
 import math
 import re
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..constraints.distributed import DistributedJoints
+from .records import StepRecord
 from .saddle import SaddlePointSystem
 
 
@@ -56,14 +56,6 @@ def alpha_parameters(rho_inf):
     gamma = 0.5 + af - am
     beta = 0.25 * (gamma + 0.5) ** 2
     return am, af, gamma, beta
-
-
-@dataclass
-class Step:
-    step: int
-    time: float
-    iterations: int
-    next_dt: float = 0.0      # the step size the integrator tries next (restart state)
 
 
 class DynamicProblem:
@@ -133,6 +125,10 @@ class DynamicProblem:
         if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
             self.asm.add_rigid_values(values, self.joints.hessian_values(lam))
         return values
+
+    def load_factor(self, t):
+        """φ(t) of the first load group: history.csv's load_factor column in dynamics."""
+        return self.groups[0][0](t) if self.groups else 0.0
 
     def joint_reaction(self, out):
         """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
@@ -336,9 +332,10 @@ class GeneralizedAlpha(DynamicProblem):
 
 
 
-def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
-    """Integrate to t_end; on_step(Step, integrator) after each converged step.
-    restart: a checkpoint (io/restart.Checkpoint) to continue from."""
+def run_dynamic(analysis, assembler, observer, log=print, restart=None):
+    """Integrate to t_end; observer(StepRecord) after each converged step (True stops).
+    restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
+    iterations, stopped by the observer)."""
     ga = GeneralizedAlpha(assembler, analysis, log=log)
     t, h, dt = 0.0, analysis["dt"], analysis["dt"]
     k, total, cutbacks = 0, 0, 0
@@ -383,5 +380,6 @@ def run_dynamic(analysis, assembler, on_step, log=print, restart=None):
         k += 1
         total += its
         h = min(2.0 * h, dt)
-        on_step(Step(k, t, its, h), ga)
-    return k, total
+        if observer(StepRecord(k, t, ga.load_factor(t), its, ga.q, dynamics=ga, next_dt=h)):
+            return k, total, True
+    return k, total, False

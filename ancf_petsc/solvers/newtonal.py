@@ -17,12 +17,13 @@ import math
 
 from petsc4py import PETSc
 
-from .arclength import ArcLengthFailure, Increment
+from .arclength import ArcLengthFailure
+from .options import OptionsScope
+from .records import StepRecord
 
 
-def run_newtonal(analysis, problem, on_step, log=print):
+def run_newtonal(analysis, problem, observer, log=print):
     s = analysis
-    opts = PETSc.Options()
     snes = PETSc.SNES().create(comm=problem.J.getComm())
     x = problem.x
     problem.X0.copy(x)
@@ -49,10 +50,8 @@ def run_newtonal(analysis, problem, on_step, log=print):
     defaults = {"snes_type": "newtonal", "snes_newtonal_step_size": step, "snes_newtonal_psisq": 0.0,
                 "snes_newtonal_lambda_max": 1e300, "snes_newtonal_max_continuation_steps": s["max_steps"],
                 "snes_max_it": s["max_iterations"]}
-    for k, val in defaults.items():
-        if not opts.hasName(k):
-            opts.setValue(k, str(val))
-    snes.setFromOptions()
+    with OptionsScope().insert(defaults):
+        snes.setFromOptions()
     # type-specific: only after the type is set
     snes.setNewtonALFunction(lambda snes_, X, Q: problem.load_vector(X, Q))
 
@@ -69,10 +68,10 @@ def run_newtonal(analysis, problem, on_step, log=print):
             return PETSc.SNES.ConvergedReason.ITERATING
         state["step"] += 1
         state["arc"] += step
-        inc = Increment(state["step"], lam(), state["arc"], it - state["its_at_last"])
+        record = StepRecord(state["step"], state["arc"], lam(), it - state["its_at_last"], snes_.getSolution())
         state["its_at_last"] = it
         problem.commit(snes_.getSolution())
-        if on_step(inc, snes_.getSolution()):
+        if observer(record):
             state["stopped"] = True
             return PETSc.SNES.ConvergedReason.DIVERGED_USER
         return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS

@@ -1,8 +1,16 @@
 """PETSc options: scene defaults under the command line (SCENES.md).
 
-Order of precedence: command line > scene [petsc] table > our defaults.  The command
-line is already in the options database when PETSc is initialised, so a scene or
-default value is only inserted where the database has no entry.
+Order of precedence: command line > scene [petsc] table > the solver's defaults.  The
+command line is already in the options database when PETSc is initialised, so a scene
+or default value is only inserted where the database has no entry, and only for the
+duration of the run (an OptionsScope removes what it inserted: a second run in the same
+process, a test or a parameter study, starts from the command line again).
+
+Prefixes: the PETSc objects' own scheme, no prefix of ours: -snes_* (static Newton,
+SNESNEWTONAL, TSALPHA2's Newton), -ksp_* / -pc_* (every linear solve: SNES's, the arc
+length's bordered solves, the saddle-point system of generalized-α), -ts_* (TSALPHA2).
+Each solver's defaults live with it: LINEAR_DEFAULTS and SNES_DEFAULTS here for all,
+static.newton_defaults, alpha2.Alpha2.defaults and newtonal's step size in their modules.
 """
 from petsc4py import PETSc
 
@@ -34,19 +42,45 @@ def _text(v):
     return str(v)
 
 
-def insert_defaults(values):
-    """Insert {name: value} unless the database already has the name."""
-    opts = PETSc.Options()
-    for name, value in values.items():
-        if value is not None and not opts.hasName(name):
-            opts.setValue(name, _text(value))
+class OptionsScope:
+    """Inserts options where the database has none, and removes exactly those at exit.
+    Scopes nest: the runner's (scene table, solver defaults) holds the solvers' own."""
+
+    def __init__(self):
+        self.inserted = []
+
+    def insert(self, values):
+        """Insert {name: value} unless the database already has the name."""
+        opts = PETSc.Options()
+        for name, value in values.items():
+            if value is not None and not opts.hasName(name):
+                opts.setValue(name, _text(value))
+                self.inserted.append(name)
+        return self
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        opts = PETSc.Options()
+        for name in reversed(self.inserted):
+            opts.delValue(name)
+        self.inserted.clear()
+        return False
 
 
-def insert_solver_defaults(snes=True):
-    """Our defaults (SNES ones only for solvers that use SNES: PETSc reports options that
-    nothing read); MUMPS only where the preconditioner in force is a factorisation."""
-    insert_defaults(LINEAR_DEFAULTS)
-    if snes:
-        insert_defaults(SNES_DEFAULTS)
+def scene_options(scene, scope):
+    """The scene's [petsc] table, then our defaults for its analysis, into `scope` (SNES
+    options only for the analyses that use SNES: PETSc reports options that nothing read;
+    MUMPS only where the preconditioner in force is a factorisation)."""
+    from .static import newton_defaults
+    analysis = scene["analysis"]
+    scope.insert(scene["petsc"])
+    if analysis["type"] == "static":
+        scope.insert(newton_defaults(analysis))
+    scope.insert(LINEAR_DEFAULTS)
+    if analysis["type"] == "static" or analysis.get("integrator") == "alpha2":
+        scope.insert(SNES_DEFAULTS)
     if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
-        insert_defaults({"pc_factor_mat_solver_type": "mumps"})
+        scope.insert({"pc_factor_mat_solver_type": "mumps"})
+    return scope

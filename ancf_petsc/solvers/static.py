@@ -6,23 +6,19 @@ increment, down to `analysis.min_increment`; after `max_cutbacks` consecutive ha
 or below that minimum the run stops with a clear failure, keeping every finished step.
 After a successful increment the nominal increment is regained step by step (doubling).
 """
-from dataclasses import dataclass
-
 from petsc4py import PETSc
 
 from .options import reason_name_of
+from .records import StepRecord
 
 
 class StepFailure(RuntimeError):
     pass
 
 
-@dataclass
-class StepResult:
-    step: int
-    load_factor: float
-    iterations: int
-    reason: int
+def newton_defaults(settings):
+    """The static Newton's PETSc defaults from the scene's analysis table."""
+    return {"snes_rtol": settings["tolerance"], "snes_max_it": settings["max_iterations"]}
 
 
 class NewtonSolver:
@@ -48,8 +44,9 @@ class NewtonSolver:
         return self.snes.getConvergedReason(), self.snes.getIterationNumber()
 
 
-def run_static(analysis, assembler, on_step, log=print):
-    """Drive λ from 0 to 1. on_step(StepResult, x) is called after each converged step."""
+def run_static(analysis, assembler, observer, log=print):
+    """Drive λ from 0 to 1; observer(StepRecord) after each converged step (True stops).
+    Returns (steps, iterations, stopped by the observer)."""
     newton = NewtonSolver(assembler)
     x = assembler.x
     assembler.X0.copy(x)
@@ -73,7 +70,8 @@ def run_static(analysis, assembler, on_step, log=print):
             dlam_prev = dlam
             step += 1
             cutbacks = 0
-            on_step(StepResult(step, lam, its, reason), x, newton)
+            if observer(StepRecord(step, lam, lam, its, x, solver=newton)):
+                return step, total_its, True
             dlam = min(nominal, 2.0 * dlam)
             continue
         # diverged: restore and cut back (the committed history was never touched)
@@ -87,4 +85,4 @@ def run_static(analysis, assembler, on_step, log=print):
         log(f"step {step + 1}: SNES {reason_name} at load factor {lam + dlam:.6g}; cutting the increment "
             f"to {dlam / 2:.4g}")
         dlam /= 2
-    return step, total_its
+    return step, total_its, False

@@ -1,0 +1,120 @@
+"""The analysis types of a scene (`analysis.type`, and the integrator of dynamics): how each
+is built, run, reported and judged.  The runner looks them up in ANALYSES; a new analysis
+type is one class here with the same four members, and its key.
+
+Each class is built before anything is written (so that a refused setting is bad input),
+then `solve(observer, resume)` runs the solver and returns (steps, iterations, stopped
+by the observer); `is_last(record)` says whether a step is the analysis' last (its fields
+are always written), `progress(record, values, names)` is the progress line, and
+`finished(stopped, criterion)` whether the run reached its end.
+"""
+import time
+
+from .solvers.alpha2 import Alpha2
+from .solvers.arclength import run_arclength
+from .solvers.dynamic import run_dynamic
+from .solvers.newtonal import run_newtonal
+from .solvers.static import run_static
+
+
+def _probes(values, names):
+    return "  ".join(f"{n}={v:.6g}" for n, v in zip(names, values))
+
+
+class Static:
+    progress_every = 1
+    stop = None
+
+    def __init__(self, scene, model, assembler, log, options):
+        self.settings, self.asm, self.log = scene["analysis"], assembler, log
+
+    def solve(self, observer, resume=None):
+        return run_static(self.settings, self.asm, observer, log=self.log)
+
+    def is_last(self, record):
+        return record.load_factor >= 1.0 - 1e-12
+
+    def progress(self, record, values, names):
+        return (f"step {record.step:4d}  load factor {record.load_factor:.5f}  iterations {record.iterations:2d}  "
+                + _probes(values, names))
+
+    def finished(self, stopped, criterion):
+        return not stopped, "reached the end of the analysis"
+
+
+class ArcLength(Static):
+    def __init__(self, scene, model, assembler, log, options):
+        super().__init__(scene, model, assembler, log, options)
+        self.stop = self.settings["stop"]
+        self.control, self.targets = None, []
+        control = self.settings.get("control")
+        if control and self.settings["driver"] != "petsc":
+            probe = next(p for p in scene["probe"] if p["name"] == control)
+            self.control = assembler.mean_selector(model.node_sets[control], "xyz".index(probe["quantity"][-1]))
+            stages = scene["output"].get("stages")
+            if stages and stages["probe"] == control:
+                # land on the stages exactly: cᵀx = value (+ cᵀX0 for a displacement u.*)
+                offset = self.control.dot(assembler.X0) if probe["quantity"].startswith("u.") else 0.0
+                self.targets = [v + offset for v in stages["values"]]
+
+    def solve(self, observer, resume=None):
+        if self.settings["driver"] == "petsc":
+            return run_newtonal(self.settings, self.asm, observer, log=self.log)
+        return run_arclength(self.settings, self.asm, observer, log=self.log, control=self.control,
+                             targets=self.targets)
+
+    def is_last(self, record):
+        return False           # the stop criterion ends it (Fields writes that step too)
+
+    def progress(self, record, values, names):
+        return (f"increment {record.step:4d}  load factor {record.load_factor:.5f}  arc {record.time:.4g}  "
+                f"iterations {record.iterations:2d}  " + _probes(values, names))
+
+    def finished(self, stopped, criterion):
+        if criterion.reached:
+            return True, f"reached the stop criterion {self.stop}"
+        return False, f"max_steps = {self.settings['max_steps']} increments without reaching the stop criterion " \
+                      f"{self.stop}"
+
+
+class Dynamic(Static):
+    def __init__(self, scene, model, assembler, log, options):
+        super().__init__(scene, model, assembler, log, options)
+        self.progress_every = max(1, scene["output"]["every"])
+        self.clock, self.t0 = None, 0.0
+
+    def solve(self, observer, resume=None):
+        self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0
+        return run_dynamic(self.settings, self.asm, observer, log=self.log, restart=resume)
+
+    def is_last(self, record):
+        return record.time >= self.settings["t_end"] - 1e-12
+
+    def progress(self, record, values, names):
+        # step, time, iterations, estimated time left
+        elapsed = time.perf_counter() - self.clock
+        rate = (record.time - self.t0) / elapsed if elapsed > 0 else 0.0
+        eta = (self.settings["t_end"] - record.time) / rate if rate > 0 else float("nan")
+        return (f"step {record.step:6d}  t = {record.time:.6g}  iterations {record.iterations:2d}  "
+                f"ETA {eta:7.1f} s  " + _probes(values, names))
+
+
+class DynamicAlpha2(Dynamic):
+    def __init__(self, scene, model, assembler, log, options):
+        super().__init__(scene, model, assembler, log, options)
+        self.integrator = Alpha2(assembler, self.settings, options)      # refuses a radius it cannot run
+
+    def solve(self, observer, resume=None):
+        self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0
+        return self.integrator.run(observer, restart=resume)
+
+
+ANALYSES = {"static": Static, "arclength": ArcLength, "dynamic": Dynamic, "dynamic/alpha2": DynamicAlpha2}
+
+
+def analysis_for(scene, model, assembler, log, options):
+    """The analysis of the scene; options: the run's OptionsScope (solvers add their
+    defaults to it)."""
+    a = scene["analysis"]
+    key = "dynamic/alpha2" if a["type"] == "dynamic" and a["integrator"] == "alpha2" else a["type"]
+    return ANALYSES[key](scene, model, assembler, log, options)

@@ -1,0 +1,149 @@
+"""What happens after each converged step of a run (the solvers' observer, solvers/records.py).
+
+`RunObserver` evaluates the probes once per step and hands the record and the values to
+its parts in order; each part may ask to stop the analysis after this step:
+
+- `History`       one history.csv row per step;
+- `StopCriterion` arc length: the scene's `stop` probe value reached (a successful end);
+- `Fields`        fields.h5/.xdmf every `output.every` steps, at the analysis' last step,
+                  at the `output.stages` probe values and where the stop criterion is met;
+- `Interrupt`     SIGINT/SIGTERM (io/interrupt.py), asked on all ranks after every step;
+- `StepLimit`     the Python API's `step_limit`;
+- `Checkpoint`    dynamics: a restart checkpoint beside a field step, at most one per
+                  `output.checkpoint_interval` seconds, always at the last step and at an
+                  interrupt;
+- `Progress`      the progress line on rank 0 (`--quiet`: none).
+"""
+import time
+
+from . import restart as restart_io
+
+
+class RunObserver:
+    def __init__(self, probes, parts, steps=0, iterations=0):
+        self.probes = probes
+        self.parts = parts
+        self.steps, self.iterations = steps, iterations
+
+    def __call__(self, record):
+        self.steps = record.step
+        self.iterations += record.iterations
+        values = self.probes.values(record.state, record.load_factor, dynamics=record.dynamics, time=record.time)
+        stop = False
+        for part in self.parts:
+            stop = part(record, values) or stop      # every part sees every step
+        return stop
+
+
+class History:
+    def __init__(self, output):
+        self.output = output
+
+    def __call__(self, record, values):
+        self.output.history_row([record.step, record.time, record.load_factor, record.iterations, *values])
+        return False
+
+
+class StopCriterion:
+    """analysis.stop = {probe, above | below}; `load_factor` is a probe too."""
+
+    def __init__(self, stop, probe_names):
+        self.stop = stop
+        self.index = None if stop["probe"] == "load_factor" else probe_names.index(stop["probe"])
+        self.reached = False
+
+    def __call__(self, record, values):
+        value = record.load_factor if self.index is None else values[self.index]
+        self.reached = value >= self.stop["above"] if "above" in self.stop else value <= self.stop["below"]
+        return self.reached
+
+
+class Fields:
+    def __init__(self, output, every, is_last, stages=None, probe_names=(), criterion=None):
+        """is_last(record): the analysis' last step (always written); stages: the scene's
+        output.stages (written where the probe first reaches each value); criterion: a
+        StopCriterion whose final step is written too."""
+        self.output, self.every, self.is_last = output, every, is_last
+        self.stages = stages
+        self.stage_index = probe_names.index(stages["probe"]) if stages else None
+        self.stage_next = 0
+        self.criterion = criterion
+        self.written = False             # whether this step was written (Checkpoint asks)
+
+    def _reached_stage(self, values):
+        """True when the stage probe has reached one or more further stage values."""
+        if not self.stages:
+            return False
+        targets, v = self.stages["values"], values[self.stage_index]
+        sign = 1.0 if len(targets) < 2 or targets[1] > targets[0] else -1.0
+        hit = False
+        while self.stage_next < len(targets) and \
+                sign * (v - targets[self.stage_next]) >= -1e-9 * max(abs(targets[self.stage_next]), 1.0):
+            self.stage_next += 1
+            hit = True
+        return hit
+
+    def __call__(self, record, values):
+        at_stage = self._reached_stage(values)
+        self.written = (record.step % self.every == 0 or self.is_last(record) or at_stage
+                        or (self.criterion is not None and self.criterion.reached))
+        if self.written:
+            self.output.fields(record.state, record.time, record.load_factor)
+        return False
+
+
+class Interrupt:
+    """Stops after the step in progress when any rank got a signal (collective)."""
+
+    def __init__(self, interrupt, comm):
+        self.interrupt, self.comm = interrupt, comm
+        self.requested = False
+
+    def __call__(self, record, values):
+        self.requested = self.interrupt.requested(self.comm)
+        return self.requested
+
+
+class StepLimit:
+    def __init__(self, limit, first_step):
+        self.limit, self.first_step = limit, first_step
+        self.reached = False
+
+    def __call__(self, record, values):
+        self.reached = record.step - self.first_step >= self.limit
+        return self.reached
+
+
+class Checkpoint:
+    def __init__(self, out_dir, comm, interval, meta, fields, interrupt, counter, probes, is_last):
+        """meta: what every checkpoint's state.json entry holds besides the step's own
+        (integrator, t_end, coordinates); counter: the RunObserver (total iterations)."""
+        self.out_dir, self.comm, self.interval, self.meta = out_dir, comm, interval, meta
+        self.fields, self.interrupt, self.counter, self.probes, self.is_last = fields, interrupt, counter, probes, \
+            is_last
+        self.clock = time.perf_counter()
+
+    def __call__(self, record, values):
+        last = self.is_last(record)
+        # decided on rank 0: the ranks' clocks differ
+        due = self.fields.written and self.comm.tompi4py().bcast(
+            time.perf_counter() - self.clock >= self.interval, root=0)
+        if due or last or self.interrupt.requested:
+            output = self.fields.output
+            restart_io.save(self.out_dir, self.comm,
+                            {**self.meta, "step": record.step, "time": record.time, "next_dt": record.next_dt,
+                             "iterations": self.counter.iterations, "steps_written": output.steps_written},
+                            {**record.dynamics.checkpoint_chunks(), **self.probes.checkpoint_chunks()})
+            self.clock = time.perf_counter()
+        return False
+
+
+class Progress:
+    def __init__(self, log, line, every=1):
+        """line(record, values) -> the progress text of a step; printed every `every` steps."""
+        self.log, self.line, self.every = log, line, every
+
+    def __call__(self, record, values):
+        if record.step % self.every == 0:
+            self.log(self.line(record, values))
+        return False

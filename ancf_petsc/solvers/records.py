@@ -1,0 +1,27 @@
+"""What every solver reports after each converged step, and to whom.
+
+All analyses (static Newton, arc length, the PETSc arc-length driver, both integrators)
+call one observer with one record per converged step; the observer returns True to stop
+the analysis after that step (a stop criterion reached, an interrupt, a step limit).
+The solvers know nothing of what the observer does with it (io/observers.py writes the
+history, fields and checkpoints and prints progress)."""
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    step: int                 # 1, 2, ... (a continued run goes on counting)
+    time: float               # history.csv's time column: load factor (static), arc length
+                              # (arc length), t (dynamics)
+    load_factor: float        # static / arc length: λ; dynamics: the first load group's φ(t)
+    iterations: int           # Newton iterations of this step
+    state: Any                # the converged coordinates (PETSc Vec, owned part)
+    dynamics: Any = None      # the integrator (velocities, multipliers, energies), dynamics only
+    next_dt: float = 0.0      # the step size the integrator tries next (checkpoints)
+    solver: Any = None        # the solver object (its convergence history), statics
+
+
+class Observer(Protocol):
+    def __call__(self, record: StepRecord) -> bool:
+        """Called after each converged step; True stops the analysis after it."""
