@@ -179,8 +179,41 @@ def check_memory(scene, file="scene", available=None):
 
 
 def build_model(scene, file="scene"):
-    meshes, blocks, offset = {}, [], 0
+    """The Model of a validated scene (io/scene.py), by concern: meshes and numbering,
+    element blocks, rigid bodies, constraints, loads, probe node sets.  Raises ModelError
+    naming the file and the key."""
     shells = [b for b in scene["body"] if b["type"] == "shell"]
+    meshes = _meshes(shells, file)
+    X0_full = np.concatenate([m.X0 for m in meshes.values()]) if meshes else np.zeros((0, DOFS_PER_NODE))
+    node_dof, count = _numbering(shells, meshes, X0_full, file)
+    blocks = [_element_block(b, mesh, node_dof, scene["material"][b["material"]])
+              for b, mesh in zip(shells, meshes.values())]
+    rigid_bodies, X0, V0 = _rigid_bodies(scene, node_dof, X0_full, count)
+    model = Model(meshes, sum(m.num_nodes for m in meshes.values()), X0, blocks, np.zeros(0, np.int64),
+                  np.zeros(0), np.zeros(X0.size))
+    model.node_dof, model.X0_full = node_dof, X0_full
+    model.rigid_bodies = rigid_bodies
+    model.V0 = V0
+    where = _Where(model, shells)
+    _constraints(scene, model, where, file)
+    _loads(scene, model, where, file)
+    _probe_sets(scene, model, where, file)
+    return model
+
+
+class _Where:
+    """Lookups shared by the steps of build_model: rigid body by name, a body's dimension,
+    the body of a node."""
+
+    def __init__(self, model, shells):
+        self.rigid_index = {rb.name: k for k, rb in enumerate(model.rigid_bodies)}
+        self.dims = {b["name"]: b["dimension"] for b in shells}
+        self.body_of_node = (np.concatenate([[name] * m.num_nodes for name, m in model.meshes.items()])
+                             if model.meshes else [])
+
+
+def _meshes(shells, file):
+    meshes, offset = {}, 0
     for b in shells:
         key = f"{file}: body.{b['name']}"
         try:
@@ -193,7 +226,12 @@ def build_model(scene, file="scene"):
             raise ModelError(f"{key}: {err}") from None
         meshes[b["name"]] = mesh
         offset += mesh.num_nodes
-    X0_full = np.concatenate([m.X0 for m in meshes.values()]) if meshes else np.zeros((0, DOFS_PER_NODE))
+    return meshes
+
+
+def _numbering(shells, meshes, X0_full, file):
+    """node_dof (num_nodes, 9): the global coordinate of each slot, -1 where absent
+    (node-major, bodies in scene order); and the number of shell coordinates."""
     node_dof = np.full(X0_full.shape, -1, np.int64)
     count = 0
     for b, mesh in zip(shells, meshes.values()):
@@ -207,40 +245,44 @@ def build_model(scene, file="scene"):
         block[:, slots] = count + np.arange(n).reshape(mesh.num_nodes, len(slots))
         node_dof[rows] = block
         count += n
-        mat = scene["material"][b["material"]]
-        _, wts, tab = shape.gauss_tables(b["inplane_points"])
-        dofs = node_dof[mesh.elements].reshape(-1, 36)
-        full = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
-        blocks.append(ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), wts, tab,
-                                   b["thickness"], mat, b["thickness_points"], b["dimension"], full))
-    # rigid bodies after all shell nodes: [r, e1, e2, e3], axes parallel to x, y, z at the start
-    rigid_bodies = []
-    X0_rigid = []
-    for b in scene["body"]:
-        if b["type"] == "rigid":
-            inertia = np.array(b["inertia"])
-            rigid_bodies.append(RigidBody(b["name"], b["mass"], inertia,
-                                          0.5 * np.trace(inertia) * np.eye(3) - inertia,
-                                          count + np.arange(12), rigid.mass_matrix(b["mass"], inertia),
-                                          _drawn_box(b, inertia)))
-            X0_rigid.append(np.concatenate([b["position"], np.eye(3).ravel()]))
-            count += 12
+    return node_dof, count
+
+
+def _element_block(b, mesh, node_dof, mat):
+    _, wts, tab = shape.gauss_tables(b["inplane_points"])
+    dofs = node_dof[mesh.elements].reshape(-1, 36)
+    full = (DOFS_PER_NODE * mesh.elements[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 36)
+    return ElementBlock(b["name"], dofs, shape.slope_scales(*mesh.element_size), wts, tab,
+                        b["thickness"], mat, b["thickness_points"], b["dimension"], full)
+
+
+def _rigid_bodies(scene, node_dof, X0_full, count):
+    """Rigid bodies after all shell nodes: [r, e1, e2, e3], axes parallel to x, y, z at
+    the start; returns (bodies, X0, V0) of the whole model."""
+    rigid_bodies, X0_rigid = [], []
+    rigid_scene = [b for b in scene["body"] if b["type"] == "rigid"]
+    for b in rigid_scene:
+        inertia = np.array(b["inertia"])
+        rigid_bodies.append(RigidBody(b["name"], b["mass"], inertia, 0.5 * np.trace(inertia) * np.eye(3) - inertia,
+                                      count + np.arange(12), rigid.mass_matrix(b["mass"], inertia),
+                                      _drawn_box(b, inertia)))
+        X0_rigid.append(np.concatenate([b["position"], np.eye(3).ravel()]))
+        count += 12
     X0 = np.zeros(count)
     X0[node_dof[node_dof >= 0]] = X0_full[node_dof >= 0]
     V0 = np.zeros(count)
     if rigid_bodies:
         X0[rigid_bodies[0].dofs[0]:] = np.concatenate(X0_rigid)
-        for rb, b in zip(rigid_bodies, [b for b in scene["body"] if b["type"] == "rigid"]):
+        for rb, b in zip(rigid_bodies, rigid_scene):
             w = np.asarray(b["angular_velocity"])
             V0[rb.dofs] = np.concatenate([b["velocity"], np.cross(w, np.eye(3)).ravel()])   # ė_k = ω × e_k
-    model = Model(meshes, offset, X0, blocks, np.zeros(0, np.int64), np.zeros(0), np.zeros(X0.size))
-    model.node_dof, model.X0_full = node_dof, X0_full
-    model.rigid_bodies = rigid_bodies
-    model.V0 = V0
-    rigid_index = {rb.name: k for k, rb in enumerate(rigid_bodies)}
-    dims = {b["name"]: b["dimension"] for b in shells}
-    body_of_node = np.concatenate([[name] * m.num_nodes for name, m in meshes.items()]) if meshes else []
+    return rigid_bodies, X0, V0
 
+
+def _constraints(scene, model, where, file):
+    """Fixed and prescribed coordinates, joints (statics holds those to the ground)."""
+    meshes, node_dof, rigid_bodies, X0 = model.meshes, model.node_dof, model.rigid_bodies, model.X0
+    rigid_index, dims, body_of_node = where.rigid_index, where.dims, where.body_of_node
     # constraints: fix first, prescribe overrides (a coordinate listed twice keeps the last)
     disp = {}
 
@@ -294,6 +336,13 @@ def build_model(scene, file="scene"):
         model.constrained = idx
         model.prescribed = np.array([disp[i] for i in idx])
 
+
+
+def _loads(scene, model, where, file):
+    """The load vectors by time function, gravity, moments and edge moments."""
+    meshes, node_dof, X0_full, blocks, rigid_bodies, X0 = (model.meshes, model.node_dof, model.X0_full, model.blocks,
+                                                            model.rigid_bodies, model.X0)
+    rigid_index, dims, body_of_node = where.rigid_index, where.dims, where.body_of_node
     # loads grouped by time function (statics: all 'constant'); force_ref is their sum
     model.gravity = np.zeros(X0.size)
     for tf in sorted({ld["time_function"] for ld in scene["load"]}):
@@ -365,6 +414,11 @@ def build_model(scene, file="scene"):
                                                          ds, value, np.stack([c1, c2], axis=1)))
         model.force_groups[tf] = model.force_ref
     model.force_ref = sum(model.force_groups.values(), np.zeros(X0.size))
+
+
+def _probe_sets(scene, model, where, file):
+    """The node sets of the probes that read nodes."""
+    meshes, rigid_index, dims, body_of_node = model.meshes, where.rigid_index, where.dims, where.body_of_node
     for p in scene["probe"]:
         if p["quantity"] in GLOBAL_QUANTITIES or p["quantity"].startswith("angular_momentum."):
             continue
@@ -382,7 +436,6 @@ def build_model(scene, file="scene"):
             raise ModelError(f"{file}: probe {p['name']}.quantity: {p['quantity']!r} on a dimension = 2 "
                              "(in-plane) body, which has no z coordinates")
         model.node_sets[p["name"]] = nodes
-    return model
 
 
 def _drawn_box(body, inertia):

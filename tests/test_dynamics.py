@@ -40,6 +40,9 @@ t_end = {t_end}
 rho_inf = {rho}
 tolerance = 1e-10
 
+[output]
+every = 1000          # these tests read history.csv; fields at every step would cost more than the steps
+
 [[probe]]
 name = "w"
 at = ["p:u=1"]

@@ -133,7 +133,7 @@ class Checkpoint:
             restart_io.save(self.out_dir, self.comm,
                             {**self.meta, "step": record.step, "time": record.time, "next_dt": record.next_dt,
                              "iterations": self.counter.iterations, "steps_written": output.steps_written},
-                            {**record.dynamics.checkpoint_chunks(), **self.probes.checkpoint_chunks()})
+                            {**record.solver.checkpoint_chunks(), **self.probes.checkpoint_chunks()})
             self.clock = time.perf_counter()
         return False
 

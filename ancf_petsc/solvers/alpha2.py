@@ -39,17 +39,18 @@ from .records import StepRecord
 from .saddle import SaddlePointSystem
 
 
-class Alpha2(DynamicProblem):
+class Alpha2:
     def __init__(self, assembler, settings, options=None):
         """options: the OptionsScope of the run, which holds our defaults until it closes."""
-        super().__init__(assembler, settings)
+        self.p = DynamicProblem(assembler, settings)        # the state TS advances: q, q̇, λ
+        self.s = settings
         asm = assembler
-        self.system = SaddlePointSystem(asm, self.joints)
+        self.system = SaddlePointSystem(asm, self.p.joints)
         self.nloc = asm.x.getLocalSize()
         self._last = asm.comm.getRank() == asm.comm.getSize() - 1
         am, af, _, beta = alpha_parameters(settings["rho_inf"])
         h = settings["dt"]
-        self.kappa = asm.con_scale + (1.0 - am) / (h * h * beta * (1.0 - af)) * self.mass_diag
+        self.kappa = asm.con_scale + (1.0 - am) / (h * h * beta * (1.0 - af)) * self.p.mass_diag
         self._q, self._f = asm.x.duplicate(), asm.x.duplicate()
         # the scene's values as defaults, under the command line
         (options if options is not None else OptionsScope()).insert(self.defaults(settings))
@@ -87,10 +88,10 @@ class Alpha2(DynamicProblem):
         """(q owned array, λ on every rank) of an augmented vector."""
         ua = U.getArray(readonly=True)
         q = ua[:self.nloc]
-        if not self.joints.count:
-            return q, self.lam
+        if not self.p.joints.count:
+            return q, self.p.lam
         mu = ua[self.nloc:].copy() if self._last else None
-        comm = self.asm.comm
+        comm = self.p.asm.comm
         if comm.getSize() > 1:
             mu = comm.tompi4py().bcast(mu, root=comm.getSize() - 1)
         return q, self.kappa * mu
@@ -98,12 +99,12 @@ class Alpha2(DynamicProblem):
     def _function(self, ts, t, U, V, A, F):
         q, lam = self._split(U)
         self._q.setArray(q)
-        self.tmp.setArray(A.getArray(readonly=True)[:self.nloc])
-        self.equations_of_motion(self._q, self.tmp, lam, t, self._f)
+        self.p.tmp.setArray(A.getArray(readonly=True)[:self.nloc])
+        self.p.equations_of_motion(self._q, self.p.tmp, lam, t, self._f)
         fa = F.getArray()
         fa[:self.nloc] = self._f.getArray(readonly=True)
-        if self.joints.count:
-            phi = self.joints.residual(q)
+        if self.p.joints.count:
+            phi = self.p.joints.residual(q)
             if self._last:
                 fa[self.nloc:] = self.kappa * phi
         del fa
@@ -111,8 +112,8 @@ class Alpha2(DynamicProblem):
     def _jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P):
         q, lam = self._split(U)
         self._q.setArray(q)
-        self._set_moment_factors(t)
-        self.system.set_matrix(self.iteration_values(self._q, shift_a, lam), 1.0, self.kappa, q)
+        self.p.set_moment_factors(t)
+        self.system.set_matrix(self.p.iteration_values(self._q, shift_a, lam), 1.0, self.kappa, q)
         if P != J:
             P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)
             P.assemble()
@@ -122,7 +123,7 @@ class Alpha2(DynamicProblem):
         and the committed material state, for a checkpoint (io/restart.py)."""
         U, V = self.ts.getSolution2()
         return {"ts_U": U.getArray(readonly=True).copy(), "ts_V": V.getArray(readonly=True).copy(),
-                **self.material_chunks()}
+                **self.p.material_chunks()}
 
     def run(self, observer, restart=None):
         """Integrate to t_end; observer(StepRecord) after each converged step (True stops);
@@ -135,31 +136,31 @@ class Alpha2(DynamicProblem):
         V.zeroEntries()
         state = {"steps": 0, "iterations": 0, "stopped": False, "error": None}
         if restart is None:
-            lo, hi = self.asm.owned
+            lo, hi = self.p.asm.owned
             ua, va = U.getArray(), V.getArray()
-            ua[:self.nloc] = self.asm.X0.getArray(readonly=True)
-            va[:self.nloc] = self.asm.model.V0[lo:hi]
+            ua[:self.nloc] = self.p.asm.X0.getArray(readonly=True)
+            va[:self.nloc] = self.p.asm.model.V0[lo:hi]
             del ua, va
         else:
             U.setArray(restart.read("ts_U", U.getLocalSize()))
             V.setArray(restart.read("ts_V", V.getLocalSize()))
-            self.restore_material(restart)
+            self.p.restore_material(restart)
             meta = restart.meta
             state["steps"], state["iterations"] = meta["step"], 0
             self.ts.setTime(meta["time"])
             self.ts.setStepNumber(meta["step"])
             self.ts.setTimeStep(meta["next_dt"])
-            q, self.lam = self._split(U)
-            self.q.setArray(q)
-            self.v.setArray(V.getArray(readonly=True)[:self.nloc])
+            q, self.p.lam = self._split(U)
+            self.p.q.setArray(q)
+            self.p.v.setArray(V.getArray(readonly=True)[:self.nloc])
         self.ts.setSolution2(U, V)
 
         def post_step(ts):
             U1, V1 = ts.getSolution2()
-            q, self.lam = self._split(U1)
-            self.q.setArray(q)
-            self.v.setArray(V1.getArray(readonly=True)[:self.nloc])
-            self.asm.commit(self.q)
+            q, self.p.lam = self._split(U1)
+            self.p.q.setArray(q)
+            self.p.v.setArray(V1.getArray(readonly=True)[:self.nloc])
+            self.p.asm.commit(self.p.q)
             its = ts.getSNES().getIterationNumber()
             h, left = ts.getTimeStep(), self.s["t_end"] - ts.getTime()
             if self._grow_back and h < self.s["dt"] and left > h:
@@ -170,8 +171,8 @@ class Alpha2(DynamicProblem):
             state["iterations"] += its
             t = ts.getTime()
             try:
-                state["stopped"] = observer(StepRecord(state["steps"], t, self.load_factor(t), its, self.q,
-                                                       dynamics=self, next_dt=ts.getTimeStep()))
+                state["stopped"] = observer(StepRecord(state["steps"], t, self.p.load_factor(t), its, self.p.q,
+                                                       dynamics=self.p, next_dt=ts.getTimeStep(), solver=self))
             except BaseException as err:
                 # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
                 state["error"] = err

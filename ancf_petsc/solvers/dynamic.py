@@ -92,20 +92,21 @@ class DynamicProblem:
         for phi, v in self.groups:
             out.axpy(phi(t), v)
         if x is not None and self.asm.moments:
-            self._set_moment_factors(t)
+            self.set_moment_factors(t)
             fm, _ = self.asm.moment_forces(x)
             oa = out.getArray()
             np.add.at(oa, self.asm.rigid_local.ravel(), fm.ravel())
             del oa
         return out
 
-    def _set_moment_factors(self, t):
+    def set_moment_factors(self, t):
+        """The moments' time functions at t, for the assembler."""
         self.asm.set_moment_factors([phi(t) for phi in self.moment_functions])
 
     def _external(self, t):
         """self.force := F(t) and the moments' φ_k(t), for the assembler's residual."""
         self.external_force(t, self.force)
-        self._set_moment_factors(t)
+        self.set_moment_factors(t)
 
     def equations_of_motion(self, q, qdd, lam, t, r):
         """r := M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones
@@ -165,72 +166,79 @@ class DynamicProblem:
         return 0.5 * self.tmp.dot(self.v)
 
 
-class GeneralizedAlpha(DynamicProblem):
-    def __init__(self, assembler, settings, log=print):
-        super().__init__(assembler, settings)
+class GeneralizedAlpha:
+    """Our generalized-α integrator of a DynamicProblem (the state it advances lives there:
+    q, q̇, λ; the acceleration q̈ and the acceleration-like a are the integrator's)."""
+
+    def __init__(self, problem, settings, log=print):
+        self.p = problem
+        self.s = settings
+        assembler = problem.asm
         self.log = log
         x = assembler.x
         self.qdd, self.a = x.duplicate(), x.duplicate()
         self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
-        self.system = SaddlePointSystem(assembler, self.joints)
+        self.system = SaddlePointSystem(assembler, self.p.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
 
     def _residual(self, q, qdd, lam, t, r):
-        self.equations_of_motion(q, qdd, lam, t, r)
+        self.p.equations_of_motion(q, qdd, lam, t, r)
         return r.norm()
 
     def _scale(self, q, qdd, lam):
         """Size of the forces in play: |M q̈| + |F| + |reactions| + |Φ_qᵀλ|."""
-        self.M.mult(qdd, self.tmp)
-        scale = self.tmp.norm() + self.asm.force_scale(1.0, force=self.force)
-        if self.joints.count:
-            self.tmp.zeroEntries()
-            ta = self.tmp.getArray()
-            self.joints.add_force(ta, lam, x_owned=q.getArray(readonly=True))
+        self.p.M.mult(qdd, self.p.tmp)
+        scale = self.p.tmp.norm() + self.p.asm.force_scale(1.0, force=self.p.force)
+        if self.p.joints.count:
+            self.p.tmp.zeroEntries()
+            ta = self.p.tmp.getArray()
+            self.p.joints.add_force(ta, lam, x_owned=q.getArray(readonly=True))
             del ta
-            scale += self.tmp.norm()
+            scale += self.p.tmp.norm()
         return scale
 
     def initialize(self):
-        self.asm.X0.copy(self.q)
-        lo, hi = self.asm.owned
-        self.v.setArray(self.asm.model.V0[lo:hi])
+        self.p.asm.X0.copy(self.p.q)
+        lo, hi = self.p.asm.owned
+        self.p.v.setArray(self.p.asm.model.V0[lo:hi])
         self.qdd.zeroEntries()
-        self.lam[:] = 0.0
-        self._residual(self.q, self.qdd, self.lam, 0.0, self.r)
+        self.p.lam[:] = 0.0
+        self._residual(self.p.q, self.qdd, self.p.lam, 0.0, self.r)
         ra = self.r.getArray()
-        ra[self.asm.con_local] = 0.0        # held coordinates: q̈ = 0
-        values = self.asm.with_held_diagonal(self.mass_values, self.mass_diag)
-        c = self.mass_diag
-        self.system.set_matrix(values, 1.0, c, self.q.getArray(readonly=True))
+        ra[self.p.asm.con_local] = 0.0        # held coordinates: q̈ = 0
+        values = self.p.asm.with_held_diagonal(self.p.mass_values, self.p.mass_diag)
+        c = self.p.mass_diag
+        self.system.set_matrix(values, 1.0, c, self.p.q.getArray(readonly=True))
         # acceleration level: Φ_q q̈ = -(Φ_q q̇)_q q̇ (solve's right-hand side is -c Φ)
-        phi = self.joints.velocity_term(self.q.getArray(readonly=True), self.v.getArray(readonly=True))
+        phi = self.p.joints.velocity_term(self.p.q.getArray(readonly=True), self.p.v.getArray(readonly=True))
         dq, dlam = self.system.solve(ra, phi, 1.0, c)
         del ra
         self.qdd.setArray(dq)
-        self.lam += dlam
+        self.p.lam += dlam
         self.qdd.copy(self.a)
+
+    def _state_vectors(self):
+        return {"q": self.p.q, "v": self.p.v, "qdd": self.qdd, "a": self.a}
 
     def checkpoint_chunks(self):
         """This rank's parts of the integrator state and of the committed material state,
         in the global order (io/restart.py: rank-count independent)."""
-        first = self.asm.comm.getRank() == 0
-        out = {name: getattr(self, name).getArray(readonly=True).copy() for name in ("q", "v", "qdd", "a")}
-        out["lam"] = self.lam.copy() if first else np.zeros(0)
-        return {**out, **self.material_chunks()}
+        first = self.p.asm.comm.getRank() == 0
+        out = {name: vec.getArray(readonly=True).copy() for name, vec in self._state_vectors().items()}
+        out["lam"] = self.p.lam.copy() if first else np.zeros(0)
+        return {**out, **self.p.material_chunks()}
 
     def restore(self, checkpoint):
         """Continue from a checkpoint written on any number of ranks."""
         from .options import SolverOptionError
-        for name in ("q", "v", "qdd", "a"):
-            vec = getattr(self, name)
+        for name, vec in self._state_vectors().items():
             vec.setArray(checkpoint.read(name, vec.getLocalSize()))
         lam = checkpoint.read("lam", None)
-        if lam.size != self.joints.count:
+        if lam.size != self.p.joints.count:
             raise SolverOptionError(f"the checkpoint holds {lam.size} joint multipliers, this scene has "
-                                    f"{self.joints.count}")
-        self.lam = lam
-        self.restore_material(checkpoint)
+                                    f"{self.p.joints.count}")
+        self.p.lam = lam
+        self.p.restore_material(checkpoint)
 
     def step(self, t, h, predictor="acceleration"):
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
@@ -246,9 +254,9 @@ class GeneralizedAlpha(DynamicProblem):
         q_n), while on smooth motions the extrapolation saves iterations (the §5.4
         pendulum: 2173 against 3020)."""
         am, af, gamma, beta = self.am, self.af, self.gamma, self.beta
-        q, v, qdd, a = self.q, self.v, self.qdd, self.a
+        q, v, qdd, a = self.p.q, self.p.v, self.qdd, self.a
         q1, v1, qdd1, a1 = q.copy(), v.copy(), q.duplicate(), a.duplicate()
-        lam1 = self.lam.copy()
+        lam1 = self.p.lam.copy()
         # predictor
         qdd1.zeroEntries()
         a.copy(a1)
@@ -262,7 +270,7 @@ class GeneralizedAlpha(DynamicProblem):
         bp = (1.0 - am) / (h * h * beta * (1.0 - af))
         gp = gamma / (h * beta)
         s = beta * h * h
-        c = s * self.asm.con_scale + (1.0 - am) / (1.0 - af) * self.mass_diag
+        c = s * self.p.asm.con_scale + (1.0 - am) / (1.0 - af) * self.p.mass_diag
         tn = t + h
         dq_norm = math.inf
         dqv = self.dq
@@ -274,7 +282,7 @@ class GeneralizedAlpha(DynamicProblem):
             v1.axpy(gp, self.inc)
             qdd1.axpy(bp, self.inc)
         r_prev, alpha, backtracks = math.inf, 1.0, 0
-        dlam = np.zeros(self.joints.count)
+        dlam = np.zeros(self.p.joints.count)
         for it in range(self.s["max_iterations"] + 1):
             rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
             if (it > 0 and (not math.isfinite(rnorm) or rnorm > r_prev) and backtracks < 6
@@ -291,7 +299,7 @@ class GeneralizedAlpha(DynamicProblem):
             if not math.isfinite(rnorm):
                 raise DynamicFailure("non-finite residual")
             r_prev, alpha, backtracks = rnorm, 1.0, 0
-            phi = self.joints.residual(q1.getArray(readonly=True))
+            phi = self.p.joints.residual(q1.getArray(readonly=True))
             # converged: force residual small against the forces in play, or (at the
             # round-off floor of stiff problems) the last correction small against the
             # step's displacement increment; and the joints closed (to the increment's
@@ -307,10 +315,10 @@ class GeneralizedAlpha(DynamicProblem):
             if it == self.s["max_iterations"]:
                 raise DynamicFailure(f"no convergence in {it} iterations (residual {rnorm:.3e}, "
                                      f"joint residual {np.linalg.norm(phi):.3e})")
-            values = self.iteration_values(q1, bp, lam1)
-            self.asm.event_assembly.begin()
+            values = self.p.iteration_values(q1, bp, lam1)
+            self.p.asm.event_assembly.begin()
             self.system.set_matrix(values, s, c, q1.getArray(readonly=True))
-            self.asm.event_assembly.end()
+            self.p.asm.event_assembly.end()
             try:
                 dq, dlam = self.system.solve(self.r.getArray(readonly=True), phi, s, c)
             except np.linalg.LinAlgError as err:
@@ -322,12 +330,12 @@ class GeneralizedAlpha(DynamicProblem):
             qdd1.axpy(bp, dqv)
             lam1 += dlam
         a1.axpy((1.0 - af) / (1.0 - am), qdd1)
-        self.asm.commit(q1)
+        self.p.asm.commit(q1)
         q1.copy(q)
         v1.copy(v)
         qdd1.copy(qdd)
         a1.copy(a)
-        self.lam = lam1
+        self.p.lam = lam1
         return it
 
 
@@ -336,7 +344,7 @@ def run_dynamic(analysis, assembler, observer, log=print, restart=None):
     """Integrate to t_end; observer(StepRecord) after each converged step (True stops).
     restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
     iterations, stopped by the observer)."""
-    ga = GeneralizedAlpha(assembler, analysis, log=log)
+    ga = GeneralizedAlpha(DynamicProblem(assembler, analysis), analysis, log=log)
     t, h, dt = 0.0, analysis["dt"], analysis["dt"]
     k, total, cutbacks = 0, 0, 0
     if restart is None:
@@ -380,6 +388,6 @@ def run_dynamic(analysis, assembler, observer, log=print, restart=None):
         k += 1
         total += its
         h = min(2.0 * h, dt)
-        if observer(StepRecord(k, t, ga.load_factor(t), its, ga.q, dynamics=ga, next_dt=h)):
+        if observer(StepRecord(k, t, ga.p.load_factor(t), its, ga.p.q, dynamics=ga.p, next_dt=h, solver=ga)):
             return k, total, True
     return k, total, False
