@@ -38,41 +38,6 @@ def prepare(scene_file, overrides=()):
     return scene, model
 
 
-def _checkpoint(restart, analysis, model, comm, log):
-    """The checkpoint to continue from (--restart), checked against the scene."""
-    if restart is None:
-        return None
-    if analysis["type"] != "dynamic":
-        raise restart_io.RestartError("--restart continues dynamic runs")
-    cp = restart_io.load(restart, comm, log=log)
-    if cp.meta["coordinates"] != model.ndofs:
-        raise restart_io.RestartError(f"--restart {restart}: the checkpoint has {cp.meta['coordinates']} "
-                                      f"coordinates, this scene {model.ndofs}: not the same model")
-    if cp.meta["integrator"] != analysis["integrator"]:
-        raise restart_io.RestartError(f"--restart {restart}: the checkpoint is of integrator "
-                                      f"{cp.meta['integrator']!r}, the scene asks for {analysis['integrator']!r}")
-    return cp
-
-
-def _observer(scene, model, kind, output, probes, interrupt, out_dir, log, step_limit, resume):
-    """The observer of the run and the parts whose state decides the outcome."""
-    a, comm = scene["analysis"], output.comm
-    first = resume.meta["step"] if resume else 0
-    criterion = obs.StopCriterion(kind.stop, probes.names) if kind.stop else None
-    fields = obs.Fields(output, scene["output"]["every"], kind.is_last, scene["output"].get("stages"),
-                        probes.names, criterion)
-    signal = obs.Interrupt(interrupt, comm)
-    limit = obs.StepLimit(step_limit, first) if step_limit is not None else None
-    parts = [obs.History(output)] + ([criterion] if criterion else []) + [fields, signal] + ([limit] if limit else [])
-    observer = obs.RunObserver(probes, parts, steps=first, iterations=resume.meta["iterations"] if resume else 0)
-    if a["type"] == "dynamic":
-        meta = {"t_end": a["t_end"], "integrator": a["integrator"], "coordinates": model.ndofs}
-        parts.append(obs.Checkpoint(out_dir, comm, scene["output"]["checkpoint_interval"], meta, fields, signal,
-                                    observer, probes, kind.is_last))
-    parts.append(obs.Progress(log, lambda r, v: kind.progress(r, v, probes.names), kind.progress_every))
-    return observer, criterion, signal, limit
-
-
 def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None, step_limit=None):
     """Run a scene (see _run); the scene's PETSc options and the solvers' defaults are in
     the options database for this run only."""
@@ -102,7 +67,7 @@ def _run(scene_file, out_dir, overrides, quiet, restart, step_limit, scope):
                 "elements": sum(len(b.dofs) for b in model.blocks)}
         try:
             options.scene_options(scene, scope)
-            resume = _checkpoint(restart, scene["analysis"], model, comm, log)
+            resume = restart_io.load_for(restart, scene["analysis"], model, comm, log)
             asm = Assembler(model, comm)
             kind = analysis_for(scene, model, asm, log, scope)
             probes = Probes(scene, model, asm)
@@ -120,8 +85,8 @@ def _run(scene_file, out_dir, overrides, quiet, restart, step_limit, scope):
         f"{info['elements']} elements, {comm.getSize()} rank(s) -> {out_dir}")
 
     interrupt = StepBoundaryInterrupt().install()
-    observer, criterion, signal, limit = _observer(scene, model, kind, output, probes, interrupt, out_dir, log,
-                                                   step_limit, resume)
+    observer, criterion, signal, limit = obs.for_run(scene, model, kind, output, probes, interrupt, out_dir, log,
+                                                     step_limit, resume)
     outcome, unexpected = None, None            # outcome: (converged, finished, exit status, reason)
     stage_solve.push()
     try:

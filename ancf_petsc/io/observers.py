@@ -147,3 +147,24 @@ class Progress:
         if record.step % self.every == 0:
             self.log(self.line(record, values))
         return False
+
+
+def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_limit, resume):
+    """The observer of a run (kind: its analysis, analyses.py; resume: the checkpoint it
+    continues from, or None) and the parts whose state decides the outcome: (observer,
+    stop criterion or None, Interrupt, StepLimit or None)."""
+    a, comm = scene["analysis"], output.comm
+    first = resume.meta["step"] if resume else 0
+    criterion = StopCriterion(kind.stop, probes.names) if kind.stop else None
+    fields = Fields(output, scene["output"]["every"], kind.is_last, scene["output"].get("stages"),
+                    probes.names, criterion)
+    signal = Interrupt(interrupt, comm)
+    limit = StepLimit(step_limit, first) if step_limit is not None else None
+    parts = [History(output)] + ([criterion] if criterion else []) + [fields, signal] + ([limit] if limit else [])
+    observer = RunObserver(probes, parts, steps=first, iterations=resume.meta["iterations"] if resume else 0)
+    if a["type"] == "dynamic":
+        meta = {"t_end": a["t_end"], "integrator": a["integrator"], "coordinates": model.ndofs}
+        parts.append(Checkpoint(out_dir, comm, scene["output"]["checkpoint_interval"], meta, fields, signal,
+                                observer, probes, kind.is_last))
+    parts.append(Progress(log, lambda r, v: kind.progress(r, v, probes.names), kind.progress_every))
+    return observer, criterion, signal, limit

@@ -164,3 +164,19 @@ def load(out_dir, comm, log=print):
             if comm.getRank() == 0:
                 log(f"restart: skipping the checkpoint of step {meta['step']}: {err}")
     raise RestartError(f"--restart {out_dir}: no complete checkpoint ({'; '.join(problems) or 'none listed'})")
+
+
+def load_for(restart, analysis, model, comm, log=print):
+    """The checkpoint to continue from (--restart), checked against the scene."""
+    if restart is None:
+        return None
+    if analysis["type"] != "dynamic":
+        raise RestartError("--restart continues dynamic runs")
+    cp = load(restart, comm, log=log)
+    if cp.meta["coordinates"] != model.ndofs:
+        raise RestartError(f"--restart {restart}: the checkpoint has {cp.meta['coordinates']} coordinates, this "
+                           f"scene {model.ndofs}: not the same model")
+    if cp.meta["integrator"] != analysis["integrator"]:
+        raise RestartError(f"--restart {restart}: the checkpoint is of integrator {cp.meta['integrator']!r}, the "
+                           f"scene asks for {analysis['integrator']!r}")
+    return cp

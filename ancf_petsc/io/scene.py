@@ -281,12 +281,19 @@ def _validate_material(ctx, key, m):
     return out
 
 
+def _newton_keys(ctx, a, max_iterations, max_cutbacks):
+    """The Newton settings every analysis has: tolerance (relative, default 1e-6),
+    max_iterations and max_cutbacks (their defaults differ by analysis)."""
+    return {"tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
+            "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", max_iterations), lo=1,
+                                   integer=True),
+            "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", max_cutbacks), lo=0,
+                                 integer=True)}
+
+
 def _validate_arclength(ctx, a, probes):
-    out = {"type": "arclength",
-           "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
-           "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 20), lo=1, integer=True),
+    out = {"type": "arclength", **_newton_keys(ctx, a, max_iterations=20, max_cutbacks=10),
            "max_steps": _num(ctx, "analysis.max_steps", a.get("max_steps", 500), lo=1, integer=True),
-           "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 10), lo=0, integer=True),
            "desired_iterations": _num(ctx, "analysis.desired_iterations", a.get("desired_iterations", 5), lo=1,
                                       integer=True),
            "driver": _str(ctx, "analysis.driver", a.get("driver", "crisfield"), ("crisfield", "petsc")),
@@ -339,11 +346,7 @@ def _validate_analysis(ctx, a, probes=()):
                "rho_inf": _num(ctx, "analysis.rho_inf", a.get("rho_inf", 0.8), lo=0.0, hi=1.0),
                "integrator": _str(ctx, "analysis.integrator", a.get("integrator", "generalized-alpha"),
                                   ("generalized-alpha", "alpha2")),
-               "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0,
-                                 lo_open=True),
-               "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 20), lo=1,
-                                      integer=True),
-               "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 8), lo=0, integer=True),
+               **_newton_keys(ctx, a, max_iterations=20, max_cutbacks=8),
                "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "acceleration"),
                                  ("acceleration", "velocity", "none"))}
         if out["dt"] > out["t_end"]:
@@ -351,11 +354,9 @@ def _validate_analysis(ctx, a, probes=()):
         return out
     out = {"type": atype,
            "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
-           "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
-           "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", 25), lo=1, integer=True),
+           **_newton_keys(ctx, a, max_iterations=25, max_cutbacks=12),
            "min_increment": _num(ctx, "analysis.min_increment", a.get("min_increment", 1e-5), lo=0.0, hi=1.0,
                                  lo_open=True),
-           "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", 12), lo=0, integer=True),
            "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "secant"), ("secant", "none"))}
     return out
 
