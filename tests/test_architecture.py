@@ -1,0 +1,64 @@
+"""The architecture's rules (docs/architecture.md), checked on the source: they fail when a
+change breaks them."""
+import ast
+from pathlib import Path
+
+from conftest import ROOT, RUNS
+
+PACKAGE = ROOT / "ancf_petsc"
+
+
+def _modules(folder):
+    return sorted((PACKAGE / folder).rglob("*.py")) if folder else sorted(PACKAGE.rglob("*.py"))
+
+
+def test_no_private_attribute_crosses_an_object():
+    """x._name only on self (or cls): no module reads another object's private state."""
+    found = []
+    for path in _modules(""):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+    assert not found, "\n".join(found)
+
+
+def _imports(path):
+    """The ancf_petsc modules a file imports, as dotted names relative to the package."""
+    here = path.relative_to(PACKAGE).with_suffix("").parts[:-1]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = list(here[:len(here) - node.level + 1])
+            out.add(".".join(base + ([node.module] if node.module else [])))
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ancf_petsc"):
+            out.add(node.module.removeprefix("ancf_petsc").lstrip("."))
+    return out
+
+
+def test_layers_import_downwards_only():
+    """Kernels, material, geometry and constraints know no PETSc; solvers know neither the
+    assembler, the model, I/O nor the runner (they get the problem handed in)."""
+    for folder in ("elements", "material", "geometry"):
+        for path in _modules(folder):
+            assert "petsc4py" not in path.read_text(), path
+    for path in _modules("solvers"):
+        bad = {m for m in _imports(path) if m.split(".")[0] in ("io", "assembly", "model", "runner", "analyses",
+                                                                  "probes", "cli")}
+        assert not bad, (path, bad)
+
+
+def test_scene_options_live_for_one_run(tmp_path, petsc_options):
+    """The scene's [petsc] table and the solvers' defaults are in the options database
+    during a run only; an option given before the run (the command line) stays and wins."""
+    from ancf_petsc import runner
+    petsc_options.setValue("snes_max_it", "30")
+    before = petsc_options.getAll()
+    scene = tmp_path / "s.toml"
+    scene.write_text((RUNS / "sze_3_1_end_shear.toml").read_text() + "\n[petsc]\nsnes_atol = 1e-30\n")
+    runner.run(scene, out_dir=tmp_path / "o", quiet=True, overrides=["body.strip.divisions=[4,1]",
+                                                                        "analysis.steps=1"])
+    import json
+    used = json.loads((tmp_path / "o" / "run.json").read_text())["options"]
+    assert used["snes_atol"] == "1e-30" and used["snes_max_it"] == "30" and used["ksp_type"] == "preonly"
+    assert petsc_options.getAll() == before
