@@ -493,42 +493,8 @@ def dynamics(args):
     return "\n".join(lines) + "\n"
 
 
-FREE_BODY = """
-# torque-free asymmetric rigid body (natural coordinates), I1 < I2 < I3, spinning about
-# an axis off the principal ones: Euler's precession
-[[body]]
-name = "box"
-type = "rigid"
-mass = 2.0
-inertia = [[1.0, 0, 0], [0, 2.0, 0], [0, 0, 2.5]]
-position = [1.0, 0.5, 0.0]
-angular_velocity = [2.0, 0.0, 1.0]
-
-[analysis]
-type = "dynamic"
-dt = 1e-3
-t_end = 5.0
-rho_inf = 0.8
-tolerance = 1e-10
-
-[output]
-every = 1000
-
-[[probe]]
-name = "wx"
-at = ["box"]
-quantity = "omega.x"
-
-[[probe]]
-name = "wz"
-at = ["box"]
-quantity = "omega.z"
-
-[[probe]]
-name = "constraints"
-at = ["box"]
-quantity = "constraint_residual"
-"""
+# the torque-free asymmetric body of the tests (5 s, rho_inf 0.8, its probes include "constraints")
+FREE_BODY = ROOT / "tests" / "data" / "scenes" / "free_rigid_body.toml"
 CONSTRAINT_PROBE = '\n[[probe]]\nname = "constraints"\nat = ["{body}"]\nquantity = "constraint_residual"\n'
 INTEG_HEADER = ["| run | steps | iterations | wall [s] | assembly / step [ms] | linear solve / step [ms] | "
                 "max constraint residual | error |", "|---|---|---|---|---|---|---|---|"]
@@ -552,7 +518,7 @@ def integrators(args):
         pend.write_text((ROOT / "runs" / "li2021_5_4_pendulum_plastic.toml").read_text()
                         + CONSTRAINT_PROBE.format(body="plate"))
         body = tmp / "free_body.toml"
-        body.write_text(FREE_BODY)
+        body.write_text(FREE_BODY.read_text())
         mb = tmp / "multibody.toml"
         mb.write_text((ROOT / "runs" / "li2021_5_5_multibody_plastic.toml").read_text())
         # warm the Numba cache (rigid-body and layered shell kernels): a first run would

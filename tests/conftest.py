@@ -32,6 +32,24 @@ def read_history(out_dir):
     return rh(out_dir)
 
 
+FREE_BODY = ROOT / "tests" / "data" / "scenes" / "free_rigid_body.toml"
+
+
+def free_body(I=(1.0, 2.0, 2.5), w0=(2.0, 0.0, 1.0), dt=1e-3, t_end=5.0, rho=0.8, integrator="generalized-alpha",
+              every=1000):
+    """The text of tests/data/scenes/free_rigid_body.toml with these values (principal
+    moments I, initial angular velocity w0, the analysis and output.every)."""
+    import tomllib
+    import tomli_w
+    raw = tomllib.loads(FREE_BODY.read_text())
+    body = raw["body"][0]
+    body["inertia"] = [[I[0], 0, 0], [0, I[1], 0], [0, 0, I[2]]]
+    body["angular_velocity"] = list(w0)
+    raw["analysis"].update(dt=dt, t_end=t_end, rho_inf=rho, integrator=integrator)
+    raw["output"]["every"] = every
+    return tomli_w.dumps(raw)
+
+
 def reference_table(name):
     return np.loadtxt(REFS / name, delimiter=",", skiprows=2)
 

@@ -1,7 +1,6 @@
 """The architecture's rules (docs/architecture.md), checked on the source: they fail when a
 change breaks them."""
 import ast
-from pathlib import Path
 
 from conftest import ROOT, RUNS
 

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from conftest import RUNS, run_cli
+from conftest import RUNS, free_body, run_cli
 
 BASE = (RUNS / "sze_3_1_end_shear.toml").read_text()
 
@@ -72,22 +72,7 @@ JOINT_CASES = {
                       r"load\[0\]\.time_function: must be 'constant', 'ramp\(T\)', 'pulse\(T\)' or 'smooth\(T\)'"),
 }
 CASES.update(JOINT_CASES)
-RIGID_ALPHA2 = """
-[[body]]
-name = "box"
-type = "rigid"
-mass = 2.0
-inertia = [[1.0, 0, 0], [0, 2.0, 0], [0, 0, 2.5]]
-position = [0.0, 0.0, 0.0]
-angular_velocity = [2.0, 0.0, 1.0]
-
-[analysis]
-type = "dynamic"
-integrator = "alpha2"
-dt = 1e-3
-t_end = 0.01
-rho_inf = 1.0
-"""
+RIGID_ALPHA2 = free_body(t_end=0.01, rho=1.0, integrator="alpha2")
 CASES["alpha2_rigid_undamped"] = (RIGID_ALPHA2, r"analysis\.rho_inf: must be <= 0\.95 with integrator = 'alpha2' "
                                                 r"and rigid bodies")
 

@@ -2,40 +2,14 @@
 import numpy as np
 import pytest
 
-from conftest import RUNS, read_history, run_cli
-
-BODY = """
-[[body]]
-name = "box"
-type = "rigid"
-mass = 2.0
-inertia = [[{I1}, 0, 0], [0, {I2}, 0], [0, 0, {I3}]]
-position = [1.0, 0.5, 0.0]
-angular_velocity = {w0}
-{loads}
-[analysis]
-type = "dynamic"
-integrator = "{integrator}"
-dt = {dt}
-t_end = {t_end}
-rho_inf = {rho}
-tolerance = 1e-10
-
-[output]
-every = 100
-"""
-PROBES = "".join(f'\n[[probe]]\nname = "{n}"\nat = ["box"]\nquantity = "{q}"\n' for n, q in (
-    ("wx", "omega.x"), ("wy", "omega.y"), ("wz", "omega.z"), ("Lx", "angular_momentum.x"),
-    ("Ly", "angular_momentum.y"), ("Lz", "angular_momentum.z"), ("ek", "energy_kinetic"),
-    ("W", "work_external"), ("ux", "u.x"), ("phi", "constraint_residual")))
-
+from conftest import RUNS, free_body, read_history, run_cli
 
 def run(tmp_path, name, I=(1.0, 2.0, 2.5), w0=(0.0, 0.0, 0.0), loads="", dt=1e-3, t_end=1.0, rho=1.0,
         integrator="generalized-alpha"):
+    """The free body of tests/data/scenes (probes wx..wz, Lx..Lz, ek, W, ux, constraints) with
+    these values and the given [[load]] tables."""
     scene = tmp_path / f"{name}.toml"
-    text = BODY.format(I1=I[0], I2=I[1], I3=I[2], w0=list(w0), loads=loads, dt=dt, t_end=t_end, rho=rho,
-                       integrator=integrator)
-    scene.write_text(text + PROBES)
+    scene.write_text(free_body(I, w0, dt, t_end, rho, integrator, every=100) + "\n" + loads)
     run_cli(["run", scene, "--out", tmp_path / name, "--quiet"])
     return read_history(tmp_path / name)
 
@@ -79,7 +53,7 @@ def test_constant_moment_about_a_principal_axis(tmp_path):
     assert np.abs(h["Lz"] - 0.5 * t).max() < 1e-8
     assert np.abs(h["wx"]).max() < 1e-12 and np.abs(h["ux"]).max() < 1e-12
     assert np.abs(h["ek"] - h["W"]).max() < 1e-8 * h["W"].max()
-    assert h["phi"].max() < 1e-12
+    assert h["constraints"].max() < 1e-12
 
 
 def test_rigid_body_drawn_as_its_box_in_fields(tmp_path):
@@ -134,7 +108,7 @@ def test_torque_free_precession_of_an_asymmetric_body(tmp_path):
     assert np.abs(L - L0).max() < 5e-4 * np.linalg.norm(L0)
     e0 = 0.5 * sum(i * x * x for i, x in zip(I, w0))
     assert np.abs(h["ek"] / e0 - 1).max() < 1e-3
-    assert h["phi"].max() < 1e-12
+    assert h["constraints"].max() < 1e-12
 
 
 def test_alpha2_drifts_off_the_quadratic_constraints(tmp_path):
@@ -150,20 +124,18 @@ def test_alpha2_drifts_off_the_quadratic_constraints(tmp_path):
         h = run(tmp_path, f"a2_{dt}", I=I, w0=w0, dt=dt, t_end=1.0, rho=0.8, integrator="alpha2")
         w = np.linalg.norm(np.stack([h["wx"], h["wy"], h["wz"]], axis=1), axis=1)
         assert np.abs(w / np.linalg.norm(euler_torque_free(I, w0, h["time"]), axis=1) - 1).max() < 1e-4
-        drift.append(h["phi"].max())
+        drift.append(h["constraints"].max())
     assert drift[0] > 1e-7                       # it does drift: not the round-off of ours
     assert drift[0] / drift[1] > 3.5 and drift[1] / drift[2] > 3.5, drift
     ours = run(tmp_path, "ga", I=I, w0=w0, dt=2e-3, t_end=1.0, rho=0.8)
-    assert ours["phi"].max() < 1e-12
+    assert ours["constraints"].max() < 1e-12
 
 
 def test_alpha2_refuses_an_undamped_radius_from_the_command_line(tmp_path):
     """The scene check refuses rho_inf > 0.95 for TSALPHA2 with rigid bodies (io/scene.py says
     why); -ts_alpha_radius 1 on the command line is refused the same way, before any step."""
     scene = tmp_path / "s.toml"
-    text = BODY.format(I1=1.0, I2=2.0, I3=2.5, w0=[2.0, 0.0, 1.0], loads="", dt=1e-3, t_end=0.01, rho=0.8,
-                       integrator="alpha2")
-    scene.write_text(text + PROBES)
+    scene.write_text(free_body(t_end=0.01, integrator="alpha2", every=100))
     proc = run_cli(["run", scene, "--out", tmp_path / "o", "--quiet", "-ts_alpha_radius", "1"], check=False)
     assert proc.returncode == 2 and not (tmp_path / "o").exists(), proc.stderr     # bad input: nothing written
     assert "-ts_alpha_radius 1: TSALPHA2 with rigid bodies needs a radius <= 0.95" in proc.stderr, proc.stderr
