@@ -262,3 +262,18 @@ def test_alpha2_continues_from_its_checkpoint(tmp_path):
     assert len(a["step"]) == len(b["step"]) == 100
     assert np.array_equal(a["time"], b["time"])
     assert np.abs(a["tip_z"] - b["tip_z"]).max() <= 0.01 * np.abs(a["tip_z"]).max()
+
+
+def test_a_new_run_never_inherits_the_checkpoints_of_an_earlier_one(tmp_path):
+    """A run into a folder that holds an earlier run's checkpoints starts a fresh restart/:
+    its state.json lists only its own (a torn newest checkpoint must never fall back to a
+    checkpoint of another run)."""
+    scene = tmp_path / "p.toml"
+    scene.write_text(scene_text(t_end=0.004, every=5))
+    out = tmp_path / "out"
+    run_cli(["run", scene, "--out", out, "--quiet", "--set", "output.checkpoint_interval=0"])
+    assert len(_checkpoints(out)) == 2
+    run_cli(["run", scene, "--out", out, "--quiet", "--set", "analysis.t_end=0.002"])      # one, at its end
+    cps = _checkpoints(out)
+    assert len(cps) == 1 and cps[0]["step"] == 20
+    assert sorted(p.name for p in (out / "restart").iterdir()) == [cps[0]["file"], "state.json"]

@@ -59,6 +59,9 @@ class Output:
                     (self.dir / f).unlink()
                 except FileNotFoundError:
                     pass
+            # an earlier run's checkpoints must never be taken for this run's (a torn newest
+            # checkpoint falls back to the one before it)
+            shutil.rmtree(self.dir / "restart", ignore_errors=True)
             self._csv_file = open(self.dir / "history.csv", "w", newline="")
             self._csv = csv.writer(self._csv_file)
             self._csv.writerow(["step", "time", "load_factor", "iterations", *probe_names])
@@ -200,7 +203,10 @@ class Output:
             published, previous = self.dir / "fields.h5", self.dir / self.PREVIOUS
             previous.unlink(missing_ok=True)
             if published.exists():
-                os.link(published, previous)
+                try:
+                    os.link(published, previous)
+                except OSError:              # a file system without hard links: a copy
+                    shutil.copyfile(published, previous)
             os.replace(shadow, published)
             if previous.exists():
                 os.replace(previous, shadow)
