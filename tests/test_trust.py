@@ -152,18 +152,32 @@ def test_impossible_input_is_refused_by_name(tmp_path, case, petsc_options):
     assert not out.exists()
 
 
-def test_memory_estimate_is_what_a_real_mesh_needs():
-    """The estimate is an upper bound of the right order: for the §5.2 cylinder 48x48 (the
-    largest mesh the benchmarks run, ~0.3 GiB resident measured by /usr/bin/time there) it
-    lies between 0.1 and 2 GiB, and it grows faster than linearly with the elements
-    (the factorisation's N log N)."""
+PEAK_RSS = """
+import resource, sys
+from ancf_petsc import runner
+runner.run(sys.argv[1], out_dir=sys.argv[2], quiet=True, step_limit=1, overrides=[sys.argv[3]])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+def test_memory_estimate_is_an_upper_bound_of_the_right_order(tmp_path):
+    """The §5.2 cylinder 48x48, first increment on 1 rank: the peak resident memory above a
+    4x4 run's (the libraries: ~0.19 GiB) is what the mesh costs (seen 0.25 GiB, and 1.05 GiB
+    at 96x96); the estimate must not be below it (it refuses meshes that cannot fit) nor
+    more than 3 times above it (it must not refuse meshes that fit; seen 1.4x)."""
     from ancf_petsc.io.scene import load_scene
     from ancf_petsc.model import estimated_memory
-    scene, _ = load_scene(RUNS / "li2021_5_2_pinched_cylinder.toml", ["body.cyl.divisions=[48,48]"])
-    e48 = estimated_memory(scene)
-    assert 0.1 * 2**30 < e48 < 2 * 2**30
-    scene, _ = load_scene(RUNS / "li2021_5_2_pinched_cylinder.toml", ["body.cyl.divisions=[96,96]"])
-    assert estimated_memory(scene) > 4 * e48
+    scene = RUNS / "li2021_5_2_pinched_cylinder.toml"
+
+    def peak(n):
+        proc = subprocess.run([sys.executable, "-c", PEAK_RSS, str(scene), str(tmp_path / str(n)),
+                               f"body.cyl.divisions=[{n},{n}]"], capture_output=True, text=True, cwd=ROOT,
+                              env={**os.environ, **MPI_ENV})
+        assert proc.returncode == 0, proc.stderr
+        return int(proc.stdout.split()[-1])
+    needed = peak(48) - peak(4)
+    estimate = estimated_memory(load_scene(scene, ["body.cyl.divisions=[48,48]"])[0])
+    assert needed <= estimate <= 3 * needed, (needed / 2**30, estimate / 2**30)
 
 
 # ----------------------------------------------------------------------------- 4./5. checkpoints
