@@ -1,9 +1,10 @@
 """Results of a run (SCENES.md): history.csv, fields.h5 + fields.xdmf, run.json.
 
-Everything is written as the run goes: a history row is flushed per converged step,
-fields.h5 is opened in append mode, written and closed at every output step (through
-PETSc's parallel HDF5 viewer), and fields.xdmf is rewritten to list exactly the steps
-that fields.h5 holds.  An interrupted run therefore keeps every finished step readable.
+Everything is written as the run goes: a history row is flushed whole per converged step;
+at every output step the fields go (through PETSc's parallel HDF5 viewer) into a shadow
+copy of fields.h5 that then replaces it by a rename (Output._write_step), and fields.xdmf
+is rewritten to list the steps that fields.h5 holds.  A run that stops, or is killed at
+any moment, therefore keeps every finished step readable.
 """
 import csv
 import json

@@ -1,6 +1,8 @@
 """Restart checkpoints of dynamic runs (`ancf-petsc run SCENE --restart DIR`).
 
-Written beside every field output step into OUT/restart/:
+Written beside field output steps (at most one per `output.checkpoint_interval` seconds,
+always at the last step and where a signal stops the run: io/observers.Checkpoint) into
+OUT/restart/, which a fresh run empties first:
 
 - `checkpoint_<step>.h5`: the integrator state and the committed material history as
   *global* vectors through PETSc's parallel HDF5 viewer, each in the rank-independent
