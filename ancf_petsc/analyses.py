@@ -45,10 +45,10 @@ class Static:
 class ArcLength(Static):
     def __init__(self, scene, model, assembler, log, options):
         super().__init__(scene, model, assembler, log, options)
-        self.stop = self.settings["stop"]
+        self.stop = self.settings.stop
         self.control, self.targets = None, []
-        control = self.settings.get("control")
-        if control and self.settings["driver"] != "petsc":
+        control = self.settings.control
+        if control and self.settings.driver != "petsc":
             probe = next(p for p in scene["probe"] if p["name"] == control)
             self.control = assembler.mean_selector(model.node_sets[control], "xyz".index(probe["quantity"][-1]))
             stages = scene["output"].get("stages")
@@ -58,7 +58,7 @@ class ArcLength(Static):
                 self.targets = [v + offset for v in stages["values"]]
 
     def solve(self, observer, resume=None):
-        if self.settings["driver"] == "petsc":
+        if self.settings.driver == "petsc":
             return run_newtonal(self.settings, self.asm, observer, log=self.log)
         return run_arclength(self.settings, self.asm, observer, log=self.log, control=self.control,
                              targets=self.targets)
@@ -73,7 +73,7 @@ class ArcLength(Static):
     def finished(self, stopped, criterion):
         if criterion.reached:
             return True, f"reached the stop criterion {self.stop}"
-        return False, f"max_steps = {self.settings['max_steps']} increments without reaching the stop criterion " \
+        return False, f"max_steps = {self.settings.max_steps} increments without reaching the stop criterion " \
                       f"{self.stop}"
 
 
@@ -88,13 +88,13 @@ class Dynamic(Static):
         return run_dynamic(self.settings, self.asm, observer, log=self.log, restart=resume)
 
     def is_last(self, record):
-        return record.time >= self.settings["t_end"] - 1e-12
+        return record.time >= self.settings.t_end - 1e-12
 
     def progress(self, record, values, names):
         # step, time, iterations, estimated time left
         elapsed = time.perf_counter() - self.clock
         rate = (record.time - self.t0) / elapsed if elapsed > 0 else 0.0
-        eta = (self.settings["t_end"] - record.time) / rate if rate > 0 else float("nan")
+        eta = (self.settings.t_end - record.time) / rate if rate > 0 else float("nan")
         return (f"step {record.step:6d}  t = {record.time:.6g}  iterations {record.iterations:2d}  "
                 f"ETA {eta:7.1f} s  " + _probes(values, names))
 
@@ -116,5 +116,5 @@ def analysis_for(scene, model, assembler, log, options):
     """The analysis of the scene; options: the run's OptionsScope (solvers add their
     defaults to it)."""
     a = scene["analysis"]
-    key = "dynamic/alpha2" if a["type"] == "dynamic" and a["integrator"] == "alpha2" else a["type"]
+    key = "dynamic/alpha2" if a.type == "dynamic" and a.integrator == "alpha2" else a.type
     return ANALYSES[key](scene, model, assembler, log, options)

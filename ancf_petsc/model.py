@@ -327,7 +327,7 @@ def _constraints(scene, model, where, file):
             node, slot = np.argwhere(node_dof == c)[0]
             raise ModelError(f"{file}: joint: coordinate {slot} of node {node} is "
                              "both held by a joint and fixed or prescribed")
-    if scene["analysis"]["type"] != "dynamic":       # (rigid bodies, hence body joints, are dynamic only)
+    if scene["analysis"].type != "dynamic":       # (rigid bodies, hence body joints, are dynamic only)
         for c in model.joints.held_coordinates():
             disp[int(c)] = 0.0
         model.joints = JointEquations()

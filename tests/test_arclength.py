@@ -1,4 +1,6 @@
 """Crisfield's arc-length driver on problems with analytic equilibrium paths."""
+from dataclasses import replace
+
 import numpy as np
 import petsc4py
 
@@ -6,6 +8,7 @@ petsc4py.init([])
 from petsc4py import PETSc  # noqa: E402
 
 from ancf_petsc.solvers.arclength import run_arclength  # noqa: E402
+from ancf_petsc.solvers.settings import ArcLengthSettings  # noqa: E402
 
 
 def g(u):
@@ -61,8 +64,8 @@ class SeriesModel:
         return m
 
 
-SETTINGS = {"tolerance": 1e-10, "max_iterations": 20, "max_steps": 400, "max_cutbacks": 8,
-            "desired_iterations": 4, "arc_length": 0.05, "max_arc_length": 0.1}
+SETTINGS = ArcLengthSettings(tolerance=1e-10, max_iterations=20, max_steps=400, max_cutbacks=8,
+                             desired_iterations=4, arc_length=0.05, max_arc_length=0.1)
 
 
 def trace(model, stop_u, opts):
@@ -199,7 +202,7 @@ def test_a_stalled_path_is_reported_not_crawled(petsc_options):
     c.set(1.0)
     steps = []
     with pytest.raises(ArcLengthFailure, match="the path stalls here"):
-        run_arclength({**SETTINGS, "max_steps": 100000, "max_cutbacks": 30}, model,
+        run_arclength(replace(SETTINGS, max_steps=100000, max_cutbacks=30), model,
                       lambda rec: steps.append(rec.state.getArray(readonly=True)[0]) and False,
                       log=lambda *a: None, control=c)
     assert 0.95 - 1e-6 < steps[-1] < 0.95 and len(steps) < 200
@@ -220,8 +223,7 @@ def test_failed_first_increment_halves_the_initial_load_factor(petsc_options):
     opts.setValue("ksp_type", "preonly")
     opts.setValue("pc_type", "lu")
     opts.setValue("pc_factor_mat_solver_type", "petsc")
-    settings = {k: v for k, v in SETTINGS.items() if k != "arc_length"}
-    settings["initial_load_factor"] = 2.0
+    settings = replace(SETTINGS, arc_length=None, initial_load_factor=2.0)
     pts = []
 
     def on_step(rec):

@@ -162,8 +162,8 @@ def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_li
     limit = StepLimit(step_limit, first) if step_limit is not None else None
     parts = [History(output)] + ([criterion] if criterion else []) + [fields, signal] + ([limit] if limit else [])
     observer = RunObserver(probes, parts, steps=first, iterations=resume.meta["iterations"] if resume else 0)
-    if a["type"] == "dynamic":
-        meta = {"t_end": a["t_end"], "integrator": a["integrator"], "coordinates": model.ndofs}
+    if a.type == "dynamic":
+        meta = {"t_end": a.t_end, "integrator": a.integrator, "coordinates": model.ndofs}
         parts.append(Checkpoint(out_dir, comm, scene["output"]["checkpoint_interval"], meta, fields, signal,
                                 observer, probes, kind.is_last))
     parts.append(Progress(log, lambda r, v: kind.progress(r, v, probes.names), kind.progress_every))

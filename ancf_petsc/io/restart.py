@@ -172,13 +172,13 @@ def load_for(restart, analysis, model, comm, log=print):
     """The checkpoint to continue from (--restart), checked against the scene."""
     if restart is None:
         return None
-    if analysis["type"] != "dynamic":
+    if analysis.type != "dynamic":
         raise RestartError("--restart continues dynamic runs")
     cp = load(restart, comm, log=log)
     if cp.meta["coordinates"] != model.ndofs:
         raise RestartError(f"--restart {restart}: the checkpoint has {cp.meta['coordinates']} coordinates, this "
                            f"scene {model.ndofs}: not the same model")
-    if cp.meta["integrator"] != analysis["integrator"]:
+    if cp.meta["integrator"] != analysis.integrator:
         raise RestartError(f"--restart {restart}: the checkpoint is of integrator {cp.meta['integrator']!r}, the "
-                           f"scene asks for {analysis['integrator']!r}")
+                           f"scene asks for {analysis.integrator!r}")
     return cp

@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
+from ..solvers.settings import ArcLengthSettings, DynamicSettings, StaticSettings
 
 
 class SceneError(ValueError):
@@ -322,7 +323,7 @@ def _validate_arclength(ctx, a, probes):
     out["stop"] = {"probe": name, side: _num(ctx, f"analysis.stop.{side}", stop[side])}
     if "control" in a:
         out["control"] = _str(ctx, "analysis.control", a["control"])
-    return out
+    return ArcLengthSettings(**out)
 
 
 def _validate_analysis(ctx, a, probes=()):
@@ -351,14 +352,14 @@ def _validate_analysis(ctx, a, probes=()):
                                  ("acceleration", "velocity", "none"))}
         if out["dt"] > out["t_end"]:
             ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
-        return out
+        return DynamicSettings(**out)
     out = {"type": atype,
            "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
            **_newton_keys(ctx, a, max_iterations=25, max_cutbacks=12),
            "min_increment": _num(ctx, "analysis.min_increment", a.get("min_increment", 1e-5), lo=0.0, hi=1.0,
                                  lo_open=True),
            "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "secant"), ("secant", "none"))}
-    return out
+    return StaticSettings(**out)
 
 
 def validate(raw, file="scene"):
@@ -471,16 +472,16 @@ def validate(raw, file="scene"):
         at = _strlist(ctx, f"{k}.at", p.get("at", default_at))
         scene["probe"].append({"name": name, "at": at, "quantity": q})
     scene["analysis"] = _validate_analysis(ctx, raw.get("analysis", {}), [p["name"] for p in scene["probe"]])
-    control = scene["analysis"].get("control")
+    control = getattr(scene["analysis"], "control", None)
     if control is not None:
         probe = next((p for p in scene["probe"] if p["name"] == control), None)
         if probe is None or probe["quantity"].split(".")[0] not in ("u", "r") or "." not in probe["quantity"]:
             ctx.fail("analysis.control", f"must name a [[probe]] of a displacement (u.x|y|z or r.x|y|z) at shell "
                                          f"nodes, e.g. the loaded point; got {control!r}"
                                          + (f" (quantity {probe['quantity']!r})" if probe else ""))
-        if scene["analysis"]["driver"] != "crisfield":
+        if scene["analysis"].driver != "crisfield":
             ctx.fail("analysis.control", "displacement control is a mode of our driver (driver = 'crisfield')")
-    if scene["analysis"]["type"] == "dynamic":
+    if scene["analysis"].type == "dynamic":
         if scene["prescribe"]:
             ctx.fail("prescribe", "prescribed displacements are not available for analysis.type = 'dynamic'")
         for b in scene["body"]:
@@ -494,8 +495,8 @@ def validate(raw, file="scene"):
             if (p["quantity"].split(".")[0] in ("v", "omega", "angular_momentum")
                     or p["quantity"] in ("energy_kinetic", "constraint_residual")):
                 ctx.fail(f"probe {p['name']}.quantity", f"{p['quantity']!r} needs analysis.type = 'dynamic'")
-    if (scene["analysis"].get("integrator") == "alpha2" and rigid_names
-            and scene["analysis"]["rho_inf"] > ALPHA2_RIGID_MAX_RHO):
+    if (scene["analysis"].type == "dynamic" and scene["analysis"].integrator == "alpha2" and rigid_names
+            and scene["analysis"].rho_inf > ALPHA2_RIGID_MAX_RHO):
         # unstable without numerical damping (solvers/limits.py): refuse instead of blowing up
         ctx.fail("analysis.rho_inf", f"must be <= {ALPHA2_RIGID_MAX_RHO} with integrator = 'alpha2' and rigid "
                                      "bodies (TSALPHA2 enforces their constraints at the alpha-intermediate "
@@ -521,7 +522,7 @@ def validate(raw, file="scene"):
         steps = [b - a for a, b in zip(values, values[1:])]
         if any(d == 0 for d in steps) or (steps and not (all(d > 0 for d in steps) or all(d < 0 for d in steps))):
             ctx.fail("output.stages.values", "must be strictly monotonic (the order the probe reaches them)")
-        if scene["analysis"]["type"] != "arclength":
+        if scene["analysis"].type != "arclength":
             ctx.fail("output.stages", "field output at probe values is for analysis.type = 'arclength'")
         scene["output"]["stages"] = {"probe": name, "values": values}
     return scene

@@ -48,8 +48,8 @@ class Alpha2:
         self.system = SaddlePointSystem(asm, self.p.joints)
         self.nloc = asm.x.getLocalSize()
         self._last = asm.comm.getRank() == asm.comm.getSize() - 1
-        am, af, _, beta = alpha_parameters(settings["rho_inf"])
-        h = settings["dt"]
+        am, af, _, beta = alpha_parameters(settings.rho_inf)
+        h = settings.dt
         self.kappa = asm.con_scale + (1.0 - am) / (h * h * beta * (1.0 - af)) * self.p.mass_diag
         self._q, self._f = asm.x.duplicate(), asm.x.duplicate()
         # the scene's values as defaults, under the command line
@@ -65,14 +65,14 @@ class Alpha2:
         ts.setI2Function(self._function, self.system.rhs.duplicate())
         ts.setI2Jacobian(self._jacobian, self.system.A, self.system.A)
         ts.setTimeStep(h)
-        ts.setMaxTime(settings["t_end"])
+        ts.setMaxTime(settings.t_end)
         ts.setMaxSteps(10 ** 9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
         # a failed Newton solve halves the step (TSAdapt's scale_solve_failed), up to
         # max_cutbacks times in a row; the step grows back by doubling (run's post-step
         # hook) as in our integrator; -ts_max_snes_failures / -ts_max_reject override
         ts.setMaxSNESFailures(getattr(PETSc, "UNLIMITED", -1))
-        ts.setMaxStepRejections(settings["max_cutbacks"])
+        ts.setMaxStepRejections(settings.max_cutbacks)
         ts.setErrorIfStepFails(False)        # a failed step ends TSSolve with a reason, reported below
         ts.setFromOptions()
         # (TSALPHA2's step adaptor is 'none' unless -ts_adapt_type says otherwise)
@@ -80,8 +80,8 @@ class Alpha2:
 
     @staticmethod
     def defaults(settings):
-        return {"ts_alpha_radius": settings["rho_inf"], "snes_rtol": settings["tolerance"],
-                "snes_max_it": settings["max_iterations"]}
+        return {"ts_alpha_radius": settings.rho_inf, "snes_rtol": settings.tolerance,
+                "snes_max_it": settings.max_iterations}
 
     # -- the augmented vector [q; μ] and its parts -------------------------------------
     def _split(self, U):
@@ -162,11 +162,11 @@ class Alpha2:
             self.p.v.setArray(V1.getArray(readonly=True)[:self.nloc])
             self.p.asm.commit(self.p.q)
             its = ts.getSNES().getIterationNumber()
-            h, left = ts.getTimeStep(), self.s["t_end"] - ts.getTime()
-            if self._grow_back and h < self.s["dt"] and left > h:
+            h, left = ts.getTimeStep(), self.s.t_end - ts.getTime()
+            if self._grow_back and h < self.s.dt and left > h:
                 # after a cut-back (not after TS shortened the step to land on t_end):
                 # double it back, never past t_end
-                ts.setTimeStep(min(2.0 * h, self.s["dt"], left))
+                ts.setTimeStep(min(2.0 * h, self.s.dt, left))
             state["steps"] += 1
             state["iterations"] += its
             t = ts.getTime()

@@ -33,6 +33,7 @@ The driver knows nothing of elements: it needs a `problem` with residual(x, f, �
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
 """
 import math
+from dataclasses import replace
 
 from petsc4py import PETSc
 
@@ -57,7 +58,7 @@ class ArcLength:
         x = problem.x
         self.R, self.v, self.dR, self.dF = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
         self.Mw = x.duplicate()
-        self.reuse_factorization = settings.get("reuse_factorization", True)
+        self.reuse_factorization = settings.reuse_factorization
 
     # --------------------------------------------------------------- helpers
     def dot(self, a, b):
@@ -118,7 +119,7 @@ class ArcLength:
         x.axpy(1.0, dq)
         lam = lam_n + dlam
         history = []
-        for it in range(1, s["max_iterations"] + 1):
+        for it in range(1, s.max_iterations + 1):
             p.residual(x, self.R, lam)
             rnorm = self.R.norm()
             history.append(rnorm)
@@ -127,7 +128,7 @@ class ArcLength:
             # force scale: applied load plus support reactions at this iterate (problems
             # without one: the tangent load times max(1, |λ|))
             ref = (p.force_scale(lam) if hasattr(p, "force_scale") else self.v.norm() * max(1.0, abs(lam)))
-            if rnorm <= s["tolerance"] * max(ref, 1e-300):
+            if rnorm <= s.tolerance * max(ref, 1e-300):
                 return x, lam, dq, it - 1, history, dl
             self._tangent_solves(x, lam, need_residual_solve=True)
             if self.c is not None:
@@ -147,15 +148,15 @@ class ArcLength:
             x.axpy(eta, self.dR)
             x.axpy(best, self.dF)
             lam += best
-        raise ArcLengthFailure(f"no convergence in {s['max_iterations']} iterations "
-                               f"(residual {history[-1]:.3e}, target {s['tolerance'] * ref:.3e})")
+        raise ArcLengthFailure(f"no convergence in {s.max_iterations} iterations "
+                               f"(residual {history[-1]:.3e}, target {s.tolerance * ref:.3e})")
 
     def _cylindrical_predictor(self, dl, nF, first, dq_prev):
         """(δλ, Δl) of the tangent predictor on |Δq|_M = Δl, nF = |δq_F|_M: the first
         increment from arc_length or initial_load_factor, later ones signed by Feng et al."""
-        if first and self.s.get("initial_load_factor"):
-            dl = abs(self.s["initial_load_factor"]) * nF
-            sign = math.copysign(1.0, self.s["initial_load_factor"])
+        if first and self.s.initial_load_factor:
+            dl = abs(self.s.initial_load_factor) * nF
+            sign = math.copysign(1.0, self.s.initial_load_factor)
         else:
             sign = 1.0 if dq_prev is None or self.dot(dq_prev, self.dF) >= 0.0 else -1.0
         return sign * dl / nF, dl
@@ -173,7 +174,7 @@ class ArcLength:
         fixes the direction (load growing, or the sign of initial_load_factor)."""
         cF = self._control_response()
         if first:
-            lam0 = self.s.get("initial_load_factor")
+            lam0 = self.s.initial_load_factor
             dlam = lam0 if lam0 else dl / abs(cF)
             self.direction = math.copysign(1.0, dlam * cF)
             return dlam, abs(dlam * cF)
@@ -233,10 +234,10 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     x_n = problem.x
     problem.X0.copy(x_n)
     lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
-    dl = s.get("arc_length") or 0.0
-    dl_max = s.get("max_arc_length") or math.inf
+    dl = s.arc_length or 0.0
+    dl_max = s.max_arc_length or math.inf
     step, cutbacks, total_its, dl_first = 0, 0, 0, 0.0
-    while step < s["max_steps"]:
+    while step < s.max_steps:
         try:
             # after two failed tries with the tangent predictor, alternate with the secant one
             secant = (dq_prev, dlam_prev) if dq_prev is not None and cutbacks >= 2 and cutbacks % 2 == 0 else None
@@ -245,7 +246,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
                                                               secant=secant)
         except ArcLengthFailure as err:
             cutbacks += 1
-            if cutbacks > s["max_cutbacks"]:
+            if cutbacks > s.max_cutbacks:
                 raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}) failed after "
                                        f"{cutbacks - 1} cut-backs: {err}") from None
             if dl_first and dl < 1e-6 * dl_first:
@@ -255,8 +256,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
                                        f"{dl:.3g}, 1e-6 of the first increment's: the path stalls here "
                                        f"({err})") from None
             dl = (dl or 0.0) / 2.0
-            if step == 0 and s.get("initial_load_factor"):
-                s = {**s, "initial_load_factor": s["initial_load_factor"] / 2.0}
+            if step == 0 and s.initial_load_factor:
+                s = replace(s, initial_load_factor=s.initial_load_factor / 2.0)
                 solver.s = s             # the solver sizes the first predictor from its settings
             log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
             continue
@@ -273,7 +274,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         cutbacks = 0
         if observer(StepRecord(step, arc, lam, its, x_n)):
             return step, total_its, True
-        factor = math.sqrt(s["desired_iterations"] / max(its, 1))
+        factor = math.sqrt(s.desired_iterations / max(its, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
     return step, total_its, False
 

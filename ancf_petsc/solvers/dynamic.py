@@ -179,7 +179,7 @@ class GeneralizedAlpha:
         self.qdd, self.a = x.duplicate(), x.duplicate()
         self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
         self.system = SaddlePointSystem(assembler, self.p.joints)
-        self.am, self.af, self.gamma, self.beta = alpha_parameters(settings["rho_inf"])
+        self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
 
     def _residual(self, q, qdd, lam, t, r):
         self.p.equations_of_motion(q, qdd, lam, t, r)
@@ -283,10 +283,10 @@ class GeneralizedAlpha:
             qdd1.axpy(bp, self.inc)
         r_prev, alpha, backtracks = math.inf, 1.0, 0
         dlam = np.zeros(self.p.joints.count)
-        for it in range(self.s["max_iterations"] + 1):
+        for it in range(self.s.max_iterations + 1):
             rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
             if (it > 0 and (not math.isfinite(rnorm) or rnorm > r_prev) and backtracks < 6
-                    and it < self.s["max_iterations"]):
+                    and it < self.s.max_iterations):
                 # the full Newton correction made the residual grow (yield fronts jumping
                 # under a sudden load, Li et al. §5.3): take half of it back, and again
                 alpha *= 0.5
@@ -307,12 +307,12 @@ class GeneralizedAlpha:
             self.inc.waxpy(-1.0, q, q1)
             inc_norm = self.inc.norm()
             q_norm = q1.norm()
-            phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s["tolerance"] * inc_norm, 1e-13 * q_norm))
-            if phi_ok and (rnorm <= self.s["tolerance"] * self._scale(q1, qdd1, lam1)
-                           or dq_norm <= self.s["tolerance"] * inc_norm
+            phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s.tolerance * inc_norm, 1e-13 * q_norm))
+            if phi_ok and (rnorm <= self.s.tolerance * self._scale(q1, qdd1, lam1)
+                           or dq_norm <= self.s.tolerance * inc_norm
                            or dq_norm <= 1e-13 * q_norm):          # corrections at the coordinates' round-off
                 break
-            if it == self.s["max_iterations"]:
+            if it == self.s.max_iterations:
                 raise DynamicFailure(f"no convergence in {it} iterations (residual {rnorm:.3e}, "
                                      f"joint residual {np.linalg.norm(phi):.3e})")
             values = self.p.iteration_values(q1, bp, lam1)
@@ -345,7 +345,7 @@ def run_dynamic(analysis, assembler, observer, log=print, restart=None):
     restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
     iterations, stopped by the observer)."""
     ga = GeneralizedAlpha(DynamicProblem(assembler, analysis), analysis, log=log)
-    t, h, dt = 0.0, analysis["dt"], analysis["dt"]
+    t, h, dt = 0.0, analysis.dt, analysis.dt
     k, total, cutbacks = 0, 0, 0
     if restart is None:
         ga.initialize()
@@ -353,8 +353,8 @@ def run_dynamic(analysis, assembler, observer, log=print, restart=None):
         ga.restore(restart)
         meta = restart.meta
         t, h, k = meta["time"], meta["next_dt"], meta["step"]
-    t_end = analysis["t_end"]
-    predictor = analysis.get("predictor", "acceleration")
+    t_end = analysis.t_end
+    predictor = analysis.predictor
     while t_end - t > 1e-9 * dt:
         h = min(h, t_end - t)
         # the last step ends at t_end exactly: the sum of n steps of dt falls short of n·dt
@@ -377,7 +377,7 @@ def run_dynamic(analysis, assembler, observer, log=print, restart=None):
                 its = ga.step(t, h, "none")
         except DynamicFailure as err:
             cutbacks += 1
-            if cutbacks > analysis["max_cutbacks"]:
+            if cutbacks > analysis.max_cutbacks:
                 raise DynamicFailure(f"step {k + 1} at t = {t:.6g} failed after {cutbacks - 1} cut-backs: {err}") \
                     from None
             h /= 2.0

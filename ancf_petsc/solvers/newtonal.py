@@ -34,8 +34,8 @@ def run_newtonal(analysis, problem, observer, log=print):
 
     snes.setFunction(lambda snes_, X, F: problem.residual(X, F, lam()), f)
     snes.setJacobian(lambda snes_, X, J, P: problem.jacobian(X, J, lam()), problem.J)
-    if s.get("arc_length"):
-        step = s["arc_length"]
+    if s.arc_length:
+        step = s.arc_length
     else:
         # the step giving the initial load factor with the tangent predictor (Euclidean norm)
         problem.jacobian(x, problem.J, 0.0)
@@ -45,11 +45,11 @@ def run_newtonal(analysis, problem, observer, log=print):
         v, dq = x.duplicate(), x.duplicate()
         problem.load_vector(x, v)
         ksp.solve(v, dq)
-        step = abs(s["initial_load_factor"]) * dq.norm()
+        step = abs(s.initial_load_factor) * dq.norm()
         ksp.destroy()
     defaults = {"snes_type": "newtonal", "snes_newtonal_step_size": step, "snes_newtonal_psisq": 0.0,
-                "snes_newtonal_lambda_max": 1e300, "snes_newtonal_max_continuation_steps": s["max_steps"],
-                "snes_max_it": s["max_iterations"]}
+                "snes_newtonal_lambda_max": 1e300, "snes_newtonal_max_continuation_steps": s.max_steps,
+                "snes_max_it": s.max_iterations}
     with OptionsScope().insert(defaults):
         snes.setFromOptions()
     # type-specific: only after the type is set
@@ -64,7 +64,7 @@ def run_newtonal(analysis, problem, observer, log=print):
         if it == state["its_at_last"]:          # the predictor's residual: iterate
             return PETSc.SNES.ConvergedReason.ITERATING
         ref = problem.force_scale(lam())
-        if fnorm > s["tolerance"] * max(ref, 1e-300):
+        if fnorm > s.tolerance * max(ref, 1e-300):
             return PETSc.SNES.ConvergedReason.ITERATING
         state["step"] += 1
         state["arc"] += step

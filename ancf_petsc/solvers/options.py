@@ -76,10 +76,10 @@ def scene_options(scene, scope):
     from .static import newton_defaults
     analysis = scene["analysis"]
     scope.insert(scene["petsc"])
-    if analysis["type"] == "static":
+    if analysis.type == "static":
         scope.insert(newton_defaults(analysis))
     scope.insert(LINEAR_DEFAULTS)
-    if analysis["type"] == "static" or analysis.get("integrator") == "alpha2":
+    if analysis.type == "static" or (analysis.type == "dynamic" and analysis.integrator == "alpha2"):
         scope.insert(SNES_DEFAULTS)
     if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
         scope.insert({"pc_factor_mat_solver_type": "mumps"})

@@ -18,7 +18,7 @@ class StepFailure(RuntimeError):
 
 def newton_defaults(settings):
     """The static Newton's PETSc defaults from the scene's analysis table."""
-    return {"snes_rtol": settings["tolerance"], "snes_max_it": settings["max_iterations"]}
+    return {"snes_rtol": settings.tolerance, "snes_max_it": settings.max_iterations}
 
 
 class NewtonSolver:
@@ -51,13 +51,13 @@ def run_static(analysis, assembler, observer, log=print):
     x = assembler.x
     assembler.X0.copy(x)
     x_prev, x_old = x.copy(), x.copy()
-    nominal = 1.0 / analysis["steps"]
+    nominal = 1.0 / analysis.steps
     lam, dlam, dlam_prev = 0.0, nominal, None
     step, cutbacks, total_its = 0, 0, 0
     while lam < 1.0 - 1e-12:
         dlam = min(dlam, 1.0 - lam)
         x.copy(x_prev)
-        if analysis["predictor"] == "secant" and dlam_prev:
+        if analysis.predictor == "secant" and dlam_prev:
             # linear extrapolation of the last increment (free coordinates; the
             # constrained ones are set exactly by apply_constraints)
             x.axpy(dlam / dlam_prev, x_prev - x_old)
@@ -78,10 +78,10 @@ def run_static(analysis, assembler, observer, log=print):
         x_prev.copy(x)
         cutbacks += 1
         reason_name = reason_name_of(PETSc.SNES.ConvergedReason, reason)
-        if cutbacks > analysis["max_cutbacks"] or dlam / 2 < analysis["min_increment"]:
+        if cutbacks > analysis.max_cutbacks or dlam / 2 < analysis.min_increment:
             raise StepFailure(f"step {step + 1} (load factor {lam:.6g} -> {lam + dlam:.6g}) did not converge "
                               f"({reason_name}) after {cutbacks - 1} cut-backs; the minimum increment is "
-                              f"{analysis['min_increment']:g}")
+                              f"{analysis.min_increment:g}")
         log(f"step {step + 1}: SNES {reason_name} at load factor {lam + dlam:.6g}; cutting the increment "
             f"to {dlam / 2:.4g}")
         dlam /= 2
