@@ -260,6 +260,20 @@ class Assembler:
                 self.mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
 
     # ------------------------------------------------------------------ evaluation
+    def _edge_moment_values(self, q, factor):
+        """The edge moments' forces at q, times factor, into their slots of vec_values."""
+        for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
+            fe, _ = em.evaluate(q, tangent=False)
+            self.vec_values[sl] = factor * fe.ravel()
+
+    def _sum_into(self, target):
+        """target := the element values (vec_values) summed into the global vector: one
+        bincount into the rank's ghosted array, then the reverse scatter adds the ranks'."""
+        self.f_local.setArray(np.bincount(self._vec_local_index, weights=self.vec_values,
+                                          minlength=len(self.needed)))
+        target.zeroEntries()
+        self.scatter.scatter(self.f_local, target, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
+
     def set_moment_factors(self, factors):
         """The time functions' values φ_k(t) of the rigid bodies' moments (dynamics)."""
         self.moment_factors[:] = factors
@@ -273,13 +287,8 @@ class Assembler:
         for lb in self.blocks:
             lb.evaluate(q, tangent=False)
         self._gather_forces()
-        for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
-            fe, _ = em.evaluate(q, tangent=False)
-            self.vec_values[sl] = -load_factor * fe.ravel()
-        self.f_local.setArray(np.bincount(self._vec_local_index, weights=self.vec_values,
-                                          minlength=len(self.needed)))
-        self.reaction.zeroEntries()
-        self.scatter.scatter(self.f_local, self.reaction, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
+        self._edge_moment_values(q, -load_factor)
+        self._sum_into(self.reaction)
         if force is None:
             self.reaction.axpy(-load_factor, self.force_ref)
         else:
@@ -338,13 +347,8 @@ class Assembler:
         self.event_assembly.begin()
         q = self.localize(x)
         self.vec_values[:] = 0.0
-        for em, sl in zip(self.edge_moments, self._edge_vec_offsets):
-            fe, _ = em.evaluate(q, tangent=False)
-            self.vec_values[sl] = fe.ravel()
-        self.f_local.setArray(np.bincount(self._vec_local_index, weights=self.vec_values,
-                                          minlength=len(self.needed)))
-        v.zeroEntries()
-        self.scatter.scatter(self.f_local, v, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
+        self._edge_moment_values(q, 1.0)
+        self._sum_into(v)
         v.axpy(1.0, self.force_ref)
         va = v.getArray()
         va[self.con_local] = self.con_scale * self.con_disp
