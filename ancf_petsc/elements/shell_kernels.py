@@ -77,6 +77,23 @@ def _metric_curvature(R, n, gb):
     return na
 
 
+@njit(cache=True, inline="always")
+def _surface_work():
+    """Work arrays of the per-Gauss-point surface evaluation: the element's coordinates X
+    (12, 3), the shape functions S and the position's derivatives R (both per derivative),
+    the unit normal n and the metric and curvature gb."""
+    return np.empty((12, 3)), np.empty((NGP_DERIVS, 12)), np.zeros((NGP_DERIVS, 3)), np.empty(3), np.empty(6)
+
+
+@njit(cache=True, inline="always")
+def _surface_at(tables, scale, e, g, X, S, R, n, gb):
+    """At Gauss point g of element e (X its coordinates): S, R, n and gb (g_αβ, b_αβ,
+    Eqs. 14-19); returns |r_ξ × r_η|."""
+    _shape_at(tables, scale, e, g, S)
+    _derivs(S, X, R)
+    return _metric_curvature(R, n, gb)
+
+
 @njit(cache=True)
 def reference_quantities(X0_all, dofs, tables, weights, scale):
     """Reference metric/curvature, transformation W and area weight per (element, gp).
@@ -90,17 +107,11 @@ def reference_quantities(X0_all, dofs, tables, weights, scale):
     ref_gb = np.zeros((ne, ngp, 6))
     W = np.zeros((ne, ngp, 3, 3))
     dA = np.zeros((ne, ngp))
-    X = np.empty((12, 3))
-    S = np.empty((NGP_DERIVS, 12))
-    R = np.zeros((NGP_DERIVS, 3))
-    n = np.empty(3)
-    gb = np.empty(6)
+    X, S, R, n, gb = _surface_work()
     for e in range(ne):
         _gather(X0_all, dofs, e, X)
         for g in range(ngp):
-            _shape_at(tables, scale, e, g, S)
-            _derivs(S, X, R)
-            na = _metric_curvature(R, n, gb)
+            na = _surface_at(tables, scale, e, g, X, S, R, n, gb)
             for k in range(6):
                 ref_gb[e, g, k] = gb[k]
             dA[e, g] = na * weights[g]
@@ -137,17 +148,11 @@ def strains(q, dofs, tables, scale, ref_gb, W, out):
     """Generalised strains per (element, gp): out[..., 0:3] = ε_m, out[..., 3:6] = χ."""
     ne = dofs.shape[0]
     ngp = tables.shape[0]
-    X = np.empty((12, 3))
-    S = np.empty((NGP_DERIVS, 12))
-    R = np.zeros((NGP_DERIVS, 3))
-    n = np.empty(3)
-    gb = np.empty(6)
+    X, S, R, n, gb = _surface_work()
     for e in range(ne):
         _gather(q, dofs, e, X)
         for g in range(ngp):
-            _shape_at(tables, scale, e, g, S)
-            _derivs(S, X, R)
-            _metric_curvature(R, n, gb)
+            _surface_at(tables, scale, e, g, X, S, R, n, gb)
             for i in range(3):
                 em = 0.0
                 ch = 0.0
@@ -202,11 +207,7 @@ def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
     """
     ne = dofs.shape[0]
     ngp = tables.shape[0]
-    X = np.empty((12, 3))
-    S = np.empty((NGP_DERIVS, 12))
-    R = np.zeros((NGP_DERIVS, 3))
-    n = np.empty(3)
-    gb = np.empty(6)
+    X, S, R, n, gb = _surface_work()
     rho = np.empty(3)
     h = np.empty(3)
     c1 = np.empty(3)
@@ -217,9 +218,7 @@ def internal_force(q, dofs, tables, scale, W, dA, stress, Fe):
         for j in range(36):
             Fe[e, j] = 0.0
         for g in range(ngp):
-            _shape_at(tables, scale, e, g, S)
-            _derivs(S, X, R)
-            na = _metric_curvature(R, n, gb)
+            na = _surface_at(tables, scale, e, g, X, S, R, n, gb)
             Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
             _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, dA[e, g], Fe, e, rho, h, c1, c2, st)
 
@@ -237,11 +236,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
     """
     ne = dofs.shape[0]
     ngp = tables.shape[0]
-    X = np.empty((12, 3))
-    S = np.empty((NGP_DERIVS, 12))
-    R = np.zeros((NGP_DERIVS, 3))
-    n = np.empty(3)
-    gb = np.empty(6)
+    X, S, R, n, gb = _surface_work()
     rho = np.empty(3)
     h = np.empty(3)
     hi = np.empty((3, 3))
@@ -265,9 +260,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
             for k in range(36):
                 Ke[e, j, k] = 0.0
         for g in range(ngp):
-            _shape_at(tables, scale, e, g, S)
-            _derivs(S, X, R)
-            na = _metric_curvature(R, n, gb)
+            na = _surface_at(tables, scale, e, g, X, S, R, n, gb)
             w = dA[e, g]
             Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
             for a in range(3):
