@@ -84,7 +84,10 @@ class Dynamic(Static):
         self.clock, self.t0 = None, 0.0
 
     def solve(self, observer, resume=None):
-        self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0
+        self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0   # for the ETA
+        return self.integrate(observer, resume)
+
+    def integrate(self, observer, resume):
         return run_dynamic(self.settings, self.asm, observer, log=self.log, restart=resume)
 
     def is_last(self, record):
@@ -104,8 +107,7 @@ class DynamicAlpha2(Dynamic):
         super().__init__(scene, model, assembler, log, options)
         self.integrator = Alpha2(assembler, self.settings, options)      # refuses a radius it cannot run
 
-    def solve(self, observer, resume=None):
-        self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0
+    def integrate(self, observer, resume):
         return self.integrator.run(observer, restart=resume)
 
 
