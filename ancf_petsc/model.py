@@ -19,6 +19,7 @@ from .elements import shape
 from .elements.mass import mass_and_weight
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
 from .geometry.patches import GeometryError, make_patch
+from .geometry.seams import merge_nodes
 
 
 # probe quantities of whole bodies (no node set)
@@ -80,6 +81,7 @@ class Model:
     force_groups: dict = field(default_factory=dict)   # time function -> load vector (dynamics)
     node_sets: dict = field(default_factory=dict)
     node_dof: np.ndarray = None         # (num_nodes, 9) global coordinate index per slot, -1 if absent
+    master: np.ndarray = None           # (num_nodes,) the node whose coordinates each node shares (seams)
     X0_full: np.ndarray = None          # (num_nodes, 9) reference slots of every node (z = 0 in 2-D)
     joints: JointEquations = field(default_factory=JointEquations)   # dynamics: with multipliers
     gravity: np.ndarray = None          # (ndofs,) consistent gravity force of the 'constant' loads
@@ -94,7 +96,7 @@ class Model:
     @property
     def dof_start(self):
         """(num_nodes + 1,) first global coordinate of each node (node-contiguous numbering)."""
-        counts = (self.node_dof >= 0).sum(axis=1)
+        counts = np.where(self.master == np.arange(self.num_nodes), (self.node_dof >= 0).sum(axis=1), 0)
         return np.concatenate([[0], np.cumsum(counts)])
 
 
@@ -113,11 +115,14 @@ def _planar_value(key, value, body_dims):
         raise ModelError(f"{key}.value: a z component acts on a dimension = 2 (in-plane) body")
 
 
-def _nodes(model_meshes, at, key):
+def _nodes(model, at, key):
+    """The nodes the selectors `at` name, each merged group (geometry/seams.py) by its master
+    once: a seam's coordinates are held, loaded and probed once."""
     try:
-        idx = np.unique(np.concatenate([select_nodes(s, model_meshes) for s in at]))
+        idx = np.concatenate([select_nodes(s, model.meshes) for s in at])
     except SelectorError as err:
         raise ModelError(f"{key}: {err}") from None
+    idx = np.unique(model.master[idx])
     if idx.size == 0:
         raise ModelError(f"{key}: the selectors {at} match no node")
     return idx
@@ -185,13 +190,14 @@ def build_model(scene, file="scene"):
     shells = [b for b in scene["body"] if b["type"] == "shell"]
     meshes = _meshes(shells, file)
     X0_full = np.concatenate([m.X0 for m in meshes.values()]) if meshes else np.zeros((0, DOFS_PER_NODE))
-    node_dof, count = _numbering(shells, meshes, X0_full, file)
+    master = _merged_nodes(scene, shells, meshes, X0_full, file)
+    node_dof, count = _numbering(shells, meshes, X0_full, master, file)
     blocks = [_element_block(b, mesh, node_dof, scene["material"][b["material"]])
               for b, mesh in zip(shells, meshes.values())]
     rigid_bodies, X0, V0 = _rigid_bodies(scene, node_dof, X0_full, count)
     model = Model(meshes, sum(m.num_nodes for m in meshes.values()), X0, blocks, np.zeros(0, np.int64),
                   np.zeros(0), np.zeros(X0.size))
-    model.node_dof, model.X0_full = node_dof, X0_full
+    model.node_dof, model.X0_full, model.master = node_dof, X0_full, master
     model.rigid_bodies = rigid_bodies
     model.V0 = V0
     where = _Where(model, shells)
@@ -229,22 +235,42 @@ def _meshes(shells, file):
     return meshes
 
 
-def _numbering(shells, meshes, X0_full, file):
+def _merged_nodes(scene, shells, meshes, X0_full, file):
+    """master (num_nodes,) of the periodic bodies and the seams (geometry/seams.py)."""
+    periodic = {b["name"]: b["periodic"] for b in shells if b.get("periodic")}
+    seams = [tuple(s["edges"]) for s in scene.get("seam", [])]
+    dims = {b["name"]: b["dimension"] for b in shells}
+    for i, (sa, sb) in enumerate(seams):
+        da, db = (dims.get(s.partition(":")[0]) for s in (sa, sb))
+        if da is not None and db is not None and da != db:
+            raise ModelError(f"{file}: seam[{i}].edges: {sa!r} and {sb!r} join a dimension = {da} and a "
+                             f"dimension = {db} body (their nodes carry different coordinates)")
+    try:
+        return merge_nodes(meshes, X0_full, periodic, seams, file)
+    except GeometryError as err:
+        raise ModelError(str(err)) from None
+
+
+def _numbering(shells, meshes, X0_full, master, file):
     """node_dof (num_nodes, 9): the global coordinate of each slot, -1 where absent
-    (node-major, bodies in scene order); and the number of shell coordinates."""
+    (node-major, bodies in scene order, a merged node's slots those of its master, which
+    comes first); and the number of shell coordinates."""
     node_dof = np.full(X0_full.shape, -1, np.int64)
     count = 0
+    own = master == np.arange(master.size)
     for b, mesh in zip(shells, meshes.values()):
         slots = list(PLANE_SLOTS if b["dimension"] == 2 else range(DOFS_PER_NODE))
         if b["dimension"] == 2 and np.abs(mesh.X0[:, [2, 5, 8]]).max() > 0.0:
             raise ModelError(f"{file}: body.{b['name']}.dimension: a dimension = 2 body must lie in the "
                              "plane z = 0")
-        rows = slice(mesh.node_offset, mesh.node_offset + mesh.num_nodes)
-        n = mesh.num_nodes * len(slots)
-        block = np.full((mesh.num_nodes, DOFS_PER_NODE), -1, np.int64)
-        block[:, slots] = count + np.arange(n).reshape(mesh.num_nodes, len(slots))
-        node_dof[rows] = block
+        rows = np.arange(mesh.node_offset, mesh.node_offset + mesh.num_nodes)
+        fresh = rows[own[rows]]
+        n = fresh.size * len(slots)
+        block = np.full((fresh.size, DOFS_PER_NODE), -1, np.int64)
+        block[:, slots] = count + np.arange(n).reshape(fresh.size, len(slots))
+        node_dof[fresh] = block
         count += n
+    node_dof[~own] = node_dof[master[~own]]
     return node_dof, count
 
 
@@ -281,7 +307,7 @@ def _rigid_bodies(scene, node_dof, X0_full, count):
 
 def _constraints(scene, model, where, file):
     """Fixed and prescribed coordinates, joints (statics holds those to the ground)."""
-    meshes, node_dof, rigid_bodies, X0 = model.meshes, model.node_dof, model.rigid_bodies, model.X0
+    node_dof, rigid_bodies, X0 = model.node_dof, model.rigid_bodies, model.X0
     rigid_index, dims, body_of_node = where.rigid_index, where.dims, where.body_of_node
     # constraints: fix first, prescribe overrides (a coordinate listed twice keeps the last)
     disp = {}
@@ -300,18 +326,18 @@ def _constraints(scene, model, where, file):
         shell_sel = [sel for sel in f["at"] if sel not in rigid_index]
         if not shell_sel:
             continue
-        for n in _nodes(meshes, shell_sel, f"{file}: fix[{i}].at"):
+        for n in _nodes(model, shell_sel, f"{file}: fix[{i}].at"):
             for d in held(n, f["coords"], f"{file}: fix[{i}]"):
                 disp[d] = 0.0
     for i, p in enumerate(scene["prescribe"]):
-        for n in _nodes(meshes, p["at"], f"{file}: prescribe[{i}].at"):
+        for n in _nodes(model, p["at"], f"{file}: prescribe[{i}].at"):
             for d in held(n, p["coords"], f"{file}: prescribe[{i}]"):
                 disp[d] = p["value"]
     # joints to the ground: statics holds their coordinates (the same solution, reactions
     # from the eliminated rows); dynamics keeps them as equations with multipliers
     joints = []
     for i, j in enumerate(scene["joint"]):
-        nodes = _nodes(meshes, j["at"], f"{file}: joint[{i}].at")
+        nodes = _nodes(model, j["at"], f"{file}: joint[{i}].at")
         body = None if j["to"] == "ground" else rigid_bodies[rigid_index[j["to"]]].dofs
         if body is not None and any(dims[body_of_node[n]] == 2 for n in nodes):
             raise ModelError(f"{file}: joint[{i}].to: a dimension = 2 body cannot be joined to a rigid body")
@@ -373,7 +399,7 @@ def _loads(scene, model, where, file):
                 model.moments.append((rigid_index[ld["body"]], value, tf))
                 continue
             if ld["type"] == "force":
-                nodes = _nodes(meshes, ld["at"], f"{key}.at")
+                nodes = _nodes(model, ld["at"], f"{key}.at")
                 _planar_value(key, value, {dims[body_of_node[n]] for n in nodes})
                 for n in nodes:
                     _scatter_add(model.force_ref, node_dof[n, :3], value)
@@ -418,7 +444,7 @@ def _loads(scene, model, where, file):
 
 def _probe_sets(scene, model, where, file):
     """The node sets of the probes that read nodes."""
-    meshes, rigid_index, dims, body_of_node = model.meshes, where.rigid_index, where.dims, where.body_of_node
+    rigid_index, dims, body_of_node = where.rigid_index, where.dims, where.body_of_node
     for p in scene["probe"]:
         if p["quantity"] in GLOBAL_QUANTITIES or p["quantity"].startswith("angular_momentum."):
             continue
@@ -431,7 +457,7 @@ def _probe_sets(scene, model, where, file):
             continue
         if p["quantity"].startswith("omega."):
             raise ModelError(f"{file}: probe {p['name']}.quantity: omega.* is a rigid-body quantity")
-        nodes = _nodes(meshes, p["at"], f"{file}: probe {p['name']}.at")
+        nodes = _nodes(model, p["at"], f"{file}: probe {p['name']}.at")
         if p["quantity"].endswith(".z") and all(dims[body_of_node[n]] == 2 for n in nodes):
             raise ModelError(f"{file}: probe {p['name']}.quantity: {p['quantity']!r} on a dimension = 2 "
                              "(in-plane) body, which has no z coordinates")

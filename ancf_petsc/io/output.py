@@ -68,14 +68,20 @@ class Output:
             self._csv.writerow(["step", "time", "load_factor", "iterations", *probe_names])
             self._csv_file.flush()
         comm.barrier()
-        lo, hi = assembler.owned
         n0, n1 = assembler.node_range
         n_own = n1 - n0
         N = assembler.model.num_nodes
-        # positions of the owned nodes from the owned coordinates (in-plane bodies: z = 0)
+        # positions of this rank's nodes (in-plane bodies: z = 0), gathered by one scatter:
+        # a merged node (a periodic seam, a joined edge) reads its master's coordinates,
+        # which another rank may own
         d = assembler.model.node_dof[n0:n1, :3]
-        self._pos_index = np.where(d >= 0, d - lo, 0)
         self._pos_present = d >= 0
+        wanted = np.unique(d[self._pos_present])
+        self._pos_index = np.where(self._pos_present, np.searchsorted(wanted, np.maximum(d, 0)), 0)
+        self._pos_local = PETSc.Vec().createSeq(max(wanted.size, 0), comm=PETSc.COMM_SELF)
+        is_wanted = PETSc.IS().createGeneral(wanted.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+        self._pos_scatter = PETSc.Scatter().create(assembler.x, is_wanted, self._pos_local, None)
+        self._pos_ref = self._gather_positions(assembler.X0)
         self.position = PETSc.Vec().createMPI((3 * n_own, 3 * N), bsize=3, comm=comm)
         self.position.setName("position")
         self.displacement = self.position.duplicate()
@@ -83,6 +89,12 @@ class Output:
         self.event = PETSc.Log.Event("ANCFOutput")
         self._setup_cell_fields()
         self._setup_boxes()
+
+    def _gather_positions(self, x):
+        """(n_own, 3) positions of this rank's nodes in the coordinates x (collective)."""
+        self._pos_scatter.scatter(x, self._pos_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+        vals = self._pos_local.getArray(readonly=True)
+        return np.where(self._pos_present, vals[self._pos_index] if vals.size else 0.0, 0.0)
 
     def _setup_boxes(self):
         """Rigid bodies are drawn as boxes (model.RigidBody.box) whose 8 corners follow the
@@ -155,10 +167,9 @@ class Output:
         k = len(self.steps_written)
         vecs = []
         if shells:
-            x0 = self.asm.X0.getArray(readonly=True)
-            pos = np.where(self._pos_present, xa[self._pos_index], 0.0)
+            pos = self._gather_positions(x)
             self.position.setArray(pos.ravel())
-            self.displacement.setArray((pos - np.where(self._pos_present, x0[self._pos_index], 0.0)).ravel())
+            self.displacement.setArray((pos - self._pos_ref).ravel())
             vecs += [self.position, self.displacement]
         if self.boxes:
             if self.box_position.getLocalSize():

@@ -109,11 +109,11 @@ def _tables(ctx, key, x, allowed):
 
 
 # --------------------------------------------------------------------------- schema
-TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "analysis", "petsc",
+TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "seam", "analysis", "petsc",
             "probe", "output"}
 SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
               "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
-              "material", "thickness_points", "inplane_points", "dimension"}
+              "material", "thickness_points", "inplane_points", "dimension", "periodic"}
 RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity", "size"}
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
@@ -187,7 +187,7 @@ def _validate_body(ctx, key, b, materials):
     surface = _str(ctx, f"{key}.surface", b.get("surface"), tuple(SURFACE_KEYS))
     allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
     for k in SHELL_KEYS - {"name", "type", "surface", "divisions", "thickness", "material",
-                           "thickness_points", "inplane_points", "dimension"}:
+                           "thickness_points", "inplane_points", "dimension", "periodic"}:
         if k in b and k not in allowed_geo:
             ctx.fail(f"{key}.{k}", f"not a key of surface {surface!r} (its keys: {', '.join(sorted(allowed_geo))})")
     for k in SURFACE_KEYS[surface]:
@@ -231,6 +231,13 @@ def _validate_body(ctx, key, b, materials):
     out["thickness_points"] = _num(ctx, f"{key}.thickness_points", b.get("thickness_points", 0), lo=0, hi=21,
                                    integer=True)
     out["inplane_points"] = _num(ctx, f"{key}.inplane_points", b.get("inplane_points", 3), lo=2, hi=8, integer=True)
+    periodic = b.get("periodic", [])
+    periodic = [periodic] if isinstance(periodic, str) else periodic
+    if not (isinstance(periodic, list) and all(d in ("u", "v") for d in periodic)
+            and len(set(periodic)) == len(periodic)):
+        ctx.fail(f"{key}.periodic", f"the directions in which the surface closes: \"u\", \"v\" or [\"u\", \"v\"], "
+                                    f"got {b.get('periodic')!r}")
+    out["periodic"] = list(periodic)
     out["dimension"] = _num(ctx, f"{key}.dimension", b.get("dimension", 3), integer=True)
     if out["dimension"] not in (2, 3):
         ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
@@ -461,6 +468,16 @@ def validate(raw, file="scene"):
                                     "rigid body")
             ctx.fail(f"{k}.to", f"must be 'ground' or a rigid body's name, got {to!r}")
         scene["joint"].append({"type": jtype, "at": _strlist(ctx, f"{k}.at", j.get("at")), "to": to})
+    scene["seam"] = []
+    for i, sm in enumerate(_tables(ctx, "seam", raw.get("seam", []), {"edges"})):
+        edges = _strlist(ctx, f"seam[{i}].edges", sm.get("edges"))
+        if len(edges) != 2:
+            ctx.fail(f"seam[{i}].edges", f"two edge selectors (the edges joined), got {edges}")
+        for e in edges:
+            if e.partition(":")[0] not in names or e.partition(":")[0] in rigid_names:
+                ctx.fail(f"seam[{i}].edges", f"{e!r}: seams join edges of shell bodies ('BODY:u=1'), "
+                                             f"and {e.partition(':')[0]!r} is none")
+        scene["seam"].append({"edges": edges})
     petsc = _open_table(ctx, "petsc", raw.get("petsc", {}))
     for k, v in petsc.items():
         if k.startswith("-") or not isinstance(v, (str, int, float, bool)):
