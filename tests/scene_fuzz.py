@@ -21,7 +21,6 @@ import copy
 import json
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import tomli_w
@@ -29,7 +28,8 @@ import tomli_w
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 KINDS = ("drop", "misspell", "string", "number", "list", "table", "bool", "nan", "inf", "-inf", "negative",
          "zero", "huge", "empty", "repeat", "shorten", "lengthen")
-TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "analysis", "petsc", "probe", "output"}
+TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "seam", "analysis", "petsc", "probe",
+            "output"}
 
 
 def coarse(raw):
@@ -42,8 +42,10 @@ def coarse(raw):
 
 
 def base_scenes():
-    """{file name: coarsened raw dict} of the scenes in runs/."""
-    return {p.name: coarse(tomllib.loads(p.read_text())) for p in sorted(RUNS.glob("*.toml"))}
+    """{file name: coarsened raw dict} of the scenes in runs/ (a grid surface's point file
+    made absolute: the mutants are written elsewhere)."""
+    from ancf_petsc.io.scene import read_raw
+    return {p.name: coarse(read_raw(p)) for p in sorted(RUNS.glob("*.toml"))}
 
 
 def paths(node, prefix=()):

@@ -68,7 +68,12 @@ def _annulus(p, u, v):
     return r, ru, rv
 
 
-_EVALUATORS = {"rectangle": _rectangle, "cylinder": _cylinder, "sphere": _sphere, "annulus": _annulus}
+def _grid(p, u, v):
+    return p["surface"].evaluate(u, v)
+
+
+_EVALUATORS = {"rectangle": _rectangle, "cylinder": _cylinder, "sphere": _sphere, "annulus": _annulus,
+               "grid": _grid}
 SURFACES = tuple(_EVALUATORS)
 
 
@@ -111,4 +116,9 @@ def make_patch(body, where):
         if not a1 > a0:
             raise GeometryError(f"{where}.angles must increase")
         return Patch(kind, (ri, ro), (a0, a1), {})
+    if kind == "grid":
+        from .grid import GridSurface, read_point_grid
+        P = read_point_grid(body["points"], body.get("grid_shape"), where)
+        surface = GridSurface(P, periodic=body.get("periodic", ()))
+        return Patch(kind, (0.0, surface.lengths[0]), (0.0, surface.lengths[1]), {"surface": surface})
     raise GeometryError(f"{where}.surface: unknown surface {kind!r}; one of {', '.join(SURFACES)}")

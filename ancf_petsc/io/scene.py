@@ -113,14 +113,16 @@ TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "s
             "probe", "output"}
 SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
               "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
-              "material", "thickness_points", "inplane_points", "dimension", "periodic"}
+              "material", "thickness_points", "inplane_points", "dimension", "periodic", "points",
+              "grid_shape"}
 RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity", "size"}
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
-    "annulus": {"inner_radius", "outer_radius"},
+    "annulus": {"inner_radius", "outer_radius"}, "grid": {"points"},
 }
 SURFACE_OPTIONAL = {
     "rectangle": {"origin"}, "cylinder": {"axis", "angles", "axial"}, "sphere": set(), "annulus": {"angles"},
+    "grid": {"grid_shape"},
 }
 MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "return_mapping"}
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
@@ -215,6 +217,14 @@ def _validate_body(ctx, key, b, materials):
         ctx.fail(f"{key}.polar", f"polar angles lie in [0, 180] degrees, got {b['polar']}")
     if "axis" in b:
         out["axis"] = _str(ctx, f"{key}.axis", b["axis"], ("x", "y", "z"))
+    if "points" in b:
+        out["points"] = _str(ctx, f"{key}.points", b["points"])
+    if "grid_shape" in b:
+        g = b["grid_shape"]
+        if not (isinstance(g, list) and len(g) == 2 and all(isinstance(n, int) and not isinstance(n, bool) and n >= 2
+                                                           for n in g)):
+            ctx.fail(f"{key}.grid_shape", f"the points along u and along v, two integers >= 2, got {g!r}")
+        out["grid_shape"] = list(g)
     div = b.get("divisions")
     if not (isinstance(div, list) and len(div) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in div)):
         ctx.fail(f"{key}.divisions", f"must be a list of two integers, got {div!r}")
@@ -604,9 +614,14 @@ def read_raw(path):
     except OSError as err:
         raise SceneError(f"{path}: cannot read the scene file ({err.strerror})") from None
     try:
-        return tomllib.loads(text)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{path}: not valid TOML: {err}") from None
+    # a grid surface's point file is named relative to the scene file
+    for b in raw.get("body", []) if isinstance(raw.get("body"), list) else []:
+        if isinstance(b, dict) and isinstance(b.get("points"), str) and not Path(b["points"]).is_absolute():
+            b["points"] = str(path.parent / b["points"])
+    return raw
 
 
 def scene_from_raw(raw, overrides=(), file="scene"):
