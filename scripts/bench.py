@@ -499,9 +499,37 @@ def stability(args):
                 lines.append(f"| {n}x1 | {h / 10:g} | {ratio:.3g} | yes | {u / u_ex - 1:+.5f} | {w / w_ex - 1:+.5f} | "
                              f"{info['work']['newton_iterations']} ({int(hist['iterations'].max())}) | "
                              f"{info['wall_time_s']:.2f} |")
-        lines += ["", _large_strain_table(Path(tmp)), "", _conditioning_table(), "",
+        lines += ["", _hemisphere_table(Path(tmp)), "", _large_strain_table(Path(tmp)), "", _conditioning_table(), "",
                   _time_step_table(Path(tmp), args.dt_t_end)]
     return "\n".join(lines) + "\n"
+
+
+def _hemisphere_table(tmp, thicknesses=(0.04, 0.02, 0.01, 0.004), meshes=(4, 8, 16, 32, 64)):
+    """Membrane locking of the curved element: the pinched hemisphere (MacNeal-Harder, Sze
+    §3.4's setup, linear range) with h from 0.04 down to 0.004 and E h³ kept, error of
+    each mesh against the finest of the same h."""
+    scene = ROOT / "runs" / "macneal_harder_hemisphere.toml"
+    lines = ["Thinness, curved: the pinched hemisphere of runs/macneal_harder_hemisphere.toml (R = 10, 18° hole, "
+             "quarter, loads 1e-3 of F/2 = 1: linear range) with h from 0.04 (R/h = 250) down to 0.004 (R/h = 2500), "
+             "E = 6.825e7 (0.04/h)³ so that the bending stiffness and the displacement stay; u = radial "
+             f"displacement under the outward load per unit load. error: against the {meshes[-1]}x{meshes[-1]} mesh "
+             f"of the same h (its own error is about the {meshes[-2]}→{meshes[-1]} change, last column). "
+             "MacNeal & Harder's value for h = 0.04 is 0.094 (two digits). 1 rank.", "",
+             "| h | R/h | " + " | ".join(f"u {n}x{n} (error)" for n in meshes) + f" | {meshes[-2]}→{meshes[-1]} change | "
+             "mesh within 2 % |", "|" + "---|" * (len(meshes) + 4)]
+    for h in thicknesses:
+        E = 6.825e7 * (0.04 / h) ** 3
+        u = []
+        for n in meshes:
+            hist, _ = _run(scene, tmp / f"hemi{n}_{h}", [f"body.hemi.divisions=[{n},{n}]", f"body.hemi.thickness={h}",
+                                                        f"material.mat.E={E!r}"], ranks=1)
+            u.append(hist["u_A"][-1] / 1e-3)
+        u = np.array(u)
+        err = u / u[-1] - 1
+        ok = [n for n, e in zip(meshes, err) if abs(e) < 0.02]
+        lines.append(f"| {h:g} | {10.0 / h:g} | " + " | ".join(f"{v:.5f} ({e:+.4f})" for v, e in zip(u, err)) +
+                     f" | {u[-1] / u[-2] - 1:+.1e} | {ok[0]}x{ok[0]} |")
+    return "\n".join(lines)
 
 
 def _large_strain_table(tmp):
@@ -556,30 +584,53 @@ def _conditioning_table(divisions=4):
 
 
 def _time_step_table(tmp, t_end):
-    """§5.4 elastic and elasto-plastic pendulum over dt = 1e-5 .. 1e-2, both integrators."""
-    lines = [f"Time step: the §5.4 pendulum (10x10, clamped corner, ρ∞ = 0.8), 0-{t_end} s, dt from 1e-5 to 1e-2, "
-             "both integrators, 1 rank; error = max over the steps of |u_z,tip - ref| / max |ref|, ref our "
-             "generalized-α at dt = 1e-5 (interpolated onto each run's steps). What fails first is the run's own "
-             "message.", "", "| material | integrator | dt | steps | error | Newton iterations (factorisations) | "
-             "wall [s] | outcome |", "|---|---|---|---|---|---|---|---|"]
-    for material in ("elastic", "plastic"):
-        scene = ROOT / "runs" / f"li2021_5_4_pendulum_{material}.toml"
-        common = [f"analysis.t_end={t_end}", "output.every=100000"]
-        ref, _ = _run(scene, tmp / f"dtref_{material}", common + ["analysis.dt=1e-5"], ranks=1)
+    """§5.4 (elastic and elasto-plastic) and §5.5 (elasto-plastic) over dt = 1e-4 .. 1e-2, both
+    integrators, against a fine-step reference; the plastic windows run past first yield."""
+    cases = [  # label, scene, probe, window [s], reference dt, ranks
+        ("§5.4 elastic", "li2021_5_4_pendulum_elastic.toml", "tip_uz", t_end, 1e-5, 1),
+        ("§5.4 plastic", "li2021_5_4_pendulum_plastic.toml", "tip_uz", 0.15, 1e-5, 1),
+        ("§5.5 plastic", "li2021_5_5_multibody_plastic.toml", "uz", 0.22, 2e-5, 2),
+    ]
+    lines = ["Time step: the §5.4 pendulum (10x10, clamped corner) and the §5.5 cube with plastic arms (ρ∞ = 0.8 "
+             "both), dt from 1e-4 to 1e-2 with both integrators against our generalized-α at the reference dt; "
+             f"windows: §5.4 elastic 0-{t_end:g} s, §5.4 plastic 0-0.15 s (first yield at 0.118 s), §5.5 plastic "
+             "0-0.22 s (first yield at 0.19 s). error = max over the steps of |probe - ref| / max |ref| (tip u_z; "
+             "§5.5: u_z of arm 1's tip), the reference interpolated onto each run's steps (the §5.5 reference at "
+             "dt = 2e-5: its own error is (2e-5/1e-4)² = 4 % of the dt = 1e-4 row's). first yield: the first "
+             "output time with ε_p > 0. What fails first is the run's own message.", "",
+             "| case | integrator | dt | steps | error | first yield [s] | Newton iterations (factorisations) | "
+             "wall [s] | outcome |", "|---|---|---|---|---|---|---|---|---|"]
+    for label, name, probe, window, ref_dt, ranks in cases:
+        scene = ROOT / "runs" / name
+        common = [f"analysis.t_end={window}", "output.every=100000"]
+        ref, _ = _run(scene, tmp / f"dtref_{name}", common + [f"analysis.dt={ref_dt}"], ranks=ranks)
+        lines.append(f"| {label} | generalized-alpha (reference) | {ref_dt:g} | {len(ref['time'])} | | "
+                     f"{_first_yield(ref)} | | | reached t_end |")
         for integ in ("generalized-alpha", "alpha2"):
             for dt in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2):
-                out = tmp / f"dt_{material}_{integ}_{dt}"
+                out = tmp / f"dt_{name}_{integ}_{dt}"
                 sets = common + [f"analysis.dt={dt}", f'analysis.integrator="{integ}"']
-                h, info = _run_or_record(scene, out, sets, ranks=1)
+                h, info = _run_or_record(scene, out, sets, ranks=ranks)
                 if h is not None:
-                    outcome, err = "reached t_end", _history_error(h, ref, "tip_uz")
+                    outcome, err = "reached t_end", _history_error(h, ref, probe)
                 else:
                     outcome, err = f"stopped: {info.get('reason', 'refused')[:140]}", float("nan")
                 work = info.get("work", {})
-                lines.append(f"| {material} | {integ} | {dt:g} | {info.get('steps', 0)} | {err:.2e} | "
+                lines.append(f"| {label} | {integ} | {dt:g} | {info.get('steps', 0)} | {err:.2e} | "
+                             f"{_first_yield(h) if h is not None else ''} | "
                              f"{work.get('newton_iterations', 0)} ({work.get('factorizations', 0)}) | "
                              f"{info.get('wall_time_s', float('nan')):.1f} | {outcome} |")
     return "\n".join(lines)
+
+
+def _first_yield(h):
+    """The first history time with a plastic strain probe > 0 ('-' if none yields, '' if
+    the scene has no such probe)."""
+    cols = [k for k in h if k.startswith("eps_p")]
+    if not cols:
+        return ""
+    yielded = np.flatnonzero(np.any([h[k] > 0 for k in cols], axis=0))
+    return f"{h['time'][yielded[0]]:.4f}" if yielded.size else "-"
 
 
 def _history_error(h, ref, probe):

@@ -44,3 +44,18 @@ def test_sze_3_2_roll_up_against_analytic(tmp_path):
     assert within_table(h["w_tip"], w_exact, abs_small=0.012, small=1.2).all()
     # the circle closes: the tip returns to the clamp (x = 0) within 1 % of L
     assert abs(L + h["u_tip"][-1]) < 0.01 * L
+
+
+def test_macneal_harder_pinched_hemisphere(tmp_path):
+    """The pinched hemisphere with an 18° hole (MacNeal & Harder 1985; Sze §3.4's setup) in
+    its linear range: radial displacement under the loads per unit load against 0.094.  The
+    reference has two digits (±0.5 %); the 16x16 quarter gives 0.09337 and its mesh
+    converges to 0.09352 (64x64, bench/stability.md), so 1 % bounds the reference's rounding
+    plus this mesh's 0.15 %.  The inward load's displacement mirrors the outward one's to
+    second order in the load (the loads are 1e-3 of the reference's: measured 1.1e-5, 1e-4
+    allowed)."""
+    run_cli(["run", RUNS / "macneal_harder_hemisphere.toml", "--out", tmp_path, "--quiet"])
+    h = read_history(tmp_path)
+    u_a, u_b = h["u_A"][-1] / 1e-3, h["u_B"][-1] / 1e-3
+    assert abs(u_a / 0.094 - 1) < 0.01, u_a
+    assert abs(-u_b / u_a - 1) < 1e-4, (u_a, u_b)
