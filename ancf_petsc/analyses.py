@@ -9,9 +9,10 @@ are always written), `progress(record, values, names)` is the progress line, and
 `finished(stopped, criterion)` whether the run reached its end.
 """
 import time
+from dataclasses import replace
 
 from .solvers.alpha2 import Alpha2
-from .solvers.arclength import PathHealth, run_arclength
+from .solvers.arclength import PLASTIC_INCREMENT_OF_YIELD, PathHealth, run_arclength
 from .solvers.dynamic import run_dynamic
 from .solvers.newtonal import run_newtonal
 from .solvers.reuse import Work
@@ -68,6 +69,16 @@ class ArcLength(Static):
         self.stop = self.settings.stop
         self.control, self.targets, self.monitor = None, [], None
         self.health = PathHealth()             # run.json "path"
+        if self.settings.max_plastic_increment is None:
+            # the default accuracy bound: a fraction of the smallest yield strain (measured on
+            # §5.2, bench/paths.md: the error at the stations grows with the bound, 1.4 % at
+            # 0.3 of the yield strain whatever the arc length, 3.3 % at 0.6; none: up to 15 %)
+            yield_strains = [b.material["yield_stress"] / b.material["E"] for b in model.blocks
+                             if b.material["model"] == "j2"]
+            if yield_strains:
+                self.settings = replace(self.settings,
+                                        max_plastic_increment=PLASTIC_INCREMENT_OF_YIELD * min(yield_strains))
+        self.health.plastic_increment_bound = self.settings.max_plastic_increment or None
         probe = _probe(scene, self.stop["probe"])
         # the stop probe's value at the start: 0 for a displacement or the load factor,
         # else taken at the first increment (progress and ETA only)

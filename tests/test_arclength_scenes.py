@@ -91,9 +91,10 @@ def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
     # initial slope against the linear elastic solution (refs: w/P = 1.82488e-2 mm/N for
     # this geometry, full load): 16x16 is within 5 % of it in the first increment
     assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
-    # regression values (this code, 16x16, 5 points, 2 ranks; P is the full pinching load, N)
+    # regression values (this code, 16x16, 5 points, default plastic bound; P is the full
+    # pinching load, N; without the bound they were 2080, 5246, 28206: within 0.8 %)
     values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
-    assert np.allclose(values, [2080.2, 5246.2, 28205.5], rtol=0.01), values
+    assert np.allclose(values, [2088.8, 5286.6, 28279.7], rtol=0.01), values
 
 
 def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
@@ -127,22 +128,29 @@ def _loads(h, stations=(50.0, 100.0, 150.0, 200.0, 250.0, 299.0)):
     return np.array([first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
 
 
-def test_pinched_cylinder_8x8_default_stays_on_the_loading_path(tmp_path):
-    """8x8 with the scene's cylindrical constraint: at increment 82 (w = 124) the constraint
-    takes the elastic unloading branch (w back, P down, no plastic work); the default
-    (analysis.retrace = "switch") rejects that increment and goes on by displacement control
-    of wA to 299, P > 0 throughout.  Against a fine displacement-controlled reference of the
-    same mesh (Δw <= 1 mm, 311 increments): within 3 % at the six stations (the issue's goal;
-    seen 1.2 %; incremental plasticity through local buckles moves P by ~2 % with the
-    increment size alone, bench/arclength.md)."""
-    default = tmp_path / "default"
-    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", default, "--quiet",
-             "--set", "body.cyl.divisions=[8,8]"])
+PLAIN = ["--set", "analysis.max_plastic_increment=0"]        # the paper's increments: no accuracy bound
+
+
+def _fine_reference(tmp_path):
+    """A fine displacement-controlled run of the 8x8 cylinder (Δw <= 1 mm)."""
     fine = tmp_path / "fine"
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", fine, "--quiet",
              "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.control="wA"',
              "--set", "analysis.max_arc_length=1.0", "--set", "analysis.initial_load_factor=2.0"])
-    h, ref = read_history(default), read_history(fine)
+    return read_history(fine)
+
+
+def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path):
+    """8x8 with the scene's cylindrical constraint and plain increments (no plastic bound):
+    at increment 82 (w = 124) the constraint takes the elastic unloading branch (w back, P
+    down, no plastic work); analysis.retrace = "switch" (the default) rejects that increment
+    and goes on by displacement control of wA to 299, P > 0 throughout.  Against a fine
+    displacement-controlled reference of the same mesh (Δw <= 1 mm): within 3 % at the six
+    stations (the issue's goal; seen 1.2 %)."""
+    default = tmp_path / "default"
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", default, "--quiet",
+             "--set", "body.cyl.divisions=[8,8]", *PLAIN])
+    h, ref = read_history(default), _fine_reference(tmp_path)
     w, P = -h["wA"], h["load_factor"]
     assert w[-1] >= 299.0 and P.min() > 0
     path = json.loads((default / "run.json").read_text())["path"]
@@ -152,11 +160,36 @@ def test_pinched_cylinder_8x8_default_stays_on_the_loading_path(tmp_path):
     assert err < 0.03, err
 
 
+def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tmp_path):
+    """Without a max_arc_length (one long increment after another), plain increments
+    return whole local buckles in one step and are 10 % off the fine path at w = 100
+    (measured 10.5 %); the default bound on the plastic strain increment (0.3 of the yield
+    strain) keeps the same run within 3 % of it at every station (measured 1.4 %, as with
+    max_arc_length = 8: 1.35 %), retrying the increments that overshoot."""
+    ref = _fine_reference(tmp_path)
+    errs = {}
+    for label, extra in (("bounded", []), ("plain", PLAIN)):
+        out = tmp_path / label
+        run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
+                 "--set", "body.cyl.divisions=[8,8]", "--set", "analysis.max_arc_length=1e9", *extra])
+        h = read_history(out)
+        assert -h["wA"][-1] >= 299.0 and h["load_factor"].min() > 0
+        errs[label] = np.abs(_loads(h) / _loads(ref) - 1).max()
+        path = json.loads((out / "run.json").read_text())["path"]
+        if label == "bounded":
+            assert path["plastic_increment_bound"] == pytest.approx(0.3 * 24.3 / 3000.0)
+            assert path["refined_increments"] >= 1
+            assert path["largest_plastic_increment"] <= 1.5 * path["plastic_increment_bound"]
+        else:
+            assert path["plastic_increment_bound"] is None and path["refined_increments"] == 0
+    assert errs["bounded"] < 0.03 and errs["plain"] > 0.05, errs
+
+
 def test_retrace_stop_names_the_increment(tmp_path):
-    """analysis.retrace = "stop": the same 8x8 run ends with exit 3 at the increment that
+    """analysis.retrace = "stop": the same 8x8 run (plain increments) ends with exit 3 at the increment that
     turned back, every accepted increment kept (all on the loading path)."""
     proc = run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
-                    "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.retrace="stop"'], check=False)
+                    "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.retrace="stop"', *PLAIN], check=False)
     assert proc.returncode == 3
     assert re.search(r"increment 82 \(load factor [0-9.]+ -> [0-9.]+\): the path turns back: the stop probe went "
                      r"back .* elastic unloading; nothing of it was kept", proc.stderr), proc.stderr

@@ -463,6 +463,13 @@ class Assembler:
         local = sum(lb.trial_plastic_work(q) for lb in self.blocks)
         return self.comm.tompi4py().allreduce(local)
 
+    def plastic_strain_increment(self, x):
+        """Largest effective plastic strain increment from the committed state to x over
+        every layer point of every body (the arc length's accuracy bound)."""
+        q = self.localize(x)
+        local = max([lb.trial_plastic_strain_increment(q) for lb in self.blocks] or [0.0])
+        return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
+
     def plastic_work(self, bodies):
         local = sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
         return self.comm.tompi4py().allreduce(local)

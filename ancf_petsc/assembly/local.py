@@ -82,6 +82,12 @@ class LocalBlock:
             self.resultants(q, want_moduli=True)
         return self.section.plastic_work_increment(self.dA)
 
+    def trial_plastic_strain_increment(self, q):
+        """Largest effective plastic strain increment from the committed state to q."""
+        if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
+            self.resultants(q, want_moduli=True)
+        return self.section.max_plastic_strain_increment()
+
     def history_state(self):
         """The committed plastic history of this rank's elements, flat in element order
         (empty for elastic sections): what a checkpoint stores."""

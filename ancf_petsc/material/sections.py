@@ -41,6 +41,9 @@ class ElasticSection:
     def plastic_work_increment(self, dA):
         return 0.0
 
+    def max_plastic_strain_increment(self):
+        return 0.0
+
 
 class LayeredSection:
     layered = True
@@ -85,6 +88,11 @@ class LayeredSection:
 
     def max_plastic_strain(self):
         return float(self.committed[..., 3].max()) if self.committed.size else 0.0
+
+    def max_plastic_strain_increment(self):
+        """Largest increase of the effective plastic strain from the committed to the trial
+        state over the layer points."""
+        return float((self.trial[..., 3] - self.committed[..., 3]).max()) if self.committed.size else 0.0
 
 
 def make_section(material, thickness, thickness_points, shape, dimension=3):

@@ -47,6 +47,15 @@ of that displacement); "stop"
 ends the run (exit 3) naming the increment; "allow" is the plain method.  PathHealth
 records the extremes, the largest retrace accepted, rejections and switches (run.json).
 
+Accuracy (issue 13): plasticity is path dependent, and a long increment returns the whole
+plastic flow of a local buckle in one backward-Euler step, off the path that finer
+increments follow (on §5.2 up to 15 % in the load at the same deflection).  The largest
+effective plastic strain increment of an increment is therefore bounded
+(`analysis.max_plastic_increment`, by default 0.3 of the smallest yield strain): over
+PLASTIC_OVERSHOOT times the bound the increment is retried shorter, and the next one is
+sized to reach the bound at most.  The error then follows the bound, not the arc length.
+Under displacement control the steps stay the user's (see run_arclength).
+
 The driver knows nothing of elements: it needs a `problem` with residual(x, f, λ),
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
 """
@@ -70,6 +79,13 @@ MAX_SWITCHES = 8       # between the cylindrical constraint and displacement con
 # (w back 1.8 mm near 139 mm, the default scene) keeps dissipating 30-100 % of its
 # neighbours' rate; the unloading branch that max_arc_length = 16 took dissipates 0-0.2 %
 UNLOADING_DISSIPATION = 0.05
+# accuracy bound (analysis.max_plastic_increment): an increment whose largest effective
+# plastic strain increment exceeds the bound by this factor is retried shorter (scaled by
+# bound / increment, at least by 1/4), at most MAX_REFINEMENTS times in a row; below it the
+# next increment is sized to reach the bound at most
+PLASTIC_OVERSHOOT = 1.5
+PLASTIC_INCREMENT_OF_YIELD = 0.3     # the default bound: this fraction of the smallest yield strain
+MAX_REFINEMENTS = 4
 
 
 @dataclass
@@ -81,6 +97,9 @@ class PathHealth:
     largest_retrace: float = 0.0       # of the monitored probe behind its furthest progress, accepted
     rejected_increments: int = 0       # turned back, not accepted
     cutbacks: int = 0                  # failed increments (halved arc length), all modes
+    plastic_increment_bound: float = None      # analysis.max_plastic_increment in force (None: off)
+    refined_increments: int = 0        # converged but over max_plastic_increment: retried shorter
+    largest_plastic_increment: float = 0.0     # of the accepted increments
     switches: list = field(default_factory=list)   # {"increment", "to", "why"}
 
     def accepted(self, lam, back):
@@ -93,7 +112,9 @@ class PathHealth:
         return {"monitored": self.monitored, "min_load_factor": self.min_load_factor if finite else None,
                 "max_load_factor": self.max_load_factor if finite else None,
                 "largest_retrace": self.largest_retrace, "rejected_increments": self.rejected_increments,
-                "cutbacks": self.cutbacks, "switches": list(self.switches)}
+                "cutbacks": self.cutbacks, "plastic_increment_bound": self.plastic_increment_bound,
+                "refined_increments": self.refined_increments,
+                "largest_plastic_increment": self.largest_plastic_increment, "switches": list(self.switches)}
 
 
 class RetraceWatch:
@@ -352,7 +373,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
     dl = s.arc_length or 0.0
     dl_max = s.max_arc_length or math.inf
-    step, cutbacks, total_its, dl_first = 0, 0, 0, 0.0
+    step, cutbacks, total_its, dl_first, refinements = 0, 0, 0, 0.0, 0
+    bound = s.max_plastic_increment or 0.0
     dl_cylindrical = 0.0
 
     def switched():
@@ -427,6 +449,22 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
                 continue
             raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g} -> {lam:.6g}): the path turns "
                                    f"back: {why}; nothing of it was kept (analysis.retrace = {s.retrace!r})")
+        # the bound refines the cylindrical constraint only: under displacement control a
+        # shorter step can end on a snap-back of the controlled displacement (a limit point
+        # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
+        bounded = bound and solver.c is None and hasattr(problem, "plastic_strain_increment")
+        dep = problem.plastic_strain_increment(x) if bounded else 0.0
+        if dep > PLASTIC_OVERSHOOT * bound and refinements < MAX_REFINEMENTS and step > 0:
+            # path-dependent plasticity: a long increment returns the whole plastic flow of a
+            # local buckle in one step, off the path a finer one follows (bench/paths.md)
+            refinements += 1
+            health.refined_increments += 1
+            dl = dl_used * max(bound / dep, 0.25)
+            log(f"increment {step + 1}: plastic strain increment {dep:.3g} over the bound {bound:.3g}; "
+                f"retrying with {'step' if solver.c is not None else 'arc length'} {dl:.4g}")
+            continue
+        refinements = 0
+        health.largest_plastic_increment = max(health.largest_plastic_increment, dep)
         dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
         dl_first = dl_first or dl_used
         problem.commit(x)
@@ -446,6 +484,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         effort = its if not solver.policy.modified else solver.work.factorizations - built
         factor = math.sqrt(s.desired_iterations / max(effort, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
+        if dep > 0.0:
+            dl = min(dl, dl_used * bound / dep)
     return step, total_its, False
 
 

@@ -40,6 +40,7 @@ class ArcLengthSettings:
     retrace: str = "switch"             # the stop probe turning back while the load falls: "switch"
                                         # (reject, go on by displacement control of it) | "stop" | "allow"
     retrace_tolerance: float = 1e-3     # how far back (of its furthest progress) counts as turning back
+    max_plastic_increment: Optional[float] = None   # accuracy: largest effective plastic strain increment
 
 
 @dataclass(frozen=True)
