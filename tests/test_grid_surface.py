@@ -143,6 +143,10 @@ def test_grid_errors_name_the_key(tmp_path):
     raw["body"][0]["grid_shape"] = [5, 5]                # bare points in grid order: accepted, and the
     X = build_model(validate(raw, "t"), "t").X0_full     # 8 x 8 mesh's even nodes are the 5 x 5 points
     assert np.allclose(X[:, :3].reshape(9, 9, 3)[::2, ::2], P.reshape(5, 5, 3), rtol=0, atol=1e-9)
+    raw["body"][0]["periodic"] = "u"                     # an open roof does not close in u
+    with pytest.raises(ModelError, match=r"body\.roof\.periodic = 'u': the two edges do not meet"):
+        build_model(validate(raw, "t"), "t")
+    del raw["body"][0]["periodic"]
     raw["body"][0]["points"] = str(tmp_path / "none.vtu")
     with pytest.raises(ModelError, match=r"body\.roof\.points: no file '.*none\.vtu'"):
         build_model(validate(raw, "t"), "t")

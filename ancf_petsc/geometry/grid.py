@@ -34,7 +34,7 @@ def spline_slopes_matrix(n, h, periodic=False):
     if periodic:
         m = n - 1                     # distinct knots; the last repeats the first
         if m < 3:
-            raise ValueError("a periodic spline needs at least 3 distinct points")
+            raise ValueError(f"a periodic direction needs at least 3 distinct points along it, got {m}")
         for i in range(m):
             A[i, (i - 1) % m] += 1.0
             A[i, i] += 4.0
@@ -75,6 +75,8 @@ class GridSurface:
         nv1, nu1, _ = self.P.shape
         du = np.linalg.norm(np.diff(self.P, axis=1), axis=2).sum(axis=1).mean()
         dv = np.linalg.norm(np.diff(self.P, axis=0), axis=2).sum(axis=0).mean()
+        if not (du > 0 and dv > 0):
+            raise ValueError(f"the grid lines along {'u' if not du > 0 else 'v'} have no length (coincident points)")
         self.lengths = (float(du), float(dv))
         self.h = (du / (nu1 - 1), dv / (nv1 - 1))
         Du = spline_slopes_matrix(nu1, self.h[0], "u" in periodic)

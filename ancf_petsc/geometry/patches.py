@@ -119,6 +119,9 @@ def make_patch(body, where):
     if kind == "grid":
         from .grid import GridSurface, read_point_grid
         P = read_point_grid(body["points"], body.get("grid_shape"), where)
-        surface = GridSurface(P, periodic=body.get("periodic", ()))
+        try:
+            surface = GridSurface(P, periodic=body.get("periodic", ()))
+        except ValueError as err:
+            raise GeometryError(f"{where}.points: {err}") from None
         return Patch(kind, (0.0, surface.lengths[0]), (0.0, surface.lengths[1]), {"surface": surface})
     raise GeometryError(f"{where}.surface: unknown surface {kind!r}; one of {', '.join(SURFACES)}")
