@@ -499,8 +499,13 @@ def stability(args):
                 lines.append(f"| {n}x1 | {h / 10:g} | {ratio:.3g} | yes | {u / u_ex - 1:+.5f} | {w / w_ex - 1:+.5f} | "
                              f"{info['work']['newton_iterations']} ({int(hist['iterations'].max())}) | "
                              f"{info['wall_time_s']:.2f} |")
-        lines += ["", _hemisphere_table(Path(tmp)), "", _large_strain_table(Path(tmp)), "", _conditioning_table(), "",
-                  _time_step_table(Path(tmp), args.dt_t_end)]
+        parts = [_hemisphere_table(Path(tmp)), _large_strain_table(Path(tmp)), None,
+                 _time_step_table(Path(tmp), args.dt_t_end)]
+        # last: the conditioning table initialises MPI in this process, and an mpirun started
+        # from an MPI process inherits its singleton's environment and fails (exit 1)
+        parts[2] = _conditioning_table()
+        for part in parts:
+            lines += ["", part]
     return "\n".join(lines) + "\n"
 
 
@@ -603,7 +608,11 @@ def _time_step_table(tmp, t_end):
     for label, name, probe, window, ref_dt, ranks in cases:
         scene = ROOT / "runs" / name
         common = [f"analysis.t_end={window}", "output.every=100000"]
-        ref, _ = _run(scene, tmp / f"dtref_{name}", common + [f"analysis.dt={ref_dt}"], ranks=ranks)
+        ref, ref_info = _run_or_record(scene, tmp / f"dtref_{name}", common + [f"analysis.dt={ref_dt}"], ranks=ranks)
+        if ref is None:
+            lines.append(f"| {label} | generalized-alpha (reference) | {ref_dt:g} | {ref_info.get('steps', 0)} | | | | | "
+                         f"stopped: {ref_info.get('reason', 'no run.json')[:200]} |")
+            continue
         lines.append(f"| {label} | generalized-alpha (reference) | {ref_dt:g} | {len(ref['time'])} | | "
                      f"{_first_yield(ref)} | | | reached t_end |")
         for integ in ("generalized-alpha", "alpha2"):
