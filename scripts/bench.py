@@ -591,23 +591,25 @@ def _conditioning_table(divisions=4):
 def _time_step_table(tmp, t_end):
     """§5.4 (elastic and elasto-plastic) and §5.5 (elasto-plastic) over dt = 1e-4 .. 1e-2, both
     integrators, against a fine-step reference; the plastic windows run past first yield."""
-    cases = [  # label, scene, probe, window [s], reference dt, ranks
-        ("§5.4 elastic", "li2021_5_4_pendulum_elastic.toml", "tip_uz", t_end, 1e-5, 1),
-        ("§5.4 plastic", "li2021_5_4_pendulum_plastic.toml", "tip_uz", 0.15, 1e-5, 1),
-        ("§5.5 plastic", "li2021_5_5_multibody_plastic.toml", "uz", 0.22, 2e-5, 2),
+    constant = ['load.0.time_function="constant"', 'load.1.time_function="constant"']
+    cases = [  # label, scene, probe, window [s], reference dt, ranks, settings
+        ("§5.4 elastic", "li2021_5_4_pendulum_elastic.toml", "tip_uz", t_end, 1e-5, 1, []),
+        ("§5.4 plastic", "li2021_5_4_pendulum_plastic.toml", "tip_uz", 0.15, 1e-5, 1, []),
+        # the scene's moments ramp over 4 s (first yield at 1.15 s); constant ones yield at 0.19 s
+        ("§5.5 plastic", "li2021_5_5_multibody_plastic.toml", "uz", 0.22, 2e-5, 2, constant),
     ]
     lines = ["Time step: the §5.4 pendulum (10x10, clamped corner) and the §5.5 cube with plastic arms (ρ∞ = 0.8 "
              "both), dt from 1e-4 to 1e-2 with both integrators against our generalized-α at the reference dt; "
              f"windows: §5.4 elastic 0-{t_end:g} s, §5.4 plastic 0-0.15 s (first yield at 0.118 s), §5.5 plastic "
-             "0-0.22 s (first yield at 0.19 s). error = max over the steps of |probe - ref| / max |ref| (tip u_z; "
+             "with constant moments (as bench/multibody.md) 0-0.22 s (first yield at 0.19 s). error = max over the steps of |probe - ref| / max |ref| (tip u_z; "
              "§5.5: u_z of arm 1's tip), the reference interpolated onto each run's steps (the §5.5 reference at "
              "dt = 2e-5: its own error is (2e-5/1e-4)² = 4 % of the dt = 1e-4 row's). first yield: the first "
              "output time with ε_p > 0. What fails first is the run's own message.", "",
              "| case | integrator | dt | steps | error | first yield [s] | Newton iterations (factorisations) | "
              "wall [s] | outcome |", "|---|---|---|---|---|---|---|---|---|"]
-    for label, name, probe, window, ref_dt, ranks in cases:
+    for label, name, probe, window, ref_dt, ranks, extra in cases:
         scene = ROOT / "runs" / name
-        common = [f"analysis.t_end={window}", "output.every=100000"]
+        common = [f"analysis.t_end={window}", "output.every=100000", *extra]
         ref, ref_info = _run_or_record(scene, tmp / f"dtref_{name}", common + [f"analysis.dt={ref_dt}"], ranks=ranks)
         if ref is None:
             lines.append(f"| {label} | generalized-alpha (reference) | {ref_dt:g} | {ref_info.get('steps', 0)} | | | | | "
