@@ -2,8 +2,9 @@
 
 Node (i, j) of a body with divisions (nu, nv) has local index i + (nu + 1) j and nine
 coordinates [r, r_u, r_v].  Element (i, j) has the nodes (i,j), (i+1,j), (i+1,j+1),
-(i,j+1) (the node order of the shape functions).  Seams are not merged: a closed
-parameter range (a full annulus or cylinder) keeps two coincident node rows.
+(i,j+1) (the node order of the shape functions).  A closed parameter range (a full annulus
+or cylinder) keeps two coincident node rows here; geometry/seams.py merges them (and the
+edges of joined bodies) into one node's coordinates when the scene asks for it.
 """
 import re
 from dataclasses import dataclass
