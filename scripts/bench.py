@@ -499,12 +499,12 @@ def stability(args):
                 lines.append(f"| {n}x1 | {h / 10:g} | {ratio:.3g} | yes | {u / u_ex - 1:+.5f} | {w / w_ex - 1:+.5f} | "
                              f"{info['work']['newton_iterations']} ({int(hist['iterations'].max())}) | "
                              f"{info['wall_time_s']:.2f} |")
-        parts = [_hemisphere_table(Path(tmp)), _large_strain_table(Path(tmp)), None,
-                 _time_step_table(Path(tmp), args.dt_t_end)]
+        hemisphere, large_strain = _hemisphere_table(Path(tmp)), _large_strain_table(Path(tmp))
+        time_step = _time_step_table(Path(tmp), args.dt_t_end)
         # last: the conditioning table initialises MPI in this process, and an mpirun started
         # from an MPI process inherits its singleton's environment and fails (exit 1)
-        parts[2] = _conditioning_table()
-        for part in parts:
+        conditioning = _conditioning_table()
+        for part in (hemisphere, large_strain, conditioning, time_step):
             lines += ["", part]
     return "\n".join(lines) + "\n"
 

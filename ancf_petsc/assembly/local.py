@@ -70,22 +70,19 @@ class LocalBlock:
         the consistent elasto-plastic tangent of the converged step.  Recomputed from the
         new committed state it would be the elastic one (the trial stress sits on the
         yield surface), which turns predictors at limit points towards elastic unloading."""
-        if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
-            self.resultants(q, want_moduli=True)
+        self.resultants(q)          # a no-op where the last evaluation was at q
         self.work_plastic += self.section.plastic_work_increment(self.dA)
         self.section.commit()
 
     def trial_plastic_work(self, q):
         """Plastic work dissipated from the committed state to the trial state at q (the
         moduli are computed with it, so a commit at the same q does not evaluate again)."""
-        if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
-            self.resultants(q, want_moduli=True)
+        self.resultants(q)          # a no-op where the last evaluation was at q
         return self.section.plastic_work_increment(self.dA)
 
     def trial_plastic_strain_increment(self, q):
         """Largest effective plastic strain increment from the committed state to q."""
-        if self._moduli_at is None or not np.array_equal(q, self._moduli_at):
-            self.resultants(q, want_moduli=True)
+        self.resultants(q)          # a no-op where the last evaluation was at q
         return self.section.max_plastic_strain_increment()
 
     def history_state(self):

@@ -25,15 +25,6 @@ from .patches import GeometryError
 COINCIDENCE = 1e-9
 
 
-def _edge_nodes(mesh, side):
-    """Local node indices of an edge 'u=0' etc. in the order along it."""
-    nu1, nv1 = mesh.grid_shape
-    which, end = side[0], int(side[-1])
-    if which == "u":
-        return (nu1 - 1) * end + nu1 * np.arange(nv1)
-    return (nv1 - 1) * end * nu1 + np.arange(nu1)
-
-
 def _check_coincide(X, a, b, what):
     """Raise GeometryError unless nodes a and b (arrays) have the same nine coordinates."""
     size = max(float(np.ptp(X[:, :3], axis=0).max()), 1e-300)
@@ -73,10 +64,9 @@ def merge_nodes(meshes, X0_full, periodic, seams, file="scene"):
     `seams` is a list of (edge selector, edge selector) pairs of bodies joined there."""
     master = np.arange(X0_full.shape[0])
     for name, dirs in periodic.items():
-        m = meshes[name]
         for d in dirs:
-            a = m.node_offset + _edge_nodes(m, f"{d}=0")
-            b = m.node_offset + _edge_nodes(m, f"{d}=1")
+            # an edge's nodes in increasing index are its nodes in order along it
+            a, b = (select_nodes(f"{name}:{d}={side}", meshes) for side in (0, 1))
             _check_coincide(X0_full, a, b, f"{file}: body.{name}.periodic = {d!r}")
             _union(master, a, b)
     for i, (sa, sb) in enumerate(seams):
@@ -88,10 +78,9 @@ def merge_nodes(meshes, X0_full, periodic, seams, file="scene"):
             if body not in meshes or spec not in ("u=0", "u=1", "v=0", "v=1"):
                 raise GeometryError(f"{where}: {sel!r} is not an edge of a shell body (BODY:u=0, u=1, v=0 or v=1)")
             try:
-                select_nodes(sel, meshes)
+                ends.append(select_nodes(sel, meshes))
             except SelectorError as err:
                 raise GeometryError(f"{where}: {err}") from None
-            ends.append(meshes[body].node_offset + _edge_nodes(meshes[body], spec))
         a, b = ends
         if a.size != b.size:
             raise GeometryError(f"{where}: {sa!r} has {a.size} nodes and {sb!r} {b.size}: joined edges need the "

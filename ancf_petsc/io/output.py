@@ -78,7 +78,7 @@ class Output:
         self._pos_present = d >= 0
         wanted = np.unique(d[self._pos_present])
         self._pos_index = np.where(self._pos_present, np.searchsorted(wanted, np.maximum(d, 0)), 0)
-        self._pos_local = PETSc.Vec().createSeq(max(wanted.size, 0), comm=PETSc.COMM_SELF)
+        self._pos_local = PETSc.Vec().createSeq(wanted.size, comm=PETSc.COMM_SELF)
         is_wanted = PETSc.IS().createGeneral(wanted.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
         self._pos_scatter = PETSc.Scatter().create(assembler.x, is_wanted, self._pos_local, None)
         self._pos_ref = self._gather_positions(assembler.X0)

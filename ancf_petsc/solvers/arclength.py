@@ -461,7 +461,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
             health.refined_increments += 1
             dl = dl_used * max(bound / dep, 0.25)
             log(f"increment {step + 1}: plastic strain increment {dep:.3g} over the bound {bound:.3g}; "
-                f"retrying with {'step' if solver.c is not None else 'arc length'} {dl:.4g}")
+                f"retrying with arc length {dl:.4g}")
             continue
         refinements = 0
         health.largest_plastic_increment = max(health.largest_plastic_increment, dep)
