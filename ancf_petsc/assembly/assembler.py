@@ -27,6 +27,11 @@ def _MPI_MAX():
     return MPI.MAX
 
 
+def MPI_IN_PLACE():
+    from mpi4py import MPI
+    return MPI.IN_PLACE
+
+
 def split(n, size, rank):
     """Contiguous [start, stop) of n items for `rank` of `size` (remainder to the first)."""
     base, extra = divmod(n, size)
@@ -37,6 +42,7 @@ def split(n, size, rank):
 class Assembler:
     def __init__(self, model, comm=None):
         self.comm = comm or PETSc.COMM_WORLD
+        self._mpi = self.comm.tompi4py()
         self.model = model
         size, rank = self.comm.getSize(), self.comm.getRank()
         n0, n1 = split(model.num_nodes, size, rank)
@@ -229,10 +235,22 @@ class Assembler:
             values[self._masked] = 0.0
         return values
 
-    def matrix_from_values(self, values):
-        """A new PETSc matrix on the tangent's pattern holding `values`."""
-        M = self._coo_matrix()
-        M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
+    def matrix_from_values(self, values, drop_zeros=False):
+        """A new PETSc matrix on the tangent's pattern holding `values`; drop_zeros: on
+        the pattern of the nonzero values only (the mass m ⊗ I3 fills a third of the
+        tangent's pattern: its products, one per residual in dynamics, cost a third)."""
+        if not drop_zeros:
+            M = self._coo_matrix()
+            M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
+            M.assemble()
+            return M
+        rows, cols, (nloc, N) = self._coo
+        keep = np.flatnonzero(values)
+        M = PETSc.Mat().create(comm=self.comm)
+        M.setSizes(((nloc, N), (nloc, N)), bsize=1)
+        M.setType(PETSc.Mat.Type.AIJ)
+        M.setPreallocationCOO(rows[keep].copy(), cols[keep].copy())
+        M.setValuesCOO(values[keep].copy(), PETSc.InsertMode.INSERT_VALUES)
         M.assemble()
         return M
 
@@ -374,12 +392,13 @@ class Assembler:
         convergence test (the constraint rows' weight would overstate it for displacement
         control)."""
         ra = self.reaction.getArray(readonly=True)
-        fa = (load_factor * self.force_ref.getArray(readonly=True) if force is None
-              else force.getArray(readonly=True))
+        fa = self.force_ref.getArray(readonly=True) if force is None else force.getArray(readonly=True)
         rc = ra[self.con_local]
-        local = np.array([fa @ fa, rc @ rc])
-        total = self.comm.tompi4py().allreduce(local)
-        return float(np.sqrt(total[0]) + np.sqrt(total[1]))
+        total = np.array([fa @ fa, rc @ rc])
+        if self.comm.getSize() > 1:      # (buffer allreduce: called at every Newton iteration)
+            self._mpi.Allreduce(MPI_IN_PLACE(), total)
+        scale = abs(load_factor) if force is None else 1.0
+        return float(scale * np.sqrt(total[0]) + np.sqrt(total[1]))
 
     def arclength_metric(self):
         """Diagonal weights of the arc-length norm: 1 on position coordinates, a² on r_u and

@@ -153,28 +153,55 @@ def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
 
     surface (ne, ngp, SURFACE_SIZE) receives the mid-surface derivatives, the normal and
     |a3| at q, which the internal forces at the same q reuse (internal_force) instead of
-    gathering and differentiating again."""
+    gathering and differentiating again.  Written out in scalars (the residual's hot
+    path, issue "fast stepping": 2.3x the loop over _surface_at), the slope scale applied
+    once per element coordinate instead of once per shape function and point."""
     ne = dofs.shape[0]
     ngp = tables.shape[0]
-    X, S, R, n, gb = _surface_work()
+    Xs = np.empty((12, 3))
     for e in range(ne):
-        _gather(q, dofs, e, X)
-        for g in range(ngp):
-            na = _surface_at(tables, scale, e, g, X, S, R, n, gb)
-            for d in range(5):
-                for l in range(3):
-                    surface[e, g, 3 * d + l] = R[d + 1, l]
+        # coordinates times their slope scale: S_t X_t = table_t (scale_t X_t)
+        for t in range(12):
+            st = scale[e, t]
             for l in range(3):
-                surface[e, g, 15 + l] = n[l]
-            surface[e, g, 18] = na
+                Xs[t, l] = st * q[dofs[e, 3 * t + l]]
+        for g in range(ngp):
+            # r_ξ, r_η, r_ξξ, r_ξη, r_ηη (table rows 1..5)
+            r1x = r1y = r1z = r2x = r2y = r2z = 0.0
+            r3x = r3y = r3z = r4x = r4y = r4z = r5x = r5y = r5z = 0.0
+            for t in range(12):
+                x0 = Xs[t, 0]; x1 = Xs[t, 1]; x2 = Xs[t, 2]
+                a = tables[g, 1, t]; r1x += a * x0; r1y += a * x1; r1z += a * x2
+                a = tables[g, 2, t]; r2x += a * x0; r2y += a * x1; r2z += a * x2
+                a = tables[g, 3, t]; r3x += a * x0; r3y += a * x1; r3z += a * x2
+                a = tables[g, 4, t]; r4x += a * x0; r4y += a * x1; r4z += a * x2
+                a = tables[g, 5, t]; r5x += a * x0; r5y += a * x1; r5z += a * x2
+            a0 = r1y * r2z - r1z * r2y
+            a1 = r1z * r2x - r1x * r2z
+            a2 = r1x * r2y - r1y * r2x
+            na = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+            n0 = a0 / na; n1 = a1 / na; n2 = a2 / na
+            sf = surface[e, g]
+            sf[0] = r1x; sf[1] = r1y; sf[2] = r1z
+            sf[3] = r2x; sf[4] = r2y; sf[5] = r2z
+            sf[6] = r3x; sf[7] = r3y; sf[8] = r3z
+            sf[9] = r4x; sf[10] = r4y; sf[11] = r4z
+            sf[12] = r5x; sf[13] = r5y; sf[14] = r5z
+            sf[15] = n0; sf[16] = n1; sf[17] = n2
+            sf[18] = na
+            rg = ref_gb[e, g]
+            # ε^c = ½(g - G), χ^c = B - b in the order (ξξ, ηη, ξη)
+            d0 = 0.5 * (r1x * r1x + r1y * r1y + r1z * r1z - rg[0])
+            d1 = 0.5 * (r2x * r2x + r2y * r2y + r2z * r2z - rg[1])
+            d2 = 0.5 * (r1x * r2x + r1y * r2y + r1z * r2z - rg[2])
+            k0 = rg[3] - (r3x * n0 + r3y * n1 + r3z * n2)
+            k1 = rg[4] - (r5x * n0 + r5y * n1 + r5z * n2)
+            k2 = rg[5] - (r4x * n0 + r4y * n1 + r4z * n2)
+            Wg = W[e, g]
             for i in range(3):
-                em = 0.0
-                ch = 0.0
-                for k in range(3):
-                    em += W[e, g, i, k] * 0.5 * (gb[k] - ref_gb[e, g, k])
-                    ch += W[e, g, i, k] * (ref_gb[e, g, 3 + k] - gb[3 + k])
-                out[e, g, i] = em
-                out[e, g, 3 + i] = ch
+                out[e, g, i] = Wg[i, 0] * d0 + Wg[i, 1] * d1 + Wg[i, 2] * d2
+                out[e, g, 3 + i] = Wg[i, 0] * k0 + Wg[i, 1] * k1 + Wg[i, 2] * k2
+
 
 
 @njit(cache=True, inline="always")
@@ -218,29 +245,57 @@ def internal_force(surface, tables, scale, W, dA, stress, Fe):
     """Element internal forces Fe (ne, 36) from resultants stress (ne, ngp, 6) = (N, M),
     at the state whose mid-surface derivatives `strains` left in surface.
 
-    F = Σ_gp (B_mᵀ N + B_bᵀ M) dA  (Li et al. Eqs. 39-41 at the resultant level).
-    """
+    F = Σ_gp (B_mᵀ N + B_bᵀ M) dA  (Li et al. Eqs. 39-41 at the resultant level), written
+    as F_t = Σ_d S_t,d V_d: per point five 3-vectors V_d (the derivative of the point's
+    virtual work with respect to r_d) contracted with the shape functions' derivatives,
+    the slope scale applied once per element (3.6x the B-matrix loop of
+    internal_force_and_tangent, which keeps that form for the tangent)."""
     ne = surface.shape[0]
     ngp = tables.shape[0]
-    _, S, R, n, _ = _surface_work()
-    rho = np.empty(3)
-    h = np.empty(3)
-    c1 = np.empty(3)
-    c2 = np.empty(3)
-    st = np.empty(12)
+    F = np.empty((12, 3))
     for e in range(ne):
-        for j in range(36):
-            Fe[e, j] = 0.0
+        F[:, :] = 0.0
         for g in range(ngp):
-            _shape_at(tables, scale, e, g, S)
-            for d in range(5):
-                for l in range(3):
-                    R[d + 1, l] = surface[e, g, 3 * d + l]
+            sf = surface[e, g]
+            r1x = sf[0]; r1y = sf[1]; r1z = sf[2]
+            r2x = sf[3]; r2y = sf[4]; r2z = sf[5]
+            n0 = sf[15]; n1 = sf[16]; n2 = sf[17]
+            na = sf[18]
+            Wg = W[e, g]
+            sg = stress[e, g]
+            Nt0 = sg[0] * Wg[0, 0] + sg[1] * Wg[1, 0] + sg[2] * Wg[2, 0]
+            Nt1 = sg[0] * Wg[0, 1] + sg[1] * Wg[1, 1] + sg[2] * Wg[2, 1]
+            Nt2 = sg[0] * Wg[0, 2] + sg[1] * Wg[1, 2] + sg[2] * Wg[2, 2]
+            Mt0 = sg[3] * Wg[0, 0] + sg[4] * Wg[1, 0] + sg[5] * Wg[2, 0]
+            Mt1 = sg[3] * Wg[0, 1] + sg[4] * Wg[1, 1] + sg[5] * Wg[2, 1]
+            Mt2 = sg[3] * Wg[0, 2] + sg[4] * Wg[1, 2] + sg[5] * Wg[2, 2]
+            # ρ = Σ M̃_k r_kk, h̃ = (I - nnᵀ) ρ / |a3|
+            px = Mt0 * sf[6] + Mt1 * sf[12] + Mt2 * sf[9]
+            py = Mt0 * sf[7] + Mt1 * sf[13] + Mt2 * sf[10]
+            pz = Mt0 * sf[8] + Mt1 * sf[14] + Mt2 * sf[11]
+            rn = px * n0 + py * n1 + pz * n2
+            hx = (px - rn * n0) / na; hy = (py - rn * n1) / na; hz = (pz - rn * n2) / na
+            w = dA[e, g]
+            # the force is Σ_d S_d,t V_d: V_ξ, V_η from the membrane resultants and r_η × h̃,
+            # h̃ × r_ξ (the normal's variation), V_kk = -M̃_k n
+            v1x = w * (Nt0 * r1x + 0.5 * Nt2 * r2x - (r2y * hz - r2z * hy))
+            v1y = w * (Nt0 * r1y + 0.5 * Nt2 * r2y - (r2z * hx - r2x * hz))
+            v1z = w * (Nt0 * r1z + 0.5 * Nt2 * r2z - (r2x * hy - r2y * hx))
+            v2x = w * (Nt1 * r2x + 0.5 * Nt2 * r1x - (hy * r1z - hz * r1y))
+            v2y = w * (Nt1 * r2y + 0.5 * Nt2 * r1y - (hz * r1x - hx * r1z))
+            v2z = w * (Nt1 * r2z + 0.5 * Nt2 * r1z - (hx * r1y - hy * r1x))
+            m0 = -w * Mt0; m1 = -w * Mt1; m2 = -w * Mt2
+            for t in range(12):
+                s1 = tables[g, 1, t]
+                s2 = tables[g, 2, t]
+                sb = m0 * tables[g, 3, t] + m2 * tables[g, 4, t] + m1 * tables[g, 5, t]
+                F[t, 0] += s1 * v1x + s2 * v2x + sb * n0
+                F[t, 1] += s1 * v1y + s2 * v2y + sb * n1
+                F[t, 2] += s1 * v1z + s2 * v2z + sb * n2
+        for t in range(12):
+            st = scale[e, t]
             for l in range(3):
-                n[l] = surface[e, g, 15 + l]
-            na = surface[e, g, 18]
-            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
-            _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, dA[e, g], Fe, e, rho, h, c1, c2, st)
+                Fe[e, 3 * t + l] = st * F[t, l]
 
 
 @njit(cache=True)

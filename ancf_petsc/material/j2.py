@@ -21,6 +21,7 @@ from numba import njit
 
 HISTORY_SIZE = 7
 EXACT, GERSTMAYR = 0, 1
+SIXTH, THIRD = 1.0 / 6.0, 1.0 / 3.0
 
 
 @njit(cache=True, inline="always")
@@ -295,6 +296,10 @@ def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, h
     Cep = np.empty((3, 3))
     for el in range(ne):
         for g in range(ngp):
+            # scalars and 4-index access, no per-layer array views: this loop runs at every
+            # layer point of every residual (3.3x faster than with views, issue "fast stepping")
+            em0, em1, em2 = eps[el, g, 0], eps[el, g, 1], eps[el, g, 2]
+            ch0, ch1, ch2 = eps[el, g, 3], eps[el, g, 4], eps[el, g, 5]
             N0 = N1 = N2 = M0 = M1 = M2 = 0.0
             w0 = w1 = w2 = 0.0             # Σw, Σwz, Σwz² of the elastic layers
             if want_moduli:
@@ -303,43 +308,43 @@ def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, h
                         moduli[el, g, i, j] = 0.0
             for k in range(nl):
                 zk = z[k]
-                h_n = hist_n[el, g, k]
-                h = hist[el, g, k]
-                ee0 = eps[el, g, 0] + zk * eps[el, g, 3] - h_n[0]
-                ee1 = eps[el, g, 1] + zk * eps[el, g, 4] - h_n[1]
-                ee2 = eps[el, g, 2] + zk * eps[el, g, 5] - h_n[2]
+                ee0 = em0 + zk * ch0 - hist_n[el, g, k, 0]
+                ee1 = em1 + zk * ch1 - hist_n[el, g, k, 1]
+                ee2 = em2 + zk * ch2 - hist_n[el, g, k, 2]
                 st0 = C00 * ee0 + C01 * ee1
                 st1 = C01 * ee0 + C00 * ee1
                 st2 = C22 * ee2
-                sy = sy0 + K * h_n[3]
-                xi_t = (st0 + st1) ** 2 / 6.0 + 0.5 * (st1 - st0) ** 2 + 2.0 * st2 * st2
+                ep_n = hist_n[el, g, k, 3]
+                sy = sy0 + K * ep_n
+                xi_t = (st0 + st1) ** 2 * SIXTH + 0.5 * (st1 - st0) ** 2 + 2.0 * st2 * st2
                 w = wz[k]
                 wzk = w * zk
-                elastic = 0.5 * xi_t - sy * sy / 3.0 <= 1e-10 * sy * sy
+                elastic = 0.5 * xi_t - sy * sy * THIRD <= 1e-10 * sy * sy
                 if elastic:
                     s0, s1, s2 = st0, st1, st2
                     for i in range(4):
-                        h[i] = h_n[i]
+                        hist[el, g, k, i] = hist_n[el, g, k, i]
                     w0 += w
                     w1 += wzk
                     w2 += wzk * zk
                 elif method == EXACT:
                     (s0, s1, s2, dg, p0, p1, p2, xi, c00, c11, c01, c02, c12, c22) = _exact_plastic(
-                        st0, st1, st2, h_n[3], E, nu, sy0, K)
-                    h[0] = h_n[0] + dg * p0
-                    h[1] = h_n[1] + dg * p1
-                    h[2] = h_n[2] + dg * p2
-                    h[3] = h_n[3] + dg * np.sqrt(2.0 * xi / 3.0)
+                        st0, st1, st2, ep_n, E, nu, sy0, K)
+                    hist[el, g, k, 0] = hist_n[el, g, k, 0] + dg * p0
+                    hist[el, g, k, 1] = hist_n[el, g, k, 1] + dg * p1
+                    hist[el, g, k, 2] = hist_n[el, g, k, 2] + dg * p2
+                    hist[el, g, k, 3] = ep_n + dg * np.sqrt(2.0 * xi / 3.0)
                     if want_moduli:
                         _fill_symmetric(Cep, c00, c11, c01, c02, c12, c22)
                 else:
-                    for i in range(3):
-                        e[i] = eps[el, g, i] + zk * eps[el, g, 3 + i]
-                    return_map_gerstmayr(e, h_n, E, nu, sy0, K, sv, Cep, h)
+                    e[0] = em0 + zk * ch0
+                    e[1] = em1 + zk * ch1
+                    e[2] = em2 + zk * ch2
+                    return_map_gerstmayr(e, hist_n[el, g, k], E, nu, sy0, K, sv, Cep, hist[el, g, k])
                     s0, s1, s2 = sv[0], sv[1], sv[2]
-                h[4] = s0
-                h[5] = s1
-                h[6] = s2
+                hist[el, g, k, 4] = s0
+                hist[el, g, k, 5] = s1
+                hist[el, g, k, 6] = s2
                 N0 += w * s0
                 N1 += w * s1
                 N2 += w * s2
@@ -390,3 +395,23 @@ def layered_stored_energy(eps, hist, z, wz, dA, E, nu):
                 s += 0.5 * wz[k] * u
             total += dA[el, g] * s
     return total
+
+
+@njit(cache=True)
+def layered_plastic_work(hist_n, hist, wz, dA):
+    """Σ dA Σ_k w_k ½(σ_n + σ)·(εᵖ - εᵖ_n) from the committed history hist_n to the
+    trial one hist (sections.LayeredSection.plastic_work_increment; a kernel: it runs
+    at every converged step)."""
+    ne, ngp, nl = hist.shape[0], hist.shape[1], hist.shape[2]
+    total = 0.0
+    for el in range(ne):
+        for g in range(ngp):
+            s = 0.0
+            for k in range(nl):
+                if hist[el, g, k, 3] != hist_n[el, g, k, 3]:          # elastic layers dissipate nothing
+                    d = 0.0
+                    for i in range(3):
+                        d += (hist_n[el, g, k, 4 + i] + hist[el, g, k, 4 + i]) * (hist[el, g, k, i] - hist_n[el, g, k, i])
+                    s += wz[k] * d
+            total += dA[el, g] * s
+    return 0.5 * total

@@ -33,7 +33,7 @@ class ElasticSection:
         pass
 
     def stored_energy(self, eps, stress, dA):
-        return 0.5 * np.einsum("egi,egi,eg->", eps, stress, dA)
+        return 0.5 * float(np.dot(np.einsum("egi,egi->eg", eps, stress).ravel(), dA.ravel()))
 
     def max_plastic_strain(self):
         return 0.0
@@ -75,9 +75,7 @@ class LayeredSection:
         state (shear strains are engineering ones, so the Voigt dot product is the work):
         the trapezoidal plastic work, for which stored elastic energy plus plastic work
         equals the trapezoidal internal work ½(σ_n + σ_{n+1})·Δε of linear elasticity."""
-        c, t = self.committed, self.trial
-        dw = np.einsum("egki,egki->egk", c[..., 4:7] + t[..., 4:7], t[..., 0:3] - c[..., 0:3])
-        return 0.5 * float(np.einsum("egk,k,eg->", dw, self.wz, dA))
+        return j2.layered_plastic_work(self.committed, self.trial, self.wz, dA)
 
     def stored_energy(self, eps, stress, dA):
         return j2.layered_stored_energy(eps, self.trial, self.z, self.wz, dA, self.E, self.nu)

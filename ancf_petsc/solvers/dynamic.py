@@ -69,7 +69,7 @@ class DynamicProblem:
         self.asm = assembler
         self.s = settings
         self.mass_values = assembler.mass_values()
-        self.M = assembler.matrix_from_values(self.mass_values)
+        self.M = assembler.matrix_from_values(self.mass_values, drop_zeros=True)
         lo, hi = assembler.owned
         self.groups = []
         for tf, vec in assembler.model.force_groups.items():

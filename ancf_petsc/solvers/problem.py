@@ -54,8 +54,8 @@ class DynamicAssembly(StaticProblem, Protocol):
     def mass_values(self) -> np.ndarray:
         """The constant consistent mass on the COO pattern (held rows zero)."""
 
-    def matrix_from_values(self, values: np.ndarray) -> Any:
-        """A new matrix on the pattern holding `values`."""
+    def matrix_from_values(self, values: np.ndarray, drop_zeros: bool = False) -> Any:
+        """A new matrix on the pattern holding `values` (drop_zeros: on their nonzeros)."""
 
     def coo_pattern(self) -> tuple:
         """(rows, cols, (local rows, global size)) of the pattern."""
