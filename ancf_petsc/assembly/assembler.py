@@ -325,7 +325,7 @@ class Assembler:
         else:
             self.reaction.axpy(-1.0, force)
         if self.moments:
-            fm, _ = self.moment_forces(x)
+            fm, _ = self.moment_forces(x, tangent=False)
             ra = self.reaction.getArray()
             np.subtract.at(ra, self.rigid_local.ravel(), fm.ravel())
             del ra
@@ -354,16 +354,17 @@ class Assembler:
         self.event_assembly.end()
         return self.mat_values
 
-    def moment_forces(self, x):
+    def moment_forces(self, x, tangent=True):
         """Generalised forces (nb, 12) of the moments on this rank's rigid bodies at x, scaled
-        by their time functions, and their derivatives (nb, 12, 12) (constraints/rigid.py)."""
+        by their time functions, and their derivatives (nb, 12, 12; None unless tangent)
+        (constraints/rigid.py)."""
         from ..constraints import rigid
         xa = x.getArray(readonly=True)
         q = xa[self.rigid_local]
         M = np.zeros((len(self.rigid), 3))
         for k, ((b, m), phi) in enumerate(zip(self.moments, self.moment_factors)):
             M[b] += phi * m
-        return rigid.moment_force(q, M)
+        return rigid.moment_force(q, M, tangent)
 
     def jacobian(self, x, J, load_factor):
         self.tangent_values(x, load_factor)

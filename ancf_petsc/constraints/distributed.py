@@ -13,6 +13,11 @@ import numpy as np
 from . import rigid
 
 
+def MPI_IN_PLACE():
+    from mpi4py import MPI
+    return MPI.IN_PLACE
+
+
 class DistributedJoints:
     def __init__(self, equations, owned, comm, rigid_local=None, held_local=()):
         self.mpi = comm.tompi4py()
@@ -50,13 +55,21 @@ class DistributedJoints:
                           ).reshape(nb_here, rigid.EQUATIONS_PER_BODY)
         self._rigid_e = self.rigid_local[:, 3:] + lo                 # (nb, 9) global
 
-    def residual(self, x_owned):
-        """Φ(q) (m,), the same on every rank."""
+    def residual_share(self, x_owned):
+        """This rank's share of Φ(q) (m,): the ranks' shares sum to Φ (a solver that
+        reduces several quantities at once adds it to its own reduction)."""
         phi = -self._target_share.copy()
         np.add.at(phi, self.equation, self.coefficient * x_owned[self.local])
         if len(self.rigid_local):
             phi[self._rigid_eq.ravel()] += rigid.residual(x_owned[self.rigid_local]).ravel()
-        return np.array(self.mpi.allreduce(phi)) if self.mpi.Get_size() > 1 else phi
+        return phi
+
+    def residual(self, x_owned):
+        """Φ(q) (m,), the same on every rank."""
+        phi = self.residual_share(x_owned)
+        if self.mpi.Get_size() > 1:
+            self.mpi.Allreduce(MPI_IN_PLACE(), phi)
+        return phi
 
     def velocity_term(self, x_owned, v_owned):
         """(Φ_q q̇)_q q̇ (m,): zero for the linear joints, the rigid bodies' from rigid.py."""

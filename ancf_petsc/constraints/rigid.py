@@ -26,6 +26,14 @@ def mass_matrix(mass, inertia):
     return M
 
 
+def cross(a, b):
+    """a × b over the last axis of broadcastable (..., 3) arrays (np.cross costs ~20x
+    more on the few-body arrays of every residual)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def axes(q):
     """(nb, 12) -> (nb, 3, 3) with axes[:, k] = e_k."""
     return q[:, 3:].reshape(-1, 3, 3)
@@ -36,7 +44,7 @@ def residual(q):
     e = axes(q)
     out = np.empty((q.shape[0], EQUATIONS_PER_BODY))
     for k, (i, j) in enumerate(PAIRS):
-        d = np.einsum("bl,bl->b", e[:, i], e[:, j])
+        d = (e[:, i] * e[:, j]).sum(axis=1)
         out[:, k] = 0.5 * (d - 1.0) if i == j else d
     return out
 
@@ -60,7 +68,7 @@ def velocity_term(v):
     ed = axes(v)
     out = np.empty((v.shape[0], EQUATIONS_PER_BODY))
     for k, (i, j) in enumerate(PAIRS):
-        d = np.einsum("bl,bl->b", ed[:, i], ed[:, j])
+        d = (ed[:, i] * ed[:, j]).sum(axis=1)
         out[:, k] = d if i == j else 2.0 * d
     return out
 
@@ -80,11 +88,14 @@ def skew(v):
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def moment_force(q, moment):
-    """Generalised force (nb, 12) of moments (nb, 3) and its derivative (nb, 12, 12)."""
+def moment_force(q, moment, tangent=True):
+    """Generalised force (nb, 12) of moments (nb, 3) and its derivative (nb, 12, 12)
+    (None unless tangent)."""
     e = axes(q)
     f = np.zeros((q.shape[0], 12))
-    f[:, 3:] = 0.5 * np.cross(moment[:, None, :], e).reshape(-1, 9)
+    f[:, 3:] = 0.5 * cross(moment[:, None, :], e).reshape(-1, 9)
+    if not tangent:
+        return f, None
     K = np.zeros((q.shape[0], 12, 12))
     for b in range(q.shape[0]):           # bodies: a handful
         K[b, 3:, 3:] = np.kron(np.eye(3), 0.5 * skew(moment[b]))
@@ -93,11 +104,11 @@ def moment_force(q, moment):
 
 def angular_velocity(q, v):
     """ω = ½ Σ e_k × ė_k (nb, 3)."""
-    return 0.5 * np.cross(axes(q), axes(v)).sum(axis=1)
+    return 0.5 * cross(axes(q), axes(v)).sum(axis=1)
 
 
 def angular_momentum(q, v, mass, J):
     """About the origin: m r × ṙ + Σ_ij J_ij e_i × ė_j, (nb, 3); J (nb, 3, 3)."""
     e, ed = axes(q), axes(v)
-    spin = np.einsum("bij,bijl->bl", J, np.cross(e[:, :, None, :], ed[:, None, :, :]))
-    return mass[:, None] * np.cross(q[:, :3], v[:, :3]) + spin
+    spin = np.einsum("bij,bijl->bl", J, cross(e[:, :, None, :], ed[:, None, :, :]))
+    return mass[:, None] * cross(q[:, :3], v[:, :3]) + spin

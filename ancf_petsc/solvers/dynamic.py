@@ -21,7 +21,7 @@ import re
 
 import numpy as np
 
-from ..constraints.distributed import DistributedJoints
+from ..constraints.distributed import MPI_IN_PLACE, DistributedJoints
 from .records import StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
@@ -95,7 +95,7 @@ class DynamicProblem:
             out.axpy(phi(t), v)
         if x is not None and self.asm.moments:
             self.set_moment_factors(t)
-            fm, _ = self.asm.moment_forces(x)
+            fm, _ = self.asm.moment_forces(x, tangent=False)
             oa = out.getArray()
             np.add.at(oa, self.asm.rigid_local.ravel(), fm.ravel())
             del oa
@@ -187,22 +187,48 @@ class GeneralizedAlpha:
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
         self.policy = ReusePolicy.for_settings(settings)
         self.work = work if work is not None else Work()
+        self._reduction = np.zeros(8 + self.p.joints.count)
+        self._inc = np.zeros(x.getLocalSize())
+        self._mpi = assembler.comm.tompi4py()
 
     def _residual(self, q, qdd, lam, t, r):
         self.p.equations_of_motion(q, qdd, lam, t, r)
         return r.norm()
 
-    def _scale(self, q, qdd, lam):
-        """Size of the forces in play: |M q̈| + |F| + |reactions| + |Φ_qᵀλ|, after the
-        residual at the same state (M q̈ and F are that evaluation's)."""
-        scale = self.p.mqdd.norm() + self.p.asm.force_scale(1.0, force=self.p.force)
-        if self.p.joints.count:
-            self.p.tmp.zeroEntries()
-            ta = self.p.tmp.getArray()
-            self.p.joints.add_force(ta, lam, x_owned=q.getArray(readonly=True))
+    def _measure(self, q1, lam1):
+        """Everything an iteration's tests need, in one reduction (one collective per
+        Newton iteration instead of nine: on 2 ranks each waited for the slower rank):
+        |r| after the residual at (q1, λ1), the size of the forces in play |M q̈| + |F| +
+        |reactions| + |Φ_qᵀλ|, |q1 - q_n|, |q1|, |δq| of the last correction (self.dq)
+        and Φ(q1).  Returns (|r|, force scale, |q1 - q_n|, |q1|, |δq|, Φ)."""
+        p = self.p
+        joints = p.joints
+        r = self.r.getArray(readonly=True)
+        qa = q1.getArray(readonly=True)
+        mqdd = p.mqdd.getArray(readonly=True)
+        force = p.force.getArray(readonly=True)
+        reaction = p.asm.reaction.getArray(readonly=True)[p.asm.con_local]
+        buf = self._reduction
+        buf[0] = r @ r
+        buf[1] = mqdd @ mqdd
+        buf[2] = force @ force
+        buf[3] = reaction @ reaction
+        if joints.count:
+            ta = p.tmp.getArray()
+            ta[:] = 0.0
+            joints.add_force(ta, lam1, x_owned=qa)
+            buf[4] = ta @ ta
             del ta
-            scale += self.p.tmp.norm()
-        return scale
+        inc = np.subtract(qa, p.q.getArray(readonly=True), out=self._inc)
+        buf[5] = inc @ inc
+        buf[6] = qa @ qa
+        dq = self.dq.getArray(readonly=True)
+        buf[7] = dq @ dq
+        buf[8:] = joints.residual_share(qa)
+        if p.asm.comm.getSize() > 1:
+            self._mpi.Allreduce(MPI_IN_PLACE(), buf)
+        norms = np.sqrt(buf[:8])
+        return norms[0], norms[1] + norms[2] + norms[3] + norms[4], norms[5], norms[6], norms[7], buf[8:].copy()
 
     def initialize(self):
         self.p.asm.X0.copy(self.p.q)
@@ -284,7 +310,6 @@ class GeneralizedAlpha:
         s = beta * h * h
         c = s * self.p.asm.con_scale + (1.0 - am) / (1.0 - af) * self.p.mass_diag
         tn = t + h
-        dq_norm = math.inf
         dqv = self.dq
         if predictor == "constant":
             # Newton starts where q̈_{n+1} = q̈_n
@@ -304,10 +329,12 @@ class GeneralizedAlpha:
         policy.new_step()
         r_prev, alpha, backtracks = math.inf, 1.0, 0
         kept = False              # the last correction came from a matrix built at an earlier iterate
+        corrected = False         # self.dq holds the last full correction (its size enters the test)
         dlam = np.zeros(self.p.joints.count)
         for it in range(self.s.max_iterations + 1):
-            rnorm = self._residual(q1, qdd1, lam1, tn, self.r)
+            self.p.equations_of_motion(q1, qdd1, lam1, tn, self.r)
             work.residuals += 1
+            rnorm, scale, inc_norm, q_norm, dq_last, phi = self._measure(q1, lam1)
             if it > 0 and (not math.isfinite(rnorm) or rnorm > r_prev) and it < self.s.max_iterations:
                 if kept:
                     # a kept matrix pushed the iterate off: undo its correction, rebuild there
@@ -316,7 +343,7 @@ class GeneralizedAlpha:
                     qdd1.axpy(-bp, dqv)
                     lam1 -= dlam
                     policy.invalidate()
-                    kept, r_prev, dq_norm = False, math.inf, math.inf
+                    kept, r_prev, corrected = False, math.inf, False
                     continue
                 if backtracks < 6:
                     # the full Newton correction made the residual grow (yield fronts jumping
@@ -332,18 +359,15 @@ class GeneralizedAlpha:
                 raise DynamicFailure("non-finite residual")
             rate = rnorm / r_prev if math.isfinite(r_prev) and r_prev > 0 else None
             r_prev, alpha, backtracks = rnorm, 1.0, 0
-            phi = self.p.joints.residual(q1.getArray(readonly=True))
+            dq_norm = dq_last if corrected else math.inf
             # converged: force residual small against the forces in play, or (at the
             # round-off floor of stiff problems) the last correction small against the
             # step's displacement increment — with a kept matrix the correction times
             # ρ/(1-ρ) (reuse.py); and the joints closed (to the increment's tolerance or
             # to the coordinates' round-off)
-            self.inc.waxpy(-1.0, q, q1)
-            inc_norm = self.inc.norm()
-            q_norm = q1.norm()
             dq_err = dq_norm * (error_factor(rate) if kept and rate else 1.0)
             phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s.tolerance * inc_norm, 1e-13 * q_norm))
-            if phi_ok and (rnorm <= self.s.tolerance * self._scale(q1, qdd1, lam1)
+            if phi_ok and (rnorm <= self.s.tolerance * scale
                            or dq_err <= self.s.tolerance * inc_norm
                            or dq_err <= 1e-13 * q_norm):          # corrections at the coordinates' round-off
                 break
@@ -369,7 +393,7 @@ class GeneralizedAlpha:
                 raise DynamicFailure(str(err)) from None
             work.iterations += 1
             dqv.setArray(dq)
-            dq_norm = dqv.norm()
+            corrected = True
             q1.axpy(1.0, dqv)
             v1.axpy(gp, dqv)
             qdd1.axpy(bp, dqv)

@@ -66,8 +66,8 @@ class DynamicAssembly(StaticProblem, Protocol):
     def add_rigid_values(self, values: np.ndarray, block) -> np.ndarray:
         """values += the rigid bodies' (nb, 12, 12) block, held rows kept."""
 
-    def moment_forces(self, x) -> tuple:
-        """The rigid bodies' moment forces (nb, 12) at x and their derivatives."""
+    def moment_forces(self, x, tangent: bool = True) -> tuple:
+        """The rigid bodies' moment forces (nb, 12) at x and their derivatives (or None)."""
 
     def set_moment_factors(self, factors: Sequence[float]) -> None:
         """The moments' time-function values φ_k(t)."""

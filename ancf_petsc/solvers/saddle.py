@@ -41,6 +41,7 @@ class SaddlePointSystem:
         self.ksp.setOperators(self.A)
         self.ksp.setFromOptions()
         self._last = rank == size - 1
+        self._mpi = comm.tompi4py()
 
     def set_matrix(self, structural_values, s, c, x_owned=None):
         """Write s * structural_values and the c-scaled constraint Jacobian at x, assemble."""
@@ -65,5 +66,7 @@ class SaddlePointSystem:
         dq = z[:self.nloc].copy()
         dmu = z[self.nloc:].copy() if self._last else np.zeros(0)
         if self.m and self.asm.comm.getSize() > 1:
-            dmu = self.asm.comm.tompi4py().bcast(dmu, root=self.asm.comm.getSize() - 1)
+            if not self._last:
+                dmu = np.empty(self.m)
+            self._mpi.Bcast(dmu, root=self.asm.comm.getSize() - 1)
         return dq, dmu * (c / s) if self.m else np.zeros(0)
