@@ -974,6 +974,64 @@ def _stepping_row(label, policy, info, err):
             f"{info['wall_time_s']:.2f} | {err} |")
 
 
+# The issue's figures before this work (issue "fast stepping", measured with the commands of the
+# repo at the time; bench/stepping.md of commit 83e19a9 for the modified-Newton column): what the
+# targets table compares against.  History, not a reference value: nothing is tested against it.
+STEPPING_BEFORE = {
+    "§5.4 elastic, ms/step": (21.5, 8.13), "§5.4 plastic, ms/step": (None, 11.95),
+    "§5.5 plastic 7 s, 2 ranks, min": (48.0, 9.6), "§5.2 16x16 to 299, 2 ranks, s": (36.0, 29.1),
+    "Sze §3.1 solve, s": (0.22, 0.224), "Sze §3.1 whole process, s": (1.2, 1.68),
+}
+
+
+def _li55_checks(h):
+    """The §5.5 checks of scripts/check_li2021_5_5.py on a history: first yield, angular momentum
+    against the moments' impulse (ramp(4.0) of 1e4 N m), energy balance."""
+    t = h["time"]
+    impulse = 1e4 * np.where(t < 4.0, t ** 2 / 8.0, t - 2.0)
+    yielded = np.flatnonzero(h["eps_p"] > 0)
+    balance = h["kinetic"] + h["strain"] + h["plastic"] - h["work"]
+    return {"first_yield": float(t[yielded[0]]) if yielded.size else None,
+            "L": max(float(np.abs(h[k] - impulse).max() / impulse.max()) for k in ("Ly", "Lz")),
+            "balance": float(np.abs(balance).max() / np.abs(h["work"]).max())}
+
+
+def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
+    """The issue's targets, before and now, from runs of this bench (the §5.4 script's 0.5 s and
+    the full 7 s of §5.5 run here, modified Newton, 2 ranks)."""
+    lines = ["### Targets (issue \"fast stepping\"): before and now", "",
+             "Before: the issue's figures (full Newton, as the paper) and the modified-Newton figures of "
+             "bench/stepping.md at commit 83e19a9 (before the lean residual kernels and the one-reduction "
+             "iteration test).", "",
+             "| target | before (full Newton) | before (modified) | now | goal | met |", "|---|---|---|---|---|---|"]
+
+    def row(name, now, goal, fmt="{:.2f}"):
+        full, mod = STEPPING_BEFORE[name]
+        show = lambda v: "—" if v is None else fmt.format(v)
+        lines.append(f"| {name} | {show(full)} | {show(mod)} | {fmt.format(now)} | ≤ {fmt.format(goal)} | "
+                     f"{'yes' if now <= goal else '**no**'} |")
+
+    row("§5.4 elastic, ms/step", 1e3 * extrapolated[cases[0][0]][1], 4.0)
+    row("§5.4 plastic, ms/step", 1e3 * extrapolated[cases[2][0]][1], 6.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        for kind in ("elastic", "plastic"):
+            _run(ROOT / "runs" / f"li2021_5_4_pendulum_{kind}.toml", Path(tmp) / kind, [], ranks=2)
+        script54 = time.perf_counter() - t0
+        h55, info55 = _run(ROOT / "runs" / "li2021_5_5_multibody_plastic.toml", Path(tmp) / "li55", [], ranks=2)
+    row("§5.5 plastic 7 s, 2 ranks, min", info55["wall_time_s"] / 60, 6.0, "{:.1f}")
+    row("§5.2 16x16 to 299, 2 ranks, s", res_cyl["full"][1]["wall_time_s"], 10.0, "{:.1f}")
+    row("Sze §3.1 solve, s", sze_solve["full"], 0.1, "{:.3f}")
+    c = _li55_checks(h55)
+    lines += ["", f"The 0.5 s of `scripts/li2021_5_4` (elastic and plastic, 2 ranks, the runs only): "
+                  f"**{script54:.1f} s** (goal: under 60 s).",
+              f"§5.5 plastic, the full 7 s on 2 ranks: {info55['steps']} steps, {info55['wall_time_s']:.0f} s, "
+              f"work {info55['work']}; first yield at t = {c['first_yield']} s, angular momentum against the "
+              f"impulse of the moments within {c['L']:.1e} of its maximum, energy balance "
+              f"|E_k + E_s + W_p − W| within {c['balance']:.1e} of max W.", ""]
+    return lines
+
+
 def stepping(args):
     """The modified-Newton policy against full Newton on the issue's targets, side by side."""
     lines = ["## Fast stepping (`scripts/bench stepping`)", "",
@@ -1015,6 +1073,7 @@ def stepping(args):
                for policy in ("full", "modified")}
         err = _path_rel_diff(res["full"][0], res["modified"][0], "wA", "load_factor", (-50, -100, -150, -200, -250,
                                                                                         -298))
+        res_cyl = res
         lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "full", res["full"][1], "—"))
         lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "modified", res["modified"][1],
                                    f"{err:.1e}"))
@@ -1030,6 +1089,7 @@ def stepping(args):
                   f"≈ {70000 * f55 / 60:.0f} min, modified ≈ {70000 * m55 / 60:.1f} min.",
               f"Sze §3.1 solve (wall less setup): full {sze_solve['full']:.3f} s, modified {sze_solve['modified']:.3f} s; "
               f"warm whole process (modified, median of 5): {warm_process_time():.2f} s.", ""]
+    lines += _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve)
     lines += ["### Linear solvers (first 40 increments of the §5.2 16x16 octant, 2601 unknowns, full Newton; "
               "the plate of `bench/foundation.md` covers larger sizes)", "",
               "| ranks | solver | factorisations | linear solve [s] | per factorisation + its solves [ms] | outcome |",
