@@ -204,42 +204,6 @@ def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
 
 
 
-@njit(cache=True, inline="always")
-def _contravariant_resultants(stress, W, e, g):
-    """Ñ_k = Σ_i N_i W[i,k], M̃_k = Σ_i M_i W[i,k]: resultants on the curvilinear triples."""
-    Nt0 = Nt1 = Nt2 = Mt0 = Mt1 = Mt2 = 0.0
-    for i in range(3):
-        Nt0 += stress[e, g, i] * W[e, g, i, 0]
-        Nt1 += stress[e, g, i] * W[e, g, i, 1]
-        Nt2 += stress[e, g, i] * W[e, g, i, 2]
-        Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
-        Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
-        Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
-    return Nt0, Nt1, Nt2, Mt0, Mt1, Mt2
-
-
-@njit(cache=True, inline="always")
-def _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, w, Fe, e, rho, h, c1, c2, st):
-    """Fe[e] += w (B_mᵀN + B_bᵀM) at one Gauss point; leaves h̃ = (I - nnᵀ)ρ/|a3| in h and
-    s̃_t = Σ_k M̃_k S_t,kk in st (the bending tangent needs both)."""
-    # ρ = Σ_k M̃_k r_kk
-    for l in range(3):
-        rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
-    rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
-    for l in range(3):
-        h[l] = (rho[l] - rn * n[l]) / na
-    _cross(R[2], h, c1)  # r_η × h̃
-    _cross(h, R[1], c2)  # h̃ × r_ξ
-    for t in range(12):
-        sx = S[1, t]
-        sy = S[2, t]
-        st[t] = Mt0 * S[3, t] + Mt1 * S[5, t] + Mt2 * S[4, t]
-        for l in range(3):
-            fm = Nt0 * sx * R[1, l] + Nt1 * sy * R[2, l] + 0.5 * Nt2 * (sx * R[2, l] + sy * R[1, l])
-            fb = st[t] * n[l] + sx * c1[l] + sy * c2[l]
-            Fe[e, 3 * t + l] += w * (fm - fb)
-
-
 @njit(cache=True)
 def internal_force(surface, tables, scale, W, dA, stress, Fe):
     """Element internal forces Fe (ne, 36) from resultants stress (ne, ngp, 6) = (N, M),
@@ -306,150 +270,235 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
     (moduli (ne, ngp, 6, 6); for a layered section the consistent elasto-plastic
     moduli integrated through the thickness, Li et al. Eqs. 76-84) and both geometric
     terms: membrane G_m and the second derivative of the normal in G_b.
-    symmetric=False for unsymmetric moduli (the approximate Gerstmayr return): the
-    material part is then accumulated in full instead of as its upper triangle.
+
+    Evaluated per point in the space of the surface derivatives d = (r_ξ, r_η, r_ξξ,
+    r_ξη, r_ηη) (15 unknowns): B = G (S ⊗ I3) with G = ∂(ε_m, χ)/∂d (6 x 15), and every
+    term of the point's Hessian is a 15 x 15 matrix H = w GᵀD6G + (membrane: Ñ_k times
+    the metric's second derivatives) + (bending: -∂²(ρ·n)/∂d², ρ = Σ M̃_k r_kk, from
+    ∂a3/∂r_ξ = -[r_η]×, ∂a3/∂r_η = [r_ξ]×), contracted once, K += (S ⊗ I3)ᵀ H (S ⊗ I3).
+    (1.5x the B-matrix form with the 36 x 36 geometric terms built pair by pair.)  The
+    slope scale is applied to the element's coordinates before and to F, K after.
+    symmetric=False for unsymmetric moduli (the approximate Gerstmayr return): K is then
+    contracted in full instead of its upper block triangle.
     """
     ne = dofs.shape[0]
     ngp = tables.shape[0]
-    X, S, R, n, gb = _surface_work()
-    rho = np.empty(3)
-    h = np.empty(3)
-    hi = np.empty((3, 3))
-    c1 = np.empty(3)
-    c2 = np.empty(3)
-    B = np.empty((6, 36))
-    DB = np.empty((6, 36))
-    A = np.empty((12, 3, 3))     # ∂a3/∂X_t
-    Nd = np.empty((12, 3, 3))    # ∂n/∂X_t
-    HA = np.empty((12, 3, 3))    # Hg ∂a3/∂X_s
+    Xs = np.empty((12, 3))
+    R = np.empty((6, 3))
+    n = np.empty(3)
+    V = np.empty((5, 3))
+    G = np.empty((6, 15))
+    DG = np.empty((6, 15))
+    H = np.empty((15, 15))
+    T = np.empty((15, 36))
+    F = np.empty((12, 3))
+    K = np.empty((36, 36))
+    Xa = np.empty((2, 3, 3))
+    Na = np.empty((2, 3, 3))
     Hg = np.empty((3, 3))
-    P = np.empty((3, 3))
-    st = np.empty(12)
-    Km = np.zeros((36, 36))
+    HX = np.empty((3, 3))
     for e in range(ne):
-        if not symmetric:
-            Km[:, :] = 0.0
-        _gather(q, dofs, e, X)
-        for j in range(36):
-            Fe[e, j] = 0.0
-            for k in range(36):
-                Ke[e, j, k] = 0.0
+        for t in range(12):
+            st = scale[e, t]
+            for l in range(3):
+                Xs[t, l] = st * q[dofs[e, 3 * t + l]]
+        F[:, :] = 0.0
+        K[:, :] = 0.0
         for g in range(ngp):
-            na = _surface_at(tables, scale, e, g, X, S, R, n, gb)
+            for d in range(1, 6):
+                for l in range(3):
+                    s = 0.0
+                    for t in range(12):
+                        s += tables[g, d, t] * Xs[t, l]
+                    R[d, l] = s
+            a0 = R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1]
+            a1 = R[1, 2] * R[2, 0] - R[1, 0] * R[2, 2]
+            a2 = R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]
+            na = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+            n[0] = a0 / na
+            n[1] = a1 / na
+            n[2] = a2 / na
             w = dA[e, g]
-            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
-            for a in range(3):
-                for b in range(3):
-                    P[a, b] = -n[a] * n[b]
-                P[a, a] += 1.0
-            _add_gp_force(S, R, n, na, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, w, Fe, e, rho, h, c1, c2, st)
-            # --- strain-displacement matrix B (6, 36) ---
-            # h_i = P ρ_i/|a3| with ρ_i = Σ_k W[i,k] r_kk
+            Nt0 = Nt1 = Nt2 = Mt0 = Mt1 = Mt2 = 0.0
             for i in range(3):
+                Nt0 += stress[e, g, i] * W[e, g, i, 0]
+                Nt1 += stress[e, g, i] * W[e, g, i, 1]
+                Nt2 += stress[e, g, i] * W[e, g, i, 2]
+                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
+                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
+                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+            # ρ = Σ M̃_k r_kk, h̃ = (I - nnᵀ)ρ/|a3|
+            px = Mt0 * R[3, 0] + Mt1 * R[5, 0] + Mt2 * R[4, 0]
+            py = Mt0 * R[3, 1] + Mt1 * R[5, 1] + Mt2 * R[4, 1]
+            pz = Mt0 * R[3, 2] + Mt1 * R[5, 2] + Mt2 * R[4, 2]
+            rn = px * n[0] + py * n[1] + pz * n[2]
+            hx = (px - rn * n[0]) / na
+            hy = (py - rn * n[1]) / na
+            hz = (pz - rn * n[2]) / na
+            # --- force: F_t = Σ_d S_t,d V_d ---
+            V[0, 0] = w * (Nt0 * R[1, 0] + 0.5 * Nt2 * R[2, 0] - (R[2, 1] * hz - R[2, 2] * hy))
+            V[0, 1] = w * (Nt0 * R[1, 1] + 0.5 * Nt2 * R[2, 1] - (R[2, 2] * hx - R[2, 0] * hz))
+            V[0, 2] = w * (Nt0 * R[1, 2] + 0.5 * Nt2 * R[2, 2] - (R[2, 0] * hy - R[2, 1] * hx))
+            V[1, 0] = w * (Nt1 * R[2, 0] + 0.5 * Nt2 * R[1, 0] - (hy * R[1, 2] - hz * R[1, 1]))
+            V[1, 1] = w * (Nt1 * R[2, 1] + 0.5 * Nt2 * R[1, 1] - (hz * R[1, 0] - hx * R[1, 2]))
+            V[1, 2] = w * (Nt1 * R[2, 2] + 0.5 * Nt2 * R[1, 2] - (hx * R[1, 1] - hy * R[1, 0]))
+            for l in range(3):
+                V[2, l] = -w * Mt0 * n[l]      # r_ξξ
+                V[3, l] = -w * Mt2 * n[l]      # r_ξη
+                V[4, l] = -w * Mt1 * n[l]      # r_ηη
+            for t in range(12):
                 for l in range(3):
-                    rho[l] = W[e, g, i, 0] * R[3, l] + W[e, g, i, 1] * R[5, l] + W[e, g, i, 2] * R[4, l]
-                rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
-                for l in range(3):
-                    hi[i, l] = (rho[l] - rn * n[l]) / na
+                    s = 0.0
+                    for d in range(5):
+                        s += tables[g, 1 + d, t] * V[d, l]
+                    F[t, l] += s
+            # --- G: ∂(ε_m, χ)/∂(r_ξ, r_η, r_ξξ, r_ξη, r_ηη) (6 x 15) ---
             for i in range(3):
                 w0 = W[e, g, i, 0]
                 w1 = W[e, g, i, 1]
                 w2 = W[e, g, i, 2]
-                _cross(R[2], hi[i], c1)
-                _cross(hi[i], R[1], c2)
-                for t in range(12):
-                    sx = S[1, t]
-                    sy = S[2, t]
-                    sb = w0 * S[3, t] + w1 * S[5, t] + w2 * S[4, t]
-                    for l in range(3):
-                        B[i, 3 * t + l] = w0 * sx * R[1, l] + w1 * sy * R[2, l] + 0.5 * w2 * (sx * R[2, l] + sy * R[1, l])
-                        B[3 + i, 3 * t + l] = -(sb * n[l] + sx * c1[l] + sy * c2[l])
+                qx = w0 * R[3, 0] + w1 * R[5, 0] + w2 * R[4, 0]
+                qy = w0 * R[3, 1] + w1 * R[5, 1] + w2 * R[4, 1]
+                qz = w0 * R[3, 2] + w1 * R[5, 2] + w2 * R[4, 2]
+                qn = qx * n[0] + qy * n[1] + qz * n[2]
+                gx = (qx - qn * n[0]) / na
+                gy = (qy - qn * n[1]) / na
+                gz = (qz - qn * n[2]) / na
+                for l in range(3):
+                    G[i, l] = w0 * R[1, l] + 0.5 * w2 * R[2, l]
+                    G[i, 3 + l] = w1 * R[2, l] + 0.5 * w2 * R[1, l]
+                    G[i, 6 + l] = 0.0
+                    G[i, 9 + l] = 0.0
+                    G[i, 12 + l] = 0.0
+                    G[3 + i, 6 + l] = -w0 * n[l]
+                    G[3 + i, 9 + l] = -w2 * n[l]
+                    G[3 + i, 12 + l] = -w1 * n[l]
+                # -(r_η × h_i), -(h_i × r_ξ)
+                G[3 + i, 0] = -(R[2, 1] * gz - R[2, 2] * gy)
+                G[3 + i, 1] = -(R[2, 2] * gx - R[2, 0] * gz)
+                G[3 + i, 2] = -(R[2, 0] * gy - R[2, 1] * gx)
+                G[3 + i, 3] = -(gy * R[1, 2] - gz * R[1, 1])
+                G[3 + i, 4] = -(gz * R[1, 0] - gx * R[1, 2])
+                G[3 + i, 5] = -(gx * R[1, 1] - gy * R[1, 0])
             for i in range(6):
-                for j in range(36):
-                    s = 0.0
-                    for k in range(6):
-                        s += moduli[e, g, i, k] * B[k, j]
-                    DB[i, j] = s * w
-            if symmetric:
-                for j in range(36):
-                    for k in range(j, 36):
-                        s = 0.0
-                        for i in range(6):
-                            s += B[i, j] * DB[i, k]
-                        Ke[e, j, k] += s
-            else:
-                for j in range(36):
-                    for k in range(36):
-                        s = 0.0
-                        for i in range(6):
-                            s += B[i, j] * DB[i, k]
-                        Km[j, k] += s
-            # --- geometric stiffness, membrane: (Σ Ñ_k ∂²ε^c_k) ⊗ I3 ---
-            for t in range(12):
-                for s_ in range(t, 12):
-                    gm = w * (Nt0 * S[1, t] * S[1, s_] + Nt1 * S[2, t] * S[2, s_]
-                              + 0.5 * Nt2 * (S[1, t] * S[2, s_] + S[2, t] * S[1, s_]))
-                    for l in range(3):
-                        Ke[e, 3 * t + l, 3 * s_ + l] += gm
-            # --- geometric stiffness, bending: -Hessian of ρ(X)·n(X) ---
-            # A_t = ∂a3/∂X_t = -S_tξ [r_η]× + S_tη [r_ξ]× ; N_t = P A_t/|a3|
-            for t in range(12):
-                sx = S[1, t]
-                sy = S[2, t]
-                # [v]× = [[0,-v2,v1],[v2,0,-v0],[-v1,v0,0]]
-                vx0 = -sx * R[2, 0] + sy * R[1, 0]
-                vx1 = -sx * R[2, 1] + sy * R[1, 1]
-                vx2 = -sx * R[2, 2] + sy * R[1, 2]
-                A[t, 0, 0] = 0.0
-                A[t, 0, 1] = -vx2
-                A[t, 0, 2] = vx1
-                A[t, 1, 0] = vx2
-                A[t, 1, 1] = 0.0
-                A[t, 1, 2] = -vx0
-                A[t, 2, 0] = -vx1
-                A[t, 2, 1] = vx0
-                A[t, 2, 2] = 0.0
-                for a in range(3):
-                    for b in range(3):
-                        Nd[t, a, b] = (P[a, 0] * A[t, 0, b] + P[a, 1] * A[t, 1, b] + P[a, 2] * A[t, 2, b]) / na
-            # h̃ is still in h; ρ is overwritten by the B loop above: rebuild it
+                d0 = w * moduli[e, g, i, 0]
+                d1 = w * moduli[e, g, i, 1]
+                d2 = w * moduli[e, g, i, 2]
+                d3 = w * moduli[e, g, i, 3]
+                d4 = w * moduli[e, g, i, 4]
+                d5 = w * moduli[e, g, i, 5]
+                for c in range(15):
+                    DG[i, c] = d0 * G[0, c] + d1 * G[1, c] + d2 * G[2, c] + d3 * G[3, c] + d4 * G[4, c] + d5 * G[5, c]
+            for a in range(15):
+                g0 = G[0, a]
+                g1 = G[1, a]
+                g2 = G[2, a]
+                g3 = G[3, a]
+                g4 = G[4, a]
+                g5 = G[5, a]
+                for b in range(15):
+                    H[a, b] = g0 * DG[0, b] + g1 * DG[1, b] + g2 * DG[2, b] + g3 * DG[3, b] + g4 * DG[4, b] + g5 * DG[5, b]
+            # --- membrane geometric: Σ Ñ_k ∂²ε^c_k ---
             for l in range(3):
-                rho[l] = Mt0 * R[3, l] + Mt1 * R[5, l] + Mt2 * R[4, l]
-            rn = rho[0] * n[0] + rho[1] * n[1] + rho[2] * n[2]
+                H[l, l] += w * Nt0
+                H[3 + l, 3 + l] += w * Nt1
+                H[l, 3 + l] += 0.5 * w * Nt2
+                H[3 + l, l] += 0.5 * w * Nt2
+            # --- bending geometric: -∂²(ρ·n) ---
+            # ∂a3/∂r_ξ = -[r_η]×, ∂a3/∂r_η = [r_ξ]×
+            for al in range(2):
+                sg = -1.0 if al == 0 else 1.0
+                v0 = sg * R[2 - al, 0]
+                v1 = sg * R[2 - al, 1]
+                v2 = sg * R[2 - al, 2]
+                Xa[al, 0, 0] = 0.0
+                Xa[al, 0, 1] = -v2
+                Xa[al, 0, 2] = v1
+                Xa[al, 1, 0] = v2
+                Xa[al, 1, 1] = 0.0
+                Xa[al, 1, 2] = -v0
+                Xa[al, 2, 0] = -v1
+                Xa[al, 2, 1] = v0
+                Xa[al, 2, 2] = 0.0
+                # ∂n/∂r_α = (I - nnᵀ) Xa / |a3|
+                for b in range(3):
+                    nx = n[0] * Xa[al, 0, b] + n[1] * Xa[al, 1, b] + n[2] * Xa[al, 2, b]
+                    for a in range(3):
+                        Na[al, a, b] = (Xa[al, a, b] - n[a] * nx) / na
             inv2 = 1.0 / (na * na)
+            rho = (px, py, pz)
             for a in range(3):
                 for b in range(3):
                     Hg[a, b] = -inv2 * (rho[a] * n[b] + n[a] * rho[b] - 3.0 * rn * n[a] * n[b])
                 Hg[a, a] -= inv2 * rn
-            for s_ in range(12):
+            for be in range(2):
                 for a in range(3):
                     for b in range(3):
-                        HA[s_, a, b] = Hg[a, 0] * A[s_, 0, b] + Hg[a, 1] * A[s_, 1, b] + Hg[a, 2] * A[s_, 2, b]
-            for t in range(12):
-                for s_ in range(t, 12):
-                    cts = S[1, t] * S[2, s_] - S[2, t] * S[1, s_]
+                        HX[a, b] = Hg[a, 0] * Xa[be, 0, b] + Hg[a, 1] * Xa[be, 1, b] + Hg[a, 2] * Xa[be, 2, b]
+                for al in range(2):
                     for a in range(3):
                         for b in range(3):
-                            v = st[t] * Nd[s_, a, b] + st[s_] * Nd[t, b, a]
-                            v += A[t, 0, a] * HA[s_, 0, b] + A[t, 1, a] * HA[s_, 1, b] + A[t, 2, a] * HA[s_, 2, b]
-                            Ke[e, 3 * t + a, 3 * s_ + b] -= w * v
-                    # -c_ts [h]× contributes -(-c_ts [h]×) = +c_ts [h]×
-                    Ke[e, 3 * t + 0, 3 * s_ + 1] += w * cts * (-h[2])
-                    Ke[e, 3 * t + 0, 3 * s_ + 2] += w * cts * h[1]
-                    Ke[e, 3 * t + 1, 3 * s_ + 0] += w * cts * h[2]
-                    Ke[e, 3 * t + 1, 3 * s_ + 2] += w * cts * (-h[0])
-                    Ke[e, 3 * t + 2, 3 * s_ + 0] += w * cts * (-h[1])
-                    Ke[e, 3 * t + 2, 3 * s_ + 1] += w * cts * h[0]
-        # mirror the upper triangle (diagonal 3x3 blocks of the geometric terms are
-        # symmetric Hessian blocks, so their lower entries equal the upper ones)
+                            H[3 * al + a, 3 * be + b] -= w * (Xa[al, 0, a] * HX[0, b] + Xa[al, 1, a] * HX[1, b]
+                                                                + Xa[al, 2, a] * HX[2, b])
+            # r_kk blocks (2: ξξ ↔ M̃0, 3: ξη ↔ M̃2, 4: ηη ↔ M̃1) against r_ξ, r_η
+            for kb in range(3):
+                mk = Mt0 if kb == 0 else (Mt2 if kb == 1 else Mt1)
+                for al in range(2):
+                    for a in range(3):
+                        for b in range(3):
+                            v = w * mk * Na[al, a, b]
+                            H[6 + 3 * kb + a, 3 * al + b] -= v
+                            H[3 * al + b, 6 + 3 * kb + a] -= v
+            # h̃ · (δr_ξ × δr_η): +[h̃]× in (ξ, η), its transpose in (η, ξ)
+            H[0, 4] -= w * hz
+            H[0, 5] += w * hy
+            H[1, 3] += w * hz
+            H[1, 5] -= w * hx
+            H[2, 3] -= w * hy
+            H[2, 4] += w * hx
+            H[4, 0] -= w * hz
+            H[5, 0] += w * hy
+            H[3, 1] += w * hz
+            H[5, 1] -= w * hx
+            H[3, 2] -= w * hy
+            H[4, 2] += w * hx
+            # --- K += (S ⊗ I3)ᵀ H (S ⊗ I3) ---
+            for s_ in range(12):
+                c0 = tables[g, 1, s_]
+                c1 = tables[g, 2, s_]
+                c2 = tables[g, 3, s_]
+                c3 = tables[g, 4, s_]
+                c4 = tables[g, 5, s_]
+                for r in range(15):
+                    for b in range(3):
+                        T[r, 3 * s_ + b] = (c0 * H[r, b] + c1 * H[r, 3 + b] + c2 * H[r, 6 + b] + c3 * H[r, 9 + b]
+                                            + c4 * H[r, 12 + b])
+            for t in range(12):
+                j0 = 3 * t if symmetric else 0
+                c0 = tables[g, 1, t]
+                c1 = tables[g, 2, t]
+                c2 = tables[g, 3, t]
+                c3 = tables[g, 4, t]
+                c4 = tables[g, 5, t]
+                for a in range(3):
+                    row = 3 * t + a
+                    for j in range(j0, 36):
+                        K[row, j] += (c0 * T[a, j] + c1 * T[3 + a, j] + c2 * T[6 + a, j] + c3 * T[9 + a, j]
+                                      + c4 * T[12 + a, j])
+        for t in range(12):
+            st = scale[e, t]
+            for l in range(3):
+                Fe[e, 3 * t + l] = st * F[t, l]
         for j in range(36):
-            for k in range(j + 1, 36):
-                Ke[e, k, j] = Ke[e, j, k]
-        if not symmetric:
-            for j in range(36):
-                for k in range(36):
-                    Ke[e, j, k] += Km[j, k]
-    return
+            sj = scale[e, j // 3]
+            for k in range(36):
+                Ke[e, j, k] = sj * scale[e, k // 3] * K[j, k]
+        if symmetric:
+            for t in range(12):
+                for a in range(3):
+                    j = 3 * t + a
+                    for k in range(3 * t):
+                        Ke[e, j, k] = Ke[e, k, j]
 
 
 @njit(cache=True)
