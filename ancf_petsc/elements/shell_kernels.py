@@ -262,6 +262,17 @@ def internal_force(surface, tables, scale, W, dA, stress, Fe):
                 Fe[e, 3 * t + l] = st * F[t, l]
 
 
+@njit(cache=True, inline="always")
+def _curvature_vector(c0, c1, c2, R, n, na):
+    """ρ = c0 r_ξξ + c1 r_ηη + c2 r_ξη (R rows 3: ξξ, 4: ξη, 5: ηη), ρ·n and the part of
+    ρ/|a3| across the normal, h = (I - nnᵀ)ρ/|a3| (the bending terms' vector)."""
+    px = c0 * R[3, 0] + c1 * R[5, 0] + c2 * R[4, 0]
+    py = c0 * R[3, 1] + c1 * R[5, 1] + c2 * R[4, 1]
+    pz = c0 * R[3, 2] + c1 * R[5, 2] + c2 * R[4, 2]
+    rn = px * n[0] + py * n[1] + pz * n[2]
+    return px, py, pz, rn, (px - rn * n[0]) / na, (py - rn * n[1]) / na, (pz - rn * n[2]) / na
+
+
 @njit(cache=True)
 def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe, Ke, symmetric=True):
     """Forces Fe (ne, 36) and analytic tangents Ke (ne, 36, 36).
@@ -328,13 +339,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                 Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
                 Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
             # ρ = Σ M̃_k r_kk, h̃ = (I - nnᵀ)ρ/|a3|
-            px = Mt0 * R[3, 0] + Mt1 * R[5, 0] + Mt2 * R[4, 0]
-            py = Mt0 * R[3, 1] + Mt1 * R[5, 1] + Mt2 * R[4, 1]
-            pz = Mt0 * R[3, 2] + Mt1 * R[5, 2] + Mt2 * R[4, 2]
-            rn = px * n[0] + py * n[1] + pz * n[2]
-            hx = (px - rn * n[0]) / na
-            hy = (py - rn * n[1]) / na
-            hz = (pz - rn * n[2]) / na
+            px, py, pz, rn, hx, hy, hz = _curvature_vector(Mt0, Mt1, Mt2, R, n, na)
             # --- force: F_t = Σ_d S_t,d V_d ---
             V[0, 0] = w * (Nt0 * R[1, 0] + 0.5 * Nt2 * R[2, 0] - (R[2, 1] * hz - R[2, 2] * hy))
             V[0, 1] = w * (Nt0 * R[1, 1] + 0.5 * Nt2 * R[2, 1] - (R[2, 2] * hx - R[2, 0] * hz))
@@ -357,13 +362,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                 w0 = W[e, g, i, 0]
                 w1 = W[e, g, i, 1]
                 w2 = W[e, g, i, 2]
-                qx = w0 * R[3, 0] + w1 * R[5, 0] + w2 * R[4, 0]
-                qy = w0 * R[3, 1] + w1 * R[5, 1] + w2 * R[4, 1]
-                qz = w0 * R[3, 2] + w1 * R[5, 2] + w2 * R[4, 2]
-                qn = qx * n[0] + qy * n[1] + qz * n[2]
-                gx = (qx - qn * n[0]) / na
-                gy = (qy - qn * n[1]) / na
-                gz = (qz - qn * n[2]) / na
+                _, _, _, _, gx, gy, gz = _curvature_vector(w0, w1, w2, R, n, na)    # h_i of χ_i
                 for l in range(3):
                     G[i, l] = w0 * R[1, l] + 0.5 * w2 * R[2, l]
                     G[i, 3 + l] = w1 * R[2, l] + 0.5 * w2 * R[1, l]
