@@ -14,7 +14,8 @@
               (iterations, residuals, Jacobians, factorisations, ms per step, difference);
               MUMPS / PETSc LU / Cholesky and orderings on the §5.2 octant on 1 and 2 ranks.
   peers:      the §5.4 elastic pendulum beside Exudyn's ObjectANCFThinPlate (modified and full
-              Newton; installed into .venv-peers): time per step, tip traces.
+              Newton) and the §5.2 octant's first 30 mm beside Kratos' MITC4 shell (per Newton
+              iteration); the peers installed into .venv-peers: time per step, tip traces.
   paths:      the §5.2 path-following sweep: meshes x initial_load_factor x max_arc_length with
               the default driver against a fine displacement-controlled reference per mesh.
   stability:  stress tests of numerical stability: Sze §3.1 from h/L = 1e-2 to 1e-5 against
@@ -1149,7 +1150,39 @@ def _peers_venv():
         subprocess.run([sys.executable if not Path(PY).exists() else PY, "-m", "venv", str(venv)], check=True)
     if subprocess.run([str(py), "-c", "import exudyn"], capture_output=True).returncode != 0:
         subprocess.run([str(py), "-m", "pip", "install", "-q", "exudyn==1.13.6", "numpy"], check=True)
+    if subprocess.run([str(py), "-c", "import KratosMultiphysics.StructuralMechanicsApplication"],
+                      capture_output=True).returncode != 0:
+        subprocess.run([str(py), "-m", "pip", "install", "-q", *(f"{app}==10.4.4" for app in KRATOS_PACKAGES)],
+                       check=True)
     return py
+
+
+KRATOS_PACKAGES = ("KratosMultiphysics", "KratosStructuralMechanicsApplication", "KratosLinearSolversApplication")
+
+
+def _kratos_rows(py, tmp):
+    """§5.2 16x16 octant to w = 30 mm: ours (the scene, J2; and with σ_y = 1e12, elastic) against
+    Kratos' MITC4 (elastic: see scripts/peer_kratos_cylinder.py), per Newton iteration."""
+    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    stop = 'analysis.stop={probe="wA", below=-30.0}'
+    rows, ours_el = [], None
+    for k, (label, sets) in enumerate((("ancf_petsc, J2 (the scene), arc length", [stop]),
+                                       ("ancf_petsc, σ_y = 1e12 (elastic), arc length",
+                                        [stop, "material.mat.yield_stress=1e12"]))):
+        h, info = _run(cyl, Path(tmp) / f"ours{k}", sets, ranks=1)
+        its = info["work"]["newton_iterations"]
+        rows.append((label, 1e3 * (info["wall_time_s"] - info["timings_s"]["setup"]) / its, its,
+                     info["work"]["factorizations"]))
+        ours_el = h
+    # Kratos to the load at which our elastic path reaches w = 30, in 10 load steps
+    p_end = float(_first_crossing(-ours_el["wA"], ours_el["load_factor"], 30.0))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([str(py), str(ROOT / "scripts" / "peer_kratos_cylinder.py"), str(p_end), "10"], check=True,
+                         capture_output=True, text=True, cwd=ROOT, env=env).stdout
+    k = json.loads(out.strip().splitlines()[-1])
+    rows.append(("Kratos 10.4.4 MITC4 (ShellThickElementCorotational3D4N), elastic, 10 load steps, Eigen sparse LU",
+                 1e3 * k["wall_s"] / k["newton_iterations"], k["newton_iterations"], k["newton_iterations"]))
+    return rows, p_end, -k["w"][-1]
 
 
 def peers(args):
@@ -1191,6 +1224,20 @@ def peers(args):
     lines += ["", f"ancf_petsc (modified) / Exudyn's best: **{ours_mod / best_peer:.2f}×** the time per step. "
                   f"Far-corner traces: max |ours − Exudyn| / max |Exudyn| = {diffs[0]:.1e} (u_z), {diffs[1]:.1e} "
                   f"(u_x) over 0-{t_end} s.", ""]
+    with tempfile.TemporaryDirectory() as tmp:
+        krows, p_end, w_kratos = _kratos_rows(py, tmp)
+    lines += ["§5.2 pinched-cylinder octant 16x16, the first 30 mm under the load, 1 rank / 1 thread, per Newton "
+              "iteration (ours: wall less setup over all iterations of the arc length, 5 Gauss points through the "
+              "thickness, 3x3 in-plane, MUMPS LDLᵀ; Kratos: its solution loop, its element's own integration). "
+              "Kratos' shells take J2 only from its ConstitutiveLawsApplication (not among the issue's packages): "
+              "its row is elastic, beside ours with the layered J2 law never yielding (σ_y = 1e12).", "",
+              "| code | ms / Newton iteration | Newton iterations | factorisations |", "|---|---|---|---|"]
+    lines += [f"| {label} | {t:.1f} | {its} | {fac} |" for label, t, its, fac in krows]
+    kratos_t, elastic_t = krows[2][1], krows[1][1]
+    lines += ["", f"ancf_petsc (elastic layers) / Kratos: **{elastic_t / kratos_t:.2f}×** the time per Newton "
+                  f"iteration. Crown deflection at P = {p_end:.1f} (where our elastic path reaches 30 mm): Kratos' "
+                  f"MITC4 {w_kratos:.2f} mm (the two elements' discretisations of the same shell on the same mesh).",
+              ""]
     return "\n".join(lines)
 
 
@@ -1218,6 +1265,8 @@ def main():
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
+    p.add_argument("--tag", default="", help="write bench/<section>_<tag>.md instead of bench/<section>.md (a "
+                   "part of a long section run on its own, e.g. paths --path-meshes 32 --tag 32)")
     args = p.parse_args()
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
@@ -1229,7 +1278,8 @@ def main():
                                 text=True).stdout.strip() or "unknown"
         stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores, "
                  f"`{' '.join(sys.argv[1:]) or 'default'}`_\n\n")
-        (out_dir / f"{which}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
+        name = f"{which}_{args.tag}" if args.tag else which
+        (out_dir / f"{name}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)
 
 

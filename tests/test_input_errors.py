@@ -90,7 +90,7 @@ PLANE_CASES = {
     "plane_fix_z": (BEAM.replace('coords = ["r", "r_v"]', 'coords = ["r.z"]'),
                     r"fix\[0\]\.coords: none of these coordinates exists"),
     "dynamic_predictor": (BEAM.replace("rho_inf = 0.8\ntolerance", 'rho_inf = 0.8\npredictor = "secant"\ntolerance'),
-                          r"analysis\.predictor: must be one of 'acceleration', 'constant', 'velocity', 'none'"),
+                          r"analysis\.predictor: must be one of 'acceleration', 'constant', 'extrapolate', 'velocity', 'none'"),
 }
 CASES.update(PLANE_CASES)
 

@@ -450,24 +450,21 @@ class Assembler:
         """Σ ∫ρ r × ṙ about the origin over the named bodies: shells from the element mass
         (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their natural coordinates."""
         from ..constraints import rigid
-        from ..elements.mass import mass_and_weight
+        from ..elements.mass import angular_momentum, mass_and_weight
         if not hasattr(self, "_element_mass"):
             X0_local = np.append(self.model.X0[self.needed], 0.0)
             self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
                                                   blk.material["density"] * blk.thickness)[0]
                                   for lb, blk in zip(self.blocks, self.model.blocks)]
             self._v_local = self.q_local.duplicate()
-        q = self.localize(x).copy()
+            self._qd_ext = np.zeros_like(self.q_ext)       # velocities, with the absent slot
+        q = self.localize(x)
         self.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
-        qd = np.append(self._v_local.getArray(readonly=True), 0.0)
+        self._qd_ext[:-1] = self._v_local.getArray(readonly=True)
         L = np.zeros(3)
         for lb, m in zip(self.blocks, self._element_mass):
             if lb.body in bodies:
-                X = q[lb.ldofs].reshape(-1, 3)
-                MV = np.matmul(m, qd[lb.ldofs].reshape(-1, 12, 3)).reshape(-1, 3)
-                # Σ X × MV as six dot products (np.cross on (n, 3) arrays is slower)
-                L += (X[:, 1] @ MV[:, 2] - X[:, 2] @ MV[:, 1], X[:, 2] @ MV[:, 0] - X[:, 0] @ MV[:, 2],
-                      X[:, 0] @ MV[:, 1] - X[:, 1] @ MV[:, 0])
+                L += angular_momentum(q, self._qd_ext, lb.ldofs, m)
         mine = [k for k, rb in enumerate(self.rigid) if rb.name in bodies]
         if mine:
             xa, va = x.getArray(readonly=True), v.getArray(readonly=True)

@@ -7,6 +7,7 @@ rectangular elements (degree <= 3 in each parameter per function, 6 per product)
 Computed once per run.
 """
 import numpy as np
+from numba import njit
 
 from . import shape
 from .shell_kernels import reference_quantities
@@ -25,3 +26,26 @@ def mass_and_weight(X0, dofs, scale, density_times_thickness):
     m = np.einsum("eg,egt,egs->ets", rho_h_dA, S, S)
     w = np.einsum("eg,egt->et", rho_h_dA, S)
     return m, w
+
+
+@njit(cache=True)
+def angular_momentum(q, qd, dofs, m):
+    """Σ_e Σ_ts m_ts X_t × Ẋ_s about the origin (3,): ∫ρh r × ṙ dA of the elements with
+    coordinates q, velocities qd (local arrays) and element masses m (ne, 12, 12) (a
+    kernel: the §5.5 probes ask for it at every step)."""
+    L0 = L1 = L2 = 0.0
+    for e in range(dofs.shape[0]):
+        for t in range(12):
+            x0 = q[dofs[e, 3 * t]]
+            x1 = q[dofs[e, 3 * t + 1]]
+            x2 = q[dofs[e, 3 * t + 2]]
+            p0 = p1 = p2 = 0.0
+            for s in range(12):
+                c = m[e, t, s]
+                p0 += c * qd[dofs[e, 3 * s]]
+                p1 += c * qd[dofs[e, 3 * s + 1]]
+                p2 += c * qd[dofs[e, 3 * s + 2]]
+            L0 += x1 * p2 - x2 * p1
+            L1 += x2 * p0 - x0 * p2
+            L2 += x0 * p1 - x1 * p0
+    return np.array([L0, L1, L2])

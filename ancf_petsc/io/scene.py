@@ -378,7 +378,7 @@ def _validate_analysis(ctx, a, probes=()):
                                   ("generalized-alpha", "alpha2")),
                **_newton_keys(ctx, a, max_iterations=20, max_cutbacks=8),
                "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "acceleration"),
-                                 ("acceleration", "constant", "velocity", "none"))}
+                                 ("acceleration", "constant", "extrapolate", "velocity", "none"))}
         if out["dt"] > out["t_end"]:
             ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
         return DynamicSettings(**out)

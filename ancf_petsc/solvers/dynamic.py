@@ -183,6 +183,7 @@ class GeneralizedAlpha:
         self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
         # the step's iterates (work vectors: no Vec is created on the hot path)
         self.q1, self.v1, self.qdd1, self.a1 = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
+        self.qdd_prev, self._h_prev = x.duplicate(), None     # q̈_{n-1} and its step (predictor "extrapolate")
         self.system = SaddlePointSystem(assembler, self.p.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
         self.policy = ReusePolicy.for_settings(settings)
@@ -261,6 +262,9 @@ class GeneralizedAlpha:
         first = self.p.asm.comm.getRank() == 0
         out = {name: vec.getArray(readonly=True).copy() for name, vec in self._state_vectors().items()}
         out["lam"] = self.p.lam.copy() if first else np.zeros(0)
+        # the predictor "extrapolate"'s history: q̈_{n-1} and its step (0: none)
+        out["qdd_prev"] = self.qdd_prev.getArray(readonly=True).copy()
+        out["h_prev"] = np.array([self._h_prev or 0.0]) if first else np.zeros(0)
         return {**out, **self.p.material_chunks()}
 
     def restore(self, checkpoint):
@@ -268,6 +272,13 @@ class GeneralizedAlpha:
         from .options import SolverOptionError
         for name, vec in self._state_vectors().items():
             vec.setArray(checkpoint.read(name, vec.getLocalSize()))
+        from ..io.restart import RestartError
+        try:
+            self.qdd_prev.setArray(checkpoint.read("qdd_prev", self.qdd_prev.getLocalSize()))
+            h_prev = float(checkpoint.read("h_prev", None)[0])
+        except RestartError:          # a checkpoint written before the predictor existed
+            h_prev = 0.0
+        self._h_prev = h_prev if h_prev > 0 else None
         lam = checkpoint.read("lam", None)
         if lam.size != self.p.joints.count:
             raise SolverOptionError(f"the checkpoint holds {lam.size} joint multipliers, this scene has "
@@ -280,8 +291,10 @@ class GeneralizedAlpha:
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
 
         predictor "acceleration": Newton starts from Algorithm 1's extrapolation (q̈ = 0,
-        a from a_n and q̈_n); "velocity": from q_n + h q̇_n; "none": from q_n.  The latter
-        two keep q̇ and q̈ consistent with the shifted start (q̇ += γ'Δ, q̈ += β'Δ), so only
+        a from a_n and q̈_n); "constant": where q̈_{n+1} = q̈_n; "extrapolate": where
+        q̈_{n+1} = 2 q̈_n - q̈_{n-1} (the step before of the same h; "constant" otherwise);
+        "velocity": from q_n + h q̇_n; "none": from q_n.  All but the first
+        keep q̇ and q̈ consistent with the shifted start (q̇ += γ'Δ, q̈ += β'Δ), so only
         Newton's starting point changes, not the scheme.  A point load on a plastic
         membrane (§5.3) shows why both are needed: the consistent mass spreads the load's
         initial acceleration into an oscillating field whose extrapolation pushes the
@@ -311,10 +324,16 @@ class GeneralizedAlpha:
         c = s * self.p.asm.con_scale + (1.0 - am) / (1.0 - af) * self.p.mass_diag
         tn = t + h
         dqv = self.dq
-        if predictor == "constant":
-            # Newton starts where q̈_{n+1} = q̈_n
+        if predictor == "extrapolate" and self._h_prev != h:
+            predictor = "constant"        # first step, or h changed (a cut-back): no history of this h
+        if predictor in ("constant", "extrapolate"):
+            # Newton starts where q̈_{n+1} = q̈_n ("constant") or 2 q̈_n - q̈_{n-1} ("extrapolate")
             self.inc.set(0.0)
-            self.inc.axpy(1.0 / bp, qdd)
+            if predictor == "constant":
+                self.inc.axpy(1.0 / bp, qdd)
+            else:
+                self.inc.axpy(2.0 / bp, qdd)
+                self.inc.axpy(-1.0 / bp, self.qdd_prev)
             q1.axpy(1.0, self.inc)
             v1.axpy(gp, self.inc)
             qdd1.axpy(bp, self.inc)
@@ -400,6 +419,8 @@ class GeneralizedAlpha:
             lam1 += dlam
         a1.axpy((1.0 - af) / (1.0 - am), qdd1)
         self.p.asm.commit(q1)
+        qdd.copy(self.qdd_prev)
+        self._h_prev = h
         q1.copy(q)
         v1.copy(v)
         qdd1.copy(qdd)
