@@ -1015,16 +1015,19 @@ def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
     row("§5.4 elastic, ms/step", 1e3 * extrapolated[cases[0][0]][1], 4.0)
     row("§5.4 plastic, ms/step", 1e3 * extrapolated[cases[2][0]][1], 6.0)
     with tempfile.TemporaryDirectory() as tmp:
+        # as scripts/li2021_5_4 runs them: the two scenes side by side, one rank each
         t0 = time.perf_counter()
-        for kind in ("elastic", "plastic"):
-            _run(ROOT / "runs" / f"li2021_5_4_pendulum_{kind}.toml", Path(tmp) / kind, [], ranks=2)
+        procs = [subprocess.Popen([PY, "-m", "ancf_petsc.cli", "run", str(ROOT / "runs" / f"li2021_5_4_pendulum_{kind}.toml"),
+                                   "--out", str(Path(tmp) / kind), "--quiet"], cwd=ROOT) for kind in ("elastic", "plastic")]
+        if any(p.wait() for p in procs):
+            raise RuntimeError("a §5.4 run of the scripts/li2021_5_4 timing failed")
         script54 = time.perf_counter() - t0
         h55, info55 = _run(ROOT / "runs" / "li2021_5_5_multibody_plastic.toml", Path(tmp) / "li55", [], ranks=2)
     row("§5.5 plastic 7 s, 2 ranks, min", info55["wall_time_s"] / 60, 6.0, "{:.1f}")
     row("§5.2 16x16 to 299, 2 ranks, s", res_cyl["full"][1]["wall_time_s"], 10.0, "{:.1f}")
     row("Sze §3.1 solve, s", sze_solve["full"], 0.1, "{:.3f}")
     c = _li55_checks(h55)
-    lines += ["", f"The 0.5 s of `scripts/li2021_5_4` (elastic and plastic, 2 ranks, the runs only): "
+    lines += ["", f"The 0.5 s of `scripts/li2021_5_4` (elastic and plastic side by side, one rank each, the runs only): "
                   f"**{script54:.1f} s** (goal: under 60 s).",
               f"§5.5 plastic, the full 7 s on 2 ranks: {info55['steps']} steps, {info55['wall_time_s']:.0f} s, "
               f"work {info55['work']}; first yield at t = {c['first_yield']} s, angular momentum against the "
