@@ -1182,7 +1182,7 @@ def _kratos_rows(py, tmp):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     out = subprocess.run([str(py), str(ROOT / "scripts" / "peer_kratos_cylinder.py"), str(p_end), "10"], check=True,
                          capture_output=True, text=True, cwd=ROOT, env=env).stdout
-    k = json.loads(out.strip().splitlines()[-1])
+    k = json.loads(next(line for line in out.splitlines() if line.startswith("{")))   # Kratos prints at exit
     rows.append(("Kratos 10.4.4 MITC4 (ShellThickElementCorotational3D4N), elastic, 10 load steps, Eigen sparse LU",
                  1e3 * k["wall_s"] / k["newton_iterations"], k["newton_iterations"], k["newton_iterations"]))
     return rows, p_end, -k["w"][-1]
@@ -1231,7 +1231,7 @@ def peers(args):
         krows, p_end, w_kratos = _kratos_rows(py, tmp)
     lines += ["§5.2 pinched-cylinder octant 16x16, the first 30 mm under the load, 1 rank / 1 thread, per Newton "
               "iteration (ours: wall less setup over all iterations of the arc length, 5 Gauss points through the "
-              "thickness, 3x3 in-plane, MUMPS LDLᵀ; Kratos: its solution loop, its element's own integration). "
+              "thickness, 3x3 in-plane, MUMPS LDLᵀ; Kratos: its solution loop, the elastic resultant law its MITC4 element takes, ReissnerMindlinShellElasticConstitutiveLaw). "
               "Kratos' shells take J2 only from its ConstitutiveLawsApplication (not among the issue's packages): "
               "its row is elastic, beside ours with the layered J2 law never yielding (σ_y = 1e12).", "",
               "| code | ms / Newton iteration | Newton iterations | factorisations |", "|---|---|---|---|"]

@@ -39,7 +39,7 @@ integrator = "{integrator}"
 dt = {dt}
 t_end = {t_end}
 rho_inf = {rho}
-tolerance = {tol}
+tolerance = {tol}{predictor}
 
 [output]
 every = {every}
@@ -99,10 +99,11 @@ MASS = 1800.0 * 0.3 * 0.3
 
 
 def scene_text(n=4, h=0.35e-3, layers=0, gp=3, model="elastic", sy=6e6, dt=1e-4, t_end=0.01, rho=0.8,
-               tol=1e-8, every=1000, gtf="constant", joint="spherical", integrator="generalized-alpha"):
+               tol=1e-8, every=1000, gtf="constant", joint="spherical", integrator="generalized-alpha", predictor=None):
     plastic = PLASTIC.format(sy=sy) if model == "j2" else ""
     return PENDULUM.format(n=n, h=h, layers=layers, gp=gp, model=model, plastic=plastic, dt=dt, t_end=t_end,
-                           rho=rho, tol=tol, every=every, gtf=gtf, joint=joint, integrator=integrator)
+                           rho=rho, tol=tol, every=every, gtf=gtf, joint=joint, integrator=integrator,
+                           predictor=f'\npredictor = "{predictor}"' if predictor else "")
 
 
 def run(tmp_path, name, ranks=1, sets=(), **kw):
@@ -315,13 +316,14 @@ def whole_and_continued(tmp_path, ranks=(1, 1), **kw):
     return read_history(tmp_path / "whole"), read_history(tmp_path / "part")
 
 
-def test_restart_equals_the_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("predictor", ["acceleration", "extrapolate"])
+def test_restart_equals_the_uninterrupted_run(tmp_path, predictor):
     """An elasto-plastic pendulum (clamped corner: it yields) run to 0.02 s in one go, and
     run to 0.01 s then continued with --restart to 0.02 s: the same history.csv to
     round-off (1e-12 relative; the state, multipliers, committed plastic history, plastic
-    work and the work integral all come back from the checkpoint), and fields.xdmf lists
-    the steps of both parts."""
-    a, b = whole_and_continued(tmp_path)
+    work and the work integral all come back from the checkpoint; with "extrapolate" also
+    the predictor's q̈_{n-1} and its step), and fields.xdmf lists the steps of both parts."""
+    a, b = whole_and_continued(tmp_path, predictor=predictor)
     assert len(a["step"]) == len(b["step"]) == 100
     assert a["wp"][-1] > 0
     for k in a:

@@ -101,6 +101,14 @@ class Checkpoint:
         self.path, self.meta, self.comm = path, meta, comm
         self._viewer = PETSc.ViewerHDF5().create(str(path), mode=PETSc.Viewer.FileMode.READ, comm=comm)
 
+    def read_or(self, name, local_size, default):
+        """read(name, local_size), or default where the checkpoint has no such dataset (one
+        written by a version that did not store it)."""
+        try:
+            return self.read(name, local_size)
+        except RestartError:
+            return default
+
     def read(self, name, local_size):
         comm = self.comm
         replicated = local_size is None

@@ -272,12 +272,11 @@ class GeneralizedAlpha:
         from .options import SolverOptionError
         for name, vec in self._state_vectors().items():
             vec.setArray(checkpoint.read(name, vec.getLocalSize()))
-        from ..io.restart import RestartError
-        try:
-            self.qdd_prev.setArray(checkpoint.read("qdd_prev", self.qdd_prev.getLocalSize()))
-            h_prev = float(checkpoint.read("h_prev", None)[0])
-        except RestartError:          # a checkpoint written before the predictor existed
-            h_prev = 0.0
+        # (a checkpoint written before the predictor "extrapolate" existed has no history of it)
+        qdd_prev = checkpoint.read_or("qdd_prev", self.qdd_prev.getLocalSize(), None)
+        h_prev = 0.0 if qdd_prev is None else float(checkpoint.read("h_prev", None)[0])
+        if qdd_prev is not None:
+            self.qdd_prev.setArray(qdd_prev)
         self._h_prev = h_prev if h_prev > 0 else None
         lam = checkpoint.read("lam", None)
         if lam.size != self.p.joints.count:
