@@ -1244,6 +1244,27 @@ def peers(args):
     return "\n".join(lines)
 
 
+WARM_UP = """
+import sys
+from pathlib import Path
+from ancf_petsc import api
+for k, scene in enumerate(sorted(Path(sys.argv[1]).glob("*.toml"))):
+    try:
+        api.run(scene, out=Path(sys.argv[2]) / str(k), step_limit=2)
+    except Exception:          # a first step that fails still compiled its kernels
+        pass
+"""
+
+
+def warm_kernels():
+    """Run every scene of runs/ for its first two steps (one child process, one rank), so that
+    the Numba kernels of every signature the sections use are in the cache before anything is
+    timed: a fresh clone has no cache, and its first run of each kind would time the compiler
+    (seen: the first §5.2 8x8 row of `arclength` at 15.7 s instead of 6)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([PY, "-c", WARM_UP, str(ROOT / "runs"), tmp], cwd=ROOT, capture_output=True)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
@@ -1273,6 +1294,7 @@ def main():
     args = p.parse_args()
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
+    warm_kernels()
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
