@@ -69,7 +69,8 @@ class ArcLength(Static):
         self.stop = self.settings.stop
         self.control, self.targets, self.monitor = None, [], None
         self.health = PathHealth()             # run.json "path"
-        if self.settings.max_plastic_increment is None and self.settings.driver != "petsc":
+        ours = self.settings.driver != "petsc"      # SNESNEWTONAL's fixed steps take no bound
+        if self.settings.max_plastic_increment is None and ours:
             # the default accuracy bound: a fraction of the smallest yield strain (measured on
             # §5.2, bench/paths.md: the error at the stations grows with the bound, 1.4 % at
             # 0.3 of the yield strain whatever the arc length, 3.3 % at 0.6; none: up to 15 %)
@@ -78,9 +79,7 @@ class ArcLength(Static):
             if yield_strains:
                 self.settings = replace(self.settings,
                                         max_plastic_increment=PLASTIC_INCREMENT_OF_YIELD * min(yield_strains))
-        # what is in force: our driver applies the bound, SNESNEWTONAL's fixed steps do not
-        self.health.plastic_increment_bound = (self.settings.max_plastic_increment or None
-                                               if self.settings.driver != "petsc" else None)
+        self.health.plastic_increment_bound = (self.settings.max_plastic_increment or None) if ours else None
         probe = _probe(scene, self.stop["probe"])
         # the stop probe's value at the start: 0 for a displacement or the load factor,
         # else taken at the first increment (progress and ETA only)

@@ -27,11 +27,6 @@ def _MPI_MAX():
     return MPI.MAX
 
 
-def MPI_IN_PLACE():
-    from mpi4py import MPI
-    return MPI.IN_PLACE
-
-
 def split(n, size, rank):
     """Contiguous [start, stop) of n items for `rank` of `size` (remainder to the first)."""
     base, extra = divmod(n, size)
@@ -194,8 +189,11 @@ class Assembler:
         value arrays the evaluations fill (the saddle-point system extends it)."""
         return self._coo
 
-    def _coo_matrix(self):
+    def _coo_matrix(self, keep=None):
+        """A matrix preallocated on the COO pattern (on its entries `keep` only, if given)."""
         rows, cols, (nloc, N) = self._coo
+        if keep is not None:
+            rows, cols = rows[keep], cols[keep]
         A = PETSc.Mat().create(comm=self.comm)
         A.setSizes(((nloc, N), (nloc, N)), bsize=1)
         A.setType(PETSc.Mat.Type.AIJ)
@@ -239,18 +237,9 @@ class Assembler:
         """A new PETSc matrix on the tangent's pattern holding `values`; drop_zeros: on
         the pattern of the nonzero values only (the mass m ⊗ I3 fills a third of the
         tangent's pattern: its products, one per residual in dynamics, cost a third)."""
-        if not drop_zeros:
-            M = self._coo_matrix()
-            M.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
-            M.assemble()
-            return M
-        rows, cols, (nloc, N) = self._coo
-        keep = np.flatnonzero(values)
-        M = PETSc.Mat().create(comm=self.comm)
-        M.setSizes(((nloc, N), (nloc, N)), bsize=1)
-        M.setType(PETSc.Mat.Type.AIJ)
-        M.setPreallocationCOO(rows[keep].copy(), cols[keep].copy())
-        M.setValuesCOO(values[keep].copy(), PETSc.InsertMode.INSERT_VALUES)
+        keep = np.flatnonzero(values) if drop_zeros else None
+        M = self._coo_matrix(keep)
+        M.setValuesCOO(values if keep is None else values[keep], PETSc.InsertMode.INSERT_VALUES)
         M.assemble()
         return M
 
@@ -397,7 +386,7 @@ class Assembler:
         rc = ra[self.con_local]
         total = np.array([fa @ fa, rc @ rc])
         if self.comm.getSize() > 1:      # (buffer allreduce: called at every Newton iteration)
-            self._mpi.Allreduce(MPI_IN_PLACE(), total)
+            self._mpi.Allreduce(total.copy(), total)
         scale = abs(load_factor) if force is None else 1.0
         return float(scale * np.sqrt(total[0]) + np.sqrt(total[1]))
 

@@ -13,11 +13,6 @@ import numpy as np
 from . import rigid
 
 
-def MPI_IN_PLACE():
-    from mpi4py import MPI
-    return MPI.IN_PLACE
-
-
 class DistributedJoints:
     def __init__(self, equations, owned, comm, rigid_local=None, held_local=()):
         self.mpi = comm.tompi4py()
@@ -68,7 +63,7 @@ class DistributedJoints:
         """Φ(q) (m,), the same on every rank."""
         phi = self.residual_share(x_owned)
         if self.mpi.Get_size() > 1:
-            self.mpi.Allreduce(MPI_IN_PLACE(), phi)
+            self.mpi.Allreduce(phi.copy(), phi)
         return phi
 
     def velocity_term(self, x_owned, v_owned):

@@ -147,6 +147,73 @@ def reference_quantities(X0_all, dofs, tables, weights, scale):
 SURFACE_SIZE = 19
 
 
+@njit(cache=True, inline="always")
+def _gather_scaled(q, dofs, scale, e, Xs):
+    """Xs[t] = scale_t X_t: the element's coordinates times their slope scale, so that
+    S_t X_t = table_t Xs_t (the scale applied once per coordinate, not per point)."""
+    for t in range(12):
+        st = scale[e, t]
+        for l in range(3):
+            Xs[t, l] = st * q[dofs[e, 3 * t + l]]
+
+
+@njit(cache=True, inline="always")
+def _contravariant_resultants(stress, W, e, g):
+    """Ñ_k = Σ_i N_i W[i,k], M̃_k = Σ_i M_i W[i,k]: resultants on the curvilinear triples."""
+    Nt0 = Nt1 = Nt2 = Mt0 = Mt1 = Mt2 = 0.0
+    for i in range(3):
+        Nt0 += stress[e, g, i] * W[e, g, i, 0]
+        Nt1 += stress[e, g, i] * W[e, g, i, 1]
+        Nt2 += stress[e, g, i] * W[e, g, i, 2]
+        Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
+        Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
+        Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+    return Nt0, Nt1, Nt2, Mt0, Mt1, Mt2
+
+
+@njit(cache=True, inline="always")
+def _curvature_vector(c0, c1, c2, R, n, na):
+    """ρ = c0 r_ξξ + c1 r_ηη + c2 r_ξη (R rows 3: ξξ, 4: ξη, 5: ηη), ρ·n and the part of
+    ρ/|a3| across the normal, h = (I - nnᵀ)ρ/|a3| (the bending terms' vector)."""
+    px = c0 * R[3, 0] + c1 * R[5, 0] + c2 * R[4, 0]
+    py = c0 * R[3, 1] + c1 * R[5, 1] + c2 * R[4, 1]
+    pz = c0 * R[3, 2] + c1 * R[5, 2] + c2 * R[4, 2]
+    rn = px * n[0] + py * n[1] + pz * n[2]
+    return px, py, pz, rn, (px - rn * n[0]) / na, (py - rn * n[1]) / na, (pz - rn * n[2]) / na
+
+
+@njit(cache=True, inline="always")
+def _add_point_force(tables, g, R, n, w, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, hx, hy, hz, F):
+    """F_t += Σ_d S_t,d V_d at Gauss point g (unscaled tables; F (12, 3)): V_ξ, V_η from the
+    membrane resultants and r_η × h̃, h̃ × r_ξ (the normal's variation), V_kk = -M̃_k n
+    (the derivative of the point's virtual work with respect to r_d)."""
+    v1x = w * (Nt0 * R[1, 0] + 0.5 * Nt2 * R[2, 0] - (R[2, 1] * hz - R[2, 2] * hy))
+    v1y = w * (Nt0 * R[1, 1] + 0.5 * Nt2 * R[2, 1] - (R[2, 2] * hx - R[2, 0] * hz))
+    v1z = w * (Nt0 * R[1, 2] + 0.5 * Nt2 * R[2, 2] - (R[2, 0] * hy - R[2, 1] * hx))
+    v2x = w * (Nt1 * R[2, 0] + 0.5 * Nt2 * R[1, 0] - (hy * R[1, 2] - hz * R[1, 1]))
+    v2y = w * (Nt1 * R[2, 1] + 0.5 * Nt2 * R[1, 1] - (hz * R[1, 0] - hx * R[1, 2]))
+    v2z = w * (Nt1 * R[2, 2] + 0.5 * Nt2 * R[1, 2] - (hx * R[1, 1] - hy * R[1, 0]))
+    m0 = -w * Mt0
+    m1 = -w * Mt1
+    m2 = -w * Mt2
+    for t in range(12):
+        s1 = tables[g, 1, t]
+        s2 = tables[g, 2, t]
+        sb = m0 * tables[g, 3, t] + m2 * tables[g, 4, t] + m1 * tables[g, 5, t]
+        F[t, 0] += s1 * v1x + s2 * v2x + sb * n[0]
+        F[t, 1] += s1 * v1y + s2 * v2y + sb * n[1]
+        F[t, 2] += s1 * v1z + s2 * v2z + sb * n[2]
+
+
+@njit(cache=True, inline="always")
+def _store_force(scale, e, F, Fe):
+    """Fe[e] = the element force of the scaled coordinates F (12, 3), back in X."""
+    for t in range(12):
+        st = scale[e, t]
+        for l in range(3):
+            Fe[e, 3 * t + l] = st * F[t, l]
+
+
 @njit(cache=True)
 def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
     """Generalised strains per (element, gp): out[..., 0:3] = ε_m, out[..., 3:6] = χ.
@@ -160,11 +227,7 @@ def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
     ngp = tables.shape[0]
     Xs = np.empty((12, 3))
     for e in range(ne):
-        # coordinates times their slope scale: S_t X_t = table_t (scale_t X_t)
-        for t in range(12):
-            st = scale[e, t]
-            for l in range(3):
-                Xs[t, l] = st * q[dofs[e, 3 * t + l]]
+        _gather_scaled(q, dofs, scale, e, Xs)
         for g in range(ngp):
             # r_ξ, r_η, r_ξξ, r_ξη, r_ηη (table rows 1..5)
             r1x = r1y = r1z = r2x = r2y = r2z = 0.0
@@ -210,67 +273,28 @@ def internal_force(surface, tables, scale, W, dA, stress, Fe):
     at the state whose mid-surface derivatives `strains` left in surface.
 
     F = Σ_gp (B_mᵀ N + B_bᵀ M) dA  (Li et al. Eqs. 39-41 at the resultant level), written
-    as F_t = Σ_d S_t,d V_d: per point five 3-vectors V_d (the derivative of the point's
-    virtual work with respect to r_d) contracted with the shape functions' derivatives,
-    the slope scale applied once per element (3.6x the B-matrix loop of
-    internal_force_and_tangent, which keeps that form for the tangent)."""
+    as F_t = Σ_d S_t,d V_d (_add_point_force, as internal_force_and_tangent does): five
+    3-vectors per point contracted with the shape functions' derivatives, the slope scale
+    applied once per element (3.6x the B-matrix form this replaced)."""
     ne = surface.shape[0]
     ngp = tables.shape[0]
     F = np.empty((12, 3))
+    R = np.zeros((6, 3))
+    n = np.empty(3)
     for e in range(ne):
         F[:, :] = 0.0
         for g in range(ngp):
             sf = surface[e, g]
-            r1x = sf[0]; r1y = sf[1]; r1z = sf[2]
-            r2x = sf[3]; r2y = sf[4]; r2z = sf[5]
-            n0 = sf[15]; n1 = sf[16]; n2 = sf[17]
-            na = sf[18]
-            Wg = W[e, g]
-            sg = stress[e, g]
-            Nt0 = sg[0] * Wg[0, 0] + sg[1] * Wg[1, 0] + sg[2] * Wg[2, 0]
-            Nt1 = sg[0] * Wg[0, 1] + sg[1] * Wg[1, 1] + sg[2] * Wg[2, 1]
-            Nt2 = sg[0] * Wg[0, 2] + sg[1] * Wg[1, 2] + sg[2] * Wg[2, 2]
-            Mt0 = sg[3] * Wg[0, 0] + sg[4] * Wg[1, 0] + sg[5] * Wg[2, 0]
-            Mt1 = sg[3] * Wg[0, 1] + sg[4] * Wg[1, 1] + sg[5] * Wg[2, 1]
-            Mt2 = sg[3] * Wg[0, 2] + sg[4] * Wg[1, 2] + sg[5] * Wg[2, 2]
-            # ρ = Σ M̃_k r_kk, h̃ = (I - nnᵀ) ρ / |a3|
-            px = Mt0 * sf[6] + Mt1 * sf[12] + Mt2 * sf[9]
-            py = Mt0 * sf[7] + Mt1 * sf[13] + Mt2 * sf[10]
-            pz = Mt0 * sf[8] + Mt1 * sf[14] + Mt2 * sf[11]
-            rn = px * n0 + py * n1 + pz * n2
-            hx = (px - rn * n0) / na; hy = (py - rn * n1) / na; hz = (pz - rn * n2) / na
-            w = dA[e, g]
-            # the force is Σ_d S_d,t V_d: V_ξ, V_η from the membrane resultants and r_η × h̃,
-            # h̃ × r_ξ (the normal's variation), V_kk = -M̃_k n
-            v1x = w * (Nt0 * r1x + 0.5 * Nt2 * r2x - (r2y * hz - r2z * hy))
-            v1y = w * (Nt0 * r1y + 0.5 * Nt2 * r2y - (r2z * hx - r2x * hz))
-            v1z = w * (Nt0 * r1z + 0.5 * Nt2 * r2z - (r2x * hy - r2y * hx))
-            v2x = w * (Nt1 * r2x + 0.5 * Nt2 * r1x - (hy * r1z - hz * r1y))
-            v2y = w * (Nt1 * r2y + 0.5 * Nt2 * r1y - (hz * r1x - hx * r1z))
-            v2z = w * (Nt1 * r2z + 0.5 * Nt2 * r1z - (hx * r1y - hy * r1x))
-            m0 = -w * Mt0; m1 = -w * Mt1; m2 = -w * Mt2
-            for t in range(12):
-                s1 = tables[g, 1, t]
-                s2 = tables[g, 2, t]
-                sb = m0 * tables[g, 3, t] + m2 * tables[g, 4, t] + m1 * tables[g, 5, t]
-                F[t, 0] += s1 * v1x + s2 * v2x + sb * n0
-                F[t, 1] += s1 * v1y + s2 * v2y + sb * n1
-                F[t, 2] += s1 * v1z + s2 * v2z + sb * n2
-        for t in range(12):
-            st = scale[e, t]
+            for d in range(5):
+                for l in range(3):
+                    R[d + 1, l] = sf[3 * d + l]
             for l in range(3):
-                Fe[e, 3 * t + l] = st * F[t, l]
-
-
-@njit(cache=True, inline="always")
-def _curvature_vector(c0, c1, c2, R, n, na):
-    """ρ = c0 r_ξξ + c1 r_ηη + c2 r_ξη (R rows 3: ξξ, 4: ξη, 5: ηη), ρ·n and the part of
-    ρ/|a3| across the normal, h = (I - nnᵀ)ρ/|a3| (the bending terms' vector)."""
-    px = c0 * R[3, 0] + c1 * R[5, 0] + c2 * R[4, 0]
-    py = c0 * R[3, 1] + c1 * R[5, 1] + c2 * R[4, 1]
-    pz = c0 * R[3, 2] + c1 * R[5, 2] + c2 * R[4, 2]
-    rn = px * n[0] + py * n[1] + pz * n[2]
-    return px, py, pz, rn, (px - rn * n[0]) / na, (py - rn * n[1]) / na, (pz - rn * n[2]) / na
+                n[l] = sf[15 + l]
+            na = sf[18]
+            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
+            _, _, _, _, hx, hy, hz = _curvature_vector(Mt0, Mt1, Mt2, R, n, na)
+            _add_point_force(tables, g, R, n, dA[e, g], Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, hx, hy, hz, F)
+        _store_force(scale, e, F, Fe)
 
 
 @njit(cache=True)
@@ -297,7 +321,6 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
     Xs = np.empty((12, 3))
     R = np.empty((6, 3))
     n = np.empty(3)
-    V = np.empty((5, 3))
     G = np.empty((6, 15))
     DG = np.empty((6, 15))
     H = np.empty((15, 15))
@@ -309,10 +332,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
     Hg = np.empty((3, 3))
     HX = np.empty((3, 3))
     for e in range(ne):
-        for t in range(12):
-            st = scale[e, t]
-            for l in range(3):
-                Xs[t, l] = st * q[dofs[e, 3 * t + l]]
+        _gather_scaled(q, dofs, scale, e, Xs)
         F[:, :] = 0.0
         K[:, :] = 0.0
         for g in range(ngp):
@@ -330,33 +350,10 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
             n[1] = a1 / na
             n[2] = a2 / na
             w = dA[e, g]
-            Nt0 = Nt1 = Nt2 = Mt0 = Mt1 = Mt2 = 0.0
-            for i in range(3):
-                Nt0 += stress[e, g, i] * W[e, g, i, 0]
-                Nt1 += stress[e, g, i] * W[e, g, i, 1]
-                Nt2 += stress[e, g, i] * W[e, g, i, 2]
-                Mt0 += stress[e, g, 3 + i] * W[e, g, i, 0]
-                Mt1 += stress[e, g, 3 + i] * W[e, g, i, 1]
-                Mt2 += stress[e, g, 3 + i] * W[e, g, i, 2]
+            Nt0, Nt1, Nt2, Mt0, Mt1, Mt2 = _contravariant_resultants(stress, W, e, g)
             # ρ = Σ M̃_k r_kk, h̃ = (I - nnᵀ)ρ/|a3|
             px, py, pz, rn, hx, hy, hz = _curvature_vector(Mt0, Mt1, Mt2, R, n, na)
-            # --- force: F_t = Σ_d S_t,d V_d ---
-            V[0, 0] = w * (Nt0 * R[1, 0] + 0.5 * Nt2 * R[2, 0] - (R[2, 1] * hz - R[2, 2] * hy))
-            V[0, 1] = w * (Nt0 * R[1, 1] + 0.5 * Nt2 * R[2, 1] - (R[2, 2] * hx - R[2, 0] * hz))
-            V[0, 2] = w * (Nt0 * R[1, 2] + 0.5 * Nt2 * R[2, 2] - (R[2, 0] * hy - R[2, 1] * hx))
-            V[1, 0] = w * (Nt1 * R[2, 0] + 0.5 * Nt2 * R[1, 0] - (hy * R[1, 2] - hz * R[1, 1]))
-            V[1, 1] = w * (Nt1 * R[2, 1] + 0.5 * Nt2 * R[1, 1] - (hz * R[1, 0] - hx * R[1, 2]))
-            V[1, 2] = w * (Nt1 * R[2, 2] + 0.5 * Nt2 * R[1, 2] - (hx * R[1, 1] - hy * R[1, 0]))
-            for l in range(3):
-                V[2, l] = -w * Mt0 * n[l]      # r_ξξ
-                V[3, l] = -w * Mt2 * n[l]      # r_ξη
-                V[4, l] = -w * Mt1 * n[l]      # r_ηη
-            for t in range(12):
-                for l in range(3):
-                    s = 0.0
-                    for d in range(5):
-                        s += tables[g, 1 + d, t] * V[d, l]
-                    F[t, l] += s
+            _add_point_force(tables, g, R, n, w, Nt0, Nt1, Nt2, Mt0, Mt1, Mt2, hx, hy, hz, F)
             # --- G: ∂(ε_m, χ)/∂(r_ξ, r_η, r_ξξ, r_ξη, r_ηη) (6 x 15) ---
             for i in range(3):
                 w0 = W[e, g, i, 0]
@@ -449,18 +446,9 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                             H[6 + 3 * kb + a, 3 * al + b] -= v
                             H[3 * al + b, 6 + 3 * kb + a] -= v
             # h̃ · (δr_ξ × δr_η): +[h̃]× in (ξ, η), its transpose in (η, ξ)
-            H[0, 4] -= w * hz
-            H[0, 5] += w * hy
-            H[1, 3] += w * hz
-            H[1, 5] -= w * hx
-            H[2, 3] -= w * hy
-            H[2, 4] += w * hx
-            H[4, 0] -= w * hz
-            H[5, 0] += w * hy
-            H[3, 1] += w * hz
-            H[5, 1] -= w * hx
-            H[3, 2] -= w * hy
-            H[4, 2] += w * hx
+            for a, b, v in ((0, 4, -hz), (0, 5, hy), (1, 3, hz), (1, 5, -hx), (2, 3, -hy), (2, 4, hx)):
+                H[a, b] += w * v
+                H[b, a] += w * v
             # --- K += (S ⊗ I3)ᵀ H (S ⊗ I3) ---
             for s_ in range(12):
                 c0 = tables[g, 1, s_]
@@ -484,10 +472,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
                     for j in range(j0, 36):
                         K[row, j] += (c0 * T[a, j] + c1 * T[3 + a, j] + c2 * T[6 + a, j] + c3 * T[9 + a, j]
                                       + c4 * T[12 + a, j])
-        for t in range(12):
-            st = scale[e, t]
-            for l in range(3):
-                Fe[e, 3 * t + l] = st * F[t, l]
+        _store_force(scale, e, F, Fe)
         for j in range(36):
             sj = scale[e, j // 3]
             for k in range(36):

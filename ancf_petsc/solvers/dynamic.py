@@ -21,7 +21,7 @@ import re
 
 import numpy as np
 
-from ..constraints.distributed import MPI_IN_PLACE, DistributedJoints
+from ..constraints.distributed import DistributedJoints
 from .records import StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
@@ -192,10 +192,6 @@ class GeneralizedAlpha:
         self._inc = np.zeros(x.getLocalSize())
         self._mpi = assembler.comm.tompi4py()
 
-    def _residual(self, q, qdd, lam, t, r):
-        self.p.equations_of_motion(q, qdd, lam, t, r)
-        return r.norm()
-
     def _measure(self, q1, lam1):
         """Everything an iteration's tests need, in one reduction (one collective per
         Newton iteration instead of nine: on 2 ranks each waited for the slower rank):
@@ -227,7 +223,7 @@ class GeneralizedAlpha:
         buf[7] = dq @ dq
         buf[8:] = joints.residual_share(qa)
         if p.asm.comm.getSize() > 1:
-            self._mpi.Allreduce(MPI_IN_PLACE(), buf)
+            self._mpi.Allreduce(buf.copy(), buf)
         norms = np.sqrt(buf[:8])
         return norms[0], norms[1] + norms[2] + norms[3] + norms[4], norms[5], norms[6], norms[7], buf[8:].copy()
 
@@ -237,7 +233,7 @@ class GeneralizedAlpha:
         self.p.v.setArray(self.p.asm.model.V0[lo:hi])
         self.qdd.zeroEntries()
         self.p.lam[:] = 0.0
-        self._residual(self.p.q, self.qdd, self.p.lam, 0.0, self.r)
+        self.p.equations_of_motion(self.p.q, self.qdd, self.p.lam, 0.0, self.r)
         ra = self.r.getArray()
         ra[self.p.asm.con_local] = 0.0        # held coordinates: q̈ = 0
         values = self.p.asm.with_held_diagonal(self.p.mass_values, self.p.mass_diag)
