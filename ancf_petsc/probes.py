@@ -13,7 +13,14 @@ up to the integrator's (numerical) dissipation.
 """
 import numpy as np
 
+from .constraints import rigid
+
 COMPONENT = {"x": 0, "y": 1, "z": 2}
+
+
+def _MPI_MAX():
+    from mpi4py import MPI      # (as in assembler.py: mpi4py after PETSc's own initialisation)
+    return MPI.MAX
 
 
 class Probes:
@@ -43,6 +50,7 @@ class Probes:
         self.gravity = model.gravity[lo:hi] if model.gravity is not None else np.zeros(hi - lo)
         self.x0 = assembler.X0.getArray(readonly=True).copy()
         self._track_work = any(q == "work_external" for _, q, *_ in self.items)
+        self._wants_constraints = any(q == "constraint_residual" for _, q, *_ in self.items)
         self._work = 0.0
         self._prev = None            # (q, f) of the last step, for work_external
         self._fvec = assembler.x.duplicate()
@@ -84,7 +92,9 @@ class Probes:
         del fa
         return out
 
-    def _update_work(self, x, load_factor, dynamics, time):
+    def _work_share(self, x, load_factor, dynamics, time):
+        """This rank's share of the external work of the last step (trapezoidal rule); the
+        last step's (q, f) move on."""
         xa = x.getArray(readonly=True)
         if self._prev is None:
             f0 = self._external_force(self.asm.X0, 0.0, dynamics, 0.0) if dynamics is not None \
@@ -92,8 +102,9 @@ class Probes:
             self._prev = (self.x0, f0)
         f = self._external_force(x, load_factor, dynamics, time)
         q_prev, f_prev = self._prev
-        self._work += self.mpi.allreduce(float(0.5 * np.dot(f + f_prev, xa - q_prev)))
+        share = float(0.5 * np.dot(f + f_prev, xa - q_prev))
         self._prev = (xa.copy(), f)
+        return share
 
     def reactions(self, dynamics):
         """Support forces on the bodies: the eliminated rows' reactions at held coordinates,
@@ -110,7 +121,6 @@ class Probes:
         return r.getArray(readonly=True)
 
     def _rigid_value(self, quantity, body, xa, dynamics):
-        from .constraints import rigid
         kind, comp = quantity.split(".")
         idx = self.asm.rigid_local[body]
         c = COMPONENT[comp]
@@ -124,54 +134,84 @@ class Probes:
         return rigid.angular_velocity(xa[idx][None], va[idx][None])[0, c]     # omega
 
     def values(self, x, load_factor, dynamics=None, time=None):
-        """Probe values after a converged step (call once per step: work_external accumulates)."""
-        if self._track_work:
-            self._update_work(x, load_factor, dynamics, time)
+        """Probe values after a converged step (call once per step: work_external accumulates).
+
+        Every rank computes its shares (sums over its elements, bodies and rows; maxima for
+        eps_p_max), and one sum- and at most one max-reduction complete them all: the probes
+        are evaluated at every step (history.csv has a row per step), and on 2 ranks each
+        collective waited for the slower rank (issue "fast stepping")."""
+        asm = self.asm
         xa = x.getArray(readonly=True)
+        n = len(self.items)
+        joints = dynamics.joints if dynamics is not None else None
+        m = joints.count if joints is not None and self._wants_constraints else 0
+        # the sum buffer: one slot per probe (three for an angular momentum), the step's
+        # external work, the constraint equations' shares
+        shares = np.zeros(n + 3 * n + 1 + m)
+        maxima = np.zeros(n)
+        has_max = False
+        q = None
         ra = None
-        momenta = {}              # angular momentum per body set: once for its components
-        local = np.zeros(len(self.items))
-        global_only = {}
-        for k, (name, q, rows, count, bodies) in enumerate(self.items):
-            if q == "load_factor":
-                global_only[k] = load_factor
-            elif q == "energy_strain":
-                global_only[k] = self.asm.strain_energy(x, bodies)
-            elif q == "eps_p_max":
-                global_only[k] = self.asm.max_plastic_strain(bodies)
-            elif q == "energy_kinetic":
-                global_only[k] = dynamics.kinetic_energy()
-            elif q == "constraint_residual":
-                global_only[k] = float(np.abs(dynamics.joints.residual(xa)).max()) if dynamics.joints.count else 0.0
-            elif q == "work_plastic":
-                global_only[k] = self.asm.plastic_work(bodies)
-            elif q == "work_external":
-                global_only[k] = self._work
-            elif q.startswith("rigid:"):
+        momenta = {}
+        for k, (name, qty, rows, count, bodies) in enumerate(self.items):
+            if qty == "load_factor":
+                shares[k] = load_factor if asm.comm.getRank() == 0 else 0.0
+            elif qty == "energy_strain":
+                if q is None:
+                    q = asm.localize(x)
+                shares[k] = asm.strain_energy_share(x, bodies, q=q)
+            elif qty == "eps_p_max":
+                maxima[k] = asm.max_plastic_strain_share(bodies)
+                has_max = True
+            elif qty == "energy_kinetic":
+                shares[k] = dynamics.kinetic_energy_share()
+            elif qty == "work_plastic":
+                shares[k] = asm.plastic_work_share(bodies)
+            elif qty in ("work_external", "constraint_residual"):
+                pass                                       # from the reduced shares below
+            elif qty.startswith("rigid:"):
                 if rows:                                   # this rank owns the body
-                    local[k] = self._rigid_value(q[6:], rows[0], xa, dynamics)
-            elif q.startswith("angular_momentum."):
+                    shares[k] = self._rigid_value(qty[6:], rows[0], xa, dynamics)
+            elif qty.startswith("angular_momentum."):
                 key = tuple(sorted(bodies))
-                if key not in momenta:
-                    momenta[key] = dynamics.angular_momentum(bodies)
-                global_only[k] = momenta[key][COMPONENT[q.split(".")[1]]]
-            elif q == "energy_potential":
+                if key not in momenta:          # once per body set for its three components
+                    if q is None:
+                        q = asm.localize(x)
+                    momenta[key] = asm.angular_momentum_share(x, dynamics.v, bodies, q=q)
+                shares[n + 3 * k:n + 3 * k + 3] = momenta[key]
+            elif qty == "energy_potential":
                 scale = 1.0 if dynamics is not None else load_factor
-                local[k] = -scale * float(np.dot(self.gravity, xa - self.x0))
+                shares[k] = -scale * float(np.dot(self.gravity, xa - self.x0))
             else:
-                kind = q.split(".")[0]
+                kind = qty.split(".")[0]
                 idx = rows
                 if kind == "u":
-                    local[k] = (xa[idx] - self.x0[idx]).sum() / count       # mean over the set
+                    shares[k] = (xa[idx] - self.x0[idx]).sum() / count       # mean over the set
                 elif kind == "r":
-                    local[k] = xa[idx].sum() / count
+                    shares[k] = xa[idx].sum() / count
                 elif kind == "reaction":
                     if ra is None:
                         ra = self.reactions(dynamics)
-                    local[k] = ra[idx].sum()                                # total over the set
+                    shares[k] = ra[idx].sum()                                # total over the set
                 elif kind == "v":
-                    local[k] = dynamics.v.getArray(readonly=True)[idx].sum() / count
-        total = np.array(self.mpi.allreduce(local))
-        for k, v in global_only.items():
-            total[k] = v
+                    shares[k] = dynamics.v.getArray(readonly=True)[idx].sum() / count
+        if self._track_work:
+            shares[4 * n] = self._work_share(x, load_factor, dynamics, time)
+        if m:
+            shares[4 * n + 1:] = joints.residual_share(xa)
+        if asm.comm.getSize() > 1:
+            self.mpi.Allreduce(shares.copy(), shares)
+            if has_max:
+                self.mpi.Allreduce(maxima.copy(), maxima, op=_MPI_MAX())
+        self._work += shares[4 * n]
+        total = shares[:n].copy()
+        for k, (name, qty, rows, count, bodies) in enumerate(self.items):
+            if qty == "eps_p_max":
+                total[k] = maxima[k]
+            elif qty == "work_external":
+                total[k] = self._work
+            elif qty == "constraint_residual":
+                total[k] = float(np.abs(shares[4 * n + 1:]).max()) if m else 0.0
+            elif qty.startswith("angular_momentum."):
+                total[k] = shares[n + 3 * k + COMPONENT[qty.split(".")[1]]]
         return total

@@ -19,6 +19,10 @@ constrained coordinates it is the support reaction F_int - λ F_ext.
 import numpy as np
 from petsc4py import PETSc
 
+from ..constraints import rigid
+from ..elements.mass import angular_momentum as element_angular_momentum
+from ..elements.mass import mass_and_weight
+
 from .local import LocalEdgeMoment, make_local_block
 
 
@@ -51,6 +55,11 @@ class Assembler:
         self.rigid_local = (np.array([rb.dofs for rb in self.rigid], np.int64).reshape(-1, 12) - self.owned[0])
         self.moments = [(k, np.asarray(v, float)) for k, v, _ in model.moments] if last else []
         self.moment_factors = np.ones(len(model.moments))     # φ_k(t) of each moment (dynamics sets them)
+        # each moment's vector in the row of its body: the bodies' total moments are φ(t) @ this
+        self._moment_by_body = np.zeros((len(model.moments), len(self.rigid), 3))
+        for k, (b, m) in enumerate(self.moments):
+            self._moment_by_body[k, b] = m
+        self._body_moments = self._moment_by_body.sum(axis=0)            # (at φ = 1)
         nloc = self.owned[1] - self.owned[0]
 
         # this rank's elements and edge loads
@@ -204,7 +213,6 @@ class Assembler:
     def mass_values(self):
         """The constant consistent mass ∫ρh SᵀS dA (m ⊗ I3 per element) as values on the
         tangent's COO pattern (computed once per run); constrained rows are zero."""
-        from ..elements.mass import mass_and_weight
         values = np.zeros_like(self.mat_values)
         X0_local = np.append(self.model.X0[self.needed], 0.0)
         for lb, block, (sl, flat) in zip(self.blocks, self.model.blocks, self._block_mat):
@@ -297,15 +305,18 @@ class Assembler:
     def set_moment_factors(self, factors):
         """The time functions' values φ_k(t) of the rigid bodies' moments (dynamics)."""
         self.moment_factors[:] = factors
+        if self.moments:
+            self._body_moments = np.einsum("k,kbi->bi", self.moment_factors, self._moment_by_body)
 
-    def residual(self, x, f, load_factor, force=None):
+    def residual(self, x, f, load_factor, force=None, moduli=True):
         """f = F_int(x) - λ F_ext(x), constrained rows replaced by x - x̄.  force: the
         external force vector to use instead of λ F_ext (dynamics: F(t), with λ = 1
-        for the prescribed rows)."""
+        for the prescribed rows).  moduli: also keep the section moduli at x for a
+        tangent there (Newton's next step; a modified Newton rarely needs them)."""
         self.event_assembly.begin()
         q = self.localize(x)
         for lb in self.blocks:
-            lb.evaluate(q, tangent=False)
+            lb.evaluate(q, tangent=False, want_moduli=moduli)
         self._gather_forces()
         self._edge_moment_values(q, -load_factor)
         self._sum_into(self.reaction)
@@ -347,13 +358,7 @@ class Assembler:
         """Generalised forces (nb, 12) of the moments on this rank's rigid bodies at x, scaled
         by their time functions, and their derivatives (nb, 12, 12; None unless tangent)
         (constraints/rigid.py)."""
-        from ..constraints import rigid
-        xa = x.getArray(readonly=True)
-        q = xa[self.rigid_local]
-        M = np.zeros((len(self.rigid), 3))
-        for k, ((b, m), phi) in enumerate(zip(self.moments, self.moment_factors)):
-            M[b] += phi * m
-        return rigid.moment_force(q, M, tangent)
+        return rigid.moment_force(x.getArray(readonly=True)[self.rigid_local], self._body_moments, tangent)
 
     def jacobian(self, x, J, load_factor):
         self.tangent_values(x, load_factor)
@@ -431,15 +436,16 @@ class Assembler:
             if lb.section.layered:
                 lb.commit(q)
 
-    def max_plastic_strain(self, bodies):
-        local = max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
-        return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
+    # Each quantity has its rank's share (a sum or max over this rank's elements and rigid
+    # bodies) and its global value; the probes reduce all their shares at once (probes.py).
+    def max_plastic_strain_share(self, bodies):
+        return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
 
-    def angular_momentum(self, x, v, bodies):
-        """Σ ∫ρ r × ṙ about the origin over the named bodies: shells from the element mass
-        (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their natural coordinates."""
-        from ..constraints import rigid
-        from ..elements.mass import angular_momentum, mass_and_weight
+    def max_plastic_strain(self, bodies):
+        return self.comm.tompi4py().allreduce(self.max_plastic_strain_share(bodies), op=_MPI_MAX())
+
+    def _element_masses(self):
+        """The elements' mass matrices (angular momentum), built on first use."""
         if not hasattr(self, "_element_mass"):
             X0_local = np.append(self.model.X0[self.needed], 0.0)
             self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
@@ -447,20 +453,33 @@ class Assembler:
                                   for lb, blk in zip(self.blocks, self.model.blocks)]
             self._v_local = self.q_local.duplicate()
             self._qd_ext = np.zeros_like(self.q_ext)       # velocities, with the absent slot
-        q = self.localize(x)
-        self.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
-        self._qd_ext[:-1] = self._v_local.getArray(readonly=True)
+            self._rigid_mass = np.array([rb.mass for rb in self.rigid])
+            self._rigid_J = np.array([rb.J for rb in self.rigid]).reshape(-1, 3, 3)
+        return self._element_mass
+
+    def angular_momentum_share(self, x, v, bodies, q=None):
+        """This rank's share of Σ ∫ρ r × ṙ about the origin over the named bodies: shells
+        from the element mass (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their
+        natural coordinates.  q: localize(x), if the caller has it."""
+        masses = self._element_masses()
         L = np.zeros(3)
-        for lb, m in zip(self.blocks, self._element_mass):
-            if lb.body in bodies:
-                L += angular_momentum(q, self._qd_ext, lb.ldofs, m)
+        shells = [(lb, m) for lb, m in zip(self.blocks, masses) if lb.body in bodies]
+        if shells:
+            q = self.localize(x) if q is None else q
+            self.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+            self._qd_ext[:-1] = self._v_local.getArray(readonly=True)
+            for lb, m in shells:
+                L += element_angular_momentum(q, self._qd_ext, lb.ldofs, m)
         mine = [k for k, rb in enumerate(self.rigid) if rb.name in bodies]
         if mine:
             xa, va = x.getArray(readonly=True), v.getArray(readonly=True)
             idx = self.rigid_local[mine]
-            L += rigid.angular_momentum(xa[idx], va[idx], np.array([self.rigid[k].mass for k in mine]),
-                                        np.array([self.rigid[k].J for k in mine])).sum(axis=0)
-        return np.array(self.comm.tompi4py().allreduce(L))
+            L += rigid.angular_momentum(xa[idx], va[idx], self._rigid_mass[mine], self._rigid_J[mine]).sum(axis=0)
+        return L
+
+    def angular_momentum(self, x, v, bodies):
+        """Σ ∫ρ r × ṙ about the origin over the named bodies (all ranks)."""
+        return np.array(self.comm.tompi4py().allreduce(self.angular_momentum_share(x, v, bodies)))
 
     def dissipation(self, x):
         """Plastic work of the increment from the committed state to x, all bodies (the
@@ -476,11 +495,16 @@ class Assembler:
         local = max([lb.trial_plastic_strain_increment(q) for lb in self.blocks] or [0.0])
         return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
 
+    def plastic_work_share(self, bodies):
+        return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
+
     def plastic_work(self, bodies):
-        local = sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
-        return self.comm.tompi4py().allreduce(local)
+        return self.comm.tompi4py().allreduce(self.plastic_work_share(bodies))
+
+    def strain_energy_share(self, x, bodies=None, q=None):
+        """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
+        q = self.localize(x) if q is None else q
+        return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)
 
     def strain_energy(self, x, bodies=None):
-        q = self.localize(x)
-        e = sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)
-        return self.comm.tompi4py().allreduce(e)
+        return self.comm.tompi4py().allreduce(self.strain_energy_share(x, bodies))

@@ -7,9 +7,20 @@ force vectors and optionally tangents that the assembler scatters through COO.
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..elements import shell_kernels as sk
 from ..material.sections import make_section
+
+
+@njit(cache=True)
+def _equal(a, b):
+    """a == b elementwise, stopping at the first difference (iterates differ at once;
+    np.array_equal compares all and allocates)."""
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
 
 
 @dataclass
@@ -28,7 +39,8 @@ class LocalBlock:
     Fe: np.ndarray
     Ke: np.ndarray
     surface: np.ndarray = None        # (ne, ngp, 19): the mid-surface at the last strains (shell_kernels)
-    _moduli_at: np.ndarray = None     # q of the last evaluation that produced the moduli
+    _state_at: np.ndarray = None      # q of the last evaluation (strains, resultants, trial history)
+    _moduli_valid: bool = False       # whether that evaluation produced the section moduli too
     work_plastic: float = 0.0         # plastic work dissipated up to the last committed state
 
     @property
@@ -40,8 +52,11 @@ class LocalBlock:
 
         SNES asks for the Jacobian at the point of its last residual: the residual
         evaluation therefore also produces the moduli, and a tangent request at an
-        unchanged q reuses them instead of running the layered return maps again."""
-        if want_moduli and self._moduli_at is not None and np.array_equal(q, self._moduli_at):
+        unchanged q reuses them instead of running the layered return maps again.  A
+        modified Newton, whose residuals rarely precede a tangent, asks for none
+        (want_moduli False: the layered section costs ~20 % less); quantities of the
+        state (plastic work, stored energy, a commit) need none either."""
+        if self._state_at is not None and (self._moduli_valid or not want_moduli) and _equal(q, self._state_at):
             return
         try:
             sk.strains(q, self.ldofs, self.tables, self.scale, self.ref_gb, self.W, self.eps, self.surface)
@@ -51,10 +66,16 @@ class LocalBlock:
             # singular system): no finite resultants, so the residual is NaN and the solver
             # treats the iteration as diverged (cut-back or a reported failure)
             self.stress[...] = np.nan
-        self._moduli_at = q.copy() if want_moduli else None
+        if self._state_at is None or self._state_at.shape != q.shape:
+            self._state_at = q.copy()
+        else:
+            self._state_at[:] = q
+        self._moduli_valid = want_moduli
 
-    def evaluate(self, q, tangent):
-        self.resultants(q, want_moduli=True)
+    def evaluate(self, q, tangent, want_moduli=True):
+        """Element forces (and tangents) at q; want_moduli: keep the section moduli of a
+        residual-only evaluation for a tangent at the same q (see resultants)."""
+        self.resultants(q, want_moduli=want_moduli or tangent)
         if tangent:
             sk.internal_force_and_tangent(q, self.ldofs, self.tables, self.scale, self.W, self.dA, self.stress,
                                           self.section.moduli, self.Fe, self.Ke, self.section.symmetric)
@@ -70,19 +91,19 @@ class LocalBlock:
         the consistent elasto-plastic tangent of the converged step.  Recomputed from the
         new committed state it would be the elastic one (the trial stress sits on the
         yield surface), which turns predictors at limit points towards elastic unloading."""
-        self.resultants(q)          # a no-op where the last evaluation was at q
+        self.resultants(q, want_moduli=False)      # a no-op where the last evaluation was at q
         self.work_plastic += self.section.plastic_work_increment(self.dA)
         self.section.commit()
 
     def trial_plastic_work(self, q):
         """Plastic work dissipated from the committed state to the trial state at q (the
         moduli are computed with it, so a commit at the same q does not evaluate again)."""
-        self.resultants(q)          # a no-op where the last evaluation was at q
+        self.resultants(q, want_moduli=False)      # a no-op where the last evaluation was at q
         return self.section.plastic_work_increment(self.dA)
 
     def trial_plastic_strain_increment(self, q):
         """Largest effective plastic strain increment from the committed state to q."""
-        self.resultants(q)          # a no-op where the last evaluation was at q
+        self.resultants(q, want_moduli=False)      # a no-op where the last evaluation was at q
         return self.section.max_plastic_strain_increment()
 
     def history_state(self):
@@ -99,11 +120,11 @@ class LocalBlock:
             committed[...] = np.asarray(flat).reshape(committed.shape)
             self.section.trial[...] = committed
         self.work_plastic = float(work_plastic)
-        self._moduli_at = None
+        self._state_at = None
 
     def strain_energy(self, q):
         """Stored elastic energy at q (trial state from the committed history)."""
-        self.resultants(q)
+        self.resultants(q, want_moduli=False)
         return self.section.stored_energy(self.eps, self.stress, self.dA)
 
 

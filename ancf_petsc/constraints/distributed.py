@@ -49,6 +49,10 @@ class DistributedJoints:
         self._rigid_eq = (self.linear_count + np.arange(rigid.EQUATIONS_PER_BODY * nb_here)
                           ).reshape(nb_here, rigid.EQUATIONS_PER_BODY)
         self._rigid_e = self.rigid_local[:, 3:] + lo                 # (nb, 9) global
+        # the linear equations' forces on free rows (add_force: at every Newton iteration)
+        free = self._free_row[self.local]
+        self._lin_rows, self._lin_equation = self.local[free], self.equation[free]
+        self._lin_coefficient = self.coefficient[free]
 
     def residual_share(self, x_owned):
         """This rank's share of Φ(q) (m,): the ranks' shares sum to Φ (a solver that
@@ -75,14 +79,10 @@ class DistributedJoints:
 
     def add_force(self, f_owned, lam, factor=1.0, x_owned=None):
         """f += factor Φ_qᵀ λ on the owned rows (x_owned: the state, for rigid bodies)."""
-        free = self._free_row[self.local]
-        np.add.at(f_owned, self.local[free], factor * (self.coefficient * lam[self.equation])[free])
+        np.add.at(f_owned, self._lin_rows, factor * self._lin_coefficient * lam[self._lin_equation])
         if len(self.rigid_local):
-            G = rigid.jacobian(x_owned[self.rigid_local])                    # (nb, 6, 9)
-            fe = np.einsum("bkj,bk->bj", G, lam[self._rigid_eq]).ravel()
-            rows = self.rigid_local[:, 3:].ravel()
-            free = self._free_row[rows]
-            np.add.at(f_owned, rows[free], factor * fe[free])
+            rigid.add_constraint_force(f_owned, x_owned, self.rigid_local, self._rigid_eq, lam, factor,
+                                       self._free_row)
 
     def coo_entries(self, first_multiplier):
         """(rows, cols) of Φ_q (rows first_multiplier + equation) then of Φ_qᵀ."""

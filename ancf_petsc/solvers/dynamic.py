@@ -82,6 +82,9 @@ class DynamicProblem:
         self.lam = np.zeros(self.joints.count)
         self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
         self.force = assembler.x.duplicate()       # F(t) of the last evaluation
+        self._force_at = self._moments_at = None   # the times self.force and the moments' φ are at
+        self.constraint_force = np.zeros(assembler.x.getLocalSize())   # Φ_qᵀλ of the last evaluation
+        self.residual_moduli = True                # residuals keep the section moduli for a tangent at their q
         self.mqdd = assembler.x.duplicate()        # M q̈ of the last evaluation
         mpi = assembler.comm.tompi4py()
         # mean diagonal of M over the free coordinates: the scale of the constraint rows
@@ -103,23 +106,31 @@ class DynamicProblem:
 
     def set_moment_factors(self, t):
         """The moments' time functions at t, for the assembler."""
-        self.asm.set_moment_factors([phi(t) for phi in self.moment_functions])
+        if t != self._moments_at:
+            self.asm.set_moment_factors([phi(t) for phi in self.moment_functions])
+            self._moments_at = t
 
     def _external(self, t):
-        """self.force := F(t) and the moments' φ_k(t), for the assembler's residual."""
-        self.external_force(t, self.force)
+        """self.force := F(t) and the moments' φ_k(t), for the assembler's residual (once per
+        time: a step's Newton iterations share them)."""
+        if t != self._force_at:
+            self.external_force(t, self.force)
+            self._force_at = t
         self.set_moment_factors(t)
 
     def equations_of_motion(self, q, qdd, lam, t, r):
         """r := M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones
         (Li et al. Eq. 90, the rows of q)."""
         self._external(t)
-        self.asm.residual(q, r, 1.0, force=self.force)
+        self.asm.residual(q, r, 1.0, force=self.force, moduli=self.residual_moduli)
         self.M.mult(qdd, self.mqdd)            # kept: the convergence test's |M q̈| (no second product)
         r.axpy(1.0, self.mqdd)
         if self.joints.count:
+            cf = self.constraint_force             # kept: the convergence test's |Φ_qᵀλ|
+            cf[:] = 0.0
+            self.joints.add_force(cf, lam, x_owned=q.getArray(readonly=True))
             ra = r.getArray()
-            self.joints.add_force(ra, lam, x_owned=q.getArray(readonly=True))
+            ra += cf
             del ra
 
     def iteration_values(self, q, mass_factor, lam):
@@ -168,6 +179,11 @@ class DynamicProblem:
         self.M.mult(self.v, self.tmp)
         return 0.5 * self.tmp.dot(self.v)
 
+    def kinetic_energy_share(self):
+        """This rank's share of ½ q̇ᵀMq̇ (the rows it owns; the probes reduce it)."""
+        self.M.mult(self.v, self.tmp)
+        return 0.5 * float(self.tmp.getArray(readonly=True) @ self.v.getArray(readonly=True))
+
 
 class GeneralizedAlpha:
     """Our generalized-α integrator of a DynamicProblem (the state it advances lives there:
@@ -187,6 +203,8 @@ class GeneralizedAlpha:
         self.system = SaddlePointSystem(assembler, self.p.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
         self.policy = ReusePolicy.for_settings(settings)
+        # a kept matrix: most residuals are not followed by a tangent at their iterate
+        problem.residual_moduli = not self.policy.modified
         self.work = work if work is not None else Work()
         self._reduction = np.zeros(8 + self.p.joints.count)
         self._inc = np.zeros(x.getLocalSize())
@@ -211,11 +229,7 @@ class GeneralizedAlpha:
         buf[2] = force @ force
         buf[3] = reaction @ reaction
         if joints.count:
-            ta = p.tmp.getArray()
-            ta[:] = 0.0
-            joints.add_force(ta, lam1, x_owned=qa)
-            buf[4] = ta @ ta
-            del ta
+            buf[4] = p.constraint_force @ p.constraint_force      # Φ_qᵀλ1 at q1 (equations_of_motion)
         inc = np.subtract(qa, p.q.getArray(readonly=True), out=self._inc)
         buf[5] = inc @ inc
         buf[6] = qa @ qa
@@ -380,7 +394,7 @@ class GeneralizedAlpha:
             # ρ/(1-ρ) (reuse.py); and the joints closed (to the increment's tolerance or
             # to the coordinates' round-off)
             dq_err = dq_norm * (error_factor(rate) if kept and rate else 1.0)
-            phi_ok = (not phi.size or np.linalg.norm(phi) <= max(self.s.tolerance * inc_norm, 1e-13 * q_norm))
+            phi_ok = (not phi.size or math.sqrt(phi @ phi) <= max(self.s.tolerance * inc_norm, 1e-13 * q_norm))
             if phi_ok and (rnorm <= self.s.tolerance * scale
                            or dq_err <= self.s.tolerance * inc_norm
                            or dq_err <= 1e-13 * q_norm):          # corrections at the coordinates' round-off
