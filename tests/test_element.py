@@ -71,3 +71,30 @@ def test_consistent_mass_and_gravity(name):
     assert abs(total / (rho_h * area) - 1) < tol
     assert abs(np.einsum("t,et->", pos, w) / (rho_h * area) - 1) < tol
     assert np.allclose(m, m.transpose(0, 2, 1)) and np.all(np.linalg.eigvalsh(m) > 0)
+
+
+def test_residual_without_moduli_changes_neither_tangent_nor_commit():
+    """A modified Newton's residuals skip the layered section's moduli (assembly/local.py):
+    a tangent requested afterwards at the same q must be the one a fresh evaluation gives,
+    a state quantity or commit after it must reuse its trial history.  Exact equality:
+    the same kernels on the same input, only the caching differs."""
+    j2 = {"m": {"model": "j2", "E": 1000.0, "nu": 0.3, "yield_stress": 0.5, "hardening": 100.0}}
+    scene = shell_scene({**BODIES["cylinder"], "thickness_points": 5}, material=j2)
+    model, lean = serial_block(scene)
+    _, full = serial_block(scene)
+    q = deformed_state(model, 0.05, 7)
+    lean.evaluate(q, tangent=False, want_moduli=False)
+    full.evaluate(q, tangent=False)
+    assert (lean.section.trial[..., 3] > 0).any()             # the state has yielded
+    assert np.array_equal(lean.Fe, full.Fe)
+    Fe = lean.Fe.copy()
+    lean.evaluate(q, tangent=True)                          # recomputes, now with moduli
+    full.evaluate(q, tangent=True)                          # reuses the residual's moduli
+    assert np.array_equal(lean.Ke, full.Ke) and np.array_equal(lean.Fe, Fe)
+    q2 = deformed_state(model, 0.05, 8)
+    lean.evaluate(q2, tangent=False, want_moduli=False)
+    full.evaluate(q2, tangent=False)
+    lean.commit(q2)
+    full.commit(q2)
+    assert np.array_equal(lean.section.committed, full.section.committed)
+    assert lean.work_plastic == full.work_plastic > 0
