@@ -1261,6 +1261,12 @@ def warm_kernels():
     the Numba kernels of every signature the sections use are in the cache before anything is
     timed: a fresh clone has no cache, and its first run of each kind would time the compiler
     (seen: the first §5.2 8x8 row of `arclength` at 15.7 s instead of 6)."""
+    # Python's own byte code too: with PYTHONDONTWRITEBYTECODE set (as on some machines) a fresh
+    # clone, or a copied venv whose sources' times changed, compiled ~400 modules from source in
+    # every process (seen: 0.3 s more setup in each run of a scene); compileall writes them anyway
+    site = sorted((ROOT / ".venv" / "lib").glob("python*/site-packages"))
+    subprocess.run([PY, "-m", "compileall", "-q", "-j", "0", str(ROOT / "ancf_petsc"), *map(str, site)],
+                   cwd=ROOT, capture_output=True)
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([PY, "-c", WARM_UP, str(ROOT / "runs"), tmp], cwd=ROOT, capture_output=True)
 
