@@ -13,14 +13,10 @@ up to the integrator's (numerical) dissipation.
 """
 import numpy as np
 
+from .assembly.assembler import _MPI_MAX
 from .constraints import rigid
 
 COMPONENT = {"x": 0, "y": 1, "z": 2}
-
-
-def _MPI_MAX():
-    from mpi4py import MPI      # (as in assembler.py: mpi4py after PETSc's own initialisation)
-    return MPI.MAX
 
 
 class Probes:

@@ -27,7 +27,7 @@ from .local import LocalEdgeMoment, make_local_block
 
 
 def _MPI_MAX():
-    from mpi4py import MPI
+    from mpi4py import MPI      # imported when first reduced: after PETSc's own initialisation
     return MPI.MAX
 
 
@@ -436,16 +436,17 @@ class Assembler:
             if lb.section.layered:
                 lb.commit(q)
 
-    # Each quantity has its rank's share (a sum or max over this rank's elements and rigid
-    # bodies) and its global value; the probes reduce all their shares at once (probes.py).
+    # The probes' quantities as this rank's shares (sums or maxima over its elements and
+    # rigid bodies): probes.py reduces all the shares of a step at once.
     def max_plastic_strain_share(self, bodies):
         return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
 
     def max_plastic_strain(self, bodies):
         return self.comm.tompi4py().allreduce(self.max_plastic_strain_share(bodies), op=_MPI_MAX())
 
-    def _element_masses(self):
-        """The elements' mass matrices (angular momentum), built on first use."""
+    def _momentum_arrays(self):
+        """What the angular momentum needs, built on its first use: the elements' mass
+        matrices (returned), a velocity work vector, the rigid bodies' masses and J."""
         if not hasattr(self, "_element_mass"):
             X0_local = np.append(self.model.X0[self.needed], 0.0)
             self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
@@ -461,7 +462,7 @@ class Assembler:
         """This rank's share of Σ ∫ρ r × ṙ about the origin over the named bodies: shells
         from the element mass (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their
         natural coordinates.  q: localize(x), if the caller has it."""
-        masses = self._element_masses()
+        masses = self._momentum_arrays()
         L = np.zeros(3)
         shells = [(lb, m) for lb, m in zip(self.blocks, masses) if lb.body in bodies]
         if shells:
@@ -476,10 +477,6 @@ class Assembler:
             idx = self.rigid_local[mine]
             L += rigid.angular_momentum(xa[idx], va[idx], self._rigid_mass[mine], self._rigid_J[mine]).sum(axis=0)
         return L
-
-    def angular_momentum(self, x, v, bodies):
-        """Σ ∫ρ r × ṙ about the origin over the named bodies (all ranks)."""
-        return np.array(self.comm.tompi4py().allreduce(self.angular_momentum_share(x, v, bodies)))
 
     def dissipation(self, x):
         """Plastic work of the increment from the committed state to x, all bodies (the
@@ -498,13 +495,7 @@ class Assembler:
     def plastic_work_share(self, bodies):
         return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
 
-    def plastic_work(self, bodies):
-        return self.comm.tompi4py().allreduce(self.plastic_work_share(bodies))
-
     def strain_energy_share(self, x, bodies=None, q=None):
         """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
         q = self.localize(x) if q is None else q
         return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)
-
-    def strain_energy(self, x, bodies=None):
-        return self.comm.tompi4py().allreduce(self.strain_energy_share(x, bodies))

@@ -33,11 +33,6 @@ def mass_matrix(mass, inertia):
     return M
 
 
-def axes(q):
-    """(nb, 12) -> (nb, 3, 3) with axes[:, k] = e_k."""
-    return q[:, 3:].reshape(-1, 3, 3)
-
-
 @njit(cache=True)
 def _pair_products(q, normality_factor, normality_shift, orthogonality_factor):
     """(nb, 6): for each pair (i, j) of PAIRS, f·(e_i·e_j) - shift on the diagonal pairs."""

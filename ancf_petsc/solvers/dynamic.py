@@ -172,13 +172,6 @@ class DynamicProblem:
             lb.restore_history(checkpoint.read(f"history_{i}", lb.history_state().size),
                                work[i] if first else 0.0)
 
-    def angular_momentum(self, bodies):
-        return self.asm.angular_momentum(self.q, self.v, bodies)
-
-    def kinetic_energy(self):
-        self.M.mult(self.v, self.tmp)
-        return 0.5 * self.tmp.dot(self.v)
-
     def kinetic_energy_share(self):
         """This rank's share of ½ q̇ᵀMq̇ (the rows it owns; the probes reduce it)."""
         self.M.mult(self.v, self.tmp)
