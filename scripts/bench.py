@@ -17,7 +17,9 @@
               Newton) and the §5.2 octant's first 30 mm beside Kratos' MITC4 shell (per Newton
               iteration); the peers installed into .venv-peers: time per step, tip traces.
   paths:      the §5.2 path-following sweep: meshes x initial_load_factor x max_arc_length with
-              the default driver against a fine displacement-controlled reference per mesh.
+              the default driver against a fine-step reference per mesh.
+  onset:      the §5.2 24x24 local buckle near w = 200 (the sweep's worst station): where its
+              load peak lies against the plastic strain allowed per increment and the arc length.
   stability:  stress tests of numerical stability: Sze §3.1 from h/L = 1e-2 to 1e-5 against
               the elastica; a J2 strip to 50 % stretch against the stated law; the condition
               number of the iteration matrix with and without scaling; the §5.4 pendulum over
@@ -445,6 +447,59 @@ def paths(args):
     lines += rows + ["", f"{through} of {cells} cells reach w = 299 with P > 0 throughout; {within} within 3 % of the "
                      "reference at every station.", "", "The references, and the displacement-controlled path against "
                      "them (it cannot follow a snap-back of w and lands further on, beyond it):", ""] + refs
+    return "\n".join(lines) + "\n"
+
+
+def _local_peak(h, lo, hi, drop=0.01, span=3.0):
+    """(w, P) of the first local maximum of P with lo <= w <= hi after which P falls by more
+    than `drop` of it within `span` mm of w (a local buckle, not a wiggle); None if none."""
+    w, P = -np.asarray(h["wA"]), np.asarray(h["load_factor"])
+    for j in range(1, len(w) - 1):
+        if lo <= w[j] <= hi and P[j] >= P[j - 1] and P[j] > P[j + 1]:
+            after = (w > w[j]) & (w <= w[j] + span) & (np.arange(len(w)) > j)
+            if after.any() and P[after].min() < (1.0 - drop) * P[j]:
+                return float(w[j]), float(P[j])
+    return None
+
+
+def onset(args):
+    """The sweep's cells over 3 % (bench/paths.md) are 24x24 at arc lengths >= 8, at the
+    station w = 200: there the path has a local buckle (a load peak, then a dip of ~3 %).
+    Its position against the plastic strain increment allowed per increment (the default
+    bound, half and a quarter of it) and against the arc length 4 that meets 3 %, all
+    against the sweep's fine-step reference (Δl <= 1)."""
+    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    n = args.onset_mesh
+    mesh = f"body.cyl.divisions=[{n},{n}]"
+    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+    fine = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000"]
+    lines = ["## The 24x24 local buckle near w = 200 (`scripts/bench onset`)", "",
+             f"§5.2 {n}x{n} (2 ranks, the scene's settings but those named): the first local load peak in "
+             "190 ≤ w ≤ 215 (P then falls by over 1 % within 3 mm), and |P / P_ref - 1| at the sweep's stations, "
+             "P_ref from the sweep's fine-step reference (Δl ≤ 1). bound: `analysis.max_plastic_increment`, "
+             "the default 0.3 of the yield strain.", "",
+             "| run | max_plastic_increment | max_arc_length | increments | wall [s] | peak w [mm] | peak P | "
+             "error at w = 200 | largest error (station) |", "|---|---|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        ref, ref_info = _run(cyl, Path(tmp) / "ref", [mesh, *fine])
+        P_ref = _loads_at(ref, stations)
+        default, info = _run(cyl, Path(tmp) / "default", [mesh, "analysis.max_arc_length=1e9"])
+        bound = info["path"]["plastic_increment_bound"]
+        runs = [("reference", ref, ref_info, bound, "1")]
+        runs.append(("default bound", default, info, bound, "none"))
+        for k in (2, 4):
+            h, i = _run(cyl, Path(tmp) / f"b{k}", [mesh, "analysis.max_arc_length=1e9",
+                                                   f"analysis.max_plastic_increment={bound / k}"])
+            runs.append((f"bound / {k}", h, i, bound / k, "none"))
+        h, i = _run(cyl, Path(tmp) / "arc4", [mesh, "analysis.max_arc_length=4.0", "analysis.initial_load_factor=2.0"])
+        runs.append(("arc length 4", h, i, bound, "4"))
+        for label, h, i, b, dl in runs:
+            peak = _local_peak(h, 190.0, 215.0)
+            err = np.abs(_loads_at(h, stations) / P_ref - 1)
+            k = int(np.argmax(err))
+            where = f"{peak[0]:.2f} | {peak[1]:.0f}" if peak else "none | "
+            lines.append(f"| {label} | {b:.3g} | {dl} | {i['steps']} | {i['wall_time_s']:.1f} | {where} | "
+                         f"{err[3]:.4f} | {err[k]:.4f} (w = {stations[k]:g}) |")
     return "\n".join(lines) + "\n"
 
 
@@ -1274,7 +1329,7 @@ def warm_kernels():
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
-                "fuzz", "stepping", "peers", "paths", "stability"]
+                "fuzz", "stepping", "peers", "paths", "onset", "stability"]
     p.add_argument("which", nargs="*", default=sections, choices=sections)
     p.add_argument("--peers-t-end", type=float, default=0.02, help="peers: simulated seconds of the §5.4 runs")
     p.add_argument("--stepping-t-end", type=float, default=0.05, help="stepping: simulated seconds of §5.4")
@@ -1293,6 +1348,7 @@ def main():
                    help="stability: strip meshes n x 1 of the thinness study")
     p.add_argument("--path-meshes", type=int, nargs="+", default=[8, 12, 16, 24, 32],
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
+    p.add_argument("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n")
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
     p.add_argument("--tag", default="", help="write bench/<section>_<tag>.md instead of bench/<section>.md (a "
@@ -1304,7 +1360,8 @@ def main():
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
-                "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "stability": stability}[which](args)
+                "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "onset": onset,
+                "stability": stability}[which](args)
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
         stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores, "
