@@ -18,6 +18,8 @@
               iteration); the peers installed into .venv-peers: time per step, tip traces.
   paths:      the §5.2 path-following sweep: meshes x initial_load_factor x max_arc_length with
               the default driver against a fine-step reference per mesh.
+  cylinder:   the §5.2 scene as it is but the mesh (default 48x48), 2 ranks: the wall time of
+              the full path against issue 12's goal (48x48 <= 5 minutes), its work and loads.
   onset:      the §5.2 24x24 local buckle near w = 200 (the sweep's worst station): where its
               load peak lies against the plastic strain allowed per increment and the arc length.
   stability:  stress tests of numerical stability: Sze §3.1 from h/L = 1e-2 to 1e-5 against
@@ -450,6 +452,31 @@ def paths(args):
     return "\n".join(lines) + "\n"
 
 
+def cylinder(args):
+    """The §5.2 scene's own settings on larger meshes, 2 ranks: the full path to w = 299 and
+    what it costs (issue 12: 48x48 in at most 5 minutes; before the plastic-increment bound
+    and the fast-stepping work it took about 21)."""
+    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+    lines = ["## §5.2 on larger meshes (`scripts/bench cylinder`)", "",
+             "runs/li2021_5_2_pinched_cylinder.toml as it is but the mesh, 2 ranks, to w = 299; work from run.json "
+             "(failed attempts included). Goal (issue 12) for 48x48: ≤ 5 minutes; before: ~21 minutes "
+             "(2026-12-13, 2 ranks, before the plastic-increment bound).", "",
+             "| mesh | unknowns | reached | increments | Newton its | factorisations | wall [s] | wall / factorisation [s] | "
+             "P at w = 50, 100, 150, 200, 250, 299 |", "|---|---|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.cylinder_meshes:
+            h, info = _run_or_record(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
+            reached = h is not None and -h["wA"][-1] >= 299.0
+            P = ", ".join(f"{v:.0f}" for v in _loads_at(h, stations)) if reached else info.get("reason", "")[:160]
+            w = info.get("work", {})
+            lines.append(f"| {n}x{n} | {info.get('coordinates', 0)} | {'yes' if reached else 'no'} | "
+                         f"{info.get('steps', 0)} | {w.get('newton_iterations', 0)} | {w.get('factorizations', 0)} | "
+                         f"{info.get('wall_time_s', float('nan')):.0f} | "
+                         f"{info.get('wall_time_s', float('nan')) / max(w.get('factorizations', 1), 1):.3f} | {P} |")
+    return "\n".join(lines) + "\n"
+
+
 def _local_peak(h, lo, hi, drop=0.01, span=3.0):
     """(w, P) of the first local maximum of P with lo <= w <= hi after which P falls by more
     than `drop` of it within `span` mm of w (a local buckle, not a wiggle); None if none."""
@@ -483,15 +510,17 @@ def onset(args):
     with tempfile.TemporaryDirectory() as tmp:
         ref, ref_info = _run(cyl, Path(tmp) / "ref", [mesh, *fine])
         P_ref = _loads_at(ref, stations)
-        default, info = _run(cyl, Path(tmp) / "default", [mesh, "analysis.max_arc_length=1e9"])
+        many = "analysis.max_steps=8000"         # a quarter of the bound takes ~4x the increments
+        default, info = _run(cyl, Path(tmp) / "default", [mesh, "analysis.max_arc_length=1e9", many])
         bound = info["path"]["plastic_increment_bound"]
         runs = [("reference", ref, ref_info, bound, "1")]
         runs.append(("default bound", default, info, bound, "none"))
         for k in (2, 4):
-            h, i = _run(cyl, Path(tmp) / f"b{k}", [mesh, "analysis.max_arc_length=1e9",
+            h, i = _run(cyl, Path(tmp) / f"b{k}", [mesh, "analysis.max_arc_length=1e9", many,
                                                    f"analysis.max_plastic_increment={bound / k}"])
             runs.append((f"bound / {k}", h, i, bound / k, "none"))
-        h, i = _run(cyl, Path(tmp) / "arc4", [mesh, "analysis.max_arc_length=4.0", "analysis.initial_load_factor=2.0"])
+        h, i = _run(cyl, Path(tmp) / "arc4", [mesh, "analysis.max_arc_length=4.0", "analysis.initial_load_factor=2.0",
+                                              many])
         runs.append(("arc length 4", h, i, bound, "4"))
         for label, h, i, b, dl in runs:
             peak = _local_peak(h, 190.0, 215.0)
@@ -1329,7 +1358,7 @@ def warm_kernels():
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
-                "fuzz", "stepping", "peers", "paths", "onset", "stability"]
+                "fuzz", "stepping", "peers", "paths", "onset", "cylinder", "stability"]
     p.add_argument("which", nargs="*", default=sections, choices=sections)
     p.add_argument("--peers-t-end", type=float, default=0.02, help="peers: simulated seconds of the §5.4 runs")
     p.add_argument("--stepping-t-end", type=float, default=0.05, help="stepping: simulated seconds of §5.4")
@@ -1348,6 +1377,8 @@ def main():
                    help="stability: strip meshes n x 1 of the thinness study")
     p.add_argument("--path-meshes", type=int, nargs="+", default=[8, 12, 16, 24, 32],
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
+    p.add_argument("--cylinder-meshes", type=int, nargs="+", default=[48],
+                   help="cylinder: pinched-cylinder meshes n x n of the full-path timing")
     p.add_argument("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n")
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
@@ -1361,7 +1392,7 @@ def main():
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
                 "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "onset": onset,
-                "stability": stability}[which](args)
+                "cylinder": cylinder, "stability": stability}[which](args)
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
         stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores, "
