@@ -197,3 +197,35 @@ def test_retrace_stop_names_the_increment(tmp_path):
     assert len(h["step"]) == 81 and h["load_factor"].min() > 0
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["converged"] is False and info["path"]["rejected_increments"] == 1
+
+
+def test_predictor_tangent_last_saves_a_factorisation_per_increment_on_the_same_path(tmp_path):
+    """analysis.predictor_tangent = "last" (default) solves the predictor with the tangent
+    factored at the last iterate of the increment just converged instead of a new one at
+    the converged state ("converged", the paper's).  On the 8x8 cylinder to w = 120 (plastic,
+    with refined increments): the same increments and Newton iterations, one factorisation
+    less per increment after the first (a refined or rejected increment rebuilds), and the
+    path the same to the tolerance: both runs converge every increment to a residual of 1e-6
+    of the forces in equilibrium, from predictors that differ by one quadratic correction's
+    change of the tangent, so 1e-6 of the path's range bounds the difference (seen 7e-8)."""
+    runs = {}
+    for kind in ("last", "converged"):
+        out = tmp_path / kind
+        run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
+                 "--set", "body.cyl.divisions=[8,8]", "--set", f'analysis.predictor_tangent="{kind}"',
+                 "--set", 'analysis.stop={probe = "wA", below = -120.0}'])
+        runs[kind] = read_history(out), json.loads((out / "run.json").read_text())
+    (h_last, i_last), (h_conv, i_conv) = runs["last"], runs["converged"]
+    assert i_last["steps"] == i_conv["steps"] and np.array_equal(h_last["iterations"], h_conv["iterations"])
+    for name in ("load_factor", "wA"):
+        assert np.abs(h_last[name] - h_conv[name]).max() <= 1e-6 * np.abs(h_conv[name]).max(), name
+    saved = i_conv["work"]["factorizations"] - i_last["work"]["factorizations"]
+    path = i_last["path"]
+    assert i_conv["steps"] - 1 - path["refined_increments"] - path["rejected_increments"] <= saved <= i_conv["steps"]
+    assert i_last["work"]["newton_iterations"] == i_conv["work"]["newton_iterations"]
+
+
+def test_predictor_tangent_is_validated(tmp_path):
+    proc = run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
+                    "--set", 'analysis.predictor_tangent="fresh"'], check=False)
+    assert proc.returncode == 2 and "analysis.predictor_tangent" in proc.stderr, proc.stderr

@@ -133,7 +133,7 @@ NEWTON_KEYS = {"tolerance", "max_iterations", "max_cutbacks", "newton", "max_con
 STATIC_KEYS = {"type", "steps", "min_increment", "predictor"} | NEWTON_KEYS
 ARCLENGTH_KEYS = NEWTON_KEYS | {"type", "arc_length", "initial_load_factor", "max_steps", "stop",
                                 "desired_iterations", "max_arc_length", "driver", "reuse_factorization",
-                  "control", "retrace", "retrace_tolerance", "max_plastic_increment"}
+                  "control", "retrace", "retrace_tolerance", "max_plastic_increment", "predictor_tangent"}
 DYNAMIC_KEYS = NEWTON_KEYS | {"type", "dt", "t_end", "rho_inf", "integrator", "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum") for c in "xyz"}
@@ -347,6 +347,8 @@ def _validate_arclength(ctx, a, probes):
     if "control" in a:
         out["control"] = _str(ctx, "analysis.control", a["control"])
     out["retrace"] = _str(ctx, "analysis.retrace", a.get("retrace", "switch"), ("switch", "stop", "allow"))
+    out["predictor_tangent"] = _str(ctx, "analysis.predictor_tangent", a.get("predictor_tangent", "last"),
+                                    ("last", "converged"))
     out["retrace_tolerance"] = _num(ctx, "analysis.retrace_tolerance", a.get("retrace_tolerance", 1e-3), lo=0.0,
                                     lo_open=True)
     if "max_plastic_increment" in a:

@@ -12,7 +12,15 @@ twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); 
   discriminant non-negative (it is a quadratic in η, non-negative at η = 0 where the
   current iterate satisfies the constraint);
 - predictor: δq_F of the tangent at the converged state, δλ = ±Δl/|δq_F|_M, the sign by
-  Feng et al.'s criterion sign(Δq_prevᵀ M δq_F) (Eqs. 88-89), positive on the first step;
+  Feng et al.'s criterion sign(Δq_prevᵀ M δq_F) (Eqs. 88-89), positive on the first step.
+  `predictor_tangent = "last"` (default) solves it with the tangent already factored at the
+  last iterate of the increment just converged, one quadratic correction from the
+  converged state, instead of factoring a new one there ("converged", the paper's): one
+  factorisation less per increment (a third of them on §5.2), the same path to the
+  tolerance (§5.2 16x16: the same 645 increments and 1495 iterations, loads within 1.4e-8;
+  bench/stepping.md).  A new tangent is factored after anything that leaves the kept one
+  elsewhere: the first increment, a failed, rejected or refined one, an increment that
+  converged on its predictor, or one whose corrections built no matrix of their own;
 - first increment: `arc_length`, or `initial_load_factor` λ0 (Δl = λ0 |δq_F|_M);
 - convergence: |R| <= tolerance · (|λ F_ext| + |reactions|), the forces in equilibrium;
 - adaptive length Δl ← Δl √(N_desired/N) clipped to [1/2, 2] per increment;
@@ -177,6 +185,14 @@ class ArcLength:
         # corrections keep it while the residual contracts by max_contraction
         self.policy = ReusePolicy.for_settings(settings, across_steps=False)
         self.work = work if work is not None else Work()
+        # the factored matrix is the tangent at an iterate of the last converged increment's
+        # corrections (predictor_tangent = "last" may use it for the next predictor)
+        self.tangent_at_last_iterate = False
+
+    def forget_tangent(self):
+        """The converged increment was not kept (rejected, refined): its tangent is not at
+        the state the next increment starts from."""
+        self.tangent_at_last_iterate = False
 
     # --------------------------------------------------------------- helpers
     def dot(self, a, b):
@@ -223,6 +239,8 @@ class ArcLength:
         p, s = self.p, self.s
         self.policy.new_step()                  # no matrix of this increment yet
         x = x_n.copy()
+        keep = s.predictor_tangent == "last" and self.tangent_at_last_iterate
+        self.tangent_at_last_iterate = built = False
         if secant is not None:
             dq_s, dlam_s = secant
             if self.c is not None:
@@ -233,7 +251,7 @@ class ArcLength:
             dq.scale(scale)
             dlam = dlam_s * scale
         else:
-            self._tangent_solves(x, lam_n, need_residual_solve=False)
+            self._tangent_solves(x, lam_n, need_residual_solve=False, rebuild=not keep)
             nF = math.sqrt(max(self.dot(self.dF, self.dF), 0.0))
             if not nF > 0.0 or not math.isfinite(nF):
                 raise ArcLengthFailure("the tangent load response is zero or not finite")
@@ -257,9 +275,12 @@ class ArcLength:
             # without one: the tangent load times max(1, |λ|))
             ref = (p.force_scale(lam) if hasattr(p, "force_scale") else self.v.norm() * max(1.0, abs(lam)))
             if rnorm <= s.tolerance * max(ref, 1e-300):
+                self.tangent_at_last_iterate = built
                 return x, lam, dq, it - 1, history, dl
             rate = rnorm / history[-2] if len(history) > 1 and history[-2] > 0 else None
-            self._tangent_solves(x, lam, need_residual_solve=True, rebuild=self.policy.rebuild(None, rate))
+            rebuild = self.policy.rebuild(None, rate)
+            built = built or rebuild
+            self._tangent_solves(x, lam, need_residual_solve=True, rebuild=rebuild)
             self.work.iterations += 1
             if self.c is not None:
                 # cᵀ(Δq + δq_R + δλ δq_F) = ±Δl
@@ -443,6 +464,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         # moves its probe forward by construction (it may start behind the furthest point,
         # after an accepted snap-back, and must not count as turning back)
         if why is not None and s.retrace != "allow" and solver.c is None:
+            solver.forget_tangent()
             health.rejected_increments += 1
             if s.retrace == "switch" and monitor is not None:
                 switch(True, f"the path turns back ({why}); increment rejected")
@@ -458,6 +480,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
             # path-dependent plasticity: a long increment returns the whole plastic flow of a
             # local buckle in one step, off the path a finer one follows (bench/paths.md)
             refinements += 1
+            solver.forget_tangent()
             health.refined_increments += 1
             dl = dl_used * max(bound / dep, 0.25)
             log(f"increment {step + 1}: plastic strain increment {dep:.3g} over the bound {bound:.3g}; "

@@ -41,6 +41,8 @@ class ArcLengthSettings:
                                         # (reject, go on by displacement control of it) | "stop" | "allow"
     retrace_tolerance: float = 1e-3     # how far back (of its furthest progress) counts as turning back
     max_plastic_increment: Optional[float] = None   # accuracy: largest effective plastic strain increment
+    predictor_tangent: str = "last"     # the predictor's tangent: "last" (factored at the last increment's
+                                        # last iterate) | "converged" (a new one at the converged state)
 
 
 @dataclass(frozen=True)
