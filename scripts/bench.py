@@ -461,16 +461,24 @@ def cylinder(args):
     lines = ["## §5.2 on larger meshes (`scripts/bench cylinder`)", "",
              "runs/li2021_5_2_pinched_cylinder.toml as it is but the mesh, 2 ranks, to w = 299; work from run.json "
              "(failed attempts included). Goal (issue 12) for 48x48: ≤ 5 minutes; before: ~21 minutes "
-             "(2026-12-13, 2 ranks, before the plastic-increment bound).", "",
+             "(2026-12-13, 2 ranks, before the plastic-increment bound). Each mesh also with the modified Newton "
+             "policy (not the arc length's default, see the README's Newton policy).", "",
              "| mesh | unknowns | reached | increments | Newton its | factorisations | wall [s] | wall / factorisation [s] | "
              "P at w = 50, 100, 150, 200, 250, 299 |", "|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
-        for n in args.cylinder_meshes:
-            h, info = _run_or_record(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
+        for n, policy in [(n, p) for n in args.cylinder_meshes for p in ("default", "modified")]:
+            sets = [f"body.cyl.divisions=[{n},{n}]"] + (['analysis.newton="modified"'] if policy == "modified" else [])
+            h, info = _run_or_record(cyl, Path(tmp) / f"cyl{n}{policy}", sets)
             reached = h is not None and -h["wA"][-1] >= 299.0
-            P = ", ".join(f"{v:.0f}" for v in _loads_at(h, stations)) if reached else info.get("reason", "")[:160]
+            loads = _loads_at(h, stations) if reached else None
+            if policy == "default":
+                base = loads
+            diff = (f"; largest difference to the default: {np.abs(loads / base - 1).max():.1e}"
+                    if policy != "default" and loads is not None and base is not None else "")
+            P = (", ".join(f"{v:.0f}" for v in loads) + diff) if reached else info.get("reason", "")[:160]
             w = info.get("work", {})
-            lines.append(f"| {n}x{n} | {info.get('coordinates', 0)} | {'yes' if reached else 'no'} | "
+            label = f"{n}x{n}" + ("" if policy == "default" else ', `analysis.newton = "modified"`')
+            lines.append(f"| {label} | {info.get('coordinates', 0)} | {'yes' if reached else 'no'} | "
                          f"{info.get('steps', 0)} | {w.get('newton_iterations', 0)} | {w.get('factorizations', 0)} | "
                          f"{info.get('wall_time_s', float('nan')):.0f} | "
                          f"{info.get('wall_time_s', float('nan')) / max(w.get('factorizations', 1), 1):.3f} | {P} |")
