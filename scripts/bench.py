@@ -279,6 +279,12 @@ def _try_run(scene, out, sets, ranks=2):
     return (h, info) if h is not None else info.get("reason", "refused (bad input)")
 
 
+# the §5.2 deflection stations the path tables compare loads at, and the fine-step reference
+# of the sweep (the default driver with Δl <= 1 on the same mesh)
+STATIONS = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+FINE_STEP = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000"]
+
+
 def _loads_at(h, stations):
     """The pinched cylinder's load P at the first crossing of each deflection station."""
     return np.array([_first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
@@ -300,18 +306,17 @@ def arclength(args):
     cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
     roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"
     lines = ["## Arc-length benchmark (`scripts/bench arclength`)", ""]
-    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
     with tempfile.TemporaryDirectory() as tmp:
         runs, failed = {}, {}
         for n in list(args.meshes) + [args.reference_mesh]:
             r = _try_run(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
             (failed if isinstance(r, str) else runs)[n] = r
-        P_ref = _loads_at(runs[args.reference_mesh][0], stations) if args.reference_mesh in runs else None
+        P_ref = _loads_at(runs[args.reference_mesh][0], STATIONS) if args.reference_mesh in runs else None
         lines += [f"§5.2 pinched cylinder (2 ranks, 5 points, exact return), run time against error; error = max "
-                  f"over w = {', '.join(f'{t:g}' for t in stations)} of |P - P_ref| / P_ref at the first "
+                  f"over w = {', '.join(f'{t:g}' for t in STATIONS)} of |P - P_ref| / P_ref at the first "
                   f"crossing of w, reference {args.reference_mesh}x{args.reference_mesh}:", "", *MESH_HEADER]
         for n, (h, info) in runs.items():
-            lines.append(_mesh_row(n, info, _loads_at(h, stations), P_ref,
+            lines.append(_mesh_row(n, info, _loads_at(h, STATIONS), P_ref,
                                    " (reference)" if n == args.reference_mesh else ""))
         for n, why in failed.items():
             lines.append(f"| {n}x{n} | did not reach w = 299: {why} | | | | | | |")
@@ -328,7 +333,7 @@ def arclength(args):
             else:
                 cruns[n] = r
         for n, (h, info) in cruns.items():
-            lines.append(_mesh_row(n, info, _loads_at(h, stations), P_ref))
+            lines.append(_mesh_row(n, info, _loads_at(h, STATIONS), P_ref))
         # the increment size is an error source of its own: incremental plasticity on a path
         # with local buckles; 16x16 under control with Δw_max from 4 to 0.5, and the cylindrical run
         lines += ["", "Increment size, 16x16: P at the stations under displacement control with Δw at most "
@@ -351,9 +356,9 @@ def arclength(args):
         if 16 in runs:
             steps["cylindrical"] = runs[16]
         ref_label = next((k for k in ("control, Δw ≤ 0.5", "control, Δw ≤ 1", "cylindrical") if k in steps), None)
-        finest = _loads_at(steps[ref_label][0], stations) if ref_label else np.full(len(stations), np.nan)
+        finest = _loads_at(steps[ref_label][0], STATIONS) if ref_label else np.full(len(STATIONS), np.nan)
         for label, (h, info) in steps.items():
-            P = _loads_at(h, stations)
+            P = _loads_at(h, STATIONS)
             lines.append(f"| {label} | {info['steps']} | {info['wall_time_s']:.1f} | "
                          f"{', '.join(f'{v:.0f}' for v in P)} | {np.abs(P / finest - 1).max():.4f} |")
         res = {n: ROOT / "results" / f"li2021_5_2_{n}x{n}_exact" for n in (32, 48)}
@@ -403,8 +408,6 @@ def paths(args):
     reference of the same mesh (the default driver with Δl <= 1); the displacement-controlled
     path (Δw <= 1) beside it."""
     cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
-    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
-    fine = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000"]
     lines = ["## Path-following sweep (`scripts/bench paths`)", "",
              "§5.2 pinched cylinder (exact return, 5 points, 2 ranks), the scene's settings but the mesh, "
              "`initial_load_factor` and `max_arc_length` (`none`: 1e9); default driver (cylindrical constraint, "
@@ -420,10 +423,10 @@ def paths(args):
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.path_meshes:
             mesh = f"body.cyl.divisions=[{n},{n}]"
-            ref, ref_info = _run_or_record(cyl, Path(tmp) / f"ref{n}", [mesh, *fine])
-            P_ref = _loads_at(ref, stations) if ref is not None else None
-            ctl, ctl_info = _run_or_record(cyl, Path(tmp) / f"ctl{n}", [mesh, 'analysis.control="wA"', *fine])
-            ctl_diff = (f"{np.abs(_loads_at(ctl, stations) / P_ref - 1).max():.4f}"
+            ref, ref_info = _run_or_record(cyl, Path(tmp) / f"ref{n}", [mesh, *FINE_STEP])
+            P_ref = _loads_at(ref, STATIONS) if ref is not None else None
+            ctl, ctl_info = _run_or_record(cyl, Path(tmp) / f"ctl{n}", [mesh, 'analysis.control="wA"', *FINE_STEP])
+            ctl_diff = (f"{np.abs(_loads_at(ctl, STATIONS) / P_ref - 1).max():.4f}"
                         if ctl is not None and P_ref is not None else "")
             refs.append(f"| {n}x{n} | {ref_info.get('steps', 0)}{'' if ref is not None else ' (failed)'} | "
                         f"{ref_info.get('wall_time_s', float('nan')):.1f} | "
@@ -436,7 +439,7 @@ def paths(args):
                                                     f"analysis.max_arc_length={dl or 1e9}"])
                     path = info.get("path", {})
                     reached = h is not None and -h["wA"][-1] >= 299.0
-                    err = float(np.abs(_loads_at(h, stations) / P_ref - 1).max()) if reached and P_ref is not None \
+                    err = float(np.abs(_loads_at(h, STATIONS) / P_ref - 1).max()) if reached and P_ref is not None \
                         else float("nan")
                     through += reached and (path.get("min_load_factor") or -1) > 0
                     within += err < 0.03
@@ -457,7 +460,6 @@ def cylinder(args):
     what it costs (issue 12: 48x48 in at most 5 minutes; before the plastic-increment bound
     and the fast-stepping work it took about 21)."""
     cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
-    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
     lines = ["## §5.2 on larger meshes (`scripts/bench cylinder`)", "",
              "runs/li2021_5_2_pinched_cylinder.toml as it is but the mesh, 2 ranks, to w = 299; work from run.json "
              "(failed attempts included). Goal (issue 12) for 48x48: ≤ 5 minutes; before: ~21 minutes "
@@ -470,7 +472,7 @@ def cylinder(args):
             sets = [f"body.cyl.divisions=[{n},{n}]"] + (['analysis.newton="modified"'] if policy == "modified" else [])
             h, info = _run_or_record(cyl, Path(tmp) / f"cyl{n}{policy}", sets)
             reached = h is not None and -h["wA"][-1] >= 299.0
-            loads = _loads_at(h, stations) if reached else None
+            loads = _loads_at(h, STATIONS) if reached else None
             if policy == "default":
                 base = loads
             diff = (f"; largest difference to the default: {np.abs(loads / base - 1).max():.1e}"
@@ -506,8 +508,6 @@ def onset(args):
     cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
     n = args.onset_mesh
     mesh = f"body.cyl.divisions=[{n},{n}]"
-    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
-    fine = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000"]
     lines = ["## The 24x24 local buckle near w = 200 (`scripts/bench onset`)", "",
              f"§5.2 {n}x{n} (2 ranks, the scene's settings but those named): the first local load peak in "
              "190 ≤ w ≤ 215 (P then falls by over 1 % within 3 mm), and |P / P_ref - 1| at the sweep's stations, "
@@ -516,8 +516,8 @@ def onset(args):
              "| run | max_plastic_increment | max_arc_length | increments | wall [s] | peak w [mm] | peak P | "
              "error at w = 200 | largest error (station) |", "|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
-        ref, ref_info = _run(cyl, Path(tmp) / "ref", [mesh, *fine])
-        P_ref = _loads_at(ref, stations)
+        ref, ref_info = _run(cyl, Path(tmp) / "ref", [mesh, *FINE_STEP])
+        P_ref = _loads_at(ref, STATIONS)
         many = "analysis.max_steps=8000"         # a quarter of the bound takes ~4x the increments
         default, info = _run(cyl, Path(tmp) / "default", [mesh, "analysis.max_arc_length=1e9", many])
         bound = info["path"]["plastic_increment_bound"]
@@ -532,11 +532,11 @@ def onset(args):
         runs.append(("arc length 4", h, i, bound, "4"))
         for label, h, i, b, dl in runs:
             peak = _local_peak(h, 190.0, 215.0)
-            err = np.abs(_loads_at(h, stations) / P_ref - 1)
+            err = np.abs(_loads_at(h, STATIONS) / P_ref - 1)
             k = int(np.argmax(err))
             where = f"{peak[0]:.2f} | {peak[1]:.0f}" if peak else "none | "
             lines.append(f"| {label} | {b:.3g} | {dl} | {i['steps']} | {i['wall_time_s']:.1f} | {where} | "
-                         f"{err[3]:.4f} | {err[k]:.4f} (w = {stations[k]:g}) |")
+                         f"{err[STATIONS.index(200.0)]:.4f} | {err[k]:.4f} (w = {STATIONS[k]:g}) |")
     return "\n".join(lines) + "\n"
 
 

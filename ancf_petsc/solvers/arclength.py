@@ -19,7 +19,8 @@ twice with the same factorisation (K δq_R = -R, K δq_F = v, v = -∂R/∂λ); 
   factorisation less per increment (a third of them on §5.2), the same path to the
   tolerance under the cylindrical constraint (§5.2 16x16: the same 645 increments and 1495
   iterations, loads within 1.4e-8; bench/stepping.md; under displacement control, where
-  increments fail and are cut back, the sequence of increments may change: bench/arclength.md).  A new tangent is factored after anything that leaves the kept one
+  increments fail and are cut back, the sequence of increments may change:
+  bench/arclength.md).  A new tangent is factored after anything that leaves the kept one
   elsewhere: the first increment, a failed, rejected or refined one, an increment that
   converged on its predictor, or one whose corrections built no matrix of their own;
 - first increment: `arc_length`, or `initial_load_factor` λ0 (Δl = λ0 |δq_F|_M);
