@@ -69,12 +69,14 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
         options.scene_options(scene, scope)
         resume = restart_io.load_for(restart, scene["analysis"], model, comm, log)
         asm = Assembler(model, comm)
-        options.linear_solver_defaults(scope, asm.symmetric)
+        options.linear_solver_defaults(scope, asm.symmetric, unknowns=model.ndofs, ranks=comm.getSize(),
+                                       saddle=scene["analysis"].type == "dynamic")
         kind = analysis_for(scene, model, asm, log, scope)
         probes = Probes(scene, model, asm)
         if resume is not None:
             probes.restore(resume)
-        output = Output(out_dir, asm, probes.names, comm, resume=resume.meta if resume else None)
+        output = Output(out_dir, asm, probes.names, comm, resume=resume.meta if resume else None,
+                        flush_interval=scene["output"]["flush_interval"])
     except INPUT_ERRORS:
         raise
     except Exception as err:

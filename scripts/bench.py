@@ -34,6 +34,7 @@ Writes bench/<name>.md (Markdown tables that the README quotes) and prints them.
 """
 import argparse
 import json
+import math
 import os
 import shutil
 import statistics
@@ -1227,14 +1228,49 @@ def stepping(args):
                 per = {}
                 for pc in ("lu", "cholesky"):
                     info = run_scene(PLATE, ranks, tmp, extra=("--set", f"body.p.divisions=[{n},{n}]", "--set",
-                                                               'analysis.newton="full"', "-pc_type", pc))
+                                                               'analysis.newton="full"', "-pc_type", pc,
+                                                               "-pc_factor_mat_solver_type", "mumps"))
                     per[pc] = info["timings_s"]["linear_solve"] / info["work"]["factorizations"]
                 lines.append(f"| {9 * (n + 1) ** 2} | {ranks} | {per['lu']:.4f} | {per['cholesky']:.4f} | "
                              f"{per['cholesky'] / per['lu']:.2f} |")
     lines += ["", "LDLᵀ needs the symmetric elimination of the held coordinates (assembly/assembler.py: their "
                   "columns are zeroed too where nothing is prescribed to move); with it the path is the LU one to "
                   "round-off (2.6e-14 of the load factor over these 40 increments).", ""]
+    lines += _small_systems_table()
     return "\n".join(lines)
+
+
+def _small_systems_table(repeats=3):
+    """MUMPS' LDLᵀ against PETSc's own Cholesky on the small systems of one rank, where
+    MUMPS' fixed cost per factorisation shows (solvers/options.py SMALL_SEQUENTIAL_UNKNOWNS
+    is read off this table): ms per factorisation and its solves, the least of `repeats`
+    runs (full Newton, 4 load steps)."""
+    variants = (("MUMPS LDLᵀ", ["-pc_factor_mat_solver_type", "mumps"]),
+                ("PETSc Cholesky, RCM (the default up to 400)", ["-pc_factor_mat_solver_type", "petsc",
+                                                                "-pc_factor_mat_ordering_type", "rcm"]),
+                ("PETSc Cholesky, nested dissection", ["-pc_factor_mat_solver_type", "petsc",
+                                                       "-pc_factor_mat_ordering_type", "nd"]))
+    cases = [("Sze §3.1 strip 16x1", ROOT / "runs" / "sze_3_1_end_shear.toml", [])]
+    cases += [(f"plate {n}x{n}", PLATE, ["--set", f"body.p.divisions=[{n},{n}]", "--set", "analysis.steps=4"])
+              for n in (4, 6, 8, 12)]
+    lines = ["Small systems on one rank (full Newton; the least of %d runs): ms per factorisation and its solves" % repeats, "",
+             "| system | unknowns | " + " | ".join(v for v, _ in variants) + " |", "|---|---|" + "---|" * len(variants)]
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, scene, sets in cases:
+            per, unknowns = [], None
+            for k, (_, opts) in enumerate(variants):
+                best = math.inf
+                for r in range(repeats):
+                    info = run_scene(scene, 1, Path(tmp) / f"{k}_{r}", extra=(*sets, "--set", 'analysis.newton="full"',
+                                                                            *opts))
+                    best = min(best, info["timings_s"]["linear_solve"] / info["work"]["factorizations"])
+                    unknowns = info["coordinates"]
+                per.append(best)
+            lines.append(f"| {label} | {unknowns} | " + " | ".join(f"{1e3 * t:.2f}" for t in per) + " |")
+    lines += ["", "PETSc's Cholesky does not pivot: the default takes it only for symmetric statics and arc length "
+                  "on one rank (dynamics' saddle points have a zero block); tests/test_static_newton.py checks "
+                  "that it follows MUMPS' path.", ""]
+    return lines
 
 
 def _peers_venv():

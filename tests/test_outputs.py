@@ -49,7 +49,8 @@ def test_fields_and_xdmf_agree_with_history(tmp_path):
         assert key in info
     t = info["timings_s"]
     assert t["assembly"] > 0 and t["linear_solve"] > 0 and t["output"] > 0 and t["setup"] > 0
-    assert info["options"]["pc_factor_mat_solver_type"] == "mumps"
+    # a small symmetric static system on one rank: PETSc's own Cholesky (solvers/options.py)
+    assert info["options"]["pc_factor_mat_solver_type"] == "petsc"
 
 
 def test_command_line_petsc_option_overrides_scene(tmp_path):
@@ -155,3 +156,49 @@ def test_export_to_vtu_reads_back_as_fields_h5(tmp_path):
     assert float(entries[-1][0]) == pytest.approx(0.002)
     bad = run_cli(["export", out, "--format", "nosuch"], check=False)
     assert bad.returncode == 2 and "not a meshio file type" in bad.stderr
+
+
+# ------------------------------------------------------------------ publication of fields.h5
+def _killed_static_run(out, at_residual, sets=()):
+    """Sze §3.1 (20 load steps, ~7 residuals a step) SIGKILLed at its residual number
+    at_residual (test_trust.KILLER): inside a Newton iteration of a known step."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from conftest import MPI_ENV, ROOT
+    from test_trust import KILLER
+    cmd = [sys.executable, "-c", KILLER, "run", str(RUNS / "sze_3_1_end_shear.toml"), "--out", str(out), "--quiet",
+           *[x for s in sets for x in ("--set", s)]]
+    env = {**os.environ, **MPI_ENV, "ANCF_KILL_AT_RESIDUAL": str(at_residual)}
+    proc = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    return len((out / "history.csv").read_text().splitlines()) - 1
+
+
+def test_field_steps_wait_for_their_publication_and_a_kill_keeps_the_published_ones(tmp_path):
+    """output.flush_interval = 0 publishes fields.h5 at every field step: a kill in step ~10
+    leaves every finished step (and the reference state) in it, as history.csv has them, and
+    fields.xdmf lists them all or all but the last.  With a publication far off (1e6 s) the
+    field steps wait in memory: the same kill leaves no fields.h5 at all, while history.csv
+    (written per step) holds the same rows; a run that ends publishes everything
+    (test_cutback: also one that fails)."""
+    every = tmp_path / "every"
+    rows = _killed_static_run(every, 70, sets=["output.flush_interval=0"])
+    assert rows >= 5
+    with h5py.File(every / "fields.h5", "r") as f:
+        pos = f["position"][()]
+    assert pos.shape[0] == rows + 1 and np.isfinite(pos).all()
+    listed = (every / "fields.xdmf").read_text().count("<Time ")
+    assert listed in (pos.shape[0], pos.shape[0] - 1)
+    h = read_history(every)
+    # the last published step is the last history row: its tip deflection (u_z of the u = 1 edge)
+    assert abs(pos[-1, -1, 2] - h["w_tip"][-1]) <= 1e-12 * abs(h["w_tip"][-1])
+    late = tmp_path / "late"
+    assert _killed_static_run(late, 70, sets=["output.flush_interval=1e6"]) == rows
+    assert not (late / "fields.h5").exists() and not (late / "fields.xdmf").exists()
+    done = tmp_path / "done"
+    run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", done, "--quiet", "--set", "output.flush_interval=1e6"])
+    with h5py.File(done / "fields.h5", "r") as f:
+        assert f["position"].shape[0] == 21
+    assert (done / "fields.xdmf").read_text().count("<Time ") == 21

@@ -40,3 +40,36 @@ def test_load_step_error_is_first_order(tmp_path):
     F = {n: _run(tmp_path, n)[1]["F"][-1] for n in (10, 20, 40)}
     ratio = (F[20] - F[10]) / (F[40] - F[20])
     assert 1.5 < ratio < 2.7, (F, ratio)
+
+
+def test_small_sequential_systems_use_petscs_cholesky_with_the_mumps_answer(tmp_path):
+    """The linear solver by size (solvers/options.py, SMALL_SEQUENTIAL_UNKNOWNS): Sze §3.1
+    (306 unknowns, one rank, symmetric statics) is factored by PETSc's own Cholesky in RCM
+    order, a larger one (the 16x16 plate, 2601) and any dynamic system (a saddle point
+    with multipliers) by MUMPS; -pc_factor_mat_solver_type on the command line wins.  The
+    same Newton path as MUMPS' pivoted LDLᵀ: the same iterations per step, and the
+    histories within 1e-9 of their range (both converge each step to a relative residual of
+    1e-8, so the iterates agree far below that; seen 1e-15)."""
+    import numpy as np
+
+    def solver(out):
+        info = json.loads((out / "run.json").read_text())
+        return info["options"].get("pc_factor_mat_solver_type"), info["options"].get("pc_factor_mat_ordering_type")
+
+    sze = RUNS / "sze_3_1_end_shear.toml"
+    run_cli(["run", sze, "--out", tmp_path / "own", "--quiet"])
+    run_cli(["run", sze, "--out", tmp_path / "mumps", "--quiet", "-pc_factor_mat_solver_type", "mumps"])
+    assert solver(tmp_path / "own") == ("petsc", "rcm")
+    assert solver(tmp_path / "mumps") == ("mumps", None)
+    a, b = read_history(tmp_path / "own"), read_history(tmp_path / "mumps")
+    assert list(a["iterations"]) == list(b["iterations"])
+    for k in ("u_tip", "w_tip", "support_z"):
+        assert np.abs(a[k] - b[k]).max() <= 1e-9 * np.ptp(b[k]), k
+    plate = RUNS.parent / "tests" / "data" / "scenes" / "clamped_plate.toml"
+    run_cli(["run", plate, "--out", tmp_path / "plate", "--quiet"])
+    assert solver(tmp_path / "plate") == ("mumps", None)
+    from test_joints import scene_text            # a 4x4 plate pendulum: 225 unknowns and a joint
+    pendulum = tmp_path / "pendulum.toml"
+    pendulum.write_text(scene_text(t_end=5e-4))
+    run_cli(["run", pendulum, "--out", tmp_path / "dyn", "--quiet"])
+    assert solver(tmp_path / "dyn")[0] == "mumps"

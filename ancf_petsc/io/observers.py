@@ -6,7 +6,8 @@ its parts in order; each part may ask to stop the analysis after this step:
 - `History`       one history.csv row per step;
 - `StopCriterion` arc length: the scene's `stop` probe value reached (a successful end);
 - `Fields`        fields.h5/.xdmf every `output.every` steps, at the analysis' last step,
-                  at the `output.stages` probe values and where the stop criterion is met;
+                  at the `output.stages` probe values and where the stop criterion is met
+                  (published every `output.flush_interval` seconds, io/output.py);
 - `Interrupt`     SIGINT/SIGTERM (io/interrupt.py), asked on all ranks after every step;
 - `StepLimit`     the Python API's `step_limit`;
 - `Checkpoint`    dynamics: a restart checkpoint beside a field step, at most one per
@@ -130,6 +131,7 @@ class Checkpoint:
             time.perf_counter() - self.clock >= self.interval, root=0)
         if due or last or self.interrupt.requested:
             output = self.fields.output
+            output.flush()           # fields.h5 holds every field step the checkpoint lists
             restart_io.save(self.out_dir, self.comm,
                             {**self.meta, "step": record.step, "time": record.time, "next_dt": record.next_dt,
                              "iterations": self.counter.iterations, "steps_written": output.steps_written},

@@ -1,15 +1,21 @@
 """Results of a run (SCENES.md): history.csv, fields.h5 + fields.xdmf, run.json.
 
 Everything is written as the run goes: a history row is flushed whole per converged step;
-at every output step the fields go (through PETSc's parallel HDF5 viewer) into a shadow
-copy of fields.h5 that then replaces it by a rename (Output._write_step), and fields.xdmf
-is rewritten to list the steps that fields.h5 holds.  A run that stops, or is killed at
-any moment, therefore keeps every finished step readable.
+the field steps are published (Output.flush) at most every `output.flush_interval` seconds
+of wall time (1 s; 0: at every field step), at every restart checkpoint and when the run
+ends, stops or fails: they go (through PETSc's parallel HDF5 viewer) into a shadow copy of
+fields.h5 that then replaces it by a rename, and fields.xdmf is rewritten to list the steps
+that fields.h5 holds.  A run that stops or fails therefore keeps every finished step; one
+killed at any moment (SIGKILL included) keeps every step published before, at most about
+flush_interval seconds behind the kill, all readable.  (The publication costs ~3 ms: on
+small fast runs, Sze §3.1, a publication per step was a third of the solve, issue "fast
+stepping".)
 """
 import csv
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -20,20 +26,26 @@ HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)
 
 class Output:
-    def __init__(self, out_dir, assembler, probe_names, comm, resume=None):
+    def __init__(self, out_dir, assembler, probe_names, comm, resume=None, flush_interval=0.0):
         """resume: the state.json of a checkpoint (io/restart.py): keep the folder, cut
         history.csv back to the checkpoint's step and continue fields.h5 after its field
-        steps (later ones, written before an interruption, are overwritten)."""
+        steps (later ones, written before an interruption, are overwritten).
+        flush_interval: seconds of wall time between two publications of fields.h5 (0:
+        at every field step)."""
         self.dir = Path(out_dir)
         self.asm = assembler
         self.comm = comm
         self.rank = comm.getRank()
-        self.steps_written = []          # (index in fields.h5, time, load factor)
+        self.flush_interval = float(flush_interval)
+        self.steps_written = []          # (index in fields.h5, time, load factor): published or queued
+        self._published = 0              # how many of them fields.h5 holds
         self._pending = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
-        self._resumed = resume is not None
-        self._shadow_exists = False
+        self._queued = 0                 # how many of those (the last ones) fields.h5 lacks too
+        self._shadow_exists = self._fields_exist = False
+        self._last_flush = self._last_field = time.perf_counter()
         if resume is not None:
             self.steps_written = [tuple(s) for s in resume["steps_written"]]
+            self._published = len(self.steps_written)       # a checkpoint publishes first
             if self.rank == 0:
                 with open(self.dir / "history.csv", newline="") as f:
                     rows = list(csv.reader(f))
@@ -51,7 +63,7 @@ class Output:
                 shadow = self._recover_shadow()
             else:
                 shadow = None
-            self._shadow_exists = comm.tompi4py().bcast(shadow, root=0)
+            self._shadow_exists = self._fields_exist = comm.tompi4py().bcast(shadow, root=0)
         elif self.rank == 0:
             self.dir.mkdir(parents=True, exist_ok=True)
             for f in ("history.csv", "fields.h5", "fields.xdmf", "run.json", self.SHADOW, self.PREVIOUS,
@@ -180,26 +192,48 @@ class Output:
         if self.layers:
             self._fill_cell_fields()
             vecs += [self.eps_p_layers, self.eps_p_max]
-        self._write_step(k, vecs)
-        self.steps_written.append((k, time, load_factor))
-        if self.rank == 0:
-            self._write_xdmf()
-        self.event.end()
-
-    # fields.h5 is never open for writing: every step is appended to a shadow copy that
-    # lags one step behind, which then replaces fields.h5 by a rename, and the old
-    # fields.h5 (kept by a hard link) becomes the next shadow.  A kill at any moment
-    # (SIGKILL included) therefore leaves fields.h5 complete, with every step up to the
-    # last finished output step; each step is written twice (once into each file).
-    SHADOW, PREVIOUS = ".fields.shadow.h5", ".fields.previous.h5"
-
-    def _write_step(self, k, vecs):
         snapshot = []
         for v in vecs:
             c = v.copy()
             c.setName(v.getName())
             snapshot.append(c)
         self._pending.append((k, snapshot))
+        self._queued += 1
+        self.steps_written.append((k, time, load_factor))
+        if self._flush_due():
+            self._publish()
+        self.event.end()
+
+    def _flush_due(self):
+        """Whether to publish now (collective): when the next field step, as far off as
+        this one was from the one before, would come later than flush_interval after
+        the last publication (so a queued step waits about flush_interval at most).
+        Decided on rank 0: the ranks' clocks differ."""
+        if self.flush_interval <= 0.0:
+            return True
+        now = time.perf_counter()
+        due = (now - self._last_flush) + (now - self._last_field) >= self.flush_interval
+        self._last_field = now
+        if self.comm.getSize() > 1:
+            due = self.comm.tompi4py().bcast(due, root=0)
+        return due
+
+    def flush(self):
+        """Publish every queued field step in fields.h5 and fields.xdmf (collective; a
+        checkpoint and the run's end call it)."""
+        if self._queued:
+            self.event.begin()
+            self._publish()
+            self.event.end()
+
+    # fields.h5 is never open for writing: the queued steps are appended to a shadow copy
+    # that lags one publication behind, which then replaces fields.h5 by a rename, and the
+    # old fields.h5 (kept by a hard link) becomes the next shadow.  A kill at any moment
+    # (SIGKILL included) therefore leaves fields.h5 complete, with every step up to the
+    # last publication; each step is written twice (once into each file).
+    SHADOW, PREVIOUS = ".fields.shadow.h5", ".fields.previous.h5"
+
+    def _publish(self):
         shadow = self.dir / self.SHADOW
         mode = PETSc.Viewer.FileMode.APPEND if self._shadow_exists else PETSc.Viewer.FileMode.WRITE
         viewer = PETSc.ViewerHDF5().create(str(shadow), mode=mode, comm=self.comm)
@@ -223,12 +257,19 @@ class Output:
             if previous.exists():
                 os.replace(previous, shadow)
         self.comm.barrier()
-        # the new shadow (the old fields.h5) lacks this step only; the first step has no shadow yet
-        self._shadow_exists = k > 0 or self._resumed
-        for _, saved in self._pending[:-1]:
-            for v in saved:
-                v.destroy()
-        self._pending = self._pending[-1:] if self._shadow_exists else self._pending
+        # the new shadow is the old fields.h5, if there was one: it lacks the steps just
+        # published only; with none, the next shadow is written afresh with every step
+        self._shadow_exists, self._fields_exist = self._fields_exist, True
+        if self._shadow_exists:
+            for _, saved in self._pending[:len(self._pending) - self._queued]:
+                for v in saved:
+                    v.destroy()
+            self._pending = self._pending[len(self._pending) - self._queued:]
+        self._queued = 0
+        self._published = len(self.steps_written)
+        self._last_flush = time.perf_counter()
+        if self.rank == 0:
+            self._write_xdmf()
 
     def _recover_shadow(self):
         """On --restart: fields.h5 is complete (see _write_step); make the shadow its copy."""
@@ -244,7 +285,8 @@ class Output:
         """One grid per field step: the shells (quadrilaterals) and the rigid bodies' boxes
         (hexahedra), together a spatial collection when both are present."""
         model = self.asm.model
-        nsteps = len(self.steps_written)
+        published = self.steps_written[:self._published]
+        nsteps = len(published)
         items = []
         if model.num_nodes:
             conn = np.concatenate([m.elements for m in model.meshes.values()])
@@ -255,7 +297,7 @@ class Output:
             items.append(f'<DataItem Name="rigid_connectivity" Dimensions="{nb} 8" NumberType="Int" Format="XML">'
                          + " ".join(map(str, range(8 * nb))) + "</DataItem>")
         grids = []
-        for k, t, lam in self.steps_written:
+        for k, t, lam in published:
             parts = []
             if model.num_nodes:
                 parts.append(self._shell_grid(k, nsteps, len(conn)))
@@ -322,7 +364,11 @@ class Output:
         if self.rank == 0:
             write_run_json(self.dir, info)
 
-    def close(self):
+    def close(self, flush=True):
+        """flush: publish the queued field steps first (collective: False where only some
+        ranks may get here, an unexpected error on several ranks)."""
+        if flush:
+            self.flush()
         if self.rank == 0 and not self._csv_file.closed:
             self._csv_file.close()
 

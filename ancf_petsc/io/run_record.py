@@ -115,6 +115,18 @@ class RunRecord:
         elif isinstance(err, Exception):
             unexpected = err
         # anything else (SystemExit ...) passes through with outcome None: recorded as aborted
+        # the queued field steps go into fields.h5 within the solve's time, wherever every
+        # rank gets here (publishing is collective: not after an unexpected error on
+        # several ranks, which may have left the others elsewhere)
+        if err is None or isinstance(err, self.step_failures) or isinstance(err, self.input_errors) \
+                or self.output.comm.getSize() == 1:
+            try:
+                self.output.flush()
+            except Exception as flush_err:          # noqa: BLE001
+                # fields.h5 lacks steps the run finished: an internal error (exit 4), unless
+                # one is being recorded already
+                if unexpected is None:
+                    unexpected, self.outcome = flush_err, None
         self.interrupt.restore()
         self.stages[1].pop()
         wall = time.perf_counter() - self.t_start
@@ -127,7 +139,7 @@ class RunRecord:
             self.info["work"] = self.work.as_dict()
         if self.path is not None:
             self.info["path"] = self.path.as_dict()
-        self.output.close()
+        self.output.close(flush=False)
         if self.resume is not None:
             self.resume.close()
         if self.outcome is None:        # an unexpected error, or a BaseException (SystemExit ...) passing through

@@ -545,8 +545,13 @@ def validate(raw, file="scene"):
                                      "bodies (TSALPHA2 enforces their constraints at the alpha-intermediate "
                                      "state, which is unstable without numerical damping); or use "
                                      "'generalized-alpha'")
-    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages", "checkpoint_interval"})
+    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages", "checkpoint_interval", "flush_interval"})
     scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True),
+                       # seconds of wall time between two publications of fields.h5 (the
+                       # field steps of the meantime wait in memory; a checkpoint, the run's
+                       # end and a stopped or failed run publish them all); 0 = at every
+                       # field output step (io/output.py)
+                       "flush_interval": _num(ctx, "output.flush_interval", out.get("flush_interval", 1.0), lo=0.0),
                        # dynamics: seconds of wall time between two restart checkpoints (at
                        # field output steps; the last step and an interrupted step always
                        # get one); 0 = at every field output step

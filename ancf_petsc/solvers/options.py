@@ -24,6 +24,14 @@ class SolverOptionError(ValueError):
 # symmetric, LU elsewhere (bench/stepping.md: LDLᵀ 37 % cheaper per factorisation on the
 # §5.2 octant, 1 and 2 ranks)
 LINEAR_DEFAULTS = {"ksp_type": "preonly"}
+# below this many unknowns on one rank PETSc's own sparse Cholesky (reverse Cuthill-McKee
+# ordering) is faster than MUMPS, whose fixed cost per factorisation dominates there
+# (bench/stepping.md, linear solvers by size: 225 unknowns 0.45 against 0.93 ms per
+# factorisation and its solves, Sze §3.1's 306: 0.21 against 0.73 ms, 441: even, 729: 4.1
+# against 2.5 ms).  It does not pivot: only for symmetric statics, whose held coordinates
+# keep a scaled unit diagonal; a saddle point's zero block (dynamics' multipliers) needs
+# MUMPS' pivoting.
+SMALL_SEQUENTIAL_UNKNOWNS = 400
 SNES_DEFAULTS = {
     "snes_linesearch_type": "basic",
     # a large first residual of a big load step is normal; cut-back handles real divergence
@@ -102,12 +110,19 @@ def scene_options(scene, scope):
     return scope
 
 
-def linear_solver_defaults(scope, symmetric):
+def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True):
     """preonly with LDLᵀ (symmetric: the problem's matrices are, assembly.Assembler.symmetric)
-    or LU, MUMPS only where the preconditioner in force is a factorisation; any -ksp_* /
-    -pc_* option given overrides."""
+    or LU, by MUMPS where the preconditioner in force is a factorisation, except a small
+    symmetric system without multipliers (saddle False) on one rank: PETSc's own Cholesky
+    (SMALL_SEQUENTIAL_UNKNOWNS).  Any -ksp_* / -pc_* option given overrides."""
     scope.insert(LINEAR_DEFAULTS)
     scope.insert({"pc_type": "cholesky" if symmetric else "lu"})
-    if PETSc.Options().getString("pc_type", "") in ("lu", "cholesky"):
-        scope.insert({"pc_factor_mat_solver_type": "mumps"})
+    opts = PETSc.Options()
+    pc_type = opts.getString("pc_type", "")
+    if pc_type in ("lu", "cholesky"):
+        small = (pc_type == "cholesky" and symmetric and not saddle and ranks == 1
+                 and unknowns is not None and unknowns <= SMALL_SEQUENTIAL_UNKNOWNS)
+        scope.insert({"pc_factor_mat_solver_type": "petsc" if small else "mumps"})
+        if opts.getString("pc_factor_mat_solver_type", "") == "petsc":
+            scope.insert({"pc_factor_mat_ordering_type": "rcm"})
     return scope
