@@ -26,6 +26,8 @@
               the elastica; a J2 strip to 50 % stretch against the stated law; the condition
               number of the iteration matrix with and without scaling; the §5.4 pendulum over
               dt = 1e-5 .. 1e-2, both integrators.
+  compare:    (not in the default list; --baseline REV) the short targets of "fast stepping"
+              run by this tree and an earlier commit alternately on this machine: medians, ratios.
   foundation: element kernel throughput (residual; residual + Jacobian) in elements per
               second per core; time per Newton iteration split into assembly and linear
               solve for flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole
@@ -257,6 +259,13 @@ def _run(scene, out, sets=(), ranks=2, petsc_options=()):
     subprocess.run(cmd, check=True, cwd=ROOT)
     from ancf_petsc.plot import read_history
     return read_history(out), json.loads((Path(out) / "run.json").read_text())
+
+
+def _run_median(scene, out, sets=(), ranks=2, repeats=3):
+    """_run `repeats` times (into out_0, out_1, ...): the run of the median wall time (this
+    shared machine's timings move by 10-25 % from one moment to the next)."""
+    runs = [_run(scene, f"{out}_{r}", sets, ranks=ranks) for r in range(repeats)]
+    return sorted(runs, key=lambda hr: hr[1]["wall_time_s"])[len(runs) // 2]
 
 
 def _first_crossing(x, y, target):
@@ -1137,7 +1146,10 @@ def stepping(args):
              "`\"modified\"` policy (solvers/reuse.py), the same scene, tolerances and quadrature; counts from "
              "run.json `work` (failed attempts included). Error: the largest difference of the histories relative "
              "to each probe's range over the run (dynamics, step by step), or of the load at the path's "
-             "deflection stations (arc length: the two runs take different increments).", "",
+             "deflection stations (arc length: the two runs take different increments). The §5.4, §5.5 (0.2 s) "
+             "and Sze rows are the runs of median wall time of %d (Sze: %d) of each." % (args.stepping_repeats,
+                                                                                   2 * args.stepping_repeats - 1),
+             "",
              "| case | policy | steps | Newton its | residuals | Jacobians | factorisations | ms / step | run wall [s] | "
              "rel. diff. to full |", "|---|---|---|---|---|---|---|---|---|---|"]
     t54 = args.stepping_t_end
@@ -1158,8 +1170,9 @@ def stepping(args):
         for label, scene, sets, ranks, probes in cases:
             res = {}
             for policy in ("full", "modified"):
-                res[policy] = _run(scene, Path(tmp) / f"{len(extrapolated)}{policy}", sets + [f'analysis.newton="{policy}"'],
-                                   ranks=ranks)
+                res[policy] = _run_median(scene, Path(tmp) / f"{len(extrapolated)}{policy}",
+                                          sets + [f'analysis.newton="{policy}"'], ranks=ranks,
+                                          repeats=args.stepping_repeats)
             (hf, inf_), (hm, inm) = res["full"], res["modified"]
             err = _max_rel_diff(hf, hm, probes)
             lines.append(_stepping_row(label, "full", inf_, "—"))
@@ -1175,7 +1188,8 @@ def stepping(args):
         lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "modified", res["modified"][1],
                                    f"{err:.1e}"))
         sze = ROOT / "runs" / "sze_3_1_end_shear.toml"
-        res = {policy: _run(sze, Path(tmp) / f"sze{policy}", [f'analysis.newton="{policy}"'], ranks=1)
+        res = {policy: _run_median(sze, Path(tmp) / f"sze{policy}", [f'analysis.newton="{policy}"'], ranks=1,
+                                   repeats=2 * args.stepping_repeats - 1)
                for policy in ("full", "modified")}
         err = _max_rel_diff(res["full"][0], res["modified"][0], ("u_tip", "w_tip", "support_z"))
         lines.append(_stepping_row("Sze §3.1 16x1, 20 steps, 1 rank", "full", res["full"][1], "—"))
@@ -1372,6 +1386,55 @@ def peers(args):
     return "\n".join(lines)
 
 
+def compare(args):
+    """The targets' short cases of issue "fast stepping" run by this tree and by an earlier
+    commit (--baseline, a git worktree of this repository with the same .venv), alternately,
+    `--compare-repeats` times each: medians and their ratio.  Tables of other sessions were
+    measured on other machines of the same size (their speed differs by up to ~1.8x); this
+    is the side-by-side measure of what a change moved."""
+    rev = subprocess.run(["git", "rev-parse", "--short", args.baseline], cwd=ROOT, capture_output=True, text=True)
+    if rev.returncode:
+        raise SystemExit(f"compare: --baseline {args.baseline!r} is not a commit of {ROOT}: {rev.stderr.strip()}")
+    base_rev = rev.stdout.strip()
+    cases = [("Sze §3.1 16x1, 20 steps, 1 rank: solve (wall less setup) [s]", "runs/sze_3_1_end_shear.toml", [], 1,
+              lambda i: i["wall_time_s"] - i["timings_s"]["setup"]),
+             ("§5.4 elastic 10x10, 0-0.05 s, 1 rank [ms per step]", "runs/li2021_5_4_pendulum_elastic.toml",
+              ["analysis.t_end=0.05"], 1, lambda i: 1e3 * _per_step(i)),
+             ("§5.2 16x16 to w = 299, 2 ranks [s]", "runs/li2021_5_2_pinched_cylinder.toml", [], 2,
+              lambda i: i["wall_time_s"])]
+    lines = ["## Side by side with an earlier commit (`scripts/bench compare --baseline REV`)", "",
+             f"This tree against commit {base_rev} (a git worktree, the same .venv and machine), run alternately "
+             f"{args.compare_repeats} times each after one warm-up run each (the Numba cache); medians.", "",
+             f"| case | {base_rev} | this tree | ratio | work ({base_rev} / this tree) |", "|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        subprocess.run(["git", "worktree", "add", "--detach", str(base), base_rev], cwd=ROOT, check=True,
+                       capture_output=True)
+        try:
+            for label, scene, sets, ranks, measure in cases:
+                values = {"base": [], "this": []}
+                work = {}
+                for r in range(args.compare_repeats + 1):
+                    for key, tree in (("base", base), ("this", ROOT)):
+                        out = Path(tmp) / f"{key}{r}"
+                        cmd = [PY, "-m", "ancf_petsc.cli", "run", str(tree / scene), "--out", str(out), "--quiet",
+                               *[x for k in sets for x in ("--set", k)]]
+                        if ranks > 1:
+                            cmd = ["mpirun", "-n", str(ranks), *cmd]
+                        subprocess.run(cmd, check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)},
+                                       capture_output=True)
+                        info = json.loads((out / "run.json").read_text())
+                        if r:                       # the first is the warm-up
+                            values[key].append(measure(info))
+                        w = info.get("work", {})
+                        work[key] = f"{w.get('factorizations', '?')} factorisations, {info['iterations']} its"
+                b, t = statistics.median(values["base"]), statistics.median(values["this"])
+                lines.append(f"| {label} | {b:.4g} | {t:.4g} | {t / b:.2f} | {work['base']} / {work['this']} |")
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, capture_output=True)
+    return "\n".join(lines + [""])
+
+
 WARM_UP = """
 import sys
 from pathlib import Path
@@ -1399,16 +1462,35 @@ def warm_kernels():
         subprocess.run([PY, "-c", WARM_UP, str(ROOT / "runs"), tmp], cwd=ROOT, capture_output=True)
 
 
+def _cpu_model():
+    """The CPU's model name and widest vector unit (machines of this size differ in both)."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return "unknown CPU"
+    model = next((line.split(":", 1)[1].strip() for line in info.splitlines() if line.startswith("model name")),
+                 "unknown CPU")
+    flags = next((line.split(":", 1)[1].split() for line in info.splitlines() if line.startswith("flags")), [])
+    vector = next((f for f in ("avx512f", "avx2", "avx", "sse4_2") if f in flags), "")
+    return f"{model}, {vector}" if vector else model
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
                 "fuzz", "stepping", "peers", "paths", "onset", "cylinder", "stability"]
-    p.add_argument("which", nargs="*", default=sections, choices=sections)
+    # compare needs --baseline: not part of the default "every section"
+    p.add_argument("which", nargs="*", default=sections, choices=sections + ["compare"])
+    p.add_argument("--baseline", default="HEAD~1", help="compare: the earlier commit (default HEAD~1)")
+    p.add_argument("--compare-repeats", type=int, default=3, help="compare: timed runs per tree and case")
     p.add_argument("--peers-t-end", type=float, default=0.02, help="peers: simulated seconds of the §5.4 runs")
     p.add_argument("--stepping-t-end", type=float, default=0.05, help="stepping: simulated seconds of §5.4")
     p.add_argument("--stepping-plates", type=int, nargs="+", default=[10, 32, 104],
                    help="stepping: plate divisions of the linear-solver-by-size table (9(n+1)^2 unknowns)")
     p.add_argument("--stepping-t55", type=float, default=0.2, help="stepping: simulated seconds of §5.5")
+    p.add_argument("--stepping-repeats", type=int, default=3,
+                   help="stepping: runs of each short case (§5.4, §5.5 0.2 s; Sze twice as many less one), "
+                        "the median's row")
     p.add_argument("--fuzz-mutants", type=int, default=3000, help="fuzz: number of mutants")
     p.add_argument("--fuzz-seed", type=int, default=20261215, help="fuzz: random seed")
     p.add_argument("--multibody-t-end", type=float, default=0.3,
@@ -1436,10 +1518,10 @@ def main():
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
                 "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "onset": onset,
-                "cylinder": cylinder, "stability": stability}[which](args)
+                "cylinder": cylinder, "stability": stability, "compare": compare}[which](args)
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
-        stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores, "
+        stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores ({_cpu_model()}), "
                  f"`{' '.join(sys.argv[1:]) or 'default'}`_\n\n")
         name = f"{which}_{args.tag}" if args.tag else which
         (out_dir / f"{name}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
