@@ -53,6 +53,7 @@ sys.path.insert(0, str(ROOT))
 PY = str(ROOT / ".venv" / "bin" / "python")
 
 PLATE = ROOT / "tests" / "data" / "scenes" / "clamped_plate.toml"
+CYLINDER = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"   # §5.2, the scene of every cylinder section
 
 
 def kernel_throughput(n=100, repeats=7):
@@ -313,7 +314,7 @@ MESH_HEADER = ["| mesh | increments | iterations | wall [s] | assembly / increme
 
 
 def arclength(args):
-    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    cyl = CYLINDER
     roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"
     lines = ["## Arc-length benchmark (`scripts/bench arclength`)", ""]
     with tempfile.TemporaryDirectory() as tmp:
@@ -417,7 +418,7 @@ def paths(args):
     default driver (cylindrical constraint, retrace watch "switch"), against a fine-step
     reference of the same mesh (the default driver with Δl <= 1); the displacement-controlled
     path (Δw <= 1) beside it."""
-    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    cyl = CYLINDER
     lines = ["## Path-following sweep (`scripts/bench paths`)", "",
              "§5.2 pinched cylinder (exact return, 5 points, 2 ranks), the scene's settings but the mesh, "
              "`initial_load_factor` and `max_arc_length` (`none`: 1e9); default driver (cylindrical constraint, "
@@ -469,7 +470,7 @@ def cylinder(args):
     """The §5.2 scene's own settings on larger meshes, 2 ranks: the full path to w = 299 and
     what it costs (issue 12: 48x48 in at most 5 minutes; before the plastic-increment bound
     and the fast-stepping work it took about 21)."""
-    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    cyl = CYLINDER
     lines = ["## §5.2 on larger meshes (`scripts/bench cylinder`)", "",
              "runs/li2021_5_2_pinched_cylinder.toml as it is but the mesh, 2 ranks, to w = 299; work from run.json "
              "(failed attempts included). Goal (issue 12) for 48x48: ≤ 5 minutes; before: ~21 minutes "
@@ -515,7 +516,7 @@ def onset(args):
     Its position against the plastic strain increment allowed per increment (the default
     bound, half and a quarter of it) and against the arc length 4 that meets 3 %, all
     against the sweep's fine-step reference (Δl <= 1)."""
-    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    cyl = CYLINDER
     n = args.onset_mesh
     mesh = f"body.cyl.divisions=[{n},{n}]"
     lines = ["## The 24x24 local buckle near w = 200 (`scripts/bench onset`)", "",
@@ -1178,7 +1179,7 @@ def stepping(args):
             lines.append(_stepping_row(label, "full", inf_, "—"))
             lines.append(_stepping_row(label, "modified", inm, f"{err:.1e}"))
             extrapolated[label] = (_per_step(inf_), _per_step(inm))
-        cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+        cyl = CYLINDER
         res = {policy: _run(cyl, Path(tmp) / f"cyl{policy}", [f'analysis.newton="{policy}"'], ranks=2)
                for policy in ("full", "modified")}
         err = _path_rel_diff(res["full"][0], res["modified"][0], "wA", "load_factor", (-50, -100, -150, -200, -250,
@@ -1308,7 +1309,7 @@ KRATOS_PACKAGES = ("KratosMultiphysics", "KratosStructuralMechanicsApplication",
 def _kratos_rows(py, tmp):
     """§5.2 16x16 octant to w = 30 mm: ours (the scene, J2; and with σ_y = 1e12, elastic) against
     Kratos' MITC4 (elastic: see scripts/peer_kratos_cylinder.py), per Newton iteration."""
-    cyl = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+    cyl = CYLINDER
     stop = 'analysis.stop={probe="wA", below=-30.0}'
     rows, ours_el = [], None
     for k, (label, sets) in enumerate((("ancf_petsc, J2 (the scene), arc length", [stop]),
