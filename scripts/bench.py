@@ -1428,7 +1428,7 @@ def compare(args):
                         if r:                       # the first is the warm-up
                             values[key].append(measure(info))
                         w = info.get("work", {})
-                        work[key] = f"{w.get('factorizations', '?')} factorisations, {info['iterations']} its"
+                        work[key] = f"{w.get('factorizations', '?')} factorisations, {w.get('newton_iterations', '?')} its"
                 b, t = statistics.median(values["base"]), statistics.median(values["this"])
                 lines.append(f"| {label} | {b:.4g} | {t:.4g} | {t / b:.2f} | {work['base']} / {work['this']} |")
         finally:
