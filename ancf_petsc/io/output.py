@@ -272,7 +272,7 @@ class Output:
             self._write_xdmf()
 
     def _recover_shadow(self):
-        """On --restart: fields.h5 is complete (see _write_step); make the shadow its copy."""
+        """On --restart: fields.h5 is complete (see _publish); make the shadow its copy."""
         published = self.dir / "fields.h5"
         (self.dir / self.PREVIOUS).unlink(missing_ok=True)
         if published.exists():
