@@ -26,9 +26,9 @@ class SolverOptionError(ValueError):
 LINEAR_DEFAULTS = {"ksp_type": "preonly"}
 # below this many unknowns on one rank PETSc's own sparse Cholesky (reverse Cuthill-McKee
 # ordering) is faster than MUMPS, whose fixed cost per factorisation dominates there
-# (bench/stepping.md, small systems on one rank: Sze §3.1's 306 unknowns 0.14 against 0.56
-# ms per factorisation and its solves, a 225-unknown plate 0.55 against 0.72, 441: even,
-# 729: 3.6 against 2.3 ms).  It does not pivot: only for symmetric statics, whose held coordinates
+# (bench/stepping.md, small systems on one rank: Sze §3.1's 306 unknowns 0.15 against 0.58
+# ms per factorisation and its solves, a 225-unknown plate 0.38 against 0.75, 441: even,
+# 729: 3.7 against 2.3 ms).  It does not pivot: only for symmetric statics, whose held coordinates
 # keep a scaled unit diagonal; a saddle point's zero block (dynamics' multipliers) needs
 # MUMPS' pivoting.
 SMALL_SEQUENTIAL_UNKNOWNS = 400
