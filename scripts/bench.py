@@ -251,13 +251,15 @@ def plasticity(args):
     return "\n".join(lines) + "\n"
 
 
-def _run(scene, out, sets=(), ranks=2, petsc_options=()):
+def _run(scene, out, sets=(), ranks=2, petsc_options=(), tree=None):
+    """tree: run the ancf_petsc of another checkout (compare's baseline worktree) instead."""
     cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet", *petsc_options]
     for k in sets:
         cmd += ["--set", k]
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
-    subprocess.run(cmd, check=True, cwd=ROOT)
+    env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
+    subprocess.run(cmd, check=True, cwd=tree or ROOT, env=env)
     from ancf_petsc.plot import read_history
     return read_history(out), json.loads((Path(out) / "run.json").read_text())
 
@@ -1390,9 +1392,9 @@ def peers(args):
 def compare(args):
     """The targets' short cases of issue "fast stepping" run by this tree and by an earlier
     commit (--baseline, a git worktree of this repository with the same .venv), alternately,
-    `--compare-repeats` times each: medians and their ratio.  Tables of other sessions were
-    measured on other machines of the same size (their speed differs by up to ~1.8x); this
-    is the side-by-side measure of what a change moved."""
+    `--compare-repeats` times each: medians and their ratio.  This machine's speed moves by up
+    to ~1.6x from one hour to the next, so tables of different hours do not compare; this is
+    the side-by-side measure of what a change moved."""
     rev = subprocess.run(["git", "rev-parse", "--short", args.baseline], cwd=ROOT, capture_output=True, text=True)
     if rev.returncode:
         raise SystemExit(f"compare: --baseline {args.baseline!r} is not a commit of {ROOT}: {rev.stderr.strip()}")
@@ -1417,14 +1419,7 @@ def compare(args):
                 work = {}
                 for r in range(args.compare_repeats + 1):
                     for key, tree in (("base", base), ("this", ROOT)):
-                        out = Path(tmp) / f"{key}{r}"
-                        cmd = [PY, "-m", "ancf_petsc.cli", "run", str(tree / scene), "--out", str(out), "--quiet",
-                               *[x for k in sets for x in ("--set", k)]]
-                        if ranks > 1:
-                            cmd = ["mpirun", "-n", str(ranks), *cmd]
-                        subprocess.run(cmd, check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)},
-                                       capture_output=True)
-                        info = json.loads((out / "run.json").read_text())
+                        _, info = _run(tree / scene, Path(tmp) / f"{key}{r}", sets, ranks=ranks, tree=tree)
                         if r:                       # the first is the warm-up
                             values[key].append(measure(info))
                         w = info.get("work", {})

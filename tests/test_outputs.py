@@ -159,20 +159,12 @@ def test_export_to_vtu_reads_back_as_fields_h5(tmp_path):
 
 
 # ------------------------------------------------------------------ publication of fields.h5
-def _killed_static_run(out, at_residual, sets=()):
+def _killed_static_run(out, at_residual, sets):
     """Sze §3.1 (20 load steps, ~7 residuals a step) SIGKILLed at its residual number
-    at_residual (test_trust.KILLER): inside a Newton iteration of a known step."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    from conftest import MPI_ENV, ROOT
-    from test_trust import KILLER
-    cmd = [sys.executable, "-c", KILLER, "run", str(RUNS / "sze_3_1_end_shear.toml"), "--out", str(out), "--quiet",
-           *[x for s in sets for x in ("--set", s)]]
-    env = {**os.environ, **MPI_ENV, "ANCF_KILL_AT_RESIDUAL": str(at_residual)}
-    proc = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    at_residual (test_trust.KILLER): inside a Newton iteration of a known step; returns the
+    rows history.csv kept."""
+    from test_trust import _killed_run
+    _killed_run(RUNS / "sze_3_1_end_shear.toml", out, at_residual, sets)
     return len((out / "history.csv").read_text().splitlines()) - 1
 
 

@@ -214,9 +214,11 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def _killed_run(scene, out, at_residual):
+def _killed_run(scene, out, at_residual, sets=("output.checkpoint_interval=0",)):
+    """Run `scene` under KILLER to its residual number at_residual; sets: --set values (by
+    default a checkpoint at every field step)."""
     cmd = [sys.executable, "-c", KILLER, "run", str(scene), "--out", str(out), "--quiet",
-           "--set", "output.checkpoint_interval=0"]          # a checkpoint at every field step
+           *[x for v in sets for x in ("--set", v)]]
     env = {**os.environ, **MPI_ENV, "ANCF_KILL_AT_RESIDUAL": str(at_residual)}
     proc = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stderr

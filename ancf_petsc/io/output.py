@@ -364,11 +364,9 @@ class Output:
         if self.rank == 0:
             write_run_json(self.dir, info)
 
-    def close(self, flush=True):
-        """flush: publish the queued field steps first (collective: False where only some
-        ranks may get here, an unexpected error on several ranks)."""
-        if flush:
-            self.flush()
+    def close(self):
+        """Close history.csv (the queued field steps are published by flush(), which the run
+        record calls where every rank gets to it)."""
         if self.rank == 0 and not self._csv_file.closed:
             self._csv_file.close()
 

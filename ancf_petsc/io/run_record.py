@@ -139,7 +139,7 @@ class RunRecord:
             self.info["work"] = self.work.as_dict()
         if self.path is not None:
             self.info["path"] = self.path.as_dict()
-        self.output.close(flush=False)
+        self.output.close()
         if self.resume is not None:
             self.resume.close()
         if self.outcome is None:        # an unexpected error, or a BaseException (SystemExit ...) passing through
