@@ -153,8 +153,10 @@ def test_newton_converges_quadratically_in_the_plastic_range(petsc_options):
     from ancf_petsc.solvers.static import run_static
     scene, model = prepare(RUNS / "li2021_5_1_strip_plastic.toml")
     opts = petsc_options
-    opts.setValue("snes_rtol", "1e-10")        # a few more iterations than the scene's 1e-6
-    opts.setValue("snes_stol", "0")
+    # below the residual's round-off floor (~1e-8: the constraint rows' s·ulp(x), s ~ 4e6),
+    # where PETSc's step test |δx| <= 1e-8 |x| on the fresh tangent ends each step: all the
+    # iterations Newton can take, a few more than the scene's 1e-6 of the force increment
+    opts.setValue("snes_rtol", "1e-10")
     scope = options.scene_options(scene, options.OptionsScope())    # (the fixture restores the database)
     asm = Assembler(model, PETSc.COMM_SELF)
     options.linear_solver_defaults(scope, asm.symmetric)
@@ -164,7 +166,7 @@ def test_newton_converges_quadratically_in_the_plastic_range(petsc_options):
     step, eps_p, r = histories[-1]                      # w = 4: deep in the plastic range
     assert eps_p > 0.01
     r = np.array(r)
-    # the round-off floor of the force residual is ~1e-11 r0 here (seen: 716 -> 1.2e-8)
+    # the round-off floor of the residual is ~1e-11 r0 here (seen: 716 -> 1.1e-8)
     r = r[r > 1e-9 * r[0]]
     # quadratic: log(r_{k+1}/r_k) / log(r_k/r_{k-1}) -> 2; asserted > 1.7 on the last pair
     rates = np.log(r[2:] / r[1:-1]) / np.log(r[1:-1] / r[:-2])

@@ -26,10 +26,15 @@ def test_large_plastic_steps_converge_without_cutback(tmp_path):
     proc, h, info = _run(tmp_path, 10)
     assert "cutting the increment" not in proc.stdout
     assert list(h["step"]) == list(range(1, 11))
-    assert max(h["iterations"]) <= 6, list(h["iterations"])
+    # at most 7 per step (seen 4-6, 7 at step 9): the test measures the residual against the
+    # driving force's increment (test_displacement_controlled_steps_meet_the_tolerance_in_force);
+    # its last iterations are quadratic (step 9: 4e-2, 4e-6, 1e-8 against a yardstick of 6e-7).
+    # The constraint rows' weight as yardstick stopped them two iterations earlier (3-5 per
+    # step, which this bound was first set from), 2e-4 off the converged reaction
+    assert max(h["iterations"]) <= 7, list(h["iterations"])
     assert "secant-predicted start" in proc.stdout          # the rejected predictor is said
-    # all the work, the one rejected first correction included: at most 6 per step
-    assert info["work"]["factorizations"] <= 60, info["work"]
+    # all the work, the one rejected first correction included: at most 7 per step
+    assert info["work"]["factorizations"] <= 70, info["work"]
 
 
 def test_load_step_error_is_first_order(tmp_path):
@@ -73,3 +78,28 @@ def test_small_sequential_systems_use_petscs_cholesky_with_the_mumps_answer(tmp_
     pendulum.write_text(scene_text(t_end=5e-4))
     run_cli(["run", pendulum, "--out", tmp_path / "dyn", "--quiet"])
     assert solver(tmp_path / "dyn")[0] == "mumps"
+
+
+def test_displacement_controlled_steps_meet_the_tolerance_in_force(tmp_path):
+    """Under prescribed motion the step's yardstick is the driving force's increment (the
+    driven rows' reactions since the step's start, at least their average increment so
+    far), not the constraint rows' weighted jump s·Δq̄, which on the §5.1 strip is ~1e4 times
+    the reaction and let tolerance 1e-6 accept residual forces of 1e-3 of it: the modified
+    policy, which stops right at the tolerance, then ended 3.6e-3 off full Newton in F.
+    Now both converge each step to 1e-6 of a force increment of ~F/20, so their reactions
+    agree to ~1e-7 of F; 1e-5 leaves room for the path dependence of plasticity (a layer
+    point yielding one step later moves F by less than its own residual share) and fails
+    the old yardstick by two orders."""
+    import numpy as np
+
+    def strip(name, *extra):
+        out = tmp_path / name
+        run_cli(["run", STRIP, "--out", out, "--quiet", *extra])
+        return read_history(out), json.loads((out / "run.json").read_text())
+
+    full, _ = strip("full", "--set", "analysis.tolerance=1e-10")
+    modified, info = strip("modified", "--set", "analysis.newton=modified")
+    assert np.allclose(full["wA"], modified["wA"], rtol=1e-12)
+    assert full["eps_p_max"][-1] > 0.01                  # deep in the plastic range
+    assert np.abs(modified["F"] / full["F"] - 1).max() < 1e-5, np.abs(modified["F"] / full["F"] - 1).max()
+    assert info["work"]["factorizations"] < info["work"]["newton_iterations"]   # the policy kept matrices

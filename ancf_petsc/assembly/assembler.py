@@ -16,6 +16,8 @@ coordinates first would strain the elements next to them far beyond the final st
 (and into spurious plasticity).  The residual before the replacement is kept: at
 constrained coordinates it is the support reaction F_int - λ F_ext.
 """
+import math
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -101,6 +103,12 @@ class Assembler:
         self.con_local = (con[own] - self.owned[0]).astype(np.int64)
         self.con_disp = model.prescribed[own]
         self.con_ref = model.X0[con[own]]
+        # prescribed motion (not only supports): the static Newton then measures its step by
+        # the driven rows' reactions (driving_reactions), not by the constraint rows' weight
+        self.prescribes_motion = bool(np.any(model.prescribed != 0.0))
+        self._driven = self.con_local[self.con_disp != 0.0]
+        self._free_rows = np.ones(self.owned[1] - self.owned[0], bool)
+        self._free_rows[self.con_local] = False
         is_con = np.zeros(N, bool)
         is_con[con] = True
 
@@ -394,6 +402,22 @@ class Assembler:
             self._mpi.Allreduce(total.copy(), total)
         scale = abs(load_factor) if force is None else 1.0
         return float(scale * np.sqrt(total[0]) + np.sqrt(total[1]))
+
+    def driving_reactions(self):
+        """This rank's reactions (internal minus external force) on the rows of prescribed
+        motion, after the last residual evaluation: the force that drives a displacement-
+        controlled step, as λ F_ext drives a load-controlled one."""
+        return self.reaction.getArray(readonly=True)[self._driven].copy()
+
+    def free_rows_norm(self, f):
+        """|f| over the unconstrained rows (the residual forces; the constraint rows hold
+        the weighted constraint violation instead)."""
+        free = f.getArray(readonly=True)[self._free_rows]
+        return math.sqrt(self.global_sum(float(free @ free)))
+
+    def global_sum(self, local):
+        """Σ over ranks of a float (the one-rank case without MPI)."""
+        return self._mpi.allreduce(local) if self.comm.getSize() > 1 else local
 
     def arclength_metric(self):
         """Diagonal weights of the arc-length norm: 1 on position coordinates, a² on r_u and

@@ -66,6 +66,10 @@ class NewtonSolver:
         self.predictor_rejected = False
         self._fnorm_start = None
         self.residual_history = []
+        # displacement control: the step's driving force (see _yardstick)
+        self.prescribed_motion = assembler.prescribes_motion
+        self.step_start = None             # (λ at the last converged state, λ of the step)
+        self._start_forces = None
 
     def _residual(self, snes, x, f):
         self.work.residuals += 1
@@ -97,11 +101,12 @@ class NewtonSolver:
             self._fnorm_start = fnorm
             if self.reference is None:
                 self.reference = fnorm
+                self._record_start_forces()
         if not math.isfinite(fnorm):
             return R.DIVERGED_FNORM_NAN
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
-        if fnorm <= rtol * self.reference:
+        if fnorm <= rtol * self._yardstick():
             return R.CONVERGED_FNORM_RELATIVE
         if its == 1 and self.predicted and fnorm > PREDICTOR_CONTRACTION * self._fnorm_start:
             # Newton contracts at once from a start inside its basin; a first correction that
@@ -116,18 +121,50 @@ class NewtonSolver:
             return R.DIVERGED_MAX_IT
         return R.ITERATING
 
+    def _record_start_forces(self):
+        """After the residual at the last converged state under the new load factor: its
+        free rows' norm (the external load's increment) and the driven rows' reactions."""
+        if self.prescribed_motion:
+            self._start_forces = (self.asm.free_rows_norm(self.f), self.asm.driving_reactions())
+
+    def _yardstick(self):
+        """What the step's residual is measured against.  Load control: the residual at the
+        last converged state under the new load factor, |Δλ F_ext|.  Prescribed motion: the
+        constraint rows of that residual hold s·Δq̄ (s = con_scale, the mean tangent diagonal,
+        ~1e4-1e5 × |F| on the §5.1 strip), which made tolerance 1e-6 accept residual forces of
+        1e-3 of the reaction; the analogue of |Δλ F_ext| is the increment of the force that
+        drives the structure, the driven rows' reactions since the step's start, at the
+        current iterate; and at least their average increment so far, (Δλ/λ₀)|R(λ₀)|, so
+        that a limit point of the reaction (ΔR → 0) does not make the test unreachable (a
+        time-averaged force, as Abaqus' q̃)."""
+        if not self.prescribed_motion or self._start_forces is None:
+            return self.reference
+        free, R0 = self._start_forces
+        lam0, lam = self.step_start
+        dR = self.asm.driving_reactions() - R0
+        increment = math.sqrt(self.asm.global_sum(float(dR @ dR)))
+        if lam0 > 0.0:
+            increment = max(increment, (lam - lam0) / lam0 * math.sqrt(self.asm.global_sum(float(R0 @ R0))))
+        return math.hypot(free, increment)
+
     def step_reference(self, x_start, load_factor):
         """The residual norm at the last converged state under the new load factor: the
         yardstick of the step (what its first residual is without a predictor)."""
         self.load_factor = load_factor
         self._residual(None, x_start, self.f)
+        self._record_start_forces()
         return self.f.norm()
 
-    def solve(self, x, load_factor, reference=None):
+    def solve(self, x, load_factor, reference=None, converged_load_factor=0.0):
         """Newton from x (the constrained coordinates reach q̄(λ) in the first iteration).
         reference: the step's yardstick (step_reference) when x is a predicted state; None:
-        x is the last converged state and its residual is the yardstick."""
+        x is the last converged state and its residual is the yardstick.
+        converged_load_factor: λ at the last converged state (the average force increment of
+        a displacement-controlled step, _yardstick)."""
         self.load_factor = load_factor
+        self.step_start = (converged_load_factor, load_factor)
+        if reference is None:
+            self._start_forces = None
         self.reference = reference
         self.predicted = reference is not None
         self.predictor_rejected = False
@@ -166,7 +203,7 @@ def run_static(analysis, assembler, observer, log=print, work=None):
             # linear extrapolation of the last increment (free coordinates; the
             # constrained ones are set exactly by apply_constraints)
             x.axpy(dlam / dlam_prev, x_prev - x_old)
-        reason, its = newton.solve(x, lam + dlam, reference)
+        reason, its = newton.solve(x, lam + dlam, reference, converged_load_factor=lam)
         total_its += its
         if reason > 0:
             assembler.commit(x)            # plastic history only on a converged step
