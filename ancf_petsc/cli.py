@@ -13,6 +13,16 @@ import sys
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+# a process not started by a launcher (mpirun, srun) is an MPI singleton: Open MPI then
+# starts a helper daemon and probes every transport layer (ucx, ofi, psm) at MPI_Init,
+# 0.40 s of the 1.7 s a Sze §3.1 run takes on this machine; a process alone communicates
+# with nobody, so neither is needed (0.07 s).  Launched ranks keep Open MPI's choices
+# (on one node scripts/env.sh asks for OMPI_MCA_pml=ob1 too); explicit settings win.
+_LAUNCHED = ("OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "SLURM_STEP_ID")
+if not any(_var in os.environ for _var in _LAUNCHED):
+    os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
+    os.environ.setdefault("OMPI_MCA_pml", "ob1")
+
 
 def _parser():
     p = argparse.ArgumentParser(

@@ -259,9 +259,13 @@ def _run(scene, out, sets=(), ranks=2, petsc_options=(), tree=None):
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
     env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
+    start = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=tree or ROOT, env=env)
+    process_wall = time.perf_counter() - start
     from ancf_petsc.plot import read_history
-    return read_history(out), json.loads((Path(out) / "run.json").read_text())
+    info = json.loads((Path(out) / "run.json").read_text())
+    info["process_wall_s"] = process_wall        # start-up and exit included (not in run.json)
+    return read_history(out), info
 
 
 def _run_median(scene, out, sets=(), ranks=2, repeats=3):
@@ -1401,6 +1405,8 @@ def compare(args):
     base_rev = rev.stdout.strip()
     cases = [("Sze §3.1 16x1, 20 steps, 1 rank: solve (wall less setup) [s]", "runs/sze_3_1_end_shear.toml", [], 1,
               lambda i: i["wall_time_s"] - i["timings_s"]["setup"]),
+             ("Sze §3.1 16x1, 20 steps, 1 rank: whole process [s]", "runs/sze_3_1_end_shear.toml", [], 1,
+              lambda i: i["process_wall_s"]),
              ("§5.4 elastic 10x10, 0-0.05 s, 1 rank [ms per step]", "runs/li2021_5_4_pendulum_elastic.toml",
               ["analysis.t_end=0.05"], 1, lambda i: 1e3 * _per_step(i)),
              ("§5.2 16x16 to w = 299, 2 ranks [s]", "runs/li2021_5_2_pinched_cylinder.toml", [], 2,

@@ -61,3 +61,26 @@ def test_scene_options_live_for_one_run(tmp_path, petsc_options):
     used = json.loads((tmp_path / "o" / "run.json").read_text())["options"]
     assert used["snes_atol"] == "1e-30" and used["snes_max_it"] == "30" and used["ksp_type"] == "preonly"
     assert petsc_options.getAll() == before
+
+
+def test_a_lone_process_starts_as_an_isolated_singleton_and_launched_ranks_keep_their_transport():
+    """cli.py: ancf-petsc not started by a launcher skips Open MPI's singleton helper daemon
+    and its probing of every transport (0.40 -> 0.07 s of MPI_Init here); a rank started by
+    mpirun or srun keeps what the launcher and the site chose (ucx on a cluster), and an
+    explicit setting always wins."""
+    import os
+    import subprocess
+    import sys
+    code = ("import os, ancf_petsc.cli; "
+            "print(os.environ.get('OMPI_MCA_ess_singleton_isolated'), os.environ.get('OMPI_MCA_pml'))")
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_", "SLURM_"))}
+
+    def seen(**extra):
+        proc = subprocess.run([sys.executable, "-c", code], env={**clean, **extra}, capture_output=True,
+                              text=True, check=True)
+        return proc.stdout.split()
+
+    assert seen() == ["1", "ob1"]
+    assert seen(OMPI_COMM_WORLD_SIZE="2") == ["None", "None"]
+    assert seen(SLURM_STEP_ID="0") == ["None", "None"]
+    assert seen(OMPI_MCA_pml="ucx") == ["1", "ucx"]

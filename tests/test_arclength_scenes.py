@@ -131,16 +131,18 @@ def _loads(h, stations=(50.0, 100.0, 150.0, 200.0, 250.0, 299.0)):
 PLAIN = ["--set", "analysis.max_plastic_increment=0"]        # the paper's increments: no accuracy bound
 
 
-def _fine_reference(tmp_path):
-    """A fine displacement-controlled run of the 8x8 cylinder (Δw <= 1 mm)."""
-    fine = tmp_path / "fine"
+@pytest.fixture(scope="module")
+def fine_reference(tmp_path_factory):
+    """A fine displacement-controlled run of the 8x8 cylinder (Δw <= 1 mm), once for the
+    tests that compare against it."""
+    fine = tmp_path_factory.mktemp("fine")
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", fine, "--quiet",
              "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.control="wA"',
              "--set", "analysis.max_arc_length=1.0", "--set", "analysis.initial_load_factor=2.0"])
     return read_history(fine)
 
 
-def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path):
+def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path, fine_reference):
     """8x8 with the scene's cylindrical constraint and plain increments (no plastic bound):
     at increment 82 (w = 124) the constraint takes the elastic unloading branch (w back, P
     down, no plastic work); analysis.retrace = "switch" (the default) rejects that increment
@@ -150,7 +152,7 @@ def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path):
     default = tmp_path / "default"
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", default, "--quiet",
              "--set", "body.cyl.divisions=[8,8]", *PLAIN])
-    h, ref = read_history(default), _fine_reference(tmp_path)
+    h, ref = read_history(default), fine_reference
     w, P = -h["wA"], h["load_factor"]
     assert w[-1] >= 299.0 and P.min() > 0
     path = json.loads((default / "run.json").read_text())["path"]
@@ -160,13 +162,13 @@ def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path):
     assert err < 0.03, err
 
 
-def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tmp_path):
+def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tmp_path, fine_reference):
     """Without a max_arc_length (one long increment after another), plain increments
     return whole local buckles in one step and are 10 % off the fine path at w = 100
     (measured 10.5 %); the default bound on the plastic strain increment (0.3 of the yield
     strain) keeps the same run within 3 % of it at every station (measured 1.4 %, as with
     max_arc_length = 8: 1.35 %), retrying the increments that overshoot."""
-    ref = _fine_reference(tmp_path)
+    ref = fine_reference
     errs = {}
     for label, extra in (("bounded", []), ("plain", PLAIN)):
         out = tmp_path / label
