@@ -115,6 +115,39 @@ def warm_process_time(repeats=5):
     return statistics.median(ts)
 
 
+STARTUP_STAGES = [  # label, code, the CLI's lone-process MPI settings (cli.py)
+    ("Python alone", "pass", True),
+    ("+ NumPy", "import numpy", True),
+    ("+ Numba", "import numpy, numba", True),
+    ("+ MPI_Init, Open MPI's default singleton (helper daemon, every transport probed)",
+     "import numpy, numba; from mpi4py import MPI", False),
+    ("+ MPI_Init as ancf-petsc starts a lone process (isolated singleton, ob1)",
+     "import numpy, numba; from mpi4py import MPI", True),
+    ("+ PETSc initialised", "import numpy, numba; import petsc4py; petsc4py.init([]); from petsc4py import PETSc", True),
+    ("+ our modules (ancf_petsc.runner and what it imports)",
+     "import petsc4py; petsc4py.init([]); from petsc4py import PETSc; import ancf_petsc.runner", True),
+]
+
+
+def startup_stages(repeats=5):
+    """Median wall time of a fresh process that does only each stage's imports (cumulative),
+    from an environment without Open MPI's transport settings: where the time of a short
+    run goes before any work."""
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("OMPI_MCA_pml", "OMPI_MCA_ess_singleton_isolated")}
+    lone = {**clean, "OMPI_MCA_pml": "ob1", "OMPI_MCA_ess_singleton_isolated": "1"}
+    rows = []
+    for label, code, as_cli in STARTUP_STAGES:
+        ts = []
+        for k in range(repeats + 1):
+            t = time.perf_counter()
+            subprocess.run([PY, "-c", code], check=True, cwd=ROOT, env=lone if as_cli else clean)
+            if k:
+                ts.append(time.perf_counter() - t)
+        rows.append((label, statistics.median(ts)))
+    return rows
+
+
 def foundation(args):
     lines = ["## Foundation benchmark (`scripts/bench foundation`)", ""]
     ne, thr = kernel_throughput()
@@ -131,6 +164,12 @@ def foundation(args):
     t = warm_process_time()
     lines += ["", f"Warm whole-process time of `ancf-petsc run runs/sze_3_1_end_shear.toml` (16x1, 20 steps), "
               f"median of 5: **{t:.2f} s**", ""]
+    lines += ["Start-up before any work: a fresh process doing only these imports (cumulative; the MPI rows "
+              "from an environment without OMPI_MCA_pml), median of 5:", "", "| stage | process wall [s] |",
+              "|---|---|"]
+    lines += [f"| {label} | {t:.3f} |" for label, t in startup_stages()]
+    lines += ["", "(then Numba's first load of its cached kernels initialises its typing context, within the "
+              "run's `setup` timing)", ""]
     return "\n".join(lines)
 
 
