@@ -30,6 +30,18 @@ class StaticProblem(Protocol):
     def commit(self, x) -> None:
         """x is a converged state: commit the material history."""
 
+    # the static Newton's yardstick under prescribed motion (solvers/static.py)
+    prescribes_motion: bool   # some held coordinate moves with λ (not only supports)
+
+    def driving_reactions(self) -> np.ndarray:
+        """This rank's reactions on the rows of prescribed motion, after the last residual."""
+
+    def free_rows_norm(self, f) -> float:
+        """|f| over the rows that are not held (global)."""
+
+    def global_sum(self, local: float) -> float:
+        """Σ over the ranks of a float."""
+
     def arclength_metric(self) -> Any:
         """The diagonal weights of the arc-length norm, as a vector."""
 
