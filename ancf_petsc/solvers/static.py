@@ -6,7 +6,8 @@ increment, down to `analysis.min_increment`; after `max_cutbacks` consecutive ha
 or below that minimum the run stops with a clear failure, keeping every finished step.
 After a converged increment in at most max_iterations/4 iterations the increment doubles
 back towards the nominal one; a harder one keeps it.  Each step's Newton test is relative
-to the step's own first residual (NewtonSolver._converged), whatever the predictor.
+to the step's own first residual (NewtonSolver._converged), whatever the predictor; under
+prescribed motion to the increment of the driving force instead (NewtonSolver._yardstick).
 """
 import math
 
