@@ -101,12 +101,14 @@ def test_petsc_alpha2_matches_generalized_alpha(tmp_path):
     within 0.5 % of the response at dt = 2e-4, and both converge to the dt = 2.5e-5
     solution (alpha2 at second order: observed > 1.8)."""
     res = {}
-    for integ in ("generalized-alpha", "alpha2"):
-        for k, dt in enumerate((4e-4, 2e-4, 1e-4, 2.5e-5)):
-            scene = strip_scene(tmp_path, f"{integ}{k}", q=2000.0, dt=dt, t_end=0.05, rho=0.8, tf="ramp(0.05)",
-                                integrator=integ)
-            run_cli(["run", *scene, "--out", tmp_path / f"{integ}{k}", "--quiet"])
-            res[integ, dt] = read_history(tmp_path / f"{integ}{k}")["w"][-1]
+    # the runs the assertions use: alpha2 at three steps, ours at 2e-4 and the fine reference
+    runs = [("alpha2", 4e-4), ("alpha2", 2e-4), ("alpha2", 1e-4), ("generalized-alpha", 2e-4),
+            ("generalized-alpha", 2.5e-5)]
+    for k, (integ, dt) in enumerate(runs):
+        scene = strip_scene(tmp_path, f"{integ}{k}", q=2000.0, dt=dt, t_end=0.05, rho=0.8, tf="ramp(0.05)",
+                            integrator=integ)
+        run_cli(["run", *scene, "--out", tmp_path / f"{integ}{k}", "--quiet"])
+        res[integ, dt] = read_history(tmp_path / f"{integ}{k}")["w"][-1]
     w = res["generalized-alpha", 2.5e-5]
     assert abs(res["alpha2", 2e-4] / res["generalized-alpha", 2e-4] - 1) < 5e-3
     e = [abs(res["alpha2", dt] - w) for dt in (4e-4, 2e-4, 1e-4)]
