@@ -69,7 +69,7 @@ class NewtonSolver:
         self.residual_history = []
         # displacement control: the step's driving force (see _yardstick)
         self.prescribed_motion = assembler.prescribes_motion
-        self.step_start = None             # (λ at the last converged state, λ of the step)
+        self.converged_load_factor = 0.0   # λ at the last converged state
         self._start_forces = None
 
     def _residual(self, snes, x, f):
@@ -126,7 +126,9 @@ class NewtonSolver:
         """After the residual at the last converged state under the new load factor: its
         free rows' norm (the external load's increment) and the driven rows' reactions."""
         if self.prescribed_motion:
-            self._start_forces = (self.asm.free_rows_norm(self.f), self.asm.driving_reactions())
+            R0 = self.asm.driving_reactions()
+            self._start_forces = (self.asm.free_rows_norm(self.f), R0,
+                                  math.sqrt(self.asm.global_sum(float(R0 @ R0))))
 
     def _yardstick(self):
         """What the step's residual is measured against.  Load control: the residual at the
@@ -140,12 +142,12 @@ class NewtonSolver:
         time-averaged force, as Abaqus' q̃)."""
         if not self.prescribed_motion or self._start_forces is None:
             return self.reference
-        free, R0 = self._start_forces
-        lam0, lam = self.step_start
+        free, R0, R0_norm = self._start_forces
+        lam0 = self.converged_load_factor
         dR = self.asm.driving_reactions() - R0
         increment = math.sqrt(self.asm.global_sum(float(dR @ dR)))
         if lam0 > 0.0:
-            increment = max(increment, (lam - lam0) / lam0 * math.sqrt(self.asm.global_sum(float(R0 @ R0))))
+            increment = max(increment, (self.load_factor - lam0) / lam0 * R0_norm)
         return math.hypot(free, increment)
 
     def step_reference(self, x_start, load_factor):
@@ -163,7 +165,7 @@ class NewtonSolver:
         converged_load_factor: λ at the last converged state (the average force increment of
         a displacement-controlled step, _yardstick)."""
         self.load_factor = load_factor
-        self.step_start = (converged_load_factor, load_factor)
+        self.converged_load_factor = converged_load_factor
         if reference is None:
             self._start_forces = None
         self.reference = reference
