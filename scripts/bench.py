@@ -1476,6 +1476,56 @@ def compare(args):
     return "\n".join(lines + [""])
 
 
+def saddle(args):
+    """Dynamics' linear solver (solvers/sequential_lu.py, the default up to
+    SEQUENTIAL_LU_UNKNOWNS): PETSc's LU of the whole saddle-point matrix on every rank, the
+    multipliers after their coordinates, against MUMPS' pivoting LU (-pc_type lu, the default
+    before), the same runs alternately, medians of --compare-repeats."""
+    from ancf_petsc.solvers.sequential_lu import SEQUENTIAL_LU_UNKNOWNS
+    own = ["-pc_type", "python", "-pc_python_type", "ancf_petsc.solvers.sequential_lu.SequentialLU"]
+    mumps = ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]
+    plate = ("tip_ux", "tip_uz", "joint_fz")
+    # ux, uz (1e-8 m: zero by symmetry) and the constraint residual (round-off) left out, as in stepping
+    cube = ("uy", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain", "work")
+    cases = [("§5.4 elastic 10x10, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
+              ["analysis.t_end=0.05"], 1, plate),
+             ("§5.4 plastic 10x10, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_plastic.toml",
+              ["analysis.t_end=0.05"], 1, plate),
+             ("§5.5 plastic, 0-0.2 s, 2 ranks", "runs/li2021_5_5_multibody_plastic.toml", ["analysis.t_end=0.2"], 2,
+              cube),
+             ("§5.5 plastic, 0-0.2 s, 1 rank", "runs/li2021_5_5_multibody_plastic.toml", ["analysis.t_end=0.2"], 1,
+              cube),
+             ("§5.4 elastic 16x16, 0-0.01 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
+              ["analysis.t_end=0.01", "body.plate.divisions=[16,16]"], 1, plate)]
+    lines = ["## Dynamics' linear solver (`scripts/bench saddle`)", "",
+             "The generalized-α iteration matrix (a saddle point: coordinates and multipliers) factored by PETSc's "
+             "own LU of the whole matrix on every rank, the multipliers after their coordinates, in the RCM or "
+             "nested-dissection order with the fewer factor entries (solvers/sequential_lu.py; the default up to "
+             f"{SEQUENTIAL_LU_UNKNOWNS} coordinates) against MUMPS' pivoting LU of the distributed matrix "
+             "(`-pc_type lu`, the default before and above that size); the default modified-Newton policy, "
+             f"the two runs alternately, medians of {args.compare_repeats}. linear solve: run.json's "
+             "`timings_s.linear_solve` (factorisations and solves) per step. difference: the largest over the "
+             "probes of |a − b| / max |b|, step by step.", "",
+             "| case | unknowns | solver | ms / step | linear solve, ms / step | factorisations | Newton its | "
+             "difference |", "|---|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, scene, sets, ranks, probes in cases:
+            runs = {"own": [], "mumps": []}
+            for r in range(args.compare_repeats):
+                for key, opts in (("own", own), ("mumps", mumps)):
+                    runs[key].append(_run(ROOT / scene, Path(tmp) / f"{key}{r}", sets, ranks=ranks,
+                                          petsc_options=opts))
+            med = {k: sorted(v, key=lambda hi: hi[1]["wall_time_s"])[len(v) // 2] for k, v in runs.items()}
+            diff = _max_rel_diff(med["own"][0], med["mumps"][0], probes)
+            for key, name in (("own", "PETSc LU, whole matrix per rank"), ("mumps", "MUMPS LU")):
+                h, info = med[key]
+                w = info["work"]
+                lines.append(f"| {label} | {info['coordinates']} | {name} | {1e3 * _per_step(info):.2f} | "
+                             f"{1e3 * info['timings_s']['linear_solve'] / info['steps']:.2f} | {w['factorizations']} | "
+                             f"{w['newton_iterations']} | {f'{diff:.1e}' if key == 'own' else '—'} |")
+    return "\n".join(lines + [""])
+
+
 WARM_UP = """
 import sys
 from pathlib import Path
@@ -1519,7 +1569,7 @@ def _cpu_model():
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
-                "fuzz", "stepping", "peers", "paths", "onset", "cylinder", "stability"]
+                "fuzz", "stepping", "peers", "paths", "onset", "cylinder", "stability", "saddle"]
     # compare needs --baseline: not part of the default "every section"
     p.add_argument("which", nargs="*", default=sections, choices=sections + ["compare"])
     p.add_argument("--baseline", default="HEAD~1", help="compare: the earlier commit (default HEAD~1)")
@@ -1559,7 +1609,7 @@ def main():
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
                 "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "onset": onset,
-                "cylinder": cylinder, "stability": stability, "compare": compare}[which](args)
+                "cylinder": cylinder, "stability": stability, "compare": compare, "saddle": saddle}[which](args)
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
         stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores ({_cpu_model()}), "

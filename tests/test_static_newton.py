@@ -50,8 +50,9 @@ def test_load_step_error_is_first_order(tmp_path):
 def test_small_sequential_systems_use_petscs_cholesky_with_the_mumps_answer(tmp_path):
     """The linear solver by size (solvers/options.py, SMALL_SEQUENTIAL_UNKNOWNS): Sze §3.1
     (306 unknowns, one rank, symmetric statics) is factored by PETSc's own Cholesky in RCM
-    order, a larger one (the 16x16 plate, 2601) and any dynamic system (a saddle point
-    with multipliers) by MUMPS; -pc_factor_mat_solver_type on the command line wins.  The
+    order, a larger one (the 16x16 plate, 2601) by MUMPS, and a small dynamic system (a
+    saddle point with multipliers) by neither: solvers/sequential_lu.py (tested in
+    test_sequential_lu.py); -pc_factor_mat_solver_type on the command line wins.  The
     same Newton path as MUMPS' pivoted LDLᵀ: the same iterations per step, and the
     histories within 1e-9 of their range (both converge each step to a relative residual of
     1e-8, so the iterates agree far below that; seen 1e-15)."""
@@ -77,7 +78,8 @@ def test_small_sequential_systems_use_petscs_cholesky_with_the_mumps_answer(tmp_
     pendulum = tmp_path / "pendulum.toml"
     pendulum.write_text(scene_text(t_end=5e-4))
     run_cli(["run", pendulum, "--out", tmp_path / "dyn", "--quiet"])
-    assert solver(tmp_path / "dyn")[0] == "mumps"
+    assert solver(tmp_path / "dyn")[0] is None           # not PETSc's Cholesky: no pivoting there
+    assert json.loads((tmp_path / "dyn" / "run.json").read_text())["options"]["pc_type"] == "python"
 
 
 def test_displacement_controlled_steps_meet_the_tolerance_in_force(tmp_path):

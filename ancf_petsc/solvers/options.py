@@ -14,6 +14,8 @@ static.newton_defaults, alpha2.Alpha2.defaults and newtonal's step size in their
 """
 from petsc4py import PETSc
 
+from .sequential_lu import SEQUENTIAL_LU_UNKNOWNS
+
 
 class SolverOptionError(ValueError):
     """A PETSc option or solver setting that the solver refuses (bad input: exit 2)."""
@@ -32,6 +34,7 @@ LINEAR_DEFAULTS = {"ksp_type": "preonly"}
 # keep a scaled unit diagonal; a saddle point's zero block (dynamics' multipliers) needs
 # MUMPS' pivoting.
 SMALL_SEQUENTIAL_UNKNOWNS = 400
+SEQUENTIAL_LU = "ancf_petsc.solvers.sequential_lu.SequentialLU"
 SNES_DEFAULTS = {
     "snes_linesearch_type": "basic",
     # a large first residual of a big load step is normal; cut-back handles real divergence
@@ -116,8 +119,14 @@ def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True
     symmetric system without multipliers (saddle False) on one rank: PETSc's own Cholesky
     (SMALL_SEQUENTIAL_UNKNOWNS).  Any -ksp_* / -pc_* option given overrides."""
     scope.insert(LINEAR_DEFAULTS)
-    scope.insert({"pc_type": "cholesky" if symmetric else "lu"})
     opts = PETSc.Options()
+    if saddle and unknowns is not None and unknowns <= SEQUENTIAL_LU_UNKNOWNS:
+        # dynamics' small saddle points: PETSc's LU of the whole matrix on every rank, the
+        # multipliers eliminated last (solvers/sequential_lu.py); -pc_type lu is MUMPS again
+        scope.insert({"pc_type": "python"})
+        if opts.getString("pc_type", "") == "python":
+            return scope.insert({"pc_python_type": SEQUENTIAL_LU})
+    scope.insert({"pc_type": "cholesky" if symmetric else "lu"})
     pc_type = opts.getString("pc_type", "")
     if pc_type in ("lu", "cholesky"):
         small = (pc_type == "cholesky" and symmetric and not saddle and ranks == 1

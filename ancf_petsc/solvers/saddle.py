@@ -27,6 +27,11 @@ class SaddlePointSystem:
         self.nloc = nloc
         nloc_aug = nloc + (self.m if rank == size - 1 else 0)
         jr, jc = joints.coo_entries(N)
+        if self.m and rank == size - 1:
+            # the zero block's diagonal, as explicit zeros: a factorisation that does not
+            # pivot (sequential_lu.py) needs every diagonal entry in the pattern
+            jr = np.concatenate([jr, np.arange(N, N + self.m)])
+            jc = np.concatenate([jc, np.arange(N, N + self.m)])
         self._rows = np.concatenate([rows, jr]).astype(PETSc.IntType)
         self._cols = np.concatenate([cols, jc]).astype(PETSc.IntType)
         self.A = PETSc.Mat().create(comm=comm)
@@ -46,7 +51,8 @@ class SaddlePointSystem:
     def set_matrix(self, structural_values, s, c, x_owned=None):
         """Write s * structural_values and the c-scaled constraint Jacobian at x, assemble."""
         np.multiply(structural_values, s, out=self.values[:self._nq])
-        self.values[self._nq:] = self.joints.coo_values(c, x_owned)
+        joint_values = self.joints.coo_values(c, x_owned)
+        self.values[self._nq:self._nq + joint_values.size] = joint_values    # then the diagonal's zeros
         self.A.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)
         self.A.assemble()
         self.ksp.setOperators(self.A)

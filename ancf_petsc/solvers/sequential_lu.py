@@ -1,0 +1,176 @@
+"""A whole-matrix sparse LU on every rank, for the small saddle-point systems of dynamics.
+
+At the sizes of the paper's dynamics (10³ unknowns: §5.4's plate 1098, §5.5's arms and cube
+1998) a modified-Newton step solves with a kept factorisation 3-4 times and factors once
+every few steps, and MUMPS' fixed cost per solve dominates (bench/stepping.md, the
+dynamics' linear solvers: 0.84 ms per solve of §5.5 against 0.20 here).  This
+preconditioner (PETSc's PCPYTHON, so that KSP, -ksp_view and -log_view see it; `-pc_type lu`
+or any other -pc_ option replaces it) gathers the assembled matrix onto every rank, factors
+it there by PETSc's own sparse LU in an ordering of its own, and solves redundantly: each
+rank holds the same factor, so 1 and 2 ranks solve identically.
+
+PETSc's LU does not pivot, and a saddle point has a zero block.  The rows with a zero
+diagonal (the multipliers) are therefore eliminated last, after every coordinate: their
+pivots are then those of the Schur complement -c²Φ_q (sK)⁻¹Φ_qᵀ, definite where the
+structural block is (the scaled mass dominates it at the time steps of dynamics; Li et al.
+Eq. 92).  The coordinates are ordered by reverse Cuthill-McKee or nested dissection,
+whichever factor has fewer entries (a solve's cost): RCM on the long thin arms of §5.5
+(220 against 302 thousand), nested dissection on §5.4's square plate (206 against 256).
+If a factorisation fails all the same (a zero pivot), the preconditioner falls back to
+MUMPS' pivoting LU on the distributed matrix for the rest of the run.
+"""
+import numpy as np
+from petsc4py import PETSc
+
+# the default for dynamics up to this many unknowns (coordinates and multipliers): above it
+# MUMPS' nested-dissection LU overtakes (bench/stepping.md: a 16x16 plate, 2601 unknowns,
+# 0.66 against MUMPS' 0.61 ms per solve)
+SEQUENTIAL_LU_UNKNOWNS = 2500
+ORDERINGS = ("rcm", "nd")
+
+
+class ZeroPivot(ArithmeticError):
+    pass
+
+
+class SequentialLU:
+    """PCPYTHON context: pc.setType("python"); pc.setPythonContext(SequentialLU())."""
+
+    def __init__(self):
+        self.copy = None            # the assembled matrix gathered onto this rank (sequential)
+        self.factor = None
+        self.order = None           # IS: the elimination order
+        self.ordering = None        # its name, for view()
+        self.fill = {}              # factor entries per ordering tried
+        self.fallback = None        # a MUMPS KSP once a factorisation failed
+        self.to_all = None          # the scatter of the whole right-hand side to every rank (ranks > 1)
+        self.b_perm = None          # work vectors (_buffers)
+
+    # ---------------------------------------------------------------- PCPYTHON interface
+    def setUp(self, pc):
+        A = pc.getOperators()[0]
+        if self.fallback is not None:
+            self.fallback.setOperators(A)
+            return
+        n = A.getSize()[0]
+        whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
+        if self.copy is None:
+            self.copy = A.createSubMatrices(whole, whole)[0]
+        else:
+            A.createSubMatrices(whole, whole, submats=[self.copy])
+        try:
+            if self.order is None:
+                self.order, self.ordering = self._best_order(self.copy)
+                self.permutation = self.order.getIndices().copy()
+            self.factor = self._factored(self.copy, self.order)
+        except (ZeroPivot, PETSc.Error):
+            # a zero pivot all the same: MUMPS' pivoting LU from here on
+            self._fall_back(A)
+
+    def apply(self, pc, x, y):
+        if self.fallback is not None:
+            self.fallback.solve(x, y)
+            return
+        if self.b_perm is None:
+            self._buffers(x)
+        if self.to_all is not None:
+            self.to_all.scatter(x, self.x_all, addv=PETSc.InsertMode.INSERT_VALUES,
+                                mode=PETSc.ScatterMode.FORWARD)
+            x_all = self._x_all
+        else:
+            x_all = x.getArray(readonly=True)
+        np.take(x_all, self.permutation, out=self._b_perm)
+        self.factor.getPC().getFactorMatrix().solve(self.b_perm, self.y_perm)
+        self._y_all[self.permutation] = self._y_perm
+        lo, hi = y.getOwnershipRange()
+        y.getArray()[:] = self._y_all[lo:hi]
+
+    def _buffers(self, x):
+        """Work vectors of the whole system on this rank, made once (no allocation per solve)."""
+        n = x.getSize()
+        if x.getComm().getSize() > 1:
+            self.to_all, self.x_all = PETSc.Scatter.toAll(x)
+            self._x_all = self.x_all.getArray()
+        self.b_perm, self.y_perm = (PETSc.Vec().createSeq(n, comm=PETSc.COMM_SELF) for _ in range(2))
+        self._b_perm, self._y_perm = self.b_perm.getArray(), self.y_perm.getArray()
+        self._y_all = np.empty(n)
+
+    def view(self, pc, viewer):
+        if self.fallback is not None:
+            viewer.printfASCII("  SequentialLU: fell back to MUMPS LU after a zero pivot\n")
+            return
+        fill = ", ".join(f"{k} {v:.0f}" for k, v in self.fill.items())
+        viewer.printfASCII(f"  SequentialLU: PETSc's LU of the whole matrix on every rank, in {self.ordering} "
+                           f"order (factor entries: {fill})\n")
+
+    # ---------------------------------------------------------------- helpers
+    def _best_order(self, S):
+        """The elimination order whose factor has the fewest entries (module docstring)."""
+        d = S.getDiagonal().getArray(readonly=True)
+        zero = np.flatnonzero(d == 0.0).astype(PETSc.IntType)
+        coords = np.flatnonzero(d != 0.0).astype(PETSc.IntType)
+        block = PETSc.IS().createGeneral(coords, comm=PETSc.COMM_SELF)
+        sub = S.createSubMatrix(block, block)
+        is_coordinate = d != 0.0
+        best = None
+        for name in ORDERINGS:
+            # the ordering of the coordinates' block alone, or of the whole graph (where the
+            # joints tie the bodies' blocks together) with the zero-diagonal rows taken out
+            whole = S.getOrdering(name)[0].getIndices()
+            for graph, ordered in (("coordinates", coords[sub.getOrdering(name)[0].getIndices()]),
+                                   ("whole matrix", whole[is_coordinate[whole]])):
+                order = self._after_coordinates(S, ordered, zero)
+                order_is = PETSc.IS().createGeneral(order.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+                try:
+                    entries = self._factored(S, order_is).getPC().getFactorMatrix().getInfo()["nz_used"]
+                except ZeroPivot:
+                    entries = np.inf
+                label = f"{name} of the {graph}"
+                self.fill[label] = entries
+                if best is None or entries < best[0]:
+                    best = (entries, order_is, label)
+        if not np.isfinite(best[0]):
+            raise ZeroPivot("a zero pivot in every ordering")
+        return best[1], best[2]
+
+    @staticmethod
+    def _after_coordinates(S, ordered, zero):
+        """Each zero-diagonal row placed right after the last of the coordinates it couples
+        to: its pivot is then the (negative) Schur complement of those coordinates' block,
+        nonzero without pivoting, with less fill than all of them at the end."""
+        position = np.full(S.getSize()[0], -1.0)
+        position[ordered] = np.arange(ordered.size)
+        keys = np.empty(zero.size)
+        for k, row in enumerate(zero):
+            cols, _ = S.getRow(int(row))
+            coupled = position[cols]
+            keys[k] = coupled.max() + 0.5 if coupled.size else ordered.size
+        merged = np.concatenate([ordered, zero])
+        return merged[np.argsort(np.concatenate([np.arange(ordered.size, dtype=float), keys]), kind="stable")]
+
+    @staticmethod
+    def _factored(S, order):
+        """A sequential KSP holding PETSc's LU of S in the given elimination order (S
+        permuted symmetrically, then factored in its natural order)."""
+        permuted = S.permute(order, order)
+        ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("petsc")
+        pc.setFactorOrdering("natural")
+        ksp.setOperators(permuted)
+        pc.setUp()
+        if pc.getFailedReason() != 0:
+            # PETSc records a zero pivot as the factorisation's failure (no exception)
+            raise ZeroPivot(f"PETSc's LU failed (PC failed reason {pc.getFailedReason()})")
+        return ksp
+
+    def _fall_back(self, A):
+        ksp = PETSc.KSP().create(comm=A.getComm())
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.setOperators(A)
+        self.fallback = ksp
+        self.factor = None
