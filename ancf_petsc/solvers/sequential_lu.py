@@ -37,8 +37,8 @@ class SequentialLU:
     """PCPYTHON context: pc.setType("python"); pc.setPythonContext(SequentialLU())."""
 
     def __init__(self):
-        self.copy = None            # the assembled matrix gathered onto this rank (sequential)
-        self.factor = None
+        self.permuted = None        # the assembled matrix gathered onto this rank, in elimination order
+        self.factor = None          # a sequential KSP holding its LU
         self.order = None           # IS: the elimination order
         self.ordering = None        # its name, for view()
         self.fill = {}              # factor entries per ordering tried
@@ -52,17 +52,21 @@ class SequentialLU:
         if self.fallback is not None:
             self.fallback.setOperators(A)
             return
-        n = A.getSize()[0]
-        whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
-        if self.copy is None:
-            self.copy = A.createSubMatrices(whole, whole)[0]
-        else:
-            A.createSubMatrices(whole, whole, submats=[self.copy])
         try:
             if self.order is None:
-                self.order, self.ordering = self._best_order(self.copy)
+                n = A.getSize()[0]
+                whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
+                self.order, self.ordering = self._best_order(A.createSubMatrices(whole, whole)[0])
                 self.permutation = self.order.getIndices().copy()
-            self.factor = self._factored(self.copy, self.order)
+                # the matrix gathered onto this rank in elimination order, refilled in place at
+                # every rebuild (the same pattern: the LU's symbolic phase is done once)
+                self.permuted = A.createSubMatrices(self.order, self.order)[0]
+                self.factor = self._lu(self.permuted)
+            else:
+                A.createSubMatrices(self.order, self.order, submats=[self.permuted])
+                self.factor.setOperators(self.permuted)
+                self._set_up(self.factor)
+            self.factor_matrix = self.factor.getPC().getFactorMatrix()
         except (ZeroPivot, PETSc.Error):
             # a zero pivot all the same: MUMPS' pivoting LU from here on
             self._fall_back(A)
@@ -80,7 +84,7 @@ class SequentialLU:
         else:
             x_all = x.getArray(readonly=True)
         np.take(x_all, self.permutation, out=self._b_perm)
-        self.factor.getPC().getFactorMatrix().solve(self.b_perm, self.y_perm)
+        self.factor_matrix.solve(self.b_perm, self.y_perm)
         self._y_all[self.permutation] = self._y_perm
         lo, hi = y.getOwnershipRange()
         y.getArray()[:] = self._y_all[lo:hi]
@@ -148,11 +152,14 @@ class SequentialLU:
         merged = np.concatenate([ordered, zero])
         return merged[np.argsort(np.concatenate([np.arange(ordered.size, dtype=float), keys]), kind="stable")]
 
-    @staticmethod
-    def _factored(S, order):
+    @classmethod
+    def _factored(cls, S, order):
         """A sequential KSP holding PETSc's LU of S in the given elimination order (S
         permuted symmetrically, then factored in its natural order)."""
-        permuted = S.permute(order, order)
+        return cls._lu(S.permute(order, order))
+
+    @classmethod
+    def _lu(cls, permuted):
         ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
         ksp.setType("preonly")
         pc = ksp.getPC()
@@ -160,11 +167,16 @@ class SequentialLU:
         pc.setFactorSolverType("petsc")
         pc.setFactorOrdering("natural")
         ksp.setOperators(permuted)
+        cls._set_up(ksp)
+        return ksp
+
+    @staticmethod
+    def _set_up(ksp):
+        pc = ksp.getPC()
         pc.setUp()
         if pc.getFailedReason() != 0:
             # PETSc records a zero pivot as the factorisation's failure (no exception)
             raise ZeroPivot(f"PETSc's LU failed (PC failed reason {pc.getFailedReason()})")
-        return ksp
 
     def _fall_back(self, A):
         ksp = PETSc.KSP().create(comm=A.getComm())
