@@ -38,6 +38,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -1481,7 +1482,10 @@ def saddle(args):
     SEQUENTIAL_LU_UNKNOWNS): PETSc's LU of the whole saddle-point matrix on every rank, the
     multipliers after their coordinates, against MUMPS' pivoting LU (-pc_type lu, the default
     before), the same runs alternately, medians of --compare-repeats."""
-    from ancf_petsc.solvers.sequential_lu import SEQUENTIAL_LU_UNKNOWNS
+    # read, not imported: importing the package initialises MPI in this process, and Open MPI
+    # then refuses the mpirun of the 2-rank cases (exit 1, no output)
+    source = (ROOT / "ancf_petsc" / "solvers" / "sequential_lu.py").read_text()
+    SEQUENTIAL_LU_UNKNOWNS = int(re.search(r"^SEQUENTIAL_LU_UNKNOWNS = (\d+)", source, re.M).group(1))
     own = ["-pc_type", "python", "-pc_python_type", "ancf_petsc.solvers.sequential_lu.SequentialLU"]
     mumps = ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]
     plate = ("tip_ux", "tip_uz", "joint_fz")
@@ -1495,8 +1499,10 @@ def saddle(args):
               cube),
              ("§5.5 plastic, 0-0.2 s, 1 rank", "runs/li2021_5_5_multibody_plastic.toml", ["analysis.t_end=0.2"], 1,
               cube),
-             ("§5.4 elastic 16x16, 0-0.01 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
-              ["analysis.t_end=0.01", "body.plate.divisions=[16,16]"], 1, plate)]
+             ("§5.4 elastic 12x12, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
+              ["analysis.t_end=0.05", "body.plate.divisions=[12,12]"], 1, plate),
+             ("§5.4 elastic 14x14, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
+              ["analysis.t_end=0.05", "body.plate.divisions=[14,14]"], 1, plate)]
     lines = ["## Dynamics' linear solver (`scripts/bench saddle`)", "",
              "The generalized-α iteration matrix (a saddle point: coordinates and multipliers) factored by PETSc's "
              "own LU of the whole matrix on every rank, the multipliers after their coordinates, in the RCM or "

@@ -22,10 +22,10 @@ MUMPS' pivoting LU on the distributed matrix for the rest of the run.
 import numpy as np
 from petsc4py import PETSc
 
-# the default for dynamics up to this many unknowns (coordinates and multipliers): above it
-# MUMPS' nested-dissection LU overtakes (bench/stepping.md: a 16x16 plate, 2601 unknowns,
-# 0.66 against MUMPS' 0.61 ms per solve)
-SEQUENTIAL_LU_UNKNOWNS = 2500
+# the default for dynamics up to this many coordinates: on square plates MUMPS' distributed LU
+# catches up there (bench/saddle.md: §5.4's plate 10x10, 1089, and 12x12, 1521, faster by
+# PETSc's LU, 14x14, 2025, even; the long arms of §5.5, 1902, gain the most)
+SEQUENTIAL_LU_UNKNOWNS = 2000
 ORDERINGS = ("rcm", "nd")
 
 
