@@ -31,8 +31,9 @@ LINEAR_DEFAULTS = {"ksp_type": "preonly"}
 # (bench/stepping.md, small systems on one rank: Sze §3.1's 306 unknowns 0.15 against 0.58
 # ms per factorisation and its solves, a 225-unknown plate 0.38 against 0.75, 441: even,
 # 729: 3.7 against 2.3 ms).  It does not pivot: only for symmetric statics, whose held coordinates
-# keep a scaled unit diagonal; a saddle point's zero block (dynamics' multipliers) needs
-# MUMPS' pivoting.
+# keep a scaled unit diagonal.  Dynamics' saddle points (a zero block of multipliers) take an
+# LU of their own up to SEQUENTIAL_LU_UNKNOWNS (sequential_lu.py: the multipliers eliminated
+# after their coordinates) and MUMPS' pivoting LU above.
 SMALL_SEQUENTIAL_UNKNOWNS = 400
 SEQUENTIAL_LU = "ancf_petsc.solvers.sequential_lu.SequentialLU"
 SNES_DEFAULTS = {
