@@ -123,7 +123,7 @@ def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True
     opts = PETSc.Options()
     if saddle and unknowns is not None and unknowns <= SEQUENTIAL_LU_UNKNOWNS:
         # dynamics' small saddle points: PETSc's LU of the whole matrix on every rank, the
-        # multipliers eliminated last (solvers/sequential_lu.py); -pc_type lu is MUMPS again
+        # multipliers after their coordinates (solvers/sequential_lu.py); -pc_type lu is MUMPS again
         scope.insert({"pc_type": "python"})
         if opts.getString("pc_type", "") == "python":
             return scope.insert({"pc_python_type": SEQUENTIAL_LU})

@@ -1,23 +1,26 @@
 """A whole-matrix sparse LU on every rank, for the small saddle-point systems of dynamics.
 
-At the sizes of the paper's dynamics (10³ unknowns: §5.4's plate 1098, §5.5's arms and cube
-1998) a modified-Newton step solves with a kept factorisation 3-4 times and factors once
-every few steps, and MUMPS' fixed cost per solve dominates (bench/stepping.md, the
-dynamics' linear solvers: 0.84 ms per solve of §5.5 against 0.20 here).  This
+At the sizes of the paper's dynamics (10³ coordinates: §5.4's plate 1089, §5.5's arms and cube
+1902) a modified-Newton step solves with a kept factorisation one to four times and factors
+once every few steps, and MUMPS' fixed cost per solve dominates (§5.5 on 2 ranks: 0.82 ms per
+MatSolve of MUMPS, 0.2-0.3 ms here; bench/saddle.md has the steps side by side).  This
 preconditioner (PETSc's PCPYTHON, so that KSP, -ksp_view and -log_view see it; `-pc_type lu`
-or any other -pc_ option replaces it) gathers the assembled matrix onto every rank, factors
-it there by PETSc's own sparse LU in an ordering of its own, and solves redundantly: each
-rank holds the same factor, so 1 and 2 ranks solve identically.
+or any other -pc_ option replaces it) gathers the assembled matrix onto every rank in its
+elimination order, factors it there by PETSc's own sparse LU, and solves redundantly: each
+rank holds the same factor, so 1 and 2 ranks solve identically.  A rebuild refills the
+gathered matrix in place (the same pattern: one symbolic factorisation per run).
 
-PETSc's LU does not pivot, and a saddle point has a zero block.  The rows with a zero
-diagonal (the multipliers) are therefore eliminated last, after every coordinate: their
-pivots are then those of the Schur complement -c²Φ_q (sK)⁻¹Φ_qᵀ, definite where the
-structural block is (the scaled mass dominates it at the time steps of dynamics; Li et al.
-Eq. 92).  The coordinates are ordered by reverse Cuthill-McKee or nested dissection,
-whichever factor has fewer entries (a solve's cost): RCM on the long thin arms of §5.5
-(220 against 302 thousand), nested dissection on §5.4's square plate (206 against 256).
-If a factorisation fails all the same (a zero pivot), the preconditioner falls back to
-MUMPS' pivoting LU on the distributed matrix for the rest of the run.
+PETSc's LU does not pivot, and a saddle point has a zero block.  Each row with a zero
+diagonal (a multiplier) is therefore eliminated right after the last coordinate it couples
+to: its pivot is then a Schur complement, -c²φᵀ(sK)⁻¹φ over the coordinates eliminated so
+far, negative where the structural block is positive definite (the scaled mass makes it so
+at the time steps of dynamics; Li et al. Eq. 92).  The coordinates follow reverse
+Cuthill-McKee or nested dissection, of the coordinates' block or of the whole graph (where
+the joints tie the bodies together), whichever factor has the fewest entries (a solve's
+cost): RCM of the whole graph on §5.5's long arms (226 against 324 thousand for nested
+dissection), nested dissection on §5.4's square plate (207 against 255).  If a factorisation
+fails all the same (a zero pivot), the preconditioner falls back to MUMPS' pivoting LU on the
+distributed matrix for the rest of the run.
 """
 import numpy as np
 from petsc4py import PETSc
