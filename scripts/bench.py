@@ -1001,8 +1001,8 @@ def multibody(args):
         lines += ["", f"Time stepping (wall minus setup): plastic {stepping(one):.1f} s on 1 rank, "
                   f"{stepping(two):.1f} s on 2 ranks, speed-up {stepping(one) / stepping(two):.2f}x "
                   f"(assembly {one['timings_s']['assembly'] / two['timings_s']['assembly']:.2f}x, linear solve "
-                  f"{one['timings_s']['linear_solve'] / two['timings_s']['linear_solve']:.2f}x: MUMPS on "
-                  f"{one['coordinates']} unknowns gains nothing from a second rank); plastic / elastic on 2 ranks: "
+                  f"{one['timings_s']['linear_solve'] / two['timings_s']['linear_solve']:.2f}x: the direct solve of "
+                  f"{one['coordinates']} unknowns, redundant on every rank, gains nothing from a second rank); plastic / elastic on 2 ranks: "
                   f"{stepping(two) / stepping(el):.2f}x, {two['iterations'] / el['iterations']:.2f}x the Newton "
                   "iterations.", "",
                   "`-log_view` of the 2-rank plastic run (stages and the main events):", "", "```"]
