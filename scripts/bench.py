@@ -311,8 +311,18 @@ def _run(scene, out, sets=(), ranks=2, petsc_options=(), tree=None):
 def _run_median(scene, out, sets=(), ranks=2, repeats=3):
     """_run `repeats` times (into out_0, out_1, ...): the run of the median wall time (this
     shared machine's timings move by 10-25 % from one moment to the next)."""
-    runs = [_run(scene, f"{out}_{r}", sets, ranks=ranks) for r in range(repeats)]
+    return _median_run([_run(scene, f"{out}_{r}", sets, ranks=ranks) for r in range(repeats)])
+
+
+def _median_run(runs):
+    """The (history, run.json) of median wall time among runs."""
     return sorted(runs, key=lambda hr: hr[1]["wall_time_s"])[len(runs) // 2]
+
+
+# the probes whose histories the dynamics tables compare, relative to their range: §5.4's plate, and
+# §5.5's cube and arms without ux, uz (1e-8 m: zero by symmetry) and the constraint residual (round-off)
+PLATE_PROBES = ("tip_ux", "tip_uz", "joint_fz")
+CUBE_PROBES = ("uy", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain", "work")
 
 
 def _first_crossing(x, y, target):
@@ -1202,15 +1212,13 @@ def stepping(args):
     t54 = args.stepping_t_end
     cases = [
         ("§5.4 elastic 10x10, dt 1e-4, 1 rank, 0-%g s" % t54, ROOT / "runs" / "li2021_5_4_pendulum_elastic.toml",
-         [f"analysis.t_end={t54}"], 1, ("tip_ux", "tip_uz", "joint_fz")),
+         [f"analysis.t_end={t54}"], 1, PLATE_PROBES),
         ("§5.4 elastic, predictor constant", ROOT / "runs" / "li2021_5_4_pendulum_elastic.toml",
-         [f"analysis.t_end={t54}", 'analysis.predictor="constant"'], 1, ("tip_ux", "tip_uz", "joint_fz")),
+         [f"analysis.t_end={t54}", 'analysis.predictor="constant"'], 1, PLATE_PROBES),
         ("§5.4 plastic 10x10, 1 rank, 0-%g s" % t54, ROOT / "runs" / "li2021_5_4_pendulum_plastic.toml",
-         [f"analysis.t_end={t54}"], 1, ("tip_ux", "tip_uz", "joint_fz")),
+         [f"analysis.t_end={t54}"], 1, PLATE_PROBES),
         ("§5.5 plastic, 2 ranks, 0-%g s" % args.stepping_t55, ROOT / "runs" / "li2021_5_5_multibody_plastic.toml",
-         # ux, uz (1e-8 m: zero by symmetry) and the constraint residual (round-off) left out
-         [f"analysis.t_end={args.stepping_t55}"], 2, ("uy", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain",
-                                                      "work")),
+         [f"analysis.t_end={args.stepping_t55}"], 2, CUBE_PROBES),
     ]
     extrapolated = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -1488,9 +1496,7 @@ def saddle(args):
     SEQUENTIAL_LU_UNKNOWNS = int(re.search(r"^SEQUENTIAL_LU_UNKNOWNS = (\d+)", source, re.M).group(1))
     own = ["-pc_type", "python", "-pc_python_type", "ancf_petsc.solvers.sequential_lu.SequentialLU"]
     mumps = ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]
-    plate = ("tip_ux", "tip_uz", "joint_fz")
-    # ux, uz (1e-8 m: zero by symmetry) and the constraint residual (round-off) left out, as in stepping
-    cube = ("uy", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain", "work")
+    plate, cube = PLATE_PROBES, CUBE_PROBES
     cases = [("§5.4 elastic 10x10, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_elastic.toml",
               ["analysis.t_end=0.05"], 1, plate),
              ("§5.4 plastic 10x10, 0-0.05 s, 1 rank", "runs/li2021_5_4_pendulum_plastic.toml",
@@ -1521,7 +1527,7 @@ def saddle(args):
                 for key, opts in (("own", own), ("mumps", mumps)):
                     runs[key].append(_run(ROOT / scene, Path(tmp) / f"{key}{r}", sets, ranks=ranks,
                                           petsc_options=opts))
-            med = {k: sorted(v, key=lambda hi: hi[1]["wall_time_s"])[len(v) // 2] for k, v in runs.items()}
+            med = {k: _median_run(v) for k, v in runs.items()}
             diff = _max_rel_diff(med["own"][0], med["mumps"][0], probes)
             for key, name in (("own", "PETSc LU, whole matrix per rank"), ("mumps", "MUMPS LU")):
                 h, info = med[key]
