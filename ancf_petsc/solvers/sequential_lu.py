@@ -57,14 +57,10 @@ class SequentialLU:
             return
         try:
             if self.order is None:
-                n = A.getSize()[0]
-                whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
-                self.order, self.ordering = self._best_order(A.createSubMatrices(whole, whole)[0])
-                self.permutation = self.order.getIndices().copy()
                 # the matrix gathered onto this rank in elimination order, refilled in place at
                 # every rebuild (the same pattern: the LU's symbolic phase is done once)
-                self.permuted = A.createSubMatrices(self.order, self.order)[0]
-                self.factor = self._lu(self.permuted)
+                self.order, self.permuted, self.factor = self._best_order(A)
+                self.permutation = self.order.getIndices().copy()
             else:
                 A.createSubMatrices(self.order, self.order, submats=[self.permuted])
                 self.factor.setOperators(self.permuted)
@@ -111,34 +107,40 @@ class SequentialLU:
                            f"order (factor entries: {fill})\n")
 
     # ---------------------------------------------------------------- helpers
-    def _best_order(self, S):
-        """The elimination order whose factor has the fewest entries (module docstring)."""
-        d = S.getDiagonal().getArray(readonly=True)
-        zero = np.flatnonzero(d == 0.0).astype(PETSc.IntType)
-        coords = np.flatnonzero(d != 0.0).astype(PETSc.IntType)
+    def _best_order(self, A):
+        """(order, A gathered in it, its LU) of the elimination order whose factor has the
+        fewest entries (module docstring); every rank tries the same candidates."""
+        n = A.getSize()[0]
+        whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
+        S = A.createSubMatrices(whole, whole)[0]
+        is_coordinate = S.getDiagonal().getArray(readonly=True) != 0.0
+        zero = np.flatnonzero(~is_coordinate).astype(PETSc.IntType)
+        coords = np.flatnonzero(is_coordinate).astype(PETSc.IntType)
         block = PETSc.IS().createGeneral(coords, comm=PETSc.COMM_SELF)
         sub = S.createSubMatrix(block, block)
-        is_coordinate = d != 0.0
         best = None
         for name in ORDERINGS:
             # the ordering of the coordinates' block alone, or of the whole graph (where the
             # joints tie the bodies' blocks together) with the zero-diagonal rows taken out
-            whole = S.getOrdering(name)[0].getIndices()
+            whole_order = S.getOrdering(name)[0].getIndices()
             for graph, ordered in (("coordinates", coords[sub.getOrdering(name)[0].getIndices()]),
-                                   ("whole matrix", whole[is_coordinate[whole]])):
+                                   ("whole matrix", whole_order[is_coordinate[whole_order]])):
                 order = self._after_coordinates(S, ordered, zero)
                 order_is = PETSc.IS().createGeneral(order.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+                permuted = A.createSubMatrices(order_is, order_is)[0]
                 try:
-                    entries = self._factored(S, order_is).getPC().getFactorMatrix().getInfo()["nz_used"]
+                    factor = self._lu(permuted)
                 except ZeroPivot:
-                    entries = np.inf
+                    factor = None
+                entries = factor.getPC().getFactorMatrix().getInfo()["nz_used"] if factor else np.inf
                 label = f"{name} of the {graph}"
                 self.fill[label] = entries
                 if best is None or entries < best[0]:
-                    best = (entries, order_is, label)
+                    best = (entries, label, order_is, permuted, factor)
         if not np.isfinite(best[0]):
             raise ZeroPivot("a zero pivot in every ordering")
-        return best[1], best[2]
+        self.ordering = best[1]
+        return best[2:]
 
     @staticmethod
     def _after_coordinates(S, ordered, zero):
@@ -156,13 +158,8 @@ class SequentialLU:
         return merged[np.argsort(np.concatenate([np.arange(ordered.size, dtype=float), keys]), kind="stable")]
 
     @classmethod
-    def _factored(cls, S, order):
-        """A sequential KSP holding PETSc's LU of S in the given elimination order (S
-        permuted symmetrically, then factored in its natural order)."""
-        return cls._lu(S.permute(order, order))
-
-    @classmethod
     def _lu(cls, permuted):
+        """A sequential KSP holding PETSc's LU of the matrix as ordered (natural order)."""
         ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
         ksp.setType("preonly")
         pc = ksp.getPC()
