@@ -6,16 +6,18 @@ dense solve on a saddle point like dynamics' (a symmetric positive definite bloc
 constraint rows), on the fallback to MUMPS where a pivot vanishes all the same, and on a
 dynamic scene against MUMPS' pivoting LU."""
 import json
+from types import SimpleNamespace
 
 import numpy as np
 from petsc4py import PETSc
 
+from ancf_petsc.solvers.saddle import SaddlePointSystem
 from ancf_petsc.solvers.sequential_lu import SequentialLU
 from conftest import read_history, run_cli
 
 
 def _solve_with(dense):
-    """(SequentialLU's solution of dense x = b, the dense solution, the PC context)."""
+    """(SequentialLU's solution of dense x = b, the dense solution, the PC context, the KSP)."""
     n = dense.shape[0]
     A = PETSc.Mat().createAIJ((n, n), comm=PETSc.COMM_WORLD)
     A.setUp()
@@ -37,7 +39,7 @@ def _solve_with(dense):
     rhs = np.arange(1.0, n + 1.0)
     b.setArray(rhs)
     ksp.solve(b, x)
-    return x.getArray().copy(), np.linalg.solve(dense, rhs), context
+    return x.getArray().copy(), np.linalg.solve(dense, rhs), context, ksp
 
 
 def test_saddle_point_solve_matches_the_dense_one():
@@ -50,7 +52,7 @@ def test_saddle_point_solve_matches_the_dense_one():
     C = np.zeros((m, n))
     C[0, 0], C[1, 1], C[2, 15], C[3, [28, 29]] = 1.0, 1.0, 1.0, (1.0, -1.0)
     dense = np.block([[K, C.T], [C, np.zeros((m, m))]])
-    x, exact, context = _solve_with(dense)
+    x, exact, context, _ = _solve_with(dense)
     assert np.abs(x - exact).max() <= 1e-12 * np.abs(exact).max()
     assert context.fallback is None and len(context.fill) == 4
     assert context.fill[context.ordering] == min(context.fill.values())
@@ -61,9 +63,13 @@ def test_a_vanishing_pivot_falls_back_to_mumps():
     is not, det -4) and the multiplier couples to both, so in every candidate order the
     second pivot is 0: PETSc's LU fails and the solve is MUMPS' pivoting LU's, exact."""
     dense = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, -1.0], [1.0, -1.0, 0.0]])
-    x, exact, context = _solve_with(dense)
+    x, exact, context, ksp = _solve_with(dense)
     assert context.fallback is not None
     assert np.abs(x - exact).max() <= 1e-14 * np.abs(exact).max()
+    # the run is told once (the dynamics driver logs it and counts it in run.json's work)
+    system = SimpleNamespace(ksp=ksp, _fallback_told=False)
+    assert "zero pivot" in SaddlePointSystem.fallback_notice(system)
+    assert SaddlePointSystem.fallback_notice(system) is None
 
 
 def test_dynamics_default_follows_mumps_path(tmp_path):

@@ -252,9 +252,17 @@ class GeneralizedAlpha:
         phi = self.p.joints.velocity_term(self.p.q.getArray(readonly=True), self.p.v.getArray(readonly=True))
         dq, dlam = self.system.solve(ra, phi, 1.0, c)
         del ra
+        self._tell_fallback(0.0)
         self.qdd.setArray(dq)
         self.p.lam += dlam
         self.qdd.copy(self.a)
+
+    def _tell_fallback(self, t):
+        reason = self.system.fallback_notice()
+        if reason is not None:
+            self.work.solver_fallbacks += 1
+            self.log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); "
+                     f"MUMPS' pivoting LU from here on")
 
     def _state_vectors(self):
         return {"q": self.p.q, "v": self.p.v, "qdd": self.qdd, "a": self.a}
@@ -412,6 +420,8 @@ class GeneralizedAlpha:
             except np.linalg.LinAlgError as err:
                 policy.invalidate()
                 raise DynamicFailure(str(err)) from None
+            if not kept:
+                self._tell_fallback(t)       # a new matrix is factored at its first solve
             work.iterations += 1
             dqv.setArray(dq)
             corrected = True

@@ -38,10 +38,14 @@ class Work:
     residuals: int = 0             # residual evaluations
     jacobians: int = 0             # tangent / iteration-matrix evaluations
     factorizations: int = 0        # new matrices handed to the linear solver (numeric factorisations)
+    solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: saddle.py)
 
     def as_dict(self):
-        return {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,
-                "jacobian_evaluations": self.jacobians, "factorizations": self.factorizations}
+        counts = {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,
+                  "jacobian_evaluations": self.jacobians, "factorizations": self.factorizations}
+        if self.solver_fallbacks:
+            counts["linear_solver_fallbacks"] = self.solver_fallbacks
+        return counts
 
 
 class ReusePolicy:

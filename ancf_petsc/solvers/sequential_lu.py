@@ -46,6 +46,7 @@ class SequentialLU:
         self.ordering = None        # its name, for view()
         self.fill = {}              # factor entries per ordering tried
         self.fallback = None        # a MUMPS KSP once a factorisation failed
+        self.fallback_reason = None # why (the run's log and run.json say it, saddle.py)
         self.to_all = None          # the scatter of the whole right-hand side to every rank (ranks > 1)
         self.b_perm = None          # work vectors (_buffers)
 
@@ -66,8 +67,9 @@ class SequentialLU:
                 self.factor.setOperators(self.permuted)
                 self._set_up(self.factor)
             self.factor_matrix = self.factor.getPC().getFactorMatrix()
-        except (ZeroPivot, PETSc.Error):
+        except (ZeroPivot, PETSc.Error) as err:
             # a zero pivot all the same: MUMPS' pivoting LU from here on
+            self.fallback_reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             self._fall_back(A)
 
     def apply(self, pc, x, y):
@@ -100,7 +102,7 @@ class SequentialLU:
 
     def view(self, pc, viewer):
         if self.fallback is not None:
-            viewer.printfASCII("  SequentialLU: fell back to MUMPS LU after a zero pivot\n")
+            viewer.printfASCII(f"  SequentialLU: fell back to MUMPS LU ({self.fallback_reason})\n")
             return
         fill = ", ".join(f"{k} {v:.0f}" for k, v in self.fill.items())
         viewer.printfASCII(f"  SequentialLU: PETSc's LU of the whole matrix on every rank, in {self.ordering} "
