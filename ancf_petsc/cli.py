@@ -22,6 +22,13 @@ _LAUNCHED = ("OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "SLURM
 if not any(_var in os.environ for _var in _LAUNCHED):
     os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
     os.environ.setdefault("OMPI_MCA_pml", "ob1")
+    # every isolated singleton is job 0 and shares one session directory (/tmp/ompi.<host>.<uid>/
+    # jf.0); the first of two lone runs to exit removes it, and Open MPI's shared-memory file
+    # pointer component, queried at each MPI-IO file open (the HDF5 output), then printed
+    # "mca_sharedfp_sm_component_file_query: Error, unable to open file for mmap" for every
+    # field publication and checkpoint of the other (two scenes side by side, scripts/bench
+    # stepping).  Nothing of ours uses shared file pointers: another component is as good.
+    os.environ.setdefault("OMPI_MCA_sharedfp", "^sm")
 
 
 def _parser():
