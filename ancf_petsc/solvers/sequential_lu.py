@@ -7,8 +7,12 @@ MatSolve of MUMPS, 0.2-0.3 ms here; bench/saddle.md has the steps side by side).
 preconditioner (PETSc's PCPYTHON, so that KSP, -ksp_view and -log_view see it; `-pc_type lu`
 or any other -pc_ option replaces it) gathers the assembled matrix onto every rank in its
 elimination order, factors it there by PETSc's own sparse LU, and solves redundantly: each
-rank holds the same factor, so 1 and 2 ranks solve identically.  A rebuild refills the
-gathered matrix in place (the same pattern: one symbolic factorisation per run).
+rank holds the same factor, so 1 and 2 ranks solve identically.  The pattern is gathered
+once; a rebuild gathers only the values (one Allgatherv of the owned rows' nonzeros, in the
+order of the pattern) into the permuted matrix's COO slots (the same pattern: one symbolic
+factorisation per run).  PETSc's MatCreateSubMatrices did the same gather in 2.4 ms of a
+§5.5 rebuild's 8.8 on 2 ranks (cProfile of 300 late steps), most of it index work that the
+fixed pattern makes once.
 
 PETSc's LU does not pivot, and a saddle point has a zero block.  Each row with a zero
 diagonal (a multiplier) is therefore eliminated right after the last coordinate it couples
@@ -40,6 +44,7 @@ class SequentialLU:
     """PCPYTHON context: pc.setType("python"); pc.setPythonContext(SequentialLU())."""
 
     def __init__(self):
+        self.whole = None           # GatheredMatrix: the distributed matrix's pattern on every rank
         self.permuted = None        # the assembled matrix gathered onto this rank, in elimination order
         self.factor = None          # a sequential KSP holding its LU
         self.order = None           # IS: the elimination order
@@ -57,13 +62,16 @@ class SequentialLU:
             self.fallback.setOperators(A)
             return
         try:
-            if self.order is None:
-                # the matrix gathered onto this rank in elimination order, refilled in place at
-                # every rebuild (the same pattern: the LU's symbolic phase is done once)
-                self.order, self.permuted, self.factor = self._best_order(A)
+            values = self.whole.gather(A) if self.whole is not None else None
+            if values is None:
+                # first call (or a pattern that changed): the pattern gathered, the orderings tried
+                self.whole = GatheredMatrix(A)
+                self.order, self.permuted, self.factor = self._best_order(self.whole)
                 self.permutation = self.order.getIndices().copy()
             else:
-                A.createSubMatrices(self.order, self.order, submats=[self.permuted])
+                # a rebuild: the same pattern, the LU's symbolic phase kept
+                self.permuted.setValuesCOO(values, PETSc.InsertMode.INSERT_VALUES)
+                self.permuted.assemble()
                 self.factor.setOperators(self.permuted)
                 self._set_up(self.factor)
             self.factor_matrix = self.factor.getPC().getFactorMatrix()
@@ -109,12 +117,10 @@ class SequentialLU:
                            f"order (factor entries: {fill})\n")
 
     # ---------------------------------------------------------------- helpers
-    def _best_order(self, A):
-        """(order, A gathered in it, its LU) of the elimination order whose factor has the
-        fewest entries (module docstring); every rank tries the same candidates."""
-        n = A.getSize()[0]
-        whole = PETSc.IS().createStride(n, 0, 1, comm=PETSc.COMM_SELF)
-        S = A.createSubMatrices(whole, whole)[0]
+    def _best_order(self, whole):
+        """(order, the matrix gathered in it, its LU) of the elimination order whose factor has
+        the fewest entries (module docstring); every rank tries the same candidates."""
+        S = whole.matrix(np.arange(whole.n, dtype=PETSc.IntType))
         is_coordinate = S.getDiagonal().getArray(readonly=True) != 0.0
         zero = np.flatnonzero(~is_coordinate).astype(PETSc.IntType)
         coords = np.flatnonzero(is_coordinate).astype(PETSc.IntType)
@@ -127,9 +133,8 @@ class SequentialLU:
             whole_order = S.getOrdering(name)[0].getIndices()
             for graph, ordered in (("coordinates", coords[sub.getOrdering(name)[0].getIndices()]),
                                    ("whole matrix", whole_order[is_coordinate[whole_order]])):
-                order = self._after_coordinates(S, ordered, zero)
-                order_is = PETSc.IS().createGeneral(order.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
-                permuted = A.createSubMatrices(order_is, order_is)[0]
+                order = self._after_coordinates(S, ordered, zero).astype(PETSc.IntType)
+                permuted = whole.matrix(order)
                 try:
                     factor = self._lu(permuted)
                 except ZeroPivot:
@@ -138,7 +143,7 @@ class SequentialLU:
                 label = f"{name} of the {graph}"
                 self.fill[label] = entries
                 if best is None or entries < best[0]:
-                    best = (entries, label, order_is, permuted, factor)
+                    best = (entries, label, PETSc.IS().createGeneral(order, comm=PETSc.COMM_SELF), permuted, factor)
         if not np.isfinite(best[0]):
             raise ZeroPivot("a zero pivot in every ordering")
         self.ordering = best[1]
@@ -188,3 +193,53 @@ class SequentialLU:
         ksp.setOperators(A)
         self.fallback = ksp
         self.factor = None
+
+
+class GatheredMatrix:
+    """A distributed AIJ matrix's nonzeros on every rank: the pattern (global rows and columns
+    of the owned rows' entries, rank after rank) gathered once, the values at each gather()
+    by one Allgatherv in the same order.  matrix(order) builds the sequential matrix
+    P[i, j] = A[order[i], order[j]] on COO slots in that order, so that a rebuild is
+    P.setValuesCOO(gather(A))."""
+
+    def __init__(self, A):
+        indptr, cols, values = A.getValuesCSR()
+        lo, hi = A.getOwnershipRange()
+        rows = np.repeat(np.arange(lo, hi, dtype=PETSc.IntType), np.diff(indptr))
+        self.n = A.getSize()[0]
+        self.local = values.size
+        comm = A.getComm()
+        self.mpi = comm.tompi4py() if comm.getSize() > 1 else None
+        if self.mpi is None:
+            self.rows, self.cols, self.values = rows, cols.astype(PETSc.IntType), values.copy()
+            return
+        counts = np.array(self.mpi.allgather(values.size))
+        self.layout = (counts, np.concatenate([[0], np.cumsum(counts[:-1])]))
+        self.rows, self.cols = (np.empty(counts.sum(), dtype=PETSc.IntType) for _ in range(2))
+        self.values = np.empty(counts.sum())
+        self.mpi.Allgatherv(rows, [self.rows, self.layout])
+        self.mpi.Allgatherv(cols.astype(PETSc.IntType), [self.cols, self.layout])
+        self.mpi.Allgatherv(values, [self.values, self.layout])
+
+    def gather(self, A):
+        """The values in the pattern's order, or None if A's pattern is not the one gathered
+        (a matrix of another size or number of nonzeros: the caller starts afresh)."""
+        _, _, values = A.getValuesCSR()
+        if A.getSize()[0] != self.n or values.size != self.local:
+            return None
+        if self.mpi is None:
+            self.values[:] = values
+        else:
+            self.mpi.Allgatherv(values, [self.values, self.layout])
+        return self.values
+
+    def matrix(self, order):
+        """The sequential matrix in elimination order `order` (its rows and columns A's
+        order[0], order[1], ...), filled with the last gathered values."""
+        position = np.empty(self.n, dtype=PETSc.IntType)
+        position[order] = np.arange(self.n, dtype=PETSc.IntType)
+        P = PETSc.Mat().createAIJ((self.n, self.n), comm=PETSc.COMM_SELF)
+        P.setPreallocationCOO(position[self.rows], position[self.cols])
+        P.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)
+        P.assemble()
+        return P
