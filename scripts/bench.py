@@ -482,6 +482,12 @@ def paths(args):
              "interpolated linearly between increments), P_ref from the same driver with Δl ≤ 1 on the same mesh. "
              "retrace: the largest accepted step back of w from its furthest value (a genuine snap-back of the "
              "load point).", ""]
+    policy = []
+    if args.paths_newton:
+        # the cells only: the references stay the default driver's, as in the default table
+        policy = [f'analysis.newton="{args.paths_newton}"']
+        lines[-1:-1] = ["", f"Newton policy of the cells: `analysis.newton = \"{args.paths_newton}\"` "
+                        "(`--paths-newton`); the references as in the default table."]
     rows = ["| mesh | initial load factor | max arc length | reached w = 299 | min P | retrace [mm] | "
             "rejected / switches | increments | wall [s] | error |", "|---|---|---|---|---|---|---|---|---|---|"]
     refs = ["| mesh | reference increments | wall [s] | displacement control (Δw ≤ 1): reached, increments | "
@@ -503,7 +509,7 @@ def paths(args):
                     cells += 1
                     out = Path(tmp) / f"c{n}_{lam0:g}_{dl}"
                     h, info = _run_or_record(cyl, out, [mesh, f"analysis.initial_load_factor={lam0}",
-                                                    f"analysis.max_arc_length={dl or 1e9}"])
+                                                    f"analysis.max_arc_length={dl or 1e9}", *policy])
                     path = info.get("path", {})
                     reached = h is not None and -h["wA"][-1] >= 299.0
                     err = float(np.abs(_loads_at(h, STATIONS) / P_ref - 1).max()) if reached and P_ref is not None \
@@ -1608,6 +1614,8 @@ def main():
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
     p.add_argument("--cylinder-meshes", type=int, nargs="+", default=[48],
                    help="cylinder: pinched-cylinder meshes n x n of the full-path timing")
+    p.add_argument("--paths-newton", choices=["full", "modified"], default=None,
+                   help="paths: the cells' analysis.newton (default: the driver's own, full Newton)")
     p.add_argument("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n")
     p.add_argument("--divisions", type=int, nargs="+", default=[10, 32, 104],
                    help="plate divisions n (n x n elements; 9(n+1)^2 unknowns)")
