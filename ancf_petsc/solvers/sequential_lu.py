@@ -27,6 +27,7 @@ fails all the same (a zero pivot), the preconditioner falls back to MUMPS' pivot
 distributed matrix for the rest of the run.
 """
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 # the default for dynamics up to this many coordinates: on square plates MUMPS' distributed LU
@@ -225,12 +226,16 @@ class GatheredMatrix:
         """The values in the pattern's order, or None if A's pattern is not the one gathered
         (a matrix of another size or number of nonzeros: the caller starts afresh)."""
         _, _, values = A.getValuesCSR()
-        if A.getSize()[0] != self.n or values.size != self.local:
-            return None
+        same = A.getSize()[0] == self.n and values.size == self.local
         if self.mpi is None:
+            if not same:
+                return None
             self.values[:] = values
-        else:
-            self.mpi.Allgatherv(values, [self.values, self.layout])
+            return self.values
+        # decided together: a rank that starts afresh alone would wait in another collective
+        if not self.mpi.allreduce(same, op=MPI.LAND):
+            return None
+        self.mpi.Allgatherv(values, [self.values, self.layout])
         return self.values
 
     def matrix(self, order):
