@@ -539,7 +539,8 @@ def cylinder(args):
              "(2026-12-13, 2 ranks, before the plastic-increment bound). Each mesh also with the modified Newton "
              "policy (not the arc length's default, see the README's Newton policy).", "",
              "| mesh | unknowns | reached | increments | Newton its | factorisations | wall [s] | wall / factorisation [s] | "
-             "P at w = 50, 100, 150, 200, 250, 299 |", "|---|---|---|---|---|---|---|---|---|"]
+             "assembly / linear solve / other [s] | P at w = 50, 100, 150, 200, 250, 299 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for n, policy in [(n, p) for n in args.cylinder_meshes for p in ("default", "modified")]:
             sets = [f"body.cyl.divisions=[{n},{n}]"] + (['analysis.newton="modified"'] if policy == "modified" else [])
@@ -556,8 +557,19 @@ def cylinder(args):
             lines.append(f"| {label} | {info.get('coordinates', 0)} | {'yes' if reached else 'no'} | "
                          f"{info.get('steps', 0)} | {w.get('newton_iterations', 0)} | {w.get('factorizations', 0)} | "
                          f"{info.get('wall_time_s', float('nan')):.0f} | "
-                         f"{info.get('wall_time_s', float('nan')) / max(w.get('factorizations', 1), 1):.3f} | {P} |")
+                         f"{info.get('wall_time_s', float('nan')) / max(w.get('factorizations', 1), 1):.3f} | "
+                         f"{_split(info)} | {P} |")
     return "\n".join(lines) + "\n"
+
+
+def _split(info):
+    """run.json's timings_s as 'assembly / linear solve / other' seconds (the floor of a
+    factorisation per correction is the linear solve's share)."""
+    t = info.get("timings_s", {})
+    if not t:
+        return ""
+    other = t.get("other", 0.0) + t.get("output", 0.0)
+    return f"{t.get('assembly', 0.0):.0f} / {t.get('linear_solve', 0.0):.0f} / {other:.0f}"
 
 
 def _local_peak(h, lo, hi, drop=0.01, span=3.0):
