@@ -293,6 +293,9 @@ def plasticity(args):
 
 def _run(scene, out, sets=(), ranks=2, petsc_options=(), tree=None):
     """tree: run the ancf_petsc of another checkout (compare's baseline worktree) instead."""
+    if ranks > 1 and "petsc4py.PETSc" in sys.modules:
+        raise RuntimeError("bench: PETSc (and MPI) are initialised in this process, and Open MPI then refuses "
+                           "the mpirun of a 2-rank run without a word: run in-process sections (fuzz) last")
     cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet", *petsc_options]
     for k in sets:
         cmd += ["--set", k]
@@ -1636,7 +1639,19 @@ def main():
     args = p.parse_args()
     out_dir = ROOT / "bench"
     out_dir.mkdir(exist_ok=True)
-    warm_kernels()
+    if not os.environ.get("ANCF_BENCH_WARM"):
+        warm_kernels()
+    if len(args.which) > 1:
+        # each section in a process of its own: plasticity, fuzz and stability's conditioning table
+        # initialise PETSc and MPI in the bench process, after which Open MPI refuses every mpirun
+        # that process starts (exit 1, no output: seen as a missing §5.5 row when stability ran
+        # after fuzz in one invocation)
+        positional = set(args.which)
+        options = [a for a in sys.argv[1:] if a not in positional]
+        env = {**os.environ, "ANCF_BENCH_WARM": "1", "ANCF_BENCH_INVOCATION": " ".join(sys.argv[1:]) or "default"}
+        for which in args.which:
+            subprocess.run([PY, str(Path(__file__).resolve()), which, *options], cwd=ROOT, env=env, check=True)
+        return
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
@@ -1645,7 +1660,7 @@ def main():
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
         stamp = (f"_{time.strftime('%Y-%m-%d')}, commit {commit}, {os.cpu_count()} cores ({_cpu_model()}), "
-                 f"`{' '.join(sys.argv[1:]) or 'default'}`_\n\n")
+                 f"`{os.environ.get('ANCF_BENCH_INVOCATION') or ' '.join(sys.argv[1:]) or 'default'}`_\n\n")
         name = f"{which}_{args.tag}" if args.tag else which
         (out_dir / f"{name}.md").write_text(text.replace("\n\n", "\n\n" + stamp, 1))
         print(text)
