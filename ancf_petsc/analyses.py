@@ -159,7 +159,8 @@ class Dynamic(Static):
 class DynamicAlpha2(Dynamic):
     def __init__(self, scene, model, assembler, log, options):
         super().__init__(scene, model, assembler, log, options)
-        self.integrator = Alpha2(assembler, self.settings, options, self.work)   # refuses a radius it cannot run
+        # refuses a radius it cannot run
+        self.integrator = Alpha2(assembler, self.settings, options, self.work, log=self.log)
 
     def integrate(self, observer, resume):
         return self.integrator.run(observer, restart=resume)

@@ -6,13 +6,11 @@ dense solve on a saddle point like dynamics' (a symmetric positive definite bloc
 constraint rows), on the fallback to MUMPS where a pivot vanishes all the same, and on a
 dynamic scene against MUMPS' pivoting LU."""
 import json
-from types import SimpleNamespace
 
 import numpy as np
 from petsc4py import PETSc
 
-from ancf_petsc.solvers.saddle import SaddlePointSystem
-from ancf_petsc.solvers.sequential_lu import SequentialLU
+from ancf_petsc.solvers.sequential_lu import SequentialLU, take_fallback_notice
 from conftest import read_history, run_cli
 
 
@@ -66,10 +64,9 @@ def test_a_vanishing_pivot_falls_back_to_mumps():
     x, exact, context, ksp = _solve_with(dense)
     assert context.fallback is not None
     assert np.abs(x - exact).max() <= 1e-14 * np.abs(exact).max()
-    # the run is told once (the dynamics driver logs it and counts it in run.json's work)
-    system = SimpleNamespace(ksp=ksp, _fallback_told=False)
-    assert "zero pivot" in SaddlePointSystem.fallback_notice(system)
-    assert SaddlePointSystem.fallback_notice(system) is None
+    # the run is told once (the dynamics drivers log it and count it in run.json's work)
+    assert "zero pivot" in take_fallback_notice(ksp)
+    assert take_fallback_notice(ksp) is None
 
 
 def test_dynamics_default_follows_mumps_path(tmp_path):

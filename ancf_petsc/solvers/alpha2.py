@@ -38,14 +38,16 @@ from .options import OptionsScope, SolverOptionError, reason_name_of
 from .records import StepRecord
 from .reuse import Work
 from .saddle import SaddlePointSystem
+from .sequential_lu import take_fallback_notice
 
 
 class Alpha2:
-    def __init__(self, assembler, settings, options=None, work=None):
+    def __init__(self, assembler, settings, options=None, work=None, log=None):
         """options: the OptionsScope of the run, which holds our defaults until it closes;
         work: a reuse.Work that counts what the run spends (SNES decides the Jacobians:
-        -snes_lag_jacobian)."""
+        -snes_lag_jacobian); log: where a change of linear solver is told."""
         self.work = work if work is not None else Work()
+        self.log = log if log is not None else (lambda *a: None)
         self.p = DynamicProblem(assembler, settings)        # the state TS advances: q, q̇, λ
         self.s = settings
         asm = assembler
@@ -177,6 +179,11 @@ class Alpha2:
             state["steps"] += 1
             state["iterations"] += its
             t = ts.getTime()
+            reason = take_fallback_notice(ts.getSNES().getKSP())
+            if reason is not None:
+                self.work.solver_fallbacks += 1
+                self.log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); "
+                         f"MUMPS' pivoting LU from here on")
             try:
                 state["stopped"] = observer(StepRecord(state["steps"], t, self.p.load_factor(t), its, self.p.q,
                                                        dynamics=self.p, next_dt=ts.getTimeStep(), solver=self))

@@ -25,6 +25,7 @@ from ..constraints.distributed import DistributedJoints
 from .records import StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
+from .sequential_lu import take_fallback_notice
 
 
 class DynamicFailure(RuntimeError):
@@ -258,7 +259,7 @@ class GeneralizedAlpha:
         self.qdd.copy(self.a)
 
     def _tell_fallback(self, t):
-        reason = self.system.fallback_notice()
+        reason = take_fallback_notice(self.system.ksp)
         if reason is not None:
             self.work.solver_fallbacks += 1
             self.log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); "

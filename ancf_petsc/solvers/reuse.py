@@ -38,7 +38,7 @@ class Work:
     residuals: int = 0             # residual evaluations
     jacobians: int = 0             # tangent / iteration-matrix evaluations
     factorizations: int = 0        # new matrices handed to the linear solver (numeric factorisations)
-    solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: saddle.py)
+    solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: sequential_lu.py)
 
     def as_dict(self):
         counts = {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,

@@ -47,23 +47,6 @@ class SaddlePointSystem:
         self.ksp.setFromOptions()
         self._last = rank == size - 1
         self._mpi = comm.tompi4py()
-        self._fallback_told = False
-
-    def fallback_notice(self):
-        """Once, the reason the preconditioner in force gave up its own factorisation for
-        another (sequential_lu.py's fall-back to MUMPS after a zero pivot); else None.  The
-        driver logs it and counts it in run.json's work: a run does not change its linear
-        solver silently."""
-        if self._fallback_told:
-            return None
-        pc = self.ksp.getPC()
-        if pc.getType() != PETSc.PC.Type.PYTHON:
-            return None
-        reason = getattr(pc.getPythonContext(), "fallback_reason", None)
-        if reason is None:
-            return None
-        self._fallback_told = True
-        return reason
 
     def set_matrix(self, structural_values, s, c, x_owned=None):
         """Write s * structural_values and the c-scaled constraint Jacobian at x, assemble."""

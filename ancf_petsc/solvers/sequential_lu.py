@@ -52,7 +52,8 @@ class SequentialLU:
         self.ordering = None        # its name, for view()
         self.fill = {}              # factor entries per ordering tried
         self.fallback = None        # a MUMPS KSP once a factorisation failed
-        self.fallback_reason = None # why (the run's log and run.json say it, saddle.py)
+        self.fallback_reason = None # why (the run's log and run.json say it: take_fallback_notice)
+        self.fallback_told = False
         self.to_all = None          # the scatter of the whole right-hand side to every rank (ranks > 1)
         self.b_perm = None          # work vectors (_buffers)
 
@@ -78,7 +79,8 @@ class SequentialLU:
             self.factor_matrix = self.factor.getPC().getFactorMatrix()
         except (ZeroPivot, PETSc.Error) as err:
             # a zero pivot all the same: MUMPS' pivoting LU from here on
-            self.fallback_reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            message = str(err).strip()
+            self.fallback_reason = message.splitlines()[0] if message else type(err).__name__
             self._fall_back(A)
 
     def apply(self, pc, x, y):
@@ -194,6 +196,20 @@ class SequentialLU:
         ksp.setOperators(A)
         self.fallback = ksp
         self.factor = None
+
+
+def take_fallback_notice(ksp):
+    """Once per run, the reason a KSP's SequentialLU gave up its own factorisation for MUMPS'
+    (a zero pivot); else None.  The dynamics drivers log it and count it in run.json's work:
+    a run does not change its linear solver silently."""
+    pc = ksp.getPC()
+    if pc.getType() != PETSc.PC.Type.PYTHON:
+        return None
+    context = pc.getPythonContext()
+    if not isinstance(context, SequentialLU) or context.fallback_reason is None or context.fallback_told:
+        return None
+    context.fallback_told = True
+    return context.fallback_reason
 
 
 class GatheredMatrix:
