@@ -160,15 +160,17 @@ def test_stiff_pendulum_against_the_rigid_body(tmp_path):
 @pytest.mark.parametrize("integrator", ["generalized-alpha", "alpha2"])
 def test_second_order_with_multipliers(tmp_path, integrator):
     """Errors of the tip deflection and of the joint force (the multiplier λ), maximum over
-    the coarse step's times in 0-0.04 s against a dt/32 reference, shrink by ~4 per
+    the coarse step's times in 0-0.04 s against a dt/16 reference, shrink by ~4 per
     halving of dt (Arnold & Brüls: second order in q and λ with the consistent initial
-    acceleration); observed order > 1.8 asserted (seen 1.98-2.09).  Gravity is applied
-    by smooth(T): a ramp's slope jump at t = 0 sets the membrane modes (ωh ≫ 1) ringing,
-    and λ, which sees them directly, then converges erratically (seen: orders 0.5-3.8).
-    The same holds for PETSc's TSALPHA2 with the multipliers as TS unknowns (seen
-    1.93-2.02): the spherical joint is linear, so enforcing it at q_{n+α_f} also holds
-    it at q_{n+1} (the pin stays put to round-off, asserted)."""
-    dts = (1e-3, 5e-4, 2.5e-4, 3.125e-5)
+    acceleration); observed order > 1.8 asserted (seen 2.02-2.07).  The reference's own
+    error, 1/16 of the finest coarse step's, biases the observed orders by at most +0.09
+    (2.02 and 2.09 for an exact order 2 with errors of one sign), inside the margin.
+    Gravity is applied by smooth(T): a ramp's slope jump at t = 0 sets the membrane modes
+    (ωh ≫ 1) ringing, and λ, which sees them directly, then converges erratically (seen:
+    orders 0.5-3.8).  The same holds for PETSc's TSALPHA2 with the multipliers as TS
+    unknowns (seen 1.96-2.07): the spherical joint is linear, so enforcing it at
+    q_{n+α_f} also holds it at q_{n+1} (the pin stays put to round-off, asserted)."""
+    dts = (1e-3, 5e-4, 2.5e-4, 6.25e-5)
     res = {dt: run(tmp_path, f"dt{k}", n=4, h=0.002, dt=dt, t_end=0.04, tol=1e-12, gtf="smooth(0.04)",
                    integrator=integrator)
            for k, dt in enumerate(dts)}
@@ -335,9 +337,10 @@ def test_alpha2_cuts_back_a_failed_step_and_lands_on_t_end(tmp_path):
     """TSALPHA2 with a failed Newton solve (here forced: -snes_max_it 6 at dt = 4e-3 on
     the clamped elasto-plastic plate, whose steps need up to 13 iterations): the step is
     halved and grows back by doubling, the run ends at t_end exactly, and the tip still
-    follows our dt = 5e-4 run within 3 % of its range (seen 1.4 %, against 1.7 % for the
-    same dt without failures: the error of dt = 4e-3 itself).  With -ts_max_step_rejections 0 the
-    same run stops at the first failure and says so."""
+    follows our dt = 1e-3 run (second order: 1/16 of dt = 4e-3's error) within 3 % of its
+    range (seen 1.3 %; 1.7 % for the same dt without failures against dt = 5e-4: the
+    error of dt = 4e-3 itself).  With -ts_max_step_rejections 0 the same run stops at the
+    first failure and says so."""
     kw = dict(n=4, dt=4e-3, t_end=0.2, tol=1e-10, model="j2", layers=3, joint="clamp")
     scene = tmp_path / "a2.toml"
     scene.write_text(scene_text(integrator="alpha2", **kw))
@@ -346,7 +349,7 @@ def test_alpha2_cuts_back_a_failed_step_and_lands_on_t_end(tmp_path):
     steps = np.diff(np.concatenate([[0.0], h["time"]]))
     assert steps.min() < 0.6 * 4e-3 and np.isclose(steps, 4e-3).sum() > 10     # cut back, and grown back
     assert h["time"][-1] == pytest.approx(0.2, abs=1e-12)
-    ref = run(tmp_path, "ref", **{**kw, "dt": 5e-4})
+    ref = run(tmp_path, "ref", **{**kw, "dt": 1e-3})
     tip = np.interp(h["time"], ref["time"], ref["tip_z"])
     assert np.abs(h["tip_z"] - tip).max() < 0.03 * np.abs(ref["tip_z"]).max()
     proc = run_cli(["run", scene, "--out", tmp_path / "stop", "--quiet", "-snes_max_it", "6", "-ts_max_step_rejections", "0"],

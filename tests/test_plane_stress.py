@@ -123,7 +123,7 @@ def test_in_plane_body_equals_the_shell_held_in_its_plane(tmp_path):
     a, _ = run(tmp_path, "d2", dim=2)
     b, _ = run(tmp_path, "d3", dim=3)
     assert abs(a["vA"][-1] / b["vA"][-1] - 1) < 1e-10
-    dyn = dict(analysis=DYNAMIC, dt=2e-4, t_end=0.02, rho=0.8)
+    dyn = dict(analysis=DYNAMIC, dt=4e-4, t_end=0.02, rho=0.8)      # any dt: the two must agree
     a, _ = run(tmp_path, "p2", dim=2, model="j2", **dyn)
     b, _ = run(tmp_path, "p3", dim=3, model="j2", layers=2, **dyn)
     assert a["wp"][-1] > 0
@@ -138,8 +138,8 @@ def test_first_period_against_timoshenko(tmp_path):
     (mesh-converged: the rest is the model's, a plane-stress solid whose wall section is
     held flat vs a beam's shear kinematics, the same order as the static 0.2 %).  Asserted:
     between the two beam theories and within 1 % of Timoshenko (the trapezoidal rule's
-    period error (ωh)²/12 ~ 1e-4 at dt = 2e-4 plays no part)."""
-    h, _ = run(tmp_path, "dyn", analysis=DYNAMIC, dt=2e-4, t_end=0.12, rho=1.0)
+    period error (ωh)²/12 ~ 4e-4 at dt = 4e-4 plays no part)."""
+    h, _ = run(tmp_path, "dyn", analysis=DYNAMIC, dt=4e-4, t_end=0.12, rho=1.0)
     t, v = h["time"], h["vA"]
     m = v - 0.5 * (v.max() + v.min())
     k = np.flatnonzero((m[:-1] < 0) & (m[1:] >= 0))

@@ -119,19 +119,19 @@ def test_alpha2_drifts_off_the_quadratic_constraints(tmp_path):
     """PETSc's TSALPHA2 with the multipliers as TS unknowns (solvers/alpha2.py) enforces the
     rigid body's normality/orthogonality equations at q_{n+α_f}: at the step ends they
     drift, boundedly and at second order in dt (the torque-free body of the test above,
-    1 s, ρ∞ = 0.8: max |Φ| falls by > 3.5 per halving, seen 4.4e-6, 1.1e-6, 2.8e-7, the
-    same maxima over 5 s), while our index-3 generalized-α holds them at round-off.  |ω| still follows
+    0.5 s, ρ∞ = 0.8: max |Φ| falls by > 3.5 per halving, seen 4.4e-6, 1.1e-6, 2.8e-7, the
+    same maxima over 1 s and 5 s), while our index-3 generalized-α holds them at round-off.  |ω| still follows
     Euler's solution within 1e-4 (seen 4e-6 at dt = 1e-3)."""
     I, w0 = (1.0, 2.0, 2.5), (2.0, 0.0, 1.0)
     drift = []
     for dt in (2e-3, 1e-3, 5e-4):
-        h = run(tmp_path, f"a2_{dt}", I=I, w0=w0, dt=dt, t_end=1.0, rho=0.8, integrator="alpha2")
+        h = run(tmp_path, f"a2_{dt}", I=I, w0=w0, dt=dt, t_end=0.5, rho=0.8, integrator="alpha2")
         w = np.linalg.norm(np.stack([h["wx"], h["wy"], h["wz"]], axis=1), axis=1)
         assert np.abs(w / np.linalg.norm(euler_torque_free(I, w0, h["time"]), axis=1) - 1).max() < 1e-4
         drift.append(h["constraints"].max())
     assert drift[0] > 1e-7                       # it does drift: not the round-off of ours
     assert drift[0] / drift[1] > 3.5 and drift[1] / drift[2] > 3.5, drift
-    ours = run(tmp_path, "ga", I=I, w0=w0, dt=2e-3, t_end=1.0, rho=0.8)
+    ours = run(tmp_path, "ga", I=I, w0=w0, dt=2e-3, t_end=0.5, rho=0.8)
     assert ours["constraints"].max() < 1e-12
 
 
