@@ -1599,6 +1599,22 @@ def _cpu_model():
     return f"{model}, {vector}" if vector else model
 
 
+def _options_of(parser, args):
+    """The command line of args' options that differ from their defaults (the sections left
+    out), for a child process: rebuilt from the parsed values, since an option's value may be
+    spelt like a section (`--tag paths`) and cannot be told from one in argv."""
+    out = []
+    for action in parser._actions:         # argparse keeps no public list of its actions
+        if not action.option_strings or action.dest == "help":
+            continue
+        value = getattr(args, action.dest)
+        if value == action.default:
+            continue
+        out.append(action.option_strings[0])
+        out += [str(v) for v in value] if isinstance(value, list) else [str(value)]
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
@@ -1646,8 +1662,7 @@ def main():
         # initialise PETSc and MPI in the bench process, after which Open MPI refuses every mpirun
         # that process starts (exit 1, no output: seen as a missing §5.5 row when stability ran
         # after fuzz in one invocation)
-        positional = set(args.which)
-        options = [a for a in sys.argv[1:] if a not in positional]
+        options = _options_of(p, args)
         env = {**os.environ, "ANCF_BENCH_WARM": "1", "ANCF_BENCH_INVOCATION": " ".join(sys.argv[1:]) or "default"}
         for which in args.which:
             subprocess.run([PY, str(Path(__file__).resolve()), which, *options], cwd=ROOT, env=env, check=True)
