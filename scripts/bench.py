@@ -507,7 +507,7 @@ def paths(args):
             refs.append(f"| {n}x{n} | {ref_info.get('steps', 0)}{'' if ref is not None else ' (failed)'} | "
                         f"{ref_info.get('wall_time_s', float('nan')):.1f} | "
                         f"{'yes' if ctl is not None else 'no'}, {ctl_info.get('steps', 0)} | {ctl_diff} |")
-            for lam0 in (2.0, 20.0, 100.0):
+            for lam0 in args.path_initial_load_factors:
                 for dl in (4.0, 8.0, 16.0, None):
                     cells += 1
                     out = Path(tmp) / f"c{n}_{lam0:g}_{dl}"
@@ -1643,6 +1643,8 @@ def main():
                    help="stability: strip meshes n x 1 of the thinness study")
     p.add_argument("--path-meshes", type=int, nargs="+", default=[8, 12, 16, 24, 32],
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
+    p.add_argument("--path-initial-load-factors", type=float, nargs="+", default=[2.0, 20.0, 100.0],
+                   help="paths: the initial_load_factor values of the sweep (a long mesh's row may take one)")
     p.add_argument("--cylinder-meshes", type=int, nargs="+", default=[48],
                    help="cylinder: pinched-cylinder meshes n x n of the full-path timing")
     p.add_argument("--paths-newton", choices=["full", "modified"], default=None,
