@@ -38,7 +38,7 @@ from .options import OptionsScope, SolverOptionError, reason_name_of
 from .records import StepRecord
 from .reuse import Work
 from .saddle import SaddlePointSystem
-from .sequential_lu import take_fallback_notice
+from .sequential_lu import tell_fallback
 
 
 class Alpha2:
@@ -179,11 +179,7 @@ class Alpha2:
             state["steps"] += 1
             state["iterations"] += its
             t = ts.getTime()
-            reason = take_fallback_notice(ts.getSNES().getKSP())
-            if reason is not None:
-                self.work.solver_fallbacks += 1
-                self.log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); "
-                         f"MUMPS' pivoting LU from here on")
+            tell_fallback(ts.getSNES().getKSP(), t, self.work, self.log)
             try:
                 state["stopped"] = observer(StepRecord(state["steps"], t, self.p.load_factor(t), its, self.p.q,
                                                        dynamics=self.p, next_dt=ts.getTimeStep(), solver=self))

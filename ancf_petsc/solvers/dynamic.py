@@ -25,7 +25,7 @@ from ..constraints.distributed import DistributedJoints
 from .records import StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
-from .sequential_lu import take_fallback_notice
+from .sequential_lu import tell_fallback
 
 
 class DynamicFailure(RuntimeError):
@@ -259,11 +259,7 @@ class GeneralizedAlpha:
         self.qdd.copy(self.a)
 
     def _tell_fallback(self, t):
-        reason = take_fallback_notice(self.system.ksp)
-        if reason is not None:
-            self.work.solver_fallbacks += 1
-            self.log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); "
-                     f"MUMPS' pivoting LU from here on")
+        tell_fallback(self.system.ksp, t, self.work, self.log)
 
     def _state_vectors(self):
         return {"q": self.p.q, "v": self.p.v, "qdd": self.qdd, "a": self.a}

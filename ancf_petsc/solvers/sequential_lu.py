@@ -212,6 +212,15 @@ def take_fallback_notice(ksp):
     return context.fallback_reason
 
 
+def tell_fallback(ksp, t, work, log):
+    """The dynamics drivers' telling of take_fallback_notice: counted in work (a reuse.Work)
+    and logged with the time t it happened at."""
+    reason = take_fallback_notice(ksp)
+    if reason is not None:
+        work.solver_fallbacks += 1
+        log(f"t = {t:.6g}: the dynamics' own LU (sequential_lu.py) failed ({reason}); MUMPS' pivoting LU from here on")
+
+
 class GatheredMatrix:
     """A distributed AIJ matrix's nonzeros on every rank: the pattern (global rows and columns
     of the owned rows' entries, rank after rank) gathered once, the values at each gather()
