@@ -240,14 +240,36 @@ def test_joint_one_and_two_ranks_agree(tmp_path, integrator, newton):
         assert np.abs(a[name] - b[name]).max() <= tol * np.abs(a[name]).max(), name
 
 
-@pytest.mark.parametrize("case", ["generalized-alpha, SIGINT", "2 ranks, SIGINT to mpirun", "alpha2, SIGTERM"])
+# A run whose ranks take SLOW_FINISH_S seconds between seeing a signal and finishing their
+# step's writes, as on a loaded machine (the suite once lost run.json that way under mpirun:
+# Open MPI SIGKILLs the ranks odls_base_sigkill_timeout seconds after passing them the
+# signal, by default 1 s; scripts/env.sh and MPI_ENV set 10).
+SLOW_FINISH_S = 3.0
+SLOW_FINISH = f"""
+import sys, time
+from ancf_petsc.io import interrupt
+requested = interrupt.StepBoundaryInterrupt.requested
+def slow_requested(self, comm):
+    if self.signal_name is not None and not getattr(self, "slowed", False):
+        self.slowed = True
+        time.sleep({SLOW_FINISH_S})
+    return requested(self, comm)
+interrupt.StepBoundaryInterrupt.requested = slow_requested
+from ancf_petsc.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("case", ["generalized-alpha, SIGINT", "2 ranks, SIGINT to mpirun, slow finish",
+                                  "alpha2, SIGTERM"])
 def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     """A signal in the middle of a dynamic run stops it after a finished step: the exit
     status says it did not finish, run.json names the interruption, and history.csv and
     fields.h5 hold every finished step (fields.xdmf lists exactly the steps in fields.h5:
     an output step is never cut between the two, io/interrupt.py).  Under mpirun, which
-    forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step.  Each
-    run then continues from its last checkpoint."""
+    forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step, even
+    when they take SLOW_FINISH_S (3× Open MPI's default SIGKILL delay) to get there.
+    Each run then continues from its last checkpoint."""
     import os
     import signal
     import subprocess
@@ -263,7 +285,7 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet"]
     if ranks > 1:
-        cmd = ["mpirun", "-n", "2", *cmd]
+        cmd = ["mpirun", "-n", "2", sys.executable, "-c", SLOW_FINISH, *cmd[3:]]
     proc = subprocess.Popen(cmd, env={**os.environ, **MPI_ENV}, cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
