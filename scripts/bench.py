@@ -486,9 +486,14 @@ def paths(args):
              "retrace: the largest accepted step back of w from its furthest value (a genuine snap-back of the "
              "load point).", ""]
     policy = []
+    if args.path_set:
+        # the cells only, as --paths-newton: the references stay the default driver's
+        policy += list(args.path_set)
+        lines[-1:-1] = ["", "Settings of the cells: " + ", ".join(f"`{k}`" for k in args.path_set)
+                        + " (`--path-set`); the references as in the default table."]
     if args.paths_newton:
         # the cells only: the references stay the default driver's, as in the default table
-        policy = [f'analysis.newton="{args.paths_newton}"']
+        policy += [f'analysis.newton="{args.paths_newton}"']
         lines[-1:-1] = ["", f"Newton policy of the cells: `analysis.newton = \"{args.paths_newton}\"` "
                         "(`--paths-newton`); the references as in the default table."]
     rows = ["| mesh | initial load factor | max arc length | reached w = 299 | min P | retrace [mm] | "
@@ -1647,6 +1652,9 @@ def main():
                    help="paths: the initial_load_factor values of the sweep (a long mesh's row may take one)")
     p.add_argument("--cylinder-meshes", type=int, nargs="+", default=[48],
                    help="cylinder: pinched-cylinder meshes n x n of the full-path timing")
+    p.add_argument("--path-set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="paths: --set values for the sweep's cells (not the references), e.g. "
+                        "analysis.max_dissipation_share=6e-3; use with --tag")
     p.add_argument("--paths-newton", choices=["full", "modified"], default=None,
                    help="paths: the cells' analysis.newton (default: the driver's own, full Newton)")
     p.add_argument("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n")

@@ -187,6 +187,31 @@ def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tm
     assert errs["bounded"] < 0.03 and errs["plain"] > 0.05, errs
 
 
+def test_dissipation_share_bound_refines_the_early_plastic_range(tmp_path, fine_reference):
+    """analysis.max_dissipation_share = 6e-3 (no increment dissipates more than 0.6 % of the
+    work done up to its end): every accepted increment within 1.5x the bound (the retry
+    threshold, as for the strain bound), some increments retried, more increments than
+    the default, and P at the six stations within the issue's 3 % of the fine
+    displacement-controlled reference (measured 1.19 %; the default 1.4 %, test above).
+    That reference is itself 1.4 % off the Δl <= 1 arc-length path on this mesh
+    (bench/paths.md), so the accuracy gained is the bench's to show: against that path
+    0.32 % here and 0.72 % on 24x24, where the default is 4.4 % (bench/paths_dissipation.md)."""
+    ref = fine_reference
+    out = tmp_path / "share"
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
+             "--set", "body.cyl.divisions=[8,8]", "--set", "analysis.max_arc_length=1e9",
+             "--set", "analysis.max_dissipation_share=6e-3"])
+    h = read_history(out)
+    assert -h["wA"][-1] >= 299.0 and h["load_factor"].min() > 0
+    info = json.loads((out / "run.json").read_text())
+    path = info["path"]
+    assert path["dissipation_share_bound"] == 6e-3 and path["refined_increments"] >= 1
+    assert 0.5 * 6e-3 < path["largest_dissipation_share"] <= 1.5 * 6e-3
+    assert info["steps"] > 392              # the default's increments on this mesh (bench/paths.md: 392)
+    err = np.abs(_loads(h) / _loads(ref) - 1).max()
+    assert err < 0.03, err
+
+
 def test_retrace_stop_names_the_increment(tmp_path):
     """analysis.retrace = "stop": the same 8x8 run (plain increments) ends with exit 3 at the increment that
     turned back, every accepted increment kept (all on the loading path)."""

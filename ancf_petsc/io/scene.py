@@ -133,7 +133,8 @@ NEWTON_KEYS = {"tolerance", "max_iterations", "max_cutbacks", "newton", "max_con
 STATIC_KEYS = {"type", "steps", "min_increment", "predictor"} | NEWTON_KEYS
 ARCLENGTH_KEYS = NEWTON_KEYS | {"type", "arc_length", "initial_load_factor", "max_steps", "stop",
                                 "desired_iterations", "max_arc_length", "driver", "reuse_factorization",
-                  "control", "retrace", "retrace_tolerance", "max_plastic_increment", "predictor_tangent"}
+                  "control", "retrace", "retrace_tolerance", "max_plastic_increment", "predictor_tangent",
+                  "max_dissipation_share"}
 DYNAMIC_KEYS = NEWTON_KEYS | {"type", "dt", "t_end", "rho_inf", "integrator", "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum") for c in "xyz"}
@@ -354,6 +355,9 @@ def _validate_arclength(ctx, a, probes):
     if "max_plastic_increment" in a:
         out["max_plastic_increment"] = _num(ctx, "analysis.max_plastic_increment", a["max_plastic_increment"],
                                             lo=0.0)
+    if "max_dissipation_share" in a:
+        out["max_dissipation_share"] = _num(ctx, "analysis.max_dissipation_share", a["max_dissipation_share"],
+                                            lo=0.0, hi=1.0)
     return ArcLengthSettings(**out)
 
 

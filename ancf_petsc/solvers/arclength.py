@@ -65,6 +65,14 @@ effective plastic strain increment of an increment is therefore bounded
 PLASTIC_OVERSHOOT times the bound the increment is retried shorter, and the next one is
 sized to reach the bound at most.  The error then follows the bound, not the arc length.
 Under displacement control the steps stay the user's (see run_arclength).
+`analysis.max_dissipation_share` (off by default) bounds, in the same way, the plastic work
+of an increment as a share of the external work done up to its end (the loads' work
+Σ ½(λ_n + λ) Fᵀ Δq, F the reference load): the dissipation of Verhoosel, Remmers & Gutiérrez
+2009 used as a step size measure.  Early in the plastic range, where the history that later
+buckles inherit is laid down, a share is large for a given plastic strain increment; later,
+with much work done, it is small, so the bound refines where the strain bound lets increments
+run long (§5.2 24x24: w = 20-140, where the default increments sit at the strain bound and
+the load peak near w = 200 is decided; bench/paths_dissipation.md).
 
 The driver knows nothing of elements: it needs a `problem` with residual(x, f, λ),
 jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric vector.
@@ -110,6 +118,8 @@ class PathHealth:
     plastic_increment_bound: float = None      # analysis.max_plastic_increment in force (None: off)
     refined_increments: int = 0        # converged but over max_plastic_increment: retried shorter
     largest_plastic_increment: float = 0.0     # of the accepted increments
+    dissipation_share_bound: float = None      # analysis.max_dissipation_share in force (None: off)
+    largest_dissipation_share: float = 0.0     # plastic work / external work done, accepted increments
     switches: list = field(default_factory=list)   # {"increment", "to", "why"}
 
     def accepted(self, lam, back):
@@ -124,7 +134,9 @@ class PathHealth:
                 "largest_retrace": self.largest_retrace, "rejected_increments": self.rejected_increments,
                 "cutbacks": self.cutbacks, "plastic_increment_bound": self.plastic_increment_bound,
                 "refined_increments": self.refined_increments,
-                "largest_plastic_increment": self.largest_plastic_increment, "switches": list(self.switches)}
+                "largest_plastic_increment": self.largest_plastic_increment,
+                "dissipation_share_bound": self.dissipation_share_bound,
+                "largest_dissipation_share": self.largest_dissipation_share, "switches": list(self.switches)}
 
 
 class RetraceWatch:
@@ -398,6 +410,9 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     dl_max = s.max_arc_length or math.inf
     step, cutbacks, total_its, dl_first, refinements = 0, 0, 0, 0.0, 0
     bound = s.max_plastic_increment or 0.0
+    share_bound = s.max_dissipation_share or 0.0
+    health.dissipation_share_bound = share_bound or None
+    external_work = 0.0                  # of the loads, up to the last accepted increment
     dl_cylindrical = 0.0
 
     def switched():
@@ -478,18 +493,32 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
         bounded = bound and solver.c is None and hasattr(problem, "plastic_strain_increment")
         dep = problem.plastic_strain_increment(x) if bounded else 0.0
-        if dep > PLASTIC_OVERSHOOT * bound and refinements < MAX_REFINEMENTS and step > 0:
+        # the loads' work over the increment (trapezoid in λ; F at the last iterate, exact for
+        # dead loads) and the share of all the work done that the increment dissipates
+        increment_work = 0.5 * (lam_n + lam) * solver.v.dot(dq)
+        work_done = external_work + increment_work
+        share = rate * dl_used / work_done if work_done > 0.0 else 0.0
+        overshoots = []         # (measure / bound, what), for a bound the increment exceeds
+        if dep > PLASTIC_OVERSHOOT * bound:
             # path-dependent plasticity: a long increment returns the whole plastic flow of a
             # local buckle in one step, off the path a finer one follows (bench/paths.md)
+            overshoots.append((dep / bound, f"plastic strain increment {dep:.3g} over the bound {bound:.3g}"))
+        if share_bound and solver.c is None and share > PLASTIC_OVERSHOOT * share_bound:
+            overshoots.append((share / share_bound, f"it dissipates {share:.3g} of the work done, over the "
+                                                    f"bound {share_bound:.3g}"))
+        if overshoots and refinements < MAX_REFINEMENTS and step > 0:
+            ratio, why = max(overshoots)
             refinements += 1
             solver.forget_tangent()
             health.refined_increments += 1
-            dl = dl_used * max(bound / dep, 0.25)
-            log(f"increment {step + 1}: plastic strain increment {dep:.3g} over the bound {bound:.3g}; "
-                f"retrying with arc length {dl:.4g}")
+            dl = dl_used * max(1.0 / ratio, 0.25)
+            log(f"increment {step + 1}: {why}; retrying with arc length {dl:.4g}")
             continue
         refinements = 0
+        external_work = work_done
         health.largest_plastic_increment = max(health.largest_plastic_increment, dep)
+        if solver.c is None:
+            health.largest_dissipation_share = max(health.largest_dissipation_share, share)
         dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
         dl_first = dl_first or dl_used
         problem.commit(x)
@@ -511,6 +540,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
         if dep > 0.0:
             dl = min(dl, dl_used * bound / dep)
+        if share_bound and share > 0.0 and solver.c is None:
+            dl = min(dl, dl_used * share_bound / share)
     return step, total_its, False
 
 

@@ -41,6 +41,8 @@ class ArcLengthSettings:
                                         # (reject, go on by displacement control of it) | "stop" | "allow"
     retrace_tolerance: float = 1e-3     # how far back (of its furthest progress) counts as turning back
     max_plastic_increment: Optional[float] = None   # accuracy: largest effective plastic strain increment
+    max_dissipation_share: Optional[float] = None   # accuracy: largest plastic work of an increment
+                                                    # as a share of the external work done (None: off)
     predictor_tangent: str = "last"     # the predictor's tangent: "last" (factored at the last increment's
                                         # last iterate) | "converged" (a new one at the converged state)
 
