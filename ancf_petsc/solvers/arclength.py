@@ -498,20 +498,20 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         increment_work = 0.5 * (lam_n + lam) * solver.v.dot(dq)
         work_done = external_work + increment_work
         share = rate * dl_used / work_done if work_done > 0.0 else 0.0
-        overshoots = []         # (measure / bound, what), for a bound the increment exceeds
+        overshoots = []         # (bound / measure, what), for a bound the increment exceeds
         if dep > PLASTIC_OVERSHOOT * bound:
             # path-dependent plasticity: a long increment returns the whole plastic flow of a
             # local buckle in one step, off the path a finer one follows (bench/paths.md)
-            overshoots.append((dep / bound, f"plastic strain increment {dep:.3g} over the bound {bound:.3g}"))
+            overshoots.append((bound / dep, f"plastic strain increment {dep:.3g} over the bound {bound:.3g}"))
         if share_bound and solver.c is None and share > PLASTIC_OVERSHOOT * share_bound:
-            overshoots.append((share / share_bound, f"it dissipates {share:.3g} of the work done, over the "
+            overshoots.append((share_bound / share, f"it dissipates {share:.3g} of the work done, over the "
                                                     f"bound {share_bound:.3g}"))
         if overshoots and refinements < MAX_REFINEMENTS and step > 0:
-            ratio, why = max(overshoots)
+            scale, why = min(overshoots)    # the bound exceeded most
             refinements += 1
             solver.forget_tangent()
             health.refined_increments += 1
-            dl = dl_used * max(1.0 / ratio, 0.25)
+            dl = dl_used * max(scale, 0.25)
             log(f"increment {step + 1}: {why}; retrying with arc length {dl:.4g}")
             continue
         refinements = 0
