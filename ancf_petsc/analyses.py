@@ -12,7 +12,7 @@ import time
 from dataclasses import replace
 
 from .solvers.alpha2 import Alpha2
-from .solvers.arclength import PLASTIC_INCREMENT_OF_YIELD, PathHealth, run_arclength
+from .solvers.arclength import DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, PathHealth, run_arclength
 from .solvers.dynamic import run_dynamic
 from .solvers.newtonal import run_newtonal
 from .solvers.reuse import Work
@@ -70,15 +70,22 @@ class ArcLength(Static):
         self.control, self.targets, self.monitor = None, [], None
         self.health = PathHealth()             # run.json "path"
         ours = self.settings.driver != "petsc"      # SNESNEWTONAL's fixed steps take no bound
-        if self.settings.max_plastic_increment is None and ours:
-            # the default accuracy bound: a fraction of the smallest yield strain (measured on
-            # §5.2, bench/paths.md: the error at the stations grows with the bound, 1.4 % at
-            # 0.3 of the yield strain whatever the arc length, 3.3 % at 0.6; none: up to 15 %)
-            yield_strains = [b.material["yield_stress"] / b.material["E"] for b in model.blocks
-                             if b.material["model"] == "j2"]
-            if yield_strains:
-                self.settings = replace(self.settings,
-                                        max_plastic_increment=PLASTIC_INCREMENT_OF_YIELD * min(yield_strains))
+        yield_strains = [b.material["yield_stress"] / b.material["E"] for b in model.blocks
+                         if b.material["model"] == "j2"]
+        if yield_strains and ours:
+            # the default accuracy bounds of J2 paths (0 turns either off):
+            # - the plastic strain increment, a fraction of the smallest yield strain (§5.2,
+            #   bench/paths.md: the error at the stations grows with it, 1.4 % at 0.3 of the
+            #   yield strain whatever the arc length, 3.3 % at 0.6; none: up to 15 %)
+            # - the share of the work done that one increment dissipates (§5.2 24x24: the
+            #   strain bound alone is 4.4 % off at w = 200 for arc lengths >= 8, with this
+            #   0.5-0.8 %, bench/paths_dissipation.md)
+            defaults = {}
+            if self.settings.max_plastic_increment is None:
+                defaults["max_plastic_increment"] = PLASTIC_INCREMENT_OF_YIELD * min(yield_strains)
+            if self.settings.max_dissipation_share is None:
+                defaults["max_dissipation_share"] = DISSIPATION_SHARE_DEFAULT
+            self.settings = replace(self.settings, **defaults)
         self.health.plastic_increment_bound = (self.settings.max_plastic_increment or None) if ours else None
         probe = _probe(scene, self.stop["probe"])
         # the stop probe's value at the start: 0 for a displacement or the load factor,

@@ -91,10 +91,11 @@ def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
     # initial slope against the linear elastic solution (refs: w/P = 1.82488e-2 mm/N for
     # this geometry, full load): 16x16 is within 5 % of it in the first increment
     assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
-    # regression values (this code, 16x16, 5 points, default plastic bound; P is the full
-    # pinching load, N; without the bound they were 2080, 5246, 28206: within 0.8 %)
+    # regression values (this code, 16x16, 5 points, the default bounds; P is the full
+    # pinching load, N; the strain bound alone gave 2088.8, 5286.6, 28279.7, no bound 2080,
+    # 5246, 28206: within 0.8 %)
     values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
-    assert np.allclose(values, [2088.8, 5286.6, 28279.7], rtol=0.01), values
+    assert np.allclose(values, [2095.6, 5298.0, 28288.1], rtol=0.01), values
 
 
 def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
@@ -128,7 +129,9 @@ def _loads(h, stations=(50.0, 100.0, 150.0, 200.0, 250.0, 299.0)):
     return np.array([first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
 
 
-PLAIN = ["--set", "analysis.max_plastic_increment=0"]        # the paper's increments: no accuracy bound
+PLAIN = ["--set", "analysis.max_plastic_increment=0",       # the paper's increments: no accuracy bound
+         "--set", "analysis.max_dissipation_share=0"]
+STRAIN_BOUND_ONLY = ["--set", "analysis.max_dissipation_share=0"]
 
 
 @pytest.fixture(scope="module")
@@ -166,11 +169,12 @@ def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tm
     """Without a max_arc_length (one long increment after another), plain increments
     return whole local buckles in one step and are 10 % off the fine path at w = 100
     (measured 10.5 %); the default bound on the plastic strain increment (0.3 of the yield
-    strain) keeps the same run within 3 % of it at every station (measured 1.4 %, as with
-    max_arc_length = 8: 1.35 %), retrying the increments that overshoot."""
+    strain) alone (the dissipation-share bound off) keeps the same run within 3 % of it at
+    every station (measured 1.4 %, as with max_arc_length = 8: 1.35 %), retrying the
+    increments that overshoot."""
     ref = fine_reference
     errs = {}
-    for label, extra in (("bounded", []), ("plain", PLAIN)):
+    for label, extra in (("bounded", STRAIN_BOUND_ONLY), ("plain", PLAIN)):
         out = tmp_path / label
         run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
                  "--set", "body.cyl.divisions=[8,8]", "--set", "analysis.max_arc_length=1e9", *extra])
@@ -188,26 +192,26 @@ def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tm
 
 
 def test_dissipation_share_bound_refines_the_early_plastic_range(tmp_path, fine_reference):
-    """analysis.max_dissipation_share = 6e-3 (no increment dissipates more than 0.6 % of the
-    work done up to its end): every accepted increment within 1.5x the bound (the retry
-    threshold, as for the strain bound), some increments retried, more increments than
-    the default, and P at the six stations within the issue's 3 % of the fine
-    displacement-controlled reference (measured 1.19 %; the default 1.4 %, test above).
+    """The default analysis.max_dissipation_share = 6e-3 (no increment dissipates more than
+    0.6 % of the work done up to its end): every accepted increment within 1.5x the bound (the
+    retry threshold, as for the strain bound), some increments retried, more increments than
+    the strain bound alone, and P at the six stations within the issue's 3 % of the fine
+    displacement-controlled reference (measured 1.19 %; the strain bound alone 1.4 %, test
+    above).
     That reference is itself 1.4 % off the Δl <= 1 arc-length path on this mesh
     (bench/paths.md), so the accuracy gained is the bench's to show: against that path
     0.32 % here and 0.72 % on 24x24, where the default is 4.4 % (bench/paths_dissipation.md)."""
     ref = fine_reference
     out = tmp_path / "share"
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
-             "--set", "body.cyl.divisions=[8,8]", "--set", "analysis.max_arc_length=1e9",
-             "--set", "analysis.max_dissipation_share=6e-3"])
+             "--set", "body.cyl.divisions=[8,8]", "--set", "analysis.max_arc_length=1e9"])
     h = read_history(out)
     assert -h["wA"][-1] >= 299.0 and h["load_factor"].min() > 0
     info = json.loads((out / "run.json").read_text())
     path = info["path"]
     assert path["dissipation_share_bound"] == 6e-3 and path["refined_increments"] >= 1
     assert 0.5 * 6e-3 < path["largest_dissipation_share"] <= 1.5 * 6e-3
-    assert info["steps"] > 392              # the default's increments on this mesh (bench/paths.md: 392)
+    assert info["steps"] > 392      # the strain bound alone on this mesh (bench/paths.md at 037bba1: 392)
     err = np.abs(_loads(h) / _loads(ref) - 1).max()
     assert err < 0.03, err
 

@@ -65,7 +65,7 @@ effective plastic strain increment of an increment is therefore bounded
 PLASTIC_OVERSHOOT times the bound the increment is retried shorter, and the next one is
 sized to reach the bound at most.  The error then follows the bound, not the arc length.
 Under displacement control the steps stay the user's (see run_arclength).
-`analysis.max_dissipation_share` (off by default) bounds, in the same way, the plastic work
+`analysis.max_dissipation_share` (by default 6e-3 on J2 paths) bounds, in the same way, the plastic work
 of an increment as a share of the external work done up to its end (the loads' work
 Σ ½(λ_n + λ) Fᵀ Δq, F the reference load): the dissipation of Verhoosel, Remmers & Gutiérrez
 2009 used as a step size measure.  Early in the plastic range, where the history that later
@@ -103,6 +103,7 @@ UNLOADING_DISSIPATION = 0.05
 # next increment is sized to reach the bound at most
 PLASTIC_OVERSHOOT = 1.5
 PLASTIC_INCREMENT_OF_YIELD = 0.3     # the default bound: this fraction of the smallest yield strain
+DISSIPATION_SHARE_DEFAULT = 6e-3    # the default share of the work done one increment may dissipate
 MAX_REFINEMENTS = 4
 
 
@@ -538,10 +539,10 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         effort = its if not solver.policy.modified else solver.work.factorizations - built
         factor = math.sqrt(s.desired_iterations / max(effort, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
-        if dep > 0.0:
-            dl = min(dl, dl_used * bound / dep)
-        if share_bound and share > 0.0 and solver.c is None:
-            dl = min(dl, dl_used * share_bound / share)
+        # and no longer than reaches a bound at the rate of this one
+        for limit, measure in ((bound, dep), (share_bound if solver.c is None else 0.0, share)):
+            if limit and measure > 0.0:
+                dl = min(dl, dl_used * limit / measure)
     return step, total_its, False
 
 
