@@ -28,6 +28,10 @@ def test_hinged_roof_follows_sze_through_both_limit_points(tmp_path):
     # the descending branch is traced: the load falls between the two limit points
     k_max, k_min = np.argmax(np.where(w < 15, P, -1)), np.argmin(np.where((w > 15) & (w < 25), P, 9))
     assert k_max < k_min and np.all(np.diff(P[k_max:k_min + 1]) < 0)
+    # an elastic scene takes neither default accuracy bound (they exist for J2 paths only)
+    path = json.loads((tmp_path / "run.json").read_text())["path"]
+    assert path["plastic_increment_bound"] is None and path["dissipation_share_bound"] is None
+    assert path["refined_increments"] == 0
     # rising branches: displacement at matched load within 3 % (8x8 mesh; S4R table)
     rising1 = (wr > 0) & (wr < 10.0)
     ours1 = np.interp(Pr[rising1], P[:k_max + 1], w[:k_max + 1])
@@ -188,6 +192,7 @@ def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tm
             assert path["largest_plastic_increment"] <= 1.5 * path["plastic_increment_bound"]
         else:
             assert path["plastic_increment_bound"] is None and path["refined_increments"] == 0
+        assert path["dissipation_share_bound"] is None          # 0 turns the share bound off
     assert errs["bounded"] < 0.03 and errs["plain"] > 0.05, errs
 
 
