@@ -86,7 +86,6 @@ class ArcLength(Static):
             if self.settings.max_dissipation_share is None:
                 defaults["max_dissipation_share"] = DISSIPATION_SHARE_DEFAULT
             self.settings = replace(self.settings, **defaults)
-        self.health.plastic_increment_bound = (self.settings.max_plastic_increment or None) if ours else None
         probe = _probe(scene, self.stop["probe"])
         # the stop probe's value at the start: 0 for a displacement or the load factor,
         # else taken at the first increment (progress and ETA only)

@@ -412,6 +412,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     step, cutbacks, total_its, dl_first, refinements = 0, 0, 0, 0.0, 0
     bound = s.max_plastic_increment or 0.0
     share_bound = s.max_dissipation_share or 0.0
+    health.plastic_increment_bound = bound or None
     health.dissipation_share_bound = share_bound or None
     external_work = 0.0                  # of the loads, up to the last accepted increment
     dl_cylindrical = 0.0
@@ -489,24 +490,23 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
                 continue
             raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g} -> {lam:.6g}): the path turns "
                                    f"back: {why}; nothing of it was kept (analysis.retrace = {s.retrace!r})")
-        # the bound refines the cylindrical constraint only: under displacement control a
+        # the bounds refine the cylindrical constraint only: under displacement control a
         # shorter step can end on a snap-back of the controlled displacement (a limit point
         # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
-        bounded = bound and solver.c is None and hasattr(problem, "plastic_strain_increment")
+        cylindrical = solver.c is None
+        bounded = bound and cylindrical and hasattr(problem, "plastic_strain_increment")
         dep = problem.plastic_strain_increment(x) if bounded else 0.0
         # the loads' work over the increment (trapezoid in λ; F at the last iterate, exact for
         # dead loads) and the share of all the work done that the increment dissipates
         increment_work = 0.5 * (lam_n + lam) * solver.v.dot(dq)
         work_done = external_work + increment_work
-        share = rate * dl_used / work_done if work_done > 0.0 else 0.0
-        overshoots = []         # (bound / measure, what), for a bound the increment exceeds
-        if dep > PLASTIC_OVERSHOOT * bound:
-            # path-dependent plasticity: a long increment returns the whole plastic flow of a
-            # local buckle in one step, off the path a finer one follows (bench/paths.md)
-            overshoots.append((bound / dep, f"plastic strain increment {dep:.3g} over the bound {bound:.3g}"))
-        if share_bound and solver.c is None and share > PLASTIC_OVERSHOOT * share_bound:
-            overshoots.append((share_bound / share, f"it dissipates {share:.3g} of the work done, over the "
-                                                    f"bound {share_bound:.3g}"))
+        share = rate * dl_used / work_done if cylindrical and work_done > 0.0 else 0.0
+        # the accuracy bounds (a bound of 0 is off) and the measures of this increment: path-
+        # dependent plasticity, a long increment returns the whole plastic flow of a local
+        # buckle in one step, off the path a finer one follows (bench/paths.md)
+        limits = ((bound, dep, "plastic strain increment {m:.3g} over the bound {b:.3g}"),
+                  (share_bound, share, "it dissipates {m:.3g} of the work done, over the bound {b:.3g}"))
+        overshoots = [(b / m, what.format(m=m, b=b)) for b, m, what in limits if b and m > PLASTIC_OVERSHOOT * b]
         if overshoots and refinements < MAX_REFINEMENTS and step > 0:
             scale, why = min(overshoots)    # the bound exceeded most
             refinements += 1
@@ -518,8 +518,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         refinements = 0
         external_work = work_done
         health.largest_plastic_increment = max(health.largest_plastic_increment, dep)
-        if solver.c is None:
-            health.largest_dissipation_share = max(health.largest_dissipation_share, share)
+        health.largest_dissipation_share = max(health.largest_dissipation_share, share)
         dl = dl_used if dl_try == dl else dl          # a landing shortens this increment only
         dl_first = dl_first or dl_used
         problem.commit(x)
@@ -540,7 +539,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         factor = math.sqrt(s.desired_iterations / max(effort, 1))
         dl = min(dl * min(max(factor, 0.5), 2.0), dl_max)
         # and no longer than reaches a bound at the rate of this one
-        for limit, measure in ((bound, dep), (share_bound if solver.c is None else 0.0, share)):
+        for limit, measure, _ in limits:
             if limit and measure > 0.0:
                 dl = min(dl, dl_used * limit / measure)
     return step, total_its, False
