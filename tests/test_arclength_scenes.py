@@ -151,11 +151,13 @@ def fine_reference(tmp_path_factory):
 
 def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path, fine_reference):
     """8x8 with the scene's cylindrical constraint and plain increments (no plastic bound):
-    at increment 82 (w = 124) the constraint takes the elastic unloading branch (w back, P
+    at increment 82 (w = 136) the constraint takes the elastic unloading branch (w back, P
     down, no plastic work); analysis.retrace = "switch" (the default) rejects that increment
-    and goes on by displacement control of wA to 299, P > 0 throughout.  Against a fine
-    displacement-controlled reference of the same mesh (Δw <= 1 mm): within 3 % at the six
-    stations (the issue's goal; seen 1.2 %)."""
+    and goes on by displacement control of wA, and 2 % past that turn (SWITCH_BACK_PAST,
+    increment 86) by the cylindrical constraint again, to 299 without another retrace, P > 0
+    throughout.  Against a fine displacement-controlled reference of the same mesh (Δw <= 1
+    mm): within 3 % at the six stations (the issue's goal; seen 0.81 %, 1.2 % when
+    displacement control finished the run)."""
     default = tmp_path / "default"
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", default, "--quiet",
              "--set", "body.cyl.divisions=[8,8]", *PLAIN])
@@ -163,7 +165,11 @@ def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path, fin
     w, P = -h["wA"], h["load_factor"]
     assert w[-1] >= 299.0 and P.min() > 0
     path = json.loads((default / "run.json").read_text())["path"]
-    assert path["rejected_increments"] >= 1 and path["switches"][0]["to"] == "displacement control"
+    assert path["rejected_increments"] == 1
+    to, at = [sw["to"] for sw in path["switches"]], [sw["increment"] for sw in path["switches"]]
+    assert to == ["displacement control", "cylindrical"] and at[0] < at[1], path["switches"]
+    i_turn, i_back = at[0] - 2, at[1] - 2         # rows of the last accepted increments before each switch
+    assert w[i_back] > 1.02 * w[:i_turn + 1].max() - 1e-9   # the return waited until past the turn
     assert path["min_load_factor"] > 0 and path["largest_retrace"] < 0.01 * 299   # a dissipating snap-back only
     err = np.abs(_loads(h) / _loads(ref) - 1).max()
     assert err < 0.03, err

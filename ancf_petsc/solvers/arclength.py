@@ -52,8 +52,9 @@ dissipating, and without plasticity nothing is flagged (a snap-through passes ne
 loads, a snap-back turns the probe back: both are the path).  By
 `analysis.retrace`: "switch" (default) rejects the increment and goes on by displacement
 control of the stop probe (monotone by construction), and back to the cylindrical
-constraint, with a quarter of its arc length, if displacement control stalls (a snap-back
-of that displacement); "stop"
+constraint once the probe is past the turn (SWITCH_BACK_PAST; with the arc length it had),
+or, with a quarter of it, if displacement control stalls (a snap-back of that
+displacement); "stop"
 ends the run (exit 3) naming the increment; "allow" is the plain method.  PathHealth
 records the extremes, the largest retrace accepted, rejections and switches (run.json).
 
@@ -91,6 +92,13 @@ class ArcLengthFailure(RuntimeError):
 
 
 MAX_SWITCHES = 8       # between the cylindrical constraint and displacement control, per run
+# after a retrace switched to displacement control, the cylindrical constraint takes over
+# again (at its arc length before the switch) once the stop probe is this fraction of its
+# furthest progress at the switch past that point: beyond the buckle whose unloading branch
+# it took, where the bounds on the plastic increment act again (they do not under control).
+# §5.2 16x16 (turn at w = 138.7): 1.76 % off the fine path when control finishes the run,
+# 0.75 % with the return at 2 % (2.8 mm on)
+SWITCH_BACK_PAST = 0.02
 # an increment that turns the stop probe back while the load falls is elastic unloading when
 # its plastic work per unit arc length is below this fraction of the largest of the last three
 # accepted increments'.  Measured on §5.2 16x16: a genuine snap-back of the load point
@@ -416,13 +424,14 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     health.dissipation_share_bound = share_bound or None
     external_work = 0.0                  # of the loads, up to the last accepted increment
     dl_cylindrical = 0.0
+    turned_at = 0.0                      # the probe's furthest progress when the path turned back
 
     def switched():
         """Going on by displacement control of the stop probe after a retrace."""
         return monitor is not None and solver.c is monitor[0]
 
-    def switch(to_control, why):
-        nonlocal dl, dl_first, dl_cylindrical, cutbacks
+    def switch(to_control, why, stalled=True):
+        nonlocal dl, dl_first, dl_cylindrical, cutbacks, turned_at
         if len(health.switches) >= MAX_SWITCHES:
             raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}): {why}; {MAX_SWITCHES} "
                                    f"switches between the cylindrical constraint and displacement control "
@@ -430,15 +439,17 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         health.switches.append({"increment": step + 1, "to": "displacement control" if to_control else "cylindrical",
                                 "why": why})
         if to_control:
-            dl_cylindrical = dl
+            dl_cylindrical, turned_at = dl, watch.best
             solver.c, solver.direction = monitor[0], monitor[1]
             dl = max(abs(watch.last_step), s.retrace_tolerance * watch.best, 1e-12)
         else:
             # displacement control of the probe stalled: the path snaps back in it here, and
             # the cylindrical constraint must follow that with an arc length short enough not
-            # to reach the unloading branch again (a quarter at each return)
+            # to reach the unloading branch again (a quarter at each return); past the turn
+            # (SWITCH_BACK_PAST) it resumes with its own arc length
             solver.c, solver.direction = None, None
-            dl_cylindrical /= 4.0
+            if stalled:
+                dl_cylindrical /= 4.0
             dl = dl_cylindrical
         dl_first, cutbacks = 0.0, 0
         log(f"increment {step + 1}: {why}; going on by "
@@ -534,6 +545,13 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         health.accepted(lam_n, back)
         if observer(StepRecord(step, arc, lam, its, x_n)):
             return step, total_its, True
+        # past the buckle that turned the path back, while switches are left for another
+        # retrace: the cylindrical constraint again (its bounds keep the plastic path accurate)
+        if (switched() and watch.last > (1.0 + SWITCH_BACK_PAST) * turned_at
+                and len(health.switches) + 2 < MAX_SWITCHES):
+            switch(False, f"the stop probe is {watch.last - turned_at:.4g} past its progress "
+                          f"{turned_at:.4g} where the path turned back", stalled=False)
+            continue
         # modified Newton: the increment's cost is its factorisations, not its corrections
         effort = its if not solver.policy.modified else solver.work.factorizations - built
         factor = math.sqrt(s.desired_iterations / max(effort, 1))
