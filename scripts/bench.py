@@ -536,6 +536,61 @@ def paths(args):
     return "\n".join(lines) + "\n"
 
 
+# the path-following strategies of issue 13 (item 1), from the paper's plain method to the default,
+# as --set values on the §5.2 scene (label, sets); the bounds' 0 turns them off
+NO_BOUNDS = ["analysis.max_plastic_increment=0", "analysis.max_dissipation_share=0"]
+PATH_STRATEGIES = [
+    ("plain cylindrical (the paper's; `retrace = \"allow\"`, no bound)", ['analysis.retrace="allow"', *NO_BOUNDS]),
+    ("retrace watch, `\"stop\"` (exit 3), no bound", ['analysis.retrace="stop"', *NO_BOUNDS]),
+    ("retrace watch, `\"switch\"` (control and back), no bound", NO_BOUNDS),
+    ("switch + plastic strain bound", ["analysis.max_dissipation_share=0"]),
+    ("switch + strain and dissipation-share bounds (default)", []),
+]
+
+
+def strategies(args):
+    """Issue 13, item 1: the path-following strategies against each other on the same §5.2
+    cells (mesh x max_arc_length at the scene's initial load factor), each cell's outcome,
+    path health, cost and error against the sweep's fine-step reference of its mesh; and
+    displacement control of the load point beside them."""
+    cyl = CYLINDER
+    lines = ["## Path-following strategies side by side (`scripts/bench strategies`)", "",
+             "§5.2 pinched cylinder (exact return, 5 points, 2 ranks), the scene's settings (initial load factor 20) "
+             "but the mesh, `max_arc_length` (`none`: 1e9) and the strategy. error: max over w = 50, 100, 150, 200, "
+             "250, 299 of |P / P_ref - 1|, P_ref the sweep's reference (the default driver with Δl ≤ 1, same mesh); "
+             "only for a run that reached w = 299 with P > 0 throughout (a path through negative loads is wrong "
+             "whatever its end). retrace: the largest accepted step back of w from its furthest value.", "",
+             "| mesh | max arc length | strategy | outcome | min P | retrace [mm] | rejected / switches | "
+             "increments | wall [s] | error |", "|---|---|---|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.strategy_meshes:
+            mesh = f"body.cyl.divisions=[{n},{n}]"
+            ref, _ = _run_or_record(cyl, Path(tmp) / f"ref{n}", [mesh, *FINE_STEP])
+            P_ref = _loads_at(ref, STATIONS) if ref is not None else None
+            runs = [(dl, label, [f"analysis.max_arc_length={dl or 1e9}", *sets])
+                    for dl in (8.0, None) for label, sets in PATH_STRATEGIES]
+            runs.append((2.0, "displacement control of w (`control = \"wA\"`, Δw ≤ 2)", ['analysis.control="wA"']))
+            for k, (dl, label, sets) in enumerate(runs):
+                h, info = _run_or_record(cyl, Path(tmp) / f"s{n}_{k}", [mesh, *sets])
+                path = info.get("path", {})
+                w_end = -h["wA"][-1] if h is not None else float("nan")
+                positive = (path.get("min_load_factor") or -1.0) > 0
+                if h is None:
+                    outcome = f"exit 3: {info.get('reason', 'no run.json')[:150]}"
+                elif w_end < 299.0:
+                    outcome = f"ended at w = {w_end:.1f} ({info.get('reason', '')[:100]})"
+                else:
+                    outcome = "w = 299, P > 0" if positive else "**w = 299 after P < 0: a wrong path reported as reached**"
+                good = h is not None and w_end >= 299.0 and positive and P_ref is not None
+                err = f"{np.abs(_loads_at(h, STATIONS) / P_ref - 1).max():.4f}" if good else ""
+                lines.append(f"| {n}x{n} | {dl or 'none'} | {label} | {outcome} | "
+                             f"{path.get('min_load_factor', float('nan')):.0f} | "
+                             f"{path.get('largest_retrace', float('nan')):.2f} | "
+                             f"{path.get('rejected_increments', 0)} / {len(path.get('switches', []))} | "
+                             f"{info.get('steps', 0)} | {info.get('wall_time_s', float('nan')):.1f} | {err} |")
+    return "\n".join(lines) + "\n"
+
+
 def cylinder(args):
     """The §5.2 scene's own settings on larger meshes, 2 ranks: the full path to w = 299 and
     what it costs (issue 12: 48x48 in at most 5 minutes; before the plastic-increment bound
@@ -1626,7 +1681,7 @@ def _options_of(parser, args):
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sections = ["foundation", "plasticity", "arclength", "dynamics", "integrators", "multibody", "multibody_mesh",
-                "fuzz", "stepping", "peers", "paths", "onset", "cylinder", "stability", "saddle"]
+                "fuzz", "stepping", "peers", "paths", "strategies", "onset", "cylinder", "stability", "saddle"]
     # compare needs --baseline: not part of the default "every section"
     p.add_argument("which", nargs="*", default=sections, choices=sections + ["compare"])
     p.add_argument("--baseline", default="HEAD~1", help="compare: the earlier commit (default HEAD~1)")
@@ -1653,6 +1708,8 @@ def main():
                    help="paths: pinched-cylinder meshes of the sweep (48: the long variant)")
     p.add_argument("--path-initial-load-factors", type=float, nargs="+", default=[2.0, 20.0, 100.0],
                    help="paths: the initial_load_factor values of the sweep (a long mesh's row may take one)")
+    p.add_argument("--strategy-meshes", type=int, nargs="+", default=[8, 16],
+                   help="strategies: pinched-cylinder meshes n x n of the side-by-side table")
     p.add_argument("--cylinder-meshes", type=int, nargs="+", default=[48],
                    help="cylinder: pinched-cylinder meshes n x n of the full-path timing")
     p.add_argument("--path-set", nargs="+", default=[], metavar="KEY=VALUE",
@@ -1683,7 +1740,7 @@ def main():
     for which in args.which:
         text = {"foundation": foundation, "plasticity": plasticity, "arclength": arclength,
                 "dynamics": dynamics, "integrators": integrators, "multibody": multibody, "multibody_mesh": multibody_mesh,
-                "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "onset": onset,
+                "fuzz": fuzz, "stepping": stepping, "peers": peers, "paths": paths, "strategies": strategies, "onset": onset,
                 "cylinder": cylinder, "stability": stability, "compare": compare, "saddle": saddle}[which](args)
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip() or "unknown"
