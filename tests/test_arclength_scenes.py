@@ -241,6 +241,21 @@ def test_retrace_stop_names_the_increment(tmp_path):
     assert info["converged"] is False and info["path"]["rejected_increments"] == 1
 
 
+def test_retrace_allow_keeps_the_plain_path_but_records_it(tmp_path):
+    """analysis.retrace = "allow" (the paper's plain method) on 8x8 without an arc-length cap:
+    the cylindrical constraint takes the elastic unloading branch and reaches w = 299 through
+    negative loads (bench/strategies.md: P down to -2900); the run keeps that path, as asked,
+    but run.json counts the flagged increments and names the first (the same increment 47 that
+    "stop" ends at, the table's)."""
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
+             "--set", "body.cyl.divisions=[8,8]", "--set", 'analysis.retrace="allow"',
+             "--set", "analysis.max_arc_length=1e9", *PLAIN])
+    path = json.loads((tmp_path / "run.json").read_text())["path"]
+    assert path["min_load_factor"] < 0 and path["rejected_increments"] == 0 and not path["switches"]
+    assert path["allowed_retraces"] >= 1
+    assert path["first_allowed_retrace"].startswith("increment 47: the stop probe went back"), path
+
+
 def test_predictor_tangent_last_saves_a_factorisation_per_increment_on_the_same_path(tmp_path):
     """analysis.predictor_tangent = "last" (default) solves the predictor with the tangent
     factored at the last iterate of the increment just converged instead of a new one at

@@ -130,6 +130,8 @@ class PathHealth:
     dissipation_share_bound: float = None      # analysis.max_dissipation_share in force (None: off)
     largest_dissipation_share: float = 0.0     # plastic work / external work done, accepted increments
     switches: list = field(default_factory=list)   # {"increment", "to", "why"}
+    allowed_retraces: int = 0          # increments the watch flags, kept because retrace = "allow"
+    first_allowed_retrace: str = None  # which, and why
 
     def accepted(self, lam, back):
         self.min_load_factor = min(self.min_load_factor, lam)
@@ -145,7 +147,8 @@ class PathHealth:
                 "refined_increments": self.refined_increments,
                 "largest_plastic_increment": self.largest_plastic_increment,
                 "dissipation_share_bound": self.dissipation_share_bound,
-                "largest_dissipation_share": self.largest_dissipation_share, "switches": list(self.switches)}
+                "largest_dissipation_share": self.largest_dissipation_share, "switches": list(self.switches),
+                "allowed_retraces": self.allowed_retraces, "first_allowed_retrace": self.first_allowed_retrace}
 
 
 class RetraceWatch:
@@ -501,6 +504,13 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
                 continue
             raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g} -> {lam:.6g}): the path turns "
                                    f"back: {why}; nothing of it was kept (analysis.retrace = {s.retrace!r})")
+        if why is not None and solver.c is None:
+            # retrace = "allow" (the paper's plain method): kept, but never silently
+            health.allowed_retraces += 1
+            if health.first_allowed_retrace is None:
+                health.first_allowed_retrace = f"increment {step + 1}: {why}"
+                log(f"warning: increment {step + 1}: the path turns back ({why}); kept, as analysis.retrace = "
+                    f"'allow' asks: the path from here may be the unloading branch (run.json path.allowed_retraces)")
         # the bounds refine the cylindrical constraint only: under displacement control a
         # shorter step can end on a snap-back of the controlled displacement (a limit point
         # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
