@@ -496,21 +496,23 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         # only the cylindrical constraint can take the unloading branch: displacement control
         # moves its probe forward by construction (it may start behind the furthest point,
         # after an accepted snap-back, and must not count as turning back)
-        if why is not None and s.retrace != "allow" and solver.c is None:
-            solver.forget_tangent()
-            health.rejected_increments += 1
-            if s.retrace == "switch" and monitor is not None:
-                switch(True, f"the path turns back ({why}); increment rejected")
-                continue
-            raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g} -> {lam:.6g}): the path turns "
-                                   f"back: {why}; nothing of it was kept (analysis.retrace = {s.retrace!r})")
         if why is not None and solver.c is None:
-            # retrace = "allow" (the paper's plain method): kept, but never silently
-            health.allowed_retraces += 1
-            if health.first_allowed_retrace is None:
-                health.first_allowed_retrace = f"increment {step + 1}: {why}"
-                log(f"warning: increment {step + 1}: the path turns back ({why}); kept, as analysis.retrace = "
-                    f"'allow' asks: the path from here may be the unloading branch (run.json path.allowed_retraces)")
+            if s.retrace == "allow":
+                # the paper's plain method: kept, but never silently
+                health.allowed_retraces += 1
+                if health.first_allowed_retrace is None:
+                    health.first_allowed_retrace = f"increment {step + 1}: {why}"
+                    log(f"warning: increment {step + 1}: the path turns back ({why}); kept, as analysis.retrace = "
+                        f"'allow' asks: the path from here may be the unloading branch "
+                        f"(run.json path.allowed_retraces)")
+            else:
+                solver.forget_tangent()
+                health.rejected_increments += 1
+                if s.retrace == "switch" and monitor is not None:
+                    switch(True, f"the path turns back ({why}); increment rejected")
+                    continue
+                raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g} -> {lam:.6g}): the path "
+                                       f"turns back: {why}; nothing of it was kept (analysis.retrace = {s.retrace!r})")
         # the bounds refine the cylindrical constraint only: under displacement control a
         # shorter step can end on a snap-back of the controlled displacement (a limit point
         # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
