@@ -569,7 +569,9 @@ def strategies(args):
             P_ref = _loads_at(ref, STATIONS) if ref is not None else None
             runs = [(dl, label, [f"analysis.max_arc_length={dl or 1e9}", *sets])
                     for dl in (8.0, None) for label, sets in PATH_STRATEGIES]
-            runs.append((2.0, "displacement control of w (`control = \"wA\"`, Δw ≤ 2)", ['analysis.control="wA"']))
+            # under control max_arc_length is the step of w itself: the cells' 8 and the finer 2
+            runs += [(dw, f"displacement control of w (`control = \"wA\"`, Δw ≤ {dw:g})",
+                      ['analysis.control="wA"', f"analysis.max_arc_length={dw}"]) for dw in (8.0, 2.0)]
             for k, (dl, label, sets) in enumerate(runs):
                 h, info = _run_or_record(cyl, Path(tmp) / f"s{n}_{k}", [mesh, *sets])
                 path = info.get("path", {})
