@@ -37,7 +37,7 @@ def _parser():
         description="ANCF Kirchhoff-Love shells with layered plasticity on PETSc. "
                     "PETSc options (-snes_monitor, -ksp_type ..., -log_view) may follow any subcommand.",
         epilog="example: mpirun -n 2 ancf-petsc run runs/sze_3_1_end_shear.toml -snes_monitor")
-    sub = p.add_subparsers(dest="command", required=True, metavar="{run,check,plot,export}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,check,plot,export,verify}")
     r = sub.add_parser("run", help="run a scene and write history.csv, fields.h5/.xdmf, run.json")
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", help="output folder (default results/<scene stem>/)")
@@ -66,6 +66,9 @@ def _parser():
     ex.add_argument("--format", default="vtu", help="a meshio file type: vtu (default, with a .pvd), vtk, xdmf, "
                                                     "exo, msh, ...")
     ex.add_argument("--out", help="folder for the files (default RESULTS/export)")
+    v = sub.add_parser("verify", help="check that a result folder is whole: history rows, every field step and "
+                                      "checkpoint against the digests recorded when they were written")
+    v.add_argument("results", help="result folder")
     return p
 
 
@@ -118,6 +121,19 @@ def main(argv=None):
         from .plot import plot_histories
         plot_histories(args)
         return 0
+    if args.command == "verify":
+        from .io.verify import NotAResultsFolder, verify
+        try:
+            problems, notes = verify(args.results)
+        except NotAResultsFolder as err:
+            print(f"ancf-petsc: error: {err}", file=sys.stderr)
+            return 2
+        for line in notes:
+            print(f"{args.results}: {line}")
+        for line in problems:
+            print(f"ancf-petsc: damaged: {line}", file=sys.stderr)
+        print(f"{args.results}: {'whole' if not problems else f'{len(problems)} problem(s)'}")
+        return 1 if problems else 0
     if args.command == "export":
         from .io.export import ExportError, export
         try:

@@ -5,6 +5,7 @@ prepare (scene → model, nothing written) → set_up: the assembler and the ana
 observer (io/observers.py) → the analysis' solve inside a RunRecord, which writes the
 outcome to run.json on every exit path (io/run_record.py).
 """
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -17,7 +18,8 @@ from .assembly.assembler import Assembler
 from .io import observers as obs
 from .io import restart as restart_io
 from .io.interrupt import StepBoundaryInterrupt
-from .io.output import Output
+from .io.lock import FolderInUse, ResultsLock
+from .io.output import Output, check_resumable
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
 from .io.scene import SceneError, load_scene, scene_from_raw
 from .model import ModelError, build_model, check_memory
@@ -28,7 +30,7 @@ from .solvers.dynamic import DynamicFailure
 from .solvers.static import StepFailure
 
 # errors in what the user gave (scene, overrides, checkpoint, PETSc options): exit 2, nothing written
-INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverOptionError)
+INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverOptionError, FolderInUse)
 STEP_FAILURES = (StepFailure, ArcLengthFailure, DynamicFailure)
 
 
@@ -55,34 +57,63 @@ def prepare(scene_file, overrides=()):
     return scene, model
 
 
+def _warn(message):
+    """A warning the user must see, --quiet or not (a skipped checkpoint): stderr, rank 0."""
+    if PETSc.COMM_WORLD.getRank() == 0:
+        print(f"ancf-petsc: warning: {message}", file=sys.stderr, flush=True)
+
+
+def results_folder(scene_name, out_dir, restart):
+    """The folder a run writes: --restart's, else --out, else results/<scene stem>.  --out
+    beside --restart must name the same folder (a restart continues in place)."""
+    if restart is not None:
+        if out_dir is not None and Path(out_dir).resolve() != Path(restart).resolve():
+            raise restart_io.RestartError(f"--out {out_dir} beside --restart {restart}: a restart continues in the "
+                                          "folder of its checkpoint (copy the folder first to continue elsewhere)")
+        return Path(restart)
+    return Path(out_dir or Path("results") / Path(scene_name).stem)
+
+
 def set_up(scene_file, out_dir, overrides, restart, scope, log):
     """Everything a solve needs; bad input raises before anything is written, anything
-    else is an internal error recorded in out_dir."""
+    else is an internal error recorded in out_dir.  The results folder is locked
+    (io/lock.py) from here on: the caller releases r.lock."""
     scene, model = prepare(scene_file, overrides)
     comm = PETSc.COMM_WORLD
     name, label = _scene_names(scene_file)
-    out_dir = Path(restart or out_dir or Path("results") / Path(name).stem)
+    out_dir = results_folder(name, out_dir, restart)
+    if restart is not None and not out_dir.is_dir():
+        raise restart_io.RestartError(f"--restart {restart}: no such results folder")
     info = {"version": __version__, "scene": label, "title": scene["title"],
             "overrides": list(overrides), "ranks": comm.getSize(), "coordinates": model.ndofs,
             "elements": sum(len(b.dofs) for b in model.blocks)}
+    options.scene_options(scene, scope)
+    lock = ResultsLock(out_dir, comm, command=f"run {label}" + (f" --restart {restart}" if restart else ""),
+                       log=_warn).acquire()
     try:
-        options.scene_options(scene, scope)
-        resume = restart_io.load_for(restart, scene["analysis"], model, comm, log)
+        fingerprint = restart_io.scene_fingerprint(scene) if scene["analysis"].type == "dynamic" else None
+        resume = restart_io.load_for(restart, scene["analysis"], model, comm, _warn, fingerprint=fingerprint)
         asm = Assembler(model, comm)
         options.linear_solver_defaults(scope, asm.symmetric, unknowns=model.ndofs, ranks=comm.getSize(),
                                        saddle=scene["analysis"].type == "dynamic")
         kind = analysis_for(scene, model, asm, log, scope)
         probes = Probes(scene, model, asm)
         if resume is not None:
+            check_resumable(out_dir, resume.meta, probes.names, comm)
             probes.restore(resume)
         output = Output(out_dir, asm, probes.names, comm, resume=resume.meta if resume else None,
                         flush_interval=scene["output"]["flush_interval"])
     except INPUT_ERRORS:
+        if "resume" in locals() and resume is not None:
+            resume.close()
+        lock.release(remove_empty_dir=True)
         raise
     except Exception as err:
-        raise record_internal_error(out_dir, err, comm, info) from err
+        failure = record_internal_error(out_dir, err, comm, info)
+        lock.release()
+        raise failure from err
     return SimpleNamespace(scene=scene, model=model, out_dir=out_dir, info=info, resume=resume, asm=asm,
-                           kind=kind, probes=probes, output=output)
+                           kind=kind, probes=probes, output=output, lock=lock, fingerprint=fingerprint)
 
 
 def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None, step_limit=None):
@@ -105,19 +136,28 @@ def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None, step_
             r = set_up(scene_file, out_dir, overrides, restart, scope, log)
         finally:
             stages[0].pop()
-        t_setup = time.perf_counter() - t_start
-        log(f"ancf-petsc {__version__}: {r.scene['title'] or _scene_names(scene_file)[0]} | {r.model.ndofs} coordinates, "
-            f"{r.info['elements']} elements, {comm.getSize()} rank(s) -> {r.out_dir}")
-        interrupt = StepBoundaryInterrupt().install()
-        observer, criterion, signal, limit = obs.for_run(r.scene, r.model, r.kind, r.output, r.probes, interrupt,
-                                                         r.out_dir, log, step_limit, r.resume)
-        with RunRecord(r.out_dir, r.info, r.output, observer, interrupt, stages, t_start, t_setup,
-                       INPUT_ERRORS, STEP_FAILURES, r.resume, r.kind.work,
-                       getattr(r.kind, "health", None)) as record:
-            if r.resume is None:
-                r.output.fields(r.asm.X0, 0.0, 0.0)        # the reference state is field step 0
-            _, _, stopped = r.kind.solve(observer, r.resume)
-            record.outcome = record.outcome_of(r.kind, stopped, criterion, signal, limit)
+        try:
+            solve(r, scene_file, stages, t_start, log, step_limit)
+        finally:
+            r.lock.release()
+    return r.out_dir
+
+
+def solve(r, scene_file, stages, t_start, log, step_limit):
+    """The solve of a set-up run (set_up), inside its RunRecord."""
+    comm = PETSc.COMM_WORLD
+    t_setup = time.perf_counter() - t_start
+    log(f"ancf-petsc {__version__}: {r.scene['title'] or _scene_names(scene_file)[0]} | {r.model.ndofs} coordinates, "
+        f"{r.info['elements']} elements, {comm.getSize()} rank(s) -> {r.out_dir}")
+    interrupt = StepBoundaryInterrupt().install()
+    observer, criterion, signal, limit = obs.for_run(r.scene, r.model, r.kind, r.output, r.probes, interrupt,
+                                                     r.out_dir, log, step_limit, r.resume, r.fingerprint)
+    with RunRecord(r.out_dir, r.info, r.output, observer, interrupt, stages, t_start, t_setup,
+                   INPUT_ERRORS, STEP_FAILURES, r.resume, r.kind.work,
+                   getattr(r.kind, "health", None)) as record:
+        if r.resume is None:
+            r.output.fields(r.asm.X0, 0.0, 0.0)        # the reference state is field step 0
+        _, _, stopped = r.kind.solve(observer, r.resume)
+        record.outcome = record.outcome_of(r.kind, stopped, criterion, signal, limit)
     log(f"done: {observer.steps} steps, {observer.iterations} Newton iterations, "
         f"{r.info['wall_time_s']:.2f} s; results in {r.out_dir}")
-    return r.out_dir

@@ -302,4 +302,4 @@ def test_a_new_run_never_inherits_the_checkpoints_of_an_earlier_one(tmp_path):
     run_cli(["run", scene, "--out", out, "--quiet", "--set", "analysis.t_end=0.002"])      # one, at its end
     cps = _checkpoints(out)
     assert len(cps) == 1 and cps[0]["step"] == 20
-    assert sorted(p.name for p in (out / "restart").iterdir()) == [cps[0]["file"], "state.json"]
+    assert sorted(p.name for p in (out / "restart").iterdir()) == [cps[0]["file"], "scene.json", "state.json"]

@@ -116,10 +116,12 @@ class StepLimit:
 
 
 class Checkpoint:
-    def __init__(self, out_dir, comm, interval, meta, fields, interrupt, counter, probes, is_last):
+    def __init__(self, out_dir, comm, interval, meta, fields, interrupt, counter, probes, is_last, fingerprint=None):
         """meta: what every checkpoint's state.json entry holds besides the step's own
-        (integrator, t_end, coordinates); counter: the RunObserver (total iterations)."""
+        (integrator, t_end, coordinates); counter: the RunObserver (total iterations);
+        fingerprint: the scene's (restart/scene.json, checked on --restart)."""
         self.out_dir, self.comm, self.interval, self.meta = out_dir, comm, interval, meta
+        self.fingerprint = fingerprint
         self.fields, self.interrupt, self.counter, self.probes, self.is_last = fields, interrupt, counter, probes, \
             is_last
         self.clock = time.perf_counter()
@@ -135,7 +137,8 @@ class Checkpoint:
             restart_io.save(self.out_dir, self.comm,
                             {**self.meta, "step": record.step, "time": record.time, "next_dt": record.next_dt,
                              "iterations": self.counter.iterations, "steps_written": output.steps_written},
-                            {**record.solver.checkpoint_chunks(), **self.probes.checkpoint_chunks()})
+                            {**record.solver.checkpoint_chunks(), **self.probes.checkpoint_chunks()},
+                            fingerprint=self.fingerprint)
             self.clock = time.perf_counter()
         return False
 
@@ -151,10 +154,11 @@ class Progress:
         return False
 
 
-def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_limit, resume):
+def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_limit, resume, fingerprint=None):
     """The observer of a run (kind: its analysis, analyses.py; resume: the checkpoint it
     continues from, or None) and the parts whose state decides the outcome: (observer,
-    stop criterion or None, Interrupt, StepLimit or None)."""
+    stop criterion or None, Interrupt, StepLimit or None); fingerprint: the scene's
+    (io/restart.scene_fingerprint), recorded with the checkpoints."""
     a, comm = scene["analysis"], output.comm
     first = resume.meta["step"] if resume else 0
     criterion = StopCriterion(kind.stop, probes.names) if kind.stop else None
@@ -167,6 +171,6 @@ def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_li
     if a.type == "dynamic":
         meta = {"t_end": a.t_end, "integrator": a.integrator, "coordinates": model.ndofs}
         parts.append(Checkpoint(out_dir, comm, scene["output"]["checkpoint_interval"], meta, fields, signal,
-                                observer, probes, kind.is_last))
+                                observer, probes, kind.is_last, fingerprint))
     parts.append(Progress(log, lambda r, v: kind.progress(r, v, probes.names), kind.progress_every))
     return observer, criterion, signal, limit

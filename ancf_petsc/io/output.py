@@ -12,6 +12,7 @@ small fast runs, Sze §3.1, a publication per step was a third of the solve, iss
 stepping".)
 """
 import csv
+import hashlib
 import json
 import os
 import shutil
@@ -42,25 +43,29 @@ class Output:
         self._pending = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
         self._queued = 0                 # how many of those (the last ones) fields.h5 lacks too
         self._shadow_exists = self._fields_exist = False
+        self._digests = []               # rank 0: SHA-256 of each published field step (fields.xdmf)
         self._last_flush = self._last_field = time.perf_counter()
         if resume is not None:
             self.steps_written = [tuple(s) for s in resume["steps_written"]]
             self._published = len(self.steps_written)       # a checkpoint publishes first
             if self.rank == 0:
-                with open(self.dir / "history.csv", newline="") as f:
-                    rows = list(csv.reader(f))
-                if rows[0] != ["step", "time", "load_factor", "iterations", *probe_names]:
-                    from .restart import RestartError
-                    raise RestartError(f"{self.dir / 'history.csv'}: its columns are not this scene's probes")
+                # checked by check_resumable before anything was written
+                rows = history_rows(self.dir / "history.csv", ["step", "time", "load_factor", "iterations",
+                                                                *probe_names], resume["step"])
                 # cut back to the checkpoint's step through a renamed copy: a kill meanwhile
                 # leaves the old file whole
                 tmp = self.dir / "history.csv.tmp"
                 with open(tmp, "w", newline="") as f:
-                    csv.writer(f).writerows([rows[0]] + [r for r in rows[1:] if int(r[0]) <= resume["step"]])
+                    csv.writer(f).writerows(rows)
                 os.replace(tmp, self.dir / "history.csv")
                 self._csv_file = open(self.dir / "history.csv", "a", newline="")
                 self._csv = csv.writer(self._csv_file)
                 shadow = self._recover_shadow()
+                recorded = recorded_digests(self.dir / "fields.xdmf")
+                self._digests = [recorded.get(k) for k in range(self._published)]
+                if None in self._digests:        # a folder of a version that recorded none
+                    self._digests = []
+                    self._update_digests()
             else:
                 shadow = None
             self._shadow_exists = self._fields_exist = comm.tompi4py().bcast(shadow, root=0)
@@ -72,9 +77,11 @@ class Output:
                     (self.dir / f).unlink()
                 except FileNotFoundError:
                     pass
+            for f in self.dir.glob("error.rank*.log"):
+                f.unlink(missing_ok=True)
             # an earlier run's checkpoints must never be taken for this run's (a torn newest
             # checkpoint falls back to the one before it)
-            shutil.rmtree(self.dir / "restart", ignore_errors=True)
+            remove_checkpoints(self.dir)
             self._csv_file = open(self.dir / "history.csv", "w", newline="")
             self._csv = csv.writer(self._csv_file)
             self._csv.writerow(["step", "time", "load_factor", "iterations", *probe_names])
@@ -269,7 +276,17 @@ class Output:
         self._published = len(self.steps_written)
         self._last_flush = time.perf_counter()
         if self.rank == 0:
+            self._update_digests()
             self._write_xdmf()
+
+    def _update_digests(self):
+        """Rank 0: the digests of the field steps just published, read back from fields.h5
+        (what `ancf-petsc verify` and a restart check the file against)."""
+        import h5py
+        if len(self._digests) >= self._published:
+            return
+        with h5py.File(self.dir / "fields.h5", "r") as f:
+            self._digests += field_step_digests(f, range(len(self._digests), self._published))
 
     def _recover_shadow(self):
         """On --restart: fields.h5 is complete (see _publish); make the shadow its copy."""
@@ -303,7 +320,9 @@ class Output:
                 parts.append(self._shell_grid(k, nsteps, len(conn)))
             if self.boxes:
                 parts.append(self._box_grid(k, nsteps))
-            time_tag = f'<Time Value="{t!r}"/>'
+            # the step's digest (field_step_digests) as an attribute of its Time: XDMF readers
+            # (ParaView, meshio) read the Value alone
+            time_tag = f'<Time Value="{t!r}" Sha256="{self._digests[k]}"/>'
             lam_tag = (f'<Attribute Name="load_factor" AttributeType="Scalar" Center="Grid">'
                        f'<DataItem Dimensions="1" Format="XML">{lam!r}</DataItem></Attribute>')
             if len(parts) == 1:
@@ -369,6 +388,127 @@ class Output:
         record calls where every rank gets to it)."""
         if self.rank == 0 and not self._csv_file.closed:
             self._csv_file.close()
+
+
+def remove_checkpoints(out_dir):
+    """Empty OUT/restart of the files our checkpoints consist of (restart.py's names only:
+    a user's own files there are left, and so is the folder then)."""
+    d = Path(out_dir) / "restart"
+    if not d.is_dir() or d.is_symlink():
+        return
+    for f in d.iterdir():
+        if (f.name in ("state.json", "state.json.tmp", "scene.json", "scene.json.tmp")
+                or (f.name.startswith("checkpoint_") and f.name.endswith((".h5", ".h5.tmp")))
+                or (f.name.startswith("rank") and f.name.endswith(".npz"))) and not f.is_dir():
+            f.unlink(missing_ok=True)
+    try:
+        d.rmdir()
+    except OSError:
+        pass
+
+
+def history_rows(path, columns, last_step):
+    """The rows of a history.csv up to step last_step, checked: the header must be
+    `columns`, every row up to last_step whole (as many numbers as columns, steps
+    counting up).  Rows after last_step (written after the checkpoint, possibly torn by a
+    kill: a partial line, a zero-filled tail) are dropped.  ValueError names the line."""
+    with open(path, newline="", errors="strict") as f:
+        rows = list(csv.reader(line for line in f if "\0" not in line))
+    if not rows or rows[0] != columns:
+        raise ValueError(f"{path}: its columns are not this scene's probes (header {rows[0] if rows else 'missing'})")
+    out, previous = [rows[0]], -1
+    for line, r in enumerate(rows[1:], start=2):
+        if not r:
+            raise ValueError(f"{path}: line {line} is blank")
+        try:
+            step = int(r[0])
+            [float(v) for v in r[1:]]
+        except ValueError:
+            raise ValueError(f"{path}: line {line} is not a row of numbers") from None
+        if step > last_step:
+            break
+        if len(r) != len(columns) or step <= previous:
+            raise ValueError(f"{path}: line {line} is not a whole row after step {previous}")
+        out.append(r)
+        previous = step
+    if previous != last_step and last_step > 0:
+        raise ValueError(f"{path}: holds steps up to {previous}, the checkpoint is of step {last_step}")
+    return out
+
+
+def field_step_digests(h5, steps):
+    """SHA-256 of each of the field steps `steps` of an open fields.h5 (h5py): the bytes of
+    every dataset's slice of that step, little-endian float64, datasets by name."""
+    out = []
+    for k in steps:
+        h = hashlib.sha256()
+        for name in sorted(h5):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(h5[name][k], dtype="<f8").tobytes())
+        out.append(h.hexdigest())
+    return out
+
+
+def check_resumable(out_dir, meta, probe_names, comm):
+    """Before a restart writes anything: history.csv holds whole rows up to the checkpoint's
+    step, and fields.h5 every field step the checkpoint lists, readable and, where
+    fields.xdmf records their digests, unchanged.  RestartError (collective)."""
+    from .restart import RestartError
+    problem = None
+    if comm.getRank() == 0:
+        d = Path(out_dir)
+        try:
+            history_rows(d / "history.csv", ["step", "time", "load_factor", "iterations", *probe_names],
+                         meta["step"])
+            n = len(meta["steps_written"])
+            if n:
+                problem = _check_fields(d, n)
+        except FileNotFoundError as err:
+            problem = f"{err.filename} is missing"
+        except (OSError, ValueError, UnicodeDecodeError) as err:
+            problem = str(err)
+    problem = comm.tompi4py().bcast(problem, root=0)
+    if problem:
+        raise RestartError(f"--restart {out_dir}: {problem}: the results cannot be continued (rerun from the start, "
+                           "or restore the file)")
+
+
+def _check_fields(d, n):
+    """None when fields.h5 holds its first n field steps intact, else what is wrong."""
+    import h5py
+    path = d / "fields.h5"
+    if not path.is_file():
+        return f"{path} is missing (the checkpoint lists {n} field steps)"
+    recorded = recorded_digests(d / "fields.xdmf")
+    try:
+        with h5py.File(path, "r") as f:
+            if not len(f):
+                return f"{path} holds no fields"
+            for name in f:
+                if f[name].shape[0] < n:
+                    return f"{path}: {name} holds {f[name].shape[0]} field steps, the checkpoint lists {n}"
+            steps = [k for k in range(n) if k in recorded]
+            for k, digest in zip(steps, field_step_digests(f, steps)):
+                if digest != recorded[k]:
+                    return f"{path}: field step {k} is damaged (its digest is not the one recorded in fields.xdmf)"
+    except OSError as err:
+        return f"{path} cannot be read ({err})"
+    return None
+
+
+def recorded_digests(xdmf):
+    """{field step: SHA-256} as fields.xdmf records them ({} for a file without them)."""
+    import xml.etree.ElementTree as ET
+    try:
+        root = ET.parse(xdmf).getroot()
+    except (OSError, ET.ParseError):
+        return {}
+    out = {}
+    for grid in root.iter("Grid"):
+        tag, name = grid.find("Time"), grid.get("Name", "")
+        if tag is not None and tag.get("Sha256") and name.startswith("step") and name[4:].isdigit():
+            out[int(name[4:])] = tag.get("Sha256")
+    return out
 
 
 def write_run_json(out_dir, info):
