@@ -5,7 +5,9 @@ Arguments with a single leading dash belong to PETSc (-snes_monitor, -ksp_type g
 """
 import argparse
 import os
+import signal
 import sys
+import threading
 
 # one thread per MPI rank: threaded BLAS inside MUMPS otherwise spins on the cores the
 # ranks need (measured: 2 of 3 CPU-minutes in system time on a 2-core machine).  Set
@@ -113,8 +115,34 @@ def _warn_unused(petsc_args, rank):
               file=sys.stderr)
 
 
+class StartupInterrupt(BaseException):
+    """SIGINT or SIGTERM before the run's own handlers (io/interrupt.py) are in place."""
+
+
+def _interrupted_at_startup(signum, frame):
+    raise StartupInterrupt(signal.Signals(signum).name)
+
+
 def main(argv=None):
+    """The command line; exit status (run.json's on a run: 0 done, 2 bad input, 3 stopped
+    early, 4 internal error; 128 + the signal's number for one that came before the run
+    began: nothing recorded, nothing written)."""
     argv = sys.argv[1:] if argv is None else argv
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, _interrupted_at_startup) for s in (signal.SIGINT, signal.SIGTERM)} \
+        if main_thread else {}
+    try:
+        return _main(argv)
+    except StartupInterrupt as sig:
+        print(f"ancf-petsc: stopped by {sig} outside the steps of a run (before it began: nothing written)",
+              file=sys.stderr)
+        return 128 + signal.Signals[str(sig)].value
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _main(argv):
     ours, petsc_args = split_petsc_args(argv)
     args = _parser().parse_args(ours)
     if args.command == "plot":
@@ -163,6 +191,9 @@ def main(argv=None):
     except INPUT_ERRORS as err:
         if rank == 0:
             print(f"ancf-petsc: error: {err}", file=sys.stderr)
+        # a refused run read none of its options: PETSc's list of unused ones at exit would
+        # only bury the one line that names the cause
+        PETSc.Options().setValue("options_left", "0")
         return EXIT_INPUT
     except RunFailed as err:
         if rank == 0:

@@ -11,6 +11,8 @@ assembler lets the kernels read 0 there (the plane z = 0) and drops their rows.
 """
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from .constraints import rigid
@@ -134,6 +136,13 @@ def _edge_points(fixed, side, n):
     return np.array([shape.evaluate(*p) for p in pts]), w
 
 
+# what each body costs whatever its size: its mesh, numbering, element block, kernels'
+# arrays, index sets and node-set selections (measured: one-element bodies, 1 rank, peak
+# resident size 0.41 MiB a body from 200 to 800 bodies, growing with the count; 20 000
+# reached 24.4 GB, 1.2 MiB a body): taken as 1.5 MiB
+PER_BODY_BYTES = 1.5 * 2**20
+
+
 def estimated_memory(scene):
     """A rough upper estimate (bytes, all ranks together) of what a run of this scene holds.
 
@@ -144,7 +153,7 @@ def estimated_memory(scene):
     dissection grows like N log N (taken as 40 log2(N) entries per unknown, 16 bytes each
     with MUMPS' integer work arrays).  It is there to refuse a mesh that cannot fit, before
     anything is allocated, not to size the machine exactly."""
-    total = 0.0
+    total = len(scene["body"]) * PER_BODY_BYTES
     unknowns = 0
     for b in scene["body"]:
         if b["type"] != "shell":
@@ -177,10 +186,50 @@ def check_memory(scene, file="scene", available=None):
     available = available_memory() if available is None else available
     need = estimated_memory(scene)
     if available is not None and need > available:
-        sizes = ", ".join(f"body.{b['name']}.divisions = {b['divisions']}" for b in scene["body"]
-                          if b["type"] == "shell")
+        shells = [b for b in scene["body"] if b["type"] == "shell"]
+        sizes = ", ".join(f"body.{b['name']}.divisions = {b['divisions']}" for b in shells[:3])
+        if len(scene["body"]) > 3:
+            sizes = f"{len(scene['body'])} bodies ({sizes}, ...)"
         raise ModelError(f"{file}: {sizes}: the mesh needs about {need / 2**30:.3g} GiB (estimate) but "
                          f"{available / 2**30:.3g} GiB are available; use fewer elements")
+
+
+# the least time a step costs (seconds, one rank): a fixed part and a part per coordinate,
+# below every step cost measured (the §5.4 plate, 1 089 coordinates: 3 ms a step; a 4 x 4
+# pendulum, 225: 1.0 ms; the Sze §3.1 strip, 306: 2 ms an increment), so that the estimate
+# is a lower bound of the run's length
+STEP_COST_FIXED, STEP_COST_PER_COORDINATE = 2e-4, 1e-6
+MAX_STEPS = 10**9                      # beyond: no run meant to finish (history rows, counters)
+LONGEST_RUN_S = 365 * 86400.0          # refused above: a year of stepping at the least cost
+WARN_RUN_S = 86400.0
+
+
+def run_length(scene, model):
+    """(the analysis' step count at most, the key that sets it, the least time those steps
+    take by the STEP_COST model, in seconds)."""
+    a = scene["analysis"]
+    if a.type == "dynamic":
+        steps, key = math.ceil(a.t_end / a.dt - 1e-9), "analysis.dt"
+    elif a.type == "arclength":
+        steps, key = a.max_steps, "analysis.max_steps"
+    else:
+        steps, key = a.steps, "analysis.steps"
+    return steps, key, steps * (STEP_COST_FIXED + STEP_COST_PER_COORDINATE * model.ndofs)
+
+
+def check_run_length(scene, model, file="scene", warn=None):
+    """Refuse an analysis whose steps could not finish (more than MAX_STEPS, or more than a
+    year at the least modelled cost a step); warn (warn(message)) above a day."""
+    steps, key, seconds = run_length(scene, model)
+    a = scene["analysis"]
+    what = (f"t_end / dt = {a.t_end!r} / {a.dt!r} = {steps:.3g} steps" if a.type == "dynamic"
+            else f"{steps:.3g} steps")
+    if steps > MAX_STEPS or seconds > LONGEST_RUN_S:
+        raise ModelError(f"{file}: {key}: {what}, at least {seconds / (365 * 86400):.3g} years of stepping for "
+                         f"{model.ndofs} coordinates (at least {STEP_COST_FIXED + STEP_COST_PER_COORDINATE * model.ndofs:.2g} s "
+                         f"a step); no run meant to finish")
+    if seconds > WARN_RUN_S and warn is not None:
+        warn(f"{file}: {key}: {what}: at least {seconds / 86400:.3g} days of stepping at the least cost a step")
 
 
 def build_model(scene, file="scene"):

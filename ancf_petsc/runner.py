@@ -22,7 +22,7 @@ from .io.lock import FolderInUse, ResultsLock
 from .io.output import Output, check_resumable
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
 from .io.scene import SceneError, load_scene, scene_from_raw
-from .model import ModelError, build_model, check_memory
+from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
 from .solvers.arclength import ArcLengthFailure
@@ -54,6 +54,7 @@ def prepare(scene_file, overrides=()):
         scene = scene_file.validated
     check_memory(scene, name)
     model = build_model(scene, name)
+    check_run_length(scene, model, name, warn=_warn)
     return scene, model
 
 
@@ -88,6 +89,7 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
             "overrides": list(overrides), "ranks": comm.getSize(), "coordinates": model.ndofs,
             "elements": sum(len(b.dofs) for b in model.blocks)}
     options.scene_options(scene, scope)
+    options.check_database(scene["petsc"], name)
     lock = ResultsLock(out_dir, comm, command=f"run {label}" + (f" --restart {restart}" if restart else ""),
                        log=_warn).acquire()
     try:
@@ -112,6 +114,9 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
         failure = record_internal_error(out_dir, err, comm, info)
         lock.release()
         raise failure from err
+    except BaseException:           # a signal before the solve (cli.StartupInterrupt): nothing recorded
+        lock.release(remove_empty_dir=True)
+        raise
     return SimpleNamespace(scene=scene, model=model, out_dir=out_dir, info=info, resume=resume, asm=asm,
                            kind=kind, probes=probes, output=output, lock=lock, fingerprint=fingerprint)
 

@@ -7,9 +7,12 @@ export OMPI_MCA_btl_vader_single_copy_mechanism=none
 # probing ucx/ofi/psm at MPI_Init for 0.2 s per rank (mpirun -n 2: 0.26 -> 0.05 s); ancf-petsc alone
 # (no mpirun) sets this and an isolated singleton itself (cli.py)
 export OMPI_MCA_pml=ob1
-# Ctrl-C to mpirun: it passes SIGTERM to the ranks and SIGKILLs them after this many seconds
-# (Open MPI's default 1); a rank finishing its step, checkpoint and run.json on a loaded machine
-# can need longer (io/interrupt.py), and a SIGKILL then leaves the run without its record
-export OMPI_MCA_odls_base_sigkill_timeout=10
+# Ctrl-C to mpirun (Open MPI 4): it sends the ranks SIGCONT at once, on which they stop after
+# the step in progress (io/interrupt.py), then SIGTERM after this many seconds (a step still
+# running is cut then, run.json says so) and SIGKILL after as many again; mpirun itself returns
+# only after both waits.  Open MPI's default is 1 s; 3 leaves a loaded machine's slow step
+# time to end whole, and the prompt comes back after 6 s (Open MPI 5 ignores this name and
+# waits 0.25 s)
+export OMPI_MCA_odls_base_sigkill_timeout=3
 # one thread per MPI rank: the ranks are the parallelism
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1

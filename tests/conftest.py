@@ -15,7 +15,7 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OPENBLAS_NUM_THREADS": "1",    # as the CLI sets (cli.py): runs made here are the users' runs
            "OMPI_MCA_btl_vader_single_copy_mechanism": "none",
            "OMPI_MCA_pml": "ob1",           # as scripts/env.sh: one node, no transport probing
-           "OMPI_MCA_odls_base_sigkill_timeout": "10"}   # as scripts/env.sh: time for a clean Ctrl-C
+           "OMPI_MCA_odls_base_sigkill_timeout": "3"}    # as scripts/env.sh: time for a clean Ctrl-C
 
 
 def run_cli(args, ranks=1, check=True, timeout=600):

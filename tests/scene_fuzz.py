@@ -151,3 +151,150 @@ def normalised(message):
     m = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", message or "")
     m = re.sub(r"[-+]?\d+(\.\d*)?([eE][-+]?\d+)?|nan|inf", "#", m)
     return re.sub(r"\[[^\]]*\]", "[…]", m)
+
+
+# ----------------------------------------------------------------------------- file-level mutants
+# (issue "Trust, round two"): what a scene file can be besides a wrong value
+TEXT_KINDS = ("latin-1", "nul", "bom", "truncate", "flip", "deep-list", "deep-table", "binary")
+
+
+def mutate_text(text, kind, where):
+    """Bytes of a scene file mutated by `kind` at the relative position where (0..1)."""
+    data = text.encode()
+    at = int(where * max(len(data) - 1, 0))
+    if kind == "latin-1":
+        return ("title = \"Prüfstück\"\n" + text.split("\n", 1)[1]).encode("latin-1")
+    if kind == "nul":
+        return data[:at] + b"\x00" + data[at:]
+    if kind == "bom":
+        return b"\xef\xbb\xbf" + data
+    if kind == "truncate":
+        return data[:at]
+    if kind == "flip":
+        return data[:at] + bytes([data[at] ^ 0x5A]) + data[at + 1:] if data else data
+    if kind == "deep-list":
+        depth = 10 + int(where * 5000)
+        return ("deep = " + "[" * depth + "1" + "]" * depth + "\n" + text).encode()
+    if kind == "deep-table":
+        depth = 10 + int(where * 200)
+        return ("deep = " + "{ a = " * depth + "1" + " }" * depth + "\n" + text).encode()
+    return bytes(range(256)) * 4
+
+
+def run_text_mutant(data, name, work):
+    """Run a mutated file; 'input' needs a message starting with the file's name, and no
+    results folder; anything but 'ran', 'input', 'step' raises."""
+    work.mkdir(parents=True, exist_ok=True)
+    scene = work / name
+    scene.write_bytes(data)
+    from ancf_petsc import runner
+    out = work / "out"
+    try:
+        runner.run(scene, out_dir=out, quiet=True, step_limit=1)
+        return "ran", None
+    except runner.INPUT_ERRORS as err:
+        message = str(err)
+        assert message.startswith((f"{scene}: ", f"{name}: ")), f"the message names no file: {message}"
+        assert not out.exists(), f"an input error left a results folder: {message}"
+        return "input", message
+    except runner.RunFailed as err:
+        return "step", str(err)
+
+
+# ----------------------------------------------------------------------------- PETSc option mutants
+PETSC_OPTIONS = ("snes_type", "ksp_type", "pc_type", "snes_linesearch_type", "pc_factor_mat_solver_type",
+                 "pc_factor_mat_ordering_type", "snes_rtol", "snes_atol", "snes_max_it", "ksp_rtol", "ksp_max_it",
+                 "snes_stol", "ts_alpha_radius", "mat_type_bogus", "snes_monitor")
+PETSC_VALUES = ("nosuch", "", "123", "nan", "inf", "-inf", "-1", "1e400", "abc", "0", "1e-300", "true", "2")
+
+
+def mutate_petsc(raw, option, value):
+    raw = copy.deepcopy(raw)
+    raw.setdefault("petsc", {})[option] = value
+    return raw
+
+
+# ----------------------------------------------------------------------------- results-folder mutants
+FOLDER_KINDS = ("absolute path", "parent path", "nested path", "symlink", "drop entry key", "wrong type",
+                "state not a table", "delete fields.h5", "delete history.csv", "delete state.json",
+                "delete scene.json", "delete checkpoint", "truncate fields.h5", "truncate checkpoint",
+                "flip checkpoint", "flip fields.h5", "blank history line", "garbage scene.json",
+                "another lock", "tmp leftovers")
+
+
+def mutate_folder(folder, kind, victim):
+    """Damage a finished dynamic run's folder (io/restart.py layout) by `kind`; victim: a
+    file outside the folder that a path trick would aim at (it must survive)."""
+    restart = folder / "restart"
+    state_path = restart / "state.json"
+    state = json.loads(state_path.read_text())
+    entry = state["checkpoints"][0]
+    newest = restart / entry["file"]
+    if kind in ("absolute path", "parent path", "nested path"):
+        entry["file"] = {"absolute path": str(victim), "parent path": f"../../{victim.name}",
+                         "nested path": f"sub/../../{victim.name}"}[kind]
+    elif kind == "symlink":
+        newest.unlink()
+        newest.symlink_to(victim)
+    elif kind == "drop entry key":
+        del entry["step"]
+    elif kind == "wrong type":
+        entry["time"] = "soon"
+    elif kind == "state not a table":
+        state = [state]
+    elif kind.startswith("delete "):
+        target = {"fields.h5": folder / "fields.h5", "history.csv": folder / "history.csv",
+                  "state.json": state_path, "scene.json": restart / "scene.json", "checkpoint": newest}[kind[7:]]
+        target.unlink()
+    elif kind.startswith(("truncate ", "flip ")):
+        target = newest if kind.endswith("checkpoint") else folder / "fields.h5"
+        data = bytearray(target.read_bytes())
+        if kind.startswith("truncate"):
+            data = data[: len(data) // 3]
+        else:
+            for i in range(len(data) // 3, 2 * len(data) // 3, 97):
+                data[i] ^= 0xFF
+        target.write_bytes(bytes(data))
+    elif kind == "blank history line":
+        lines = (folder / "history.csv").read_text().splitlines()
+        (folder / "history.csv").write_text("\n".join(lines[:3] + [""] + lines[3:]) + "\n")
+    elif kind == "garbage scene.json":
+        (restart / "scene.json").write_text("{not json")
+    elif kind == "another lock":
+        import os
+        import socket
+        (folder / ".ancf-petsc.lock").write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
+                                                              "since": "now"}))
+    elif kind == "tmp leftovers":
+        (folder / "run.json.tmp").write_text("{")
+        (restart / "checkpoint_999.h5.tmp").write_bytes(b"x")
+    if kind not in ("state not a table",) and state_path.exists() and not kind.startswith(("delete state", "symlink")):
+        state_path.write_text(json.dumps(state))
+    elif kind == "state not a table":
+        state_path.write_text(json.dumps(state))
+
+
+def snapshot(folder):
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*")) if p.is_file() or p.is_symlink()}
+
+
+def run_folder_mutant(scene, folder, victim, t_end):
+    """Restart a damaged folder in-process: 'ran' (the damage did not matter or a damaged
+    checkpoint was skipped), or 'input' with a message naming --restart / the folder and
+    the folder left as it was; the victim always survives."""
+    from ancf_petsc import runner
+    before = snapshot(folder)
+    try:
+        runner.run(scene, restart=folder, overrides=[f"analysis.t_end={t_end!r}"], quiet=True)
+        outcome, message = "ran", None
+    except runner.INPUT_ERRORS as err:
+        outcome, message = "input", str(err)
+        assert message.startswith(("--restart", str(folder))), f"the message names no folder: {message}"
+        after = snapshot(folder)
+        assert after == before, f"a refused restart changed {sorted(set(after) ^ set(before)) or 'files'}: {message}"
+    assert victim.read_text() == "precious", "the file outside the folder was changed"
+    if outcome == "ran":
+        info = json.loads((folder / "run.json").read_text())
+        assert info["exit_status"] == 0 and info["finished"], info
+    return outcome, message

@@ -242,9 +242,10 @@ def test_joint_one_and_two_ranks_agree(tmp_path, integrator, newton):
 
 # A run whose ranks take SLOW_FINISH_S seconds between seeing a signal and finishing their
 # step's writes, as on a loaded machine (the suite once lost run.json that way under mpirun:
-# Open MPI SIGKILLs the ranks odls_base_sigkill_timeout seconds after passing them the
-# signal, by default 1 s; scripts/env.sh and MPI_ENV set 10).
-SLOW_FINISH_S = 3.0
+# Open MPI 4 sends SIGCONT at once, SIGTERM odls_base_sigkill_timeout seconds later and
+# SIGKILL as long after that, by default 1 s; scripts/env.sh and MPI_ENV set 3; the ranks
+# stop at the SIGCONT, io/interrupt.py).
+SLOW_FINISH_S = 2.0
 SLOW_FINISH = f"""
 import sys, time
 from ancf_petsc.io import interrupt
@@ -268,7 +269,7 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
     fields.h5 hold every finished step (fields.xdmf lists exactly the steps in fields.h5:
     an output step is never cut between the two, io/interrupt.py).  Under mpirun, which
     forwards Ctrl-C to the ranks as SIGTERM, both ranks stop after the same step, even
-    when they take SLOW_FINISH_S (3× Open MPI's default SIGKILL delay) to get there.
+    when they take SLOW_FINISH_S (2× Open MPI's default SIGKILL delay) to get there.
     Each run then continues from its last checkpoint."""
     import os
     import signal

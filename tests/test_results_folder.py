@@ -6,6 +6,7 @@ promise"): a path planted in restart/state.json, flipped bytes in a checkpoint o
 fields.h5, a deleted or truncated fields.h5, two runs into one folder, a restart of
 another scene or with a smaller t_end."""
 import json
+import re
 import os
 import socket
 import subprocess
@@ -291,3 +292,258 @@ def test_a_fresh_run_replaces_an_earlier_one_whole_and_keeps_foreign_files(tmp_p
     assert sorted(p.name for p in (out / "restart").iterdir()) == [cps[0]["file"], "mine.txt", "scene.json",
                                                                    "state.json"]
     assert run_cli(["verify", out], check=False).returncode == 0
+
+
+# ----------------------------------------------------------------------------- 5. signals under mpirun
+# Ranks that step like a run (a 20 ms step, the interrupt asked after each) and write what
+# stopped them; without MPI_Init (mpi4py.rc.initialize = False), so that any Open MPI's
+# mpirun can launch them whatever Open MPI mpi4py was built with.
+STEPPER = """
+import os, sys, time
+import mpi4py
+mpi4py.rc.initialize = False
+from ancf_petsc.io.interrupt import StepBoundaryInterrupt
+out = sys.argv[1]
+t0 = time.time()
+def provisional(name):
+    with open(f"{out}/provisional.{os.getpid()}", "w") as f:
+        f.write(name)
+stop = StepBoundaryInterrupt(on_signal=provisional).install()
+print("watching" if stop.watch_mpirun else "not watching", flush=True)
+step = 0
+while time.time() - t0 < 60 and stop.signal_name is None:
+    time.sleep(0.02)
+    step += 1
+with open(f"{out}/stopped.{os.getpid()}", "w") as f:
+    f.write(f"{stop.signal_name}|{step}|{time.time()}")
+# exit 0: mpirun kills the other ranks at once when one exits non-zero (a run's ranks meet in
+# MPI_Finalize's fence first, rank 0's run.json written, so that cannot cut them short)
+sys.exit(0)
+"""
+
+
+def _mpiruns():
+    """The mpirun of the Debian Open MPI (4 on Debian 12, 5 on Debian 13) and, where
+    scripts/setup installed it, Open MPI 5 from its PyPI wheel (.venv/ompi5)."""
+    runs = [("system", "mpirun")]
+    ompi5 = ROOT / ".venv" / "ompi5" / "bin" / "mpirun"
+    if ompi5.exists():
+        runs.append(("Open MPI 5 (PyPI)", str(ompi5)))
+    return runs
+
+
+@pytest.mark.parametrize("which, mpirun", _mpiruns(), ids=[r[0] for r in _mpiruns()])
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path, which, mpirun, sig):
+    """Before: under mpirun the ranks saw the user's signal only odls_base_sigkill_timeout
+    (10 s) later and ran 731 more steps; a run could end meanwhile and record exit 0.  Now
+    a SIGCONT that is not the end of a job-control stop counts: both ranks stop after the
+    20 ms step in progress, well before SIGTERM (Open MPI 4: 3 s later, scripts/env.sh;
+    Open MPI 5: 0.25 s later), and on_signal has recorded the interruption first."""
+    import signal as sg
+    version = subprocess.run([mpirun, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
+    env = {**os.environ, **MPI_ENV, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([mpirun, "-n", "2", "--oversubscribe", sys.executable, "-c", STEPPER, str(tmp_path)],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)                                  # both ranks stepping
+    t_signal = time.time()
+    proc.send_signal(getattr(sg, sig))
+    out, err = proc.communicate(timeout=60)
+    assert out.count("watching") == 2 and "not watching" not in out, (version, out, err)
+    stopped = sorted(tmp_path.glob("stopped.*"))
+    assert len(stopped) == 2, (version, out, err)
+    for f in stopped:
+        name, step, t = f.read_text().split("|")
+        assert name == "SIGCONT from mpirun ending the job", (version, name)
+        # the step in progress and its check: 20 ms; 0.2 s allows for a loaded machine and
+        # is still below Open MPI 5's 0.25 s to SIGTERM
+        assert float(t) - t_signal < 0.2, (version, float(t) - t_signal)
+        assert int(step) > 50
+        pid = f.name.split(".")[1]
+        assert (tmp_path / f"provisional.{pid}").read_text() == name
+    assert proc.returncode != 0            # mpirun reports the job it ended as failed
+
+
+def test_a_job_control_stop_does_not_end_the_run(tmp_path):
+    """Ctrl-Z then fg (SIGTSTP, SIGCONT) under mpirun: the SIGCONT after a stop is the job
+    going on, not mpirun ending it."""
+    import signal as sg
+    env = {**os.environ, **MPI_ENV, "PYTHONPATH": str(ROOT), "OMPI_COMM_WORLD_SIZE": "1"}
+    proc = subprocess.Popen([sys.executable, "-c", STEPPER, str(tmp_path)], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    proc.send_signal(sg.SIGTSTP)
+    time.sleep(0.5)
+    assert not list(tmp_path.glob("stopped.*"))
+    proc.send_signal(sg.SIGCONT)
+    time.sleep(0.5)
+    assert not list(tmp_path.glob("stopped.*")) and proc.poll() is None     # going on after fg
+    proc.send_signal(sg.SIGTERM)
+    proc.communicate(timeout=30)
+    (f,) = tmp_path.glob("stopped.*")
+    assert f.read_text().split("|")[0] == "SIGTERM"
+
+
+# ----------------------------------------------------------------------------- 6. bad input: exit 2, the cause named
+RUNS = ROOT / "runs"
+SZE = RUNS / "sze_3_1_end_shear.toml"
+PENDULUM_SCENE = RUNS / "li2021_5_4_pendulum_elastic.toml"
+
+# (scene, --set overrides, command-line PETSc options, the message's pattern); each ended in
+# exit 4 or 1 (a PETSc error code, a Python exception) or was accepted, before
+BAD_OPTIONS = {
+    "-snes_type nosuch": (SZE, [], {"snes_type": "nosuch"}, r"-snes_type nosuch: not a snes type"),
+    "-ksp_type nosuch": (SZE, [], {"ksp_type": "nosuch"}, r"-ksp_type nosuch: not a ksp type"),
+    "-snes_linesearch_type nosuch": (SZE, [], {"snes_linesearch_type": "nosuch"},
+                                     r"-snes_linesearch_type nosuch: not a snes linesearch type"),
+    "-pc_factor_mat_solver_type nosuch": (SZE, [], {"pc_factor_mat_solver_type": "nosuch"},
+                                          r"-pc_factor_mat_solver_type nosuch: not a pc factor mat solver type"),
+    "-pc_factor_mat_solver_type pastix (not built)": (SZE, [], {"pc_factor_mat_solver_type": "pastix"},
+                                                      r"-pc_factor_mat_solver_type pastix: not a"),
+    "-ts_type nosuch": (PENDULUM_SCENE, ['analysis.integrator="alpha2"'], {"ts_type": "nosuch"},
+                        r"-ts_type nosuch: not a ts type"),
+    "-snes_rtol nan": (SZE, [], {"snes_rtol": "nan"}, r"-snes_rtol nan: must be a finite number"),
+    "-ksp_rtol -1": (SZE, [], {"ksp_rtol": "-1"}, r"-ksp_rtol -1: must be >= 0"),
+    "[petsc] ksp_type": (SZE, ['petsc.ksp_type="nosuch"'], {}, r"^sze_3_1_end_shear\.toml: petsc\.ksp_type = "
+                                                               r"'nosuch': not a ksp type"),
+    "[petsc] snes_rtol 'nan'": (SZE, ['petsc.snes_rtol="nan"'], {}, r"petsc\.snes_rtol = 'nan': must be a finite"),
+    "dt = 1e-300": (PENDULUM_SCENE, ["analysis.dt=1e-300"], {}, r"analysis\.dt: t_end / dt = 0\.5 / 1e-300 = 5e\+299 "
+                                                                r"steps, at least .* years"),
+    "dt = 1e-12": (PENDULUM_SCENE, ["analysis.dt=1e-12"], {}, r"analysis\.dt: .* = 5e\+11 steps, at least 2\d\.\d "
+                                                              r"years of stepping for 1089 coordinates"),
+    "2^31 steps": (SZE, ["analysis.steps=2147483648"], {}, r"analysis\.steps: 2\.15e\+09 steps"),
+    "lengths.5": (SZE, ["body.strip.lengths.5=5.0"], {}, r"--set body\.strip\.lengths\.5: '5' is not an index of a "
+                                                         r"list of 2"),
+    "a --set value over two lines": (SZE, ["analysis.steps=2\ndivisions = 3"], {},
+                                     r"--set analysis\.steps: the value .* spans several lines"),
+    "ramp(1e400)": (PENDULUM_SCENE, ['load.0.time_function="ramp(1e400)"'], {},
+                    r"load\[0\]\.time_function: must be .* 0 < T <= 1e\+15, got 'ramp\(1e400\)'"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_OPTIONS)
+def test_bad_options_and_values_are_refused_by_name_before_anything_is_written(tmp_path, case, petsc_options):
+    """In-process, the command line's code path (runner.run under the options the command
+    line would set): one of the input errors (exit 2), naming the option or key, and no
+    results folder."""
+    from ancf_petsc import runner
+    from ancf_petsc.solvers.options import OptionsScope
+    scene, sets, options, pattern = BAD_OPTIONS[case]
+    out = tmp_path / "out"
+    with OptionsScope() as scope, pytest.raises(runner.INPUT_ERRORS) as err:
+        scope.override(options)
+        runner.run(scene, out_dir=out, overrides=sets, quiet=True)
+    assert re.search(pattern, str(err.value)), str(err.value)
+    assert not out.exists()
+
+
+def test_a_list_entry_is_set_by_its_index(tmp_path):
+    """--set body.strip.lengths.0=5.0 (before: a TypeError, exit 4) sets the first length."""
+    from ancf_petsc.io.scene import load_scene
+    scene, _ = load_scene(SZE, ["body.strip.lengths.0=5.0"])
+    assert scene["body"][0]["lengths"] == [5.0, 1.0]
+
+
+def _scene_file(tmp_path, data):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(data)
+    return path
+
+
+BAD_FILES = {
+    "binary": (b"\xff\xfe\x00\x01binary", r"bad\.toml: not a text file in UTF-8 .*: byte 0xff at position 0"),
+    "Latin-1": ('title = "Stahlblech für Prüfung"\n'.encode("latin-1"), r"not a text file in UTF-8 .* byte 0xfc"),
+    "NUL inside": (b'title = "a"\n\x00\x00', r"bad\.toml: not a text file \(a NUL character at position 12\)"),
+    "nested 3000 deep": (("a = " + "[" * 3000 + "]" * 3000 + "\n").encode(),
+                         r"bad\.toml: tables or lists nested deeper than 32 levels"),
+    "nested tables 100 deep": (("x = " + "{ a = " * 100 + "1" + " }" * 100 + "\n").encode(),
+                               r"bad\.toml: tables or lists nested deeper than 32 levels"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_FILES)
+def test_unreadable_scene_files_are_refused_by_cause(tmp_path, case, petsc_options):
+    """Before: UnicodeDecodeError, RecursionError (exit 4)."""
+    from ancf_petsc import runner
+    data, pattern = BAD_FILES[case]
+    with pytest.raises(runner.INPUT_ERRORS) as err:
+        runner.prepare(_scene_file(tmp_path, data))
+    assert re.search(pattern, str(err.value)), str(err.value)
+
+
+ROOF_GRID = RUNS / "sze_3_8_hinged_roof_grid.toml"
+
+
+@pytest.mark.parametrize("damage", ["empty", "garbage", "truncated", "coordinates of 1e16"])
+def test_a_damaged_points_file_is_refused_by_name(tmp_path, damage, petsc_options):
+    """Before: meshio printed its own error and exited 1; coordinates beyond the scenes'
+    1e15 bound were accepted."""
+    import meshio
+    from ancf_petsc import runner
+    text = ROOF_GRID.read_text()
+    points = tmp_path / "points.vtu"
+    good = (RUNS / "data" / "sze_3_8_roof_points_9x9.vtu").read_bytes()
+    if damage == "empty":
+        points.write_bytes(b"")
+    elif damage == "garbage":
+        points.write_bytes(b"not a mesh\n" * 10)
+    elif damage == "truncated":
+        points.write_bytes(good[: len(good) // 2])
+    else:
+        mesh = meshio.read(RUNS / "data" / "sze_3_8_roof_points_9x9.vtu")
+        mesh.points[3, 0] = 1e16
+        meshio.write(points, mesh)
+    scene = tmp_path / "roof.toml"
+    scene.write_text(re.sub(r'points = "[^"]*"', 'points = "points.vtu"', text))
+    with pytest.raises(runner.INPUT_ERRORS) as err:
+        runner.prepare(scene)
+    message = str(err.value)
+    assert "body.roof.points" in message and "points.vtu" in message, message
+    if damage == "coordinates of 1e16":
+        assert "magnitude above 1e+15" in message
+
+
+def test_many_small_bodies_count_in_the_memory_estimate(tmp_path):
+    """Before: 20 000 one-element bodies passed the estimate and reached 24.4 GB.  Each body
+    now counts model.PER_BODY_BYTES (1.5 MiB; measured 0.41 MiB a body at 200-800 bodies,
+    1.2 MiB at 20 000): refused on a machine with 24 GiB."""
+    from ancf_petsc.io.scene import validate
+    from ancf_petsc.model import ModelError, check_memory
+    raw = {"material": {"m": {"E": 1e9, "nu": 0.3}},
+           "body": [{"name": f"b{i}", "surface": "rectangle", "lengths": [1.0, 1.0], "origin": [2.0 * i, 0.0, 0.0],
+                     "divisions": [1, 1], "thickness": 0.01, "material": "m"} for i in range(20000)]}
+    scene = validate(raw, "bodies.toml")
+    with pytest.raises(ModelError, match=r"bodies\.toml: 20000 bodies \(body\.b0\.divisions = \[1, 1\].*\): the mesh "
+                                         r"needs about [3-4]\d GiB"):
+        check_memory(scene, "bodies.toml", available=24 * 2**30)
+    check_memory(validate({**raw, "body": raw["body"][:200]}, "bodies.toml"), "bodies.toml", available=24 * 2**30)
+
+
+def test_the_command_line_names_a_bad_option_in_one_line(tmp_path):
+    """exit 2, one line on stderr naming the option, no PETSc 'options left' dump, nothing
+    written (before: PETSc error 86 after the folder was made, exit 4)."""
+    out = tmp_path / "o"
+    proc = run_cli(["run", SZE, "--out", out, "--quiet", "-ksp_type", "nosuch"], check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines() == ["ancf-petsc: error: -ksp_type nosuch: not a ksp type this PETSc build "
+                                                "knows (PETSc 3.26.1; -help lists them)"], proc.stderr
+    assert "WARNING" not in proc.stdout and not out.exists()
+
+
+def test_a_signal_during_start_up_is_one_line(tmp_path):
+    """Before: SIGINT in the first ~0.6 s (imports) gave a KeyboardInterrupt traceback."""
+    import signal as sg
+    out = tmp_path / "o"
+    env = {**os.environ, **MPI_ENV}
+    proc = subprocess.Popen([sys.executable, "-m", "ancf_petsc.cli", "run", str(SZE), "--out", str(out), "--quiet"],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.4)
+    proc.send_signal(sg.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    if proc.returncode == 130:          # the signal landed before the run began (it does at 0.4 s here)
+        assert err.strip() == ("ancf-petsc: stopped by SIGINT outside the steps of a run (before it began: nothing "
+                               "written)")
+        assert not out.exists()
+    else:                               # a very fast machine: inside the run, exit 3 recorded
+        assert proc.returncode == 3 and "interrupted" in json.loads((out / "run.json").read_text())["reason"]

@@ -9,6 +9,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -60,3 +61,119 @@ def test_the_fuzz_saw_many_kinds_of_outcome():
           f"{len(SEEN)} distinct messages")
     assert by_outcome["ran"] > 0 and by_outcome["input"] > 0
     assert len(SEEN) >= 50
+
+
+# ----------------------------------------------------------------------------- the kinds of issue "Trust, round two"
+TEXT_SEEN = Counter()
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_mutated_scene_files_run_or_name_the_cause(data):
+    """Encodings, NUL bytes, a byte-order mark, truncation, a flipped byte, nesting
+    thousands deep: each runs, or is refused naming the file with nothing written."""
+    name = data.draw(st.sampled_from(sorted(BASES)), label="scene")
+    kind = data.draw(st.sampled_from(fz.TEXT_KINDS), label="kind")
+    where = data.draw(st.floats(0.0, 1.0), label="where")
+    text = (fz.RUNS / name).read_text()
+    if "points" in text:                 # a grid surface names its points file relative to the scene
+        return
+    with tempfile.TemporaryDirectory() as work:
+        try:
+            outcome, message = fz.run_text_mutant(fz.mutate_text(text, kind, where), name, Path(work))
+        except Exception as err:
+            raise AssertionError(f"{name}: {kind} at {where}: {type(err).__name__}: {err}") from err
+    TEXT_SEEN[(kind, outcome)] += 1
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_mutated_petsc_options_run_or_name_the_option(data):
+    """A [petsc] option of our solvers set to a bogus type, a non-number, NaN, ±inf, a
+    negative or an overflowing value: the run goes, or exit 2 names petsc.OPTION."""
+    name = data.draw(st.sampled_from(sorted(BASES)), label="scene")
+    option = data.draw(st.sampled_from(fz.PETSC_OPTIONS), label="option")
+    value = data.draw(st.sampled_from(fz.PETSC_VALUES), label="value")
+    raw = fz.mutate_petsc(BASES[name], option, value)
+    with tempfile.TemporaryDirectory() as work:
+        try:
+            outcome, message = fz.run_mutant(raw, name, Path(work))
+        except Exception as err:
+            raise AssertionError(f"{name}: petsc.{option} = {value!r}: {type(err).__name__}: {err}") from err
+    if outcome == "input" and message.split(": ")[1].startswith("petsc."):
+        assert f"petsc.{option}" in message, message
+
+
+FOLDER_SCENE = """
+[[body]]
+name = "p"
+surface = "rectangle"
+lengths = [0.3, 0.3]
+divisions = [3, 3]
+thickness = 0.35e-3
+material = "m"
+
+[material.m]
+E = 2.4e9
+nu = 0.3
+density = 1800.0
+
+[[joint]]
+type = "spherical"
+at = ["p:node(0,0)"]
+
+[[load]]
+type = "gravity"
+value = [0.0, 0.0, -9.81]
+
+[analysis]
+type = "dynamic"
+dt = 1e-4
+t_end = 0.003
+
+[output]
+every = 5
+checkpoint_interval = 0.0
+
+[[probe]]
+name = "tip_z"
+at = ["p:node(-1,-1)"]
+quantity = "u.z"
+"""
+
+
+@pytest.fixture(scope="module")
+def finished_folder(tmp_path_factory):
+    """A finished 30-step pendulum run with a checkpoint at every field step (made once)."""
+    from ancf_petsc import runner
+    base = tmp_path_factory.mktemp("folder")
+    scene = base / "p.toml"
+    scene.write_text(FOLDER_SCENE)
+    runner.run(scene, out_dir=base / "out", quiet=True)
+    return scene, base / "out"
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_damaged_results_folders_restart_or_are_refused_untouched(finished_folder, data):
+    """Path tricks in state.json (absolute, ../, a symlink), keys dropped or of the wrong
+    type, deleted, truncated or flipped files, a held lock, stale temporaries: --restart
+    continues (a damaged checkpoint skipped), or is refused naming the folder with every
+    file as it was; a file outside the folder is never touched."""
+    import shutil
+    scene, folder = finished_folder
+    kind = data.draw(st.sampled_from(fz.FOLDER_KINDS), label="kind")
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        victim = work / "victim.txt"
+        victim.write_text("precious")
+        copy = work / "deep" / "out"
+        shutil.copytree(folder, copy, symlinks=True)
+        fz.mutate_folder(copy, kind, victim)
+        try:
+            fz.run_folder_mutant(scene, copy, victim, t_end=0.004)
+        except Exception as err:
+            raise AssertionError(f"{kind}: {type(err).__name__}: {err}") from err

@@ -114,13 +114,13 @@ def test_an_interrupted_run_is_not_a_success(tmp_path, petsc_options):
 PENDULUM = (RUNS / "li2021_5_4_pendulum_elastic.toml").read_text()
 HOLES = {
     "ramp(0)": (PENDULUM.replace("value = [0.0, 0.0, -9.81]", 'value = [0.0, 0.0, -9.81]\ntime_function = "ramp(0)"'),
-                r"load\[0\]\.time_function: .* with T > 0, got 'ramp\(0\)'"),
+                r"load\[0\]\.time_function: .* with 0 < T <= 1e\+15, got 'ramp\(0\)'"),
     "smooth(0.0)": (PENDULUM.replace("value = [0.0, 0.0, -9.81]",
                                      'value = [0.0, 0.0, -9.81]\ntime_function = "smooth(0.0)"'),
-                    r"load\[0\]\.time_function: .* with T > 0"),
+                    r"load\[0\]\.time_function: .* with 0 < T <= 1e\+15"),
     "pulse(0e0)": (PENDULUM.replace("value = [0.0, 0.0, -9.81]",
                                     'value = [0.0, 0.0, -9.81]\ntime_function = "pulse(0e0)"'),
-                   r"load\[0\]\.time_function: .* with T > 0"),
+                   r"load\[0\]\.time_function: .* with 0 < T <= 1e\+15"),
     "one layer": (PENDULUM.replace("thickness_points = 0 ", "thickness_points = 1 "),
                   r"body\.plate\.thickness_points: 1 point through the thickness .* no bending stiffness"),
     # top-level keys go before the first table; the scene's own [material.*] tables removed

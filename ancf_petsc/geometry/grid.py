@@ -179,10 +179,21 @@ def read_point_grid(path, grid_shape=None, where="body"):
     from pathlib import Path
     if not Path(path).is_file():
         raise GeometryError(f"{where}.points: no file {str(path)!r}")
+    import contextlib
+    import io
+    said = io.StringIO()
     try:
-        mesh = meshio.read(path)
-    except Exception as err:      # meshio raises its own ReadError, ValueError, KeyError ...
-        raise GeometryError(f"{where}.points: meshio cannot read {str(path)!r}: {err}") from None
+        # meshio prints its own "Error: ..." and calls sys.exit(1) on some unreadable files
+        # (empty, truncated, garbage .vtu): both caught here, its words put in our message
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            mesh = meshio.read(path)
+    except (Exception, SystemExit) as err:      # meshio's ReadError, ValueError, KeyError ... and its exit
+        reason = " ".join(said.getvalue().split()) or str(err) or type(err).__name__
+        if isinstance(err, SystemExit) and said.getvalue():
+            reason = reason.removeprefix("Error: ")
+        raise GeometryError(f"{where}.points: meshio cannot read {str(path)!r}: {reason}") from None
+    if len(mesh.points) == 0 or mesh.points.ndim != 2:
+        raise GeometryError(f"{where}.points: {str(path)!r} holds no points")
     pts = np.zeros((len(mesh.points), 3))
     pts[:, :mesh.points.shape[1]] = mesh.points[:, :3]
     if grid_shape is not None:
@@ -205,4 +216,9 @@ def read_point_grid(path, grid_shape=None, where="body"):
         raise GeometryError(f"{where}.points: a grid needs at least 2 x 2 points, got {P.shape[1]} x {P.shape[0]}")
     if not np.isfinite(P).all():
         raise GeometryError(f"{where}.points: {str(path)!r} holds non-finite coordinates")
+    from ..io.scene import MAX_MAGNITUDE          # the bound every scene coordinate has
+    if np.abs(P).max() > MAX_MAGNITUDE:
+        raise GeometryError(f"{where}.points: {str(path)!r} holds coordinates of magnitude above {MAX_MAGNITUDE:g} "
+                            f"(largest {np.abs(P).max():.3g}): products in the element arithmetic would overflow; "
+                            "choose other units")
     return P

@@ -6,24 +6,51 @@ written its history row, fields and checkpoint.  So an output step is never cut 
 fields.h5 and fields.xdmf, and all MPI ranks stop after the same step (one small
 allreduce per step decides, since a signal reaches the ranks at different moments).  A
 second signal, for a step that takes too long, interrupts at once (KeyboardInterrupt).
+
+Under Open MPI's mpirun the ranks never see the user's SIGINT or SIGTERM first (measured,
+README "What we promise"): mpirun answers either by ending the job, and sends the ranks
+SIGCONT at once, SIGTERM later and SIGKILL after that — Open MPI 4 (ORTE) waits
+odls_base_sigkill_timeout seconds (1 by default, 3 in scripts/env.sh) before each of the
+two, Open MPI 5 (PRRTE) 0.25 s.  Ranks launched by Open MPI (OMPI_COMM_WORLD_SIZE set)
+therefore take a SIGCONT that does not follow a job-control stop (SIGTSTP, Ctrl-Z) as the
+first signal: they stop after the step in progress, whatever mpirun's timeout, and the
+SIGTERM that follows is the second.  (A process stopped with the uncatchable SIGSTOP and
+continued stops the run the same way.)
+
+`on_signal(name)`, called at the first signal, lets the run record it at once (run.json
+"interrupted ... stopping"): a SIGKILL before the step ends then leaves that record, never
+an old one or none.
 """
+import os
 import signal
 import threading
 
 from mpi4py import MPI
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# mpirun's first word when it ends a job (see above); SIGTSTP: a job-control stop, after
+# which a SIGCONT is only the job going on
+JOB_CONTROL = (signal.SIGCONT, signal.SIGTSTP)
+MPIRUN_ENDING = "SIGCONT from mpirun ending the job"
+
+
+def launched_by_open_mpi():
+    return "OMPI_COMM_WORLD_SIZE" in os.environ
 
 
 class StepBoundaryInterrupt:
-    def __init__(self):
+    def __init__(self, on_signal=None, watch_mpirun=None):
         self.signal_name = None
+        self.on_signal = on_signal
+        self.watch_mpirun = launched_by_open_mpi() if watch_mpirun is None else watch_mpirun
+        self.closing = False             # the run is being recorded: only note a signal
+        self._job_stopped = False
         self._previous = {}
 
     def install(self):
         # handlers can only be installed from the main thread (an embedding app may run us elsewhere)
         if threading.current_thread() is threading.main_thread():
-            for s in SIGNALS:
+            for s in SIGNALS + (JOB_CONTROL if self.watch_mpirun else ()):
                 self._previous[s] = signal.signal(s, self._handler)
         return self
 
@@ -32,10 +59,31 @@ class StepBoundaryInterrupt:
             signal.signal(s, h)
         self._previous.clear()
 
+    def _stop_for_job_control(self):
+        """SIGTSTP: note it, then stop as its default action would (continued by SIGCONT)."""
+        self._job_stopped = True
+        signal.signal(signal.SIGTSTP, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTSTP)
+        signal.signal(signal.SIGTSTP, self._handler)
+
     def _handler(self, signum, frame):
+        if signum == signal.SIGTSTP:
+            self._stop_for_job_control()
+            return
+        if signum == signal.SIGCONT:
+            if self._job_stopped:        # fg after Ctrl-Z: the run goes on
+                self._job_stopped = False
+                return
+            name = MPIRUN_ENDING
+        else:
+            name = signal.Signals(signum).name
         if self.signal_name is not None:
-            raise KeyboardInterrupt
-        self.signal_name = signal.Signals(signum).name
+            if not self.closing:
+                raise KeyboardInterrupt
+            return
+        self.signal_name = name
+        if self.on_signal is not None and not self.closing:
+            self.on_signal(name)
 
     def requested(self, comm):
         """True on every rank when any rank has received a signal (collective)."""

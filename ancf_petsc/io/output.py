@@ -491,8 +491,8 @@ def _check_fields(d, n):
             for k, digest in zip(steps, field_step_digests(f, steps)):
                 if digest != recorded[k]:
                     return f"{path}: field step {k} is damaged (its digest is not the one recorded in fields.xdmf)"
-    except OSError as err:
-        return f"{path} cannot be read ({err})"
+    except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
+        return f"{path} cannot be read ({type(err).__name__}: {err})"
     return None
 
 
@@ -511,9 +511,9 @@ def recorded_digests(xdmf):
     return out
 
 
-def write_run_json(out_dir, info):
+def write_run_json(out_dir, info, tmp_name="run.json.tmp"):
     """run.json, replaced atomically (a reader never sees half of it)."""
-    tmp = Path(out_dir) / "run.json.tmp"
+    tmp = Path(out_dir) / tmp_name
     tmp.write_text(json.dumps(info, indent=2, default=_json_default) + "\n")
     os.replace(tmp, Path(out_dir) / "run.json")
 

@@ -85,7 +85,19 @@ class RunRecord:
 
     def __enter__(self):
         self.stages[1].push()                       # the solve stage
+        self.interrupt.on_signal = self.signalled
         return self
+
+    def signalled(self, signal_name):
+        """At the first signal (from the signal handler, rank 0 writes): run.json says the
+        run is stopping, so that a SIGKILL before the step in progress ends (mpirun's, a
+        scheduler's) leaves a record of the interruption, never one of success or none."""
+        if self.output.comm.getRank() == 0:
+            write_run_json(self.out_dir, {**self.info, "converged": False, "finished": False, "exit_status": EXIT_STEP,
+                                          "reason": f"interrupted in step {self.observer.steps + 1} ({signal_name}): "
+                                                    "stopping after it; if this record remains, the run was killed "
+                                                    "before that step ended"},
+                           tmp_name="run.json.signal.tmp")
 
     def interrupted(self, signal_name):
         return f"interrupted after step {self.observer.steps} ({signal_name})"
@@ -99,9 +111,15 @@ class RunRecord:
         if signal.requested:
             return Outcome(False, False, EXIT_STEP, self.interrupted(self.interrupt.signal_name))
         finished, reason = kind.finished(stopped, criterion)
+        if self.interrupt.signal_name is not None:
+            # a signal after the last step's check: the results are whole, but the run was
+            # asked to stop (mpirun reports a failure): never a record of plain success
+            return Outcome(finished, finished, EXIT_STEP, f"{reason}; interrupted ({self.interrupt.signal_name}) "
+                                                          "as it ended")
         return Outcome(finished, finished, EXIT_OK if finished else EXIT_STEP, reason)
 
     def __exit__(self, kind, err, tb):
+        self.interrupt.closing = True         # a signal from here on is only noted
         unexpected = None
         if err is None:
             pass
@@ -127,7 +145,6 @@ class RunRecord:
                 # one is being recorded already
                 if unexpected is None:
                     unexpected, self.outcome = flush_err, None
-        self.interrupt.restore()
         self.stages[1].pop()
         wall = time.perf_counter() - self.t_start
         self.info.update({"options": PETSc.Options().getAll(), "steps": self.observer.steps,
@@ -145,10 +162,12 @@ class RunRecord:
         if self.outcome is None:        # an unexpected error, or a BaseException (SystemExit ...) passing through
             failure = record_internal_error(self.out_dir, unexpected or RuntimeError("the run was aborted"),
                                             self.output.comm, self.info)
+            self.interrupt.restore()
             if unexpected is None:
                 return False
             raise failure from unexpected
         self.output.run_json({**self.info, **asdict(self.outcome)})
+        self.interrupt.restore()
         if unexpected is not None:
             raise unexpected
         if self.outcome.exit_status != EXIT_OK:

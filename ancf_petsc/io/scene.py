@@ -450,10 +450,11 @@ def validate(raw, file="scene"):
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         m = TIME_FUNCTION.match(tf) if isinstance(tf, str) else None
         # T = 0 would divide by zero at t = 0 (ramp, smooth) or switch the load off before
-        # the first step (pulse): never what was meant
-        if m is None or (m.group(3) is not None and not float(m.group(3)) > 0.0):
+        # the first step (pulse): never what was meant; 1e400 reads as inf
+        if m is None or (m.group(3) is not None and not 0.0 < float(m.group(3)) <= MAX_MAGNITUDE):
             ctx.fail(f"{k}.time_function",
-                     f"must be 'constant', 'ramp(T)', 'pulse(T)' or 'smooth(T)' with T > 0, got {tf!r}")
+                     f"must be 'constant', 'ramp(T)', 'pulse(T)' or 'smooth(T)' with 0 < T <= {MAX_MAGNITUDE:g}, "
+                     f"got {tf!r}")
         if ltype == "moment":
             body = ld.get("body")
             if body not in rigid_names:
@@ -587,14 +588,21 @@ def apply_set(raw, assignment, file="scene"):
         raise SceneError(f"--set {assignment!r}: expected KEY=VALUE")
     key, text = assignment.split("=", 1)
     key = key.strip()
+    if "\n" in text or "\r" in text:
+        # TOML would read the lines after the first as further keys, and they would be dropped
+        raise SceneError(f"--set {key}: the value {text!r} spans several lines; a --set value is one line")
     try:
-        value = tomllib.loads(f"v = {text}")["v"]
+        value = _parse_toml(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         try:
-            value = tomllib.loads(f'v = "{text}"')["v"]  # bare word: a string
+            value = _parse_toml(f'v = "{text}"')["v"]  # bare word: a string
         except tomllib.TOMLDecodeError as err:
             raise SceneError(f"--set {key}: value {text!r} is not TOML ({err})") from None
+    except _TooDeep as err:
+        raise SceneError(f"--set {key}: {err}") from None
     parts = key.split(".")
+    if not all(parts):
+        raise SceneError(f"{file}: --set {key}: an empty part in the dotted key")
     node = raw
     for depth, part in enumerate(parts[:-1]):
         if part in ("body", "fix", "prescribe", "load", "probe", "joint") and isinstance(node.get(part), list):
@@ -607,30 +615,91 @@ def apply_set(raw, assignment, file="scene"):
             if not match:
                 raise SceneError(f"{file}: --set {key}: no [[{part}]] named {nxt!r}")
             rest = parts[depth + 2:]
-            node = match[0]
-            for p in rest[:-1]:
-                node = node.setdefault(p, {})
             if not rest:
                 raise SceneError(f"{file}: --set {key}: names a whole [[{part}]]")
-            node[rest[-1]] = value
+            _assign(match[0], rest, value, key, file)
             return
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise SceneError(f"{file}: --set {key}: {part!r} is not a table")
-    node[parts[-1]] = value
+        node = _step_into(node, part, key, file)
+    _assign(node, parts[-1:], value, key, file)
+
+
+def _step_into(node, part, key, file):
+    """The table or list `part` of `node` (a table made where a table has none yet; a list
+    entry by its index)."""
+    if isinstance(node, dict):
+        nxt = node.setdefault(part, {})
+    elif isinstance(node, list):
+        if not (part.isdigit() and int(part) < len(node)):
+            raise SceneError(f"{file}: --set {key}: {part!r} is not an index of a list of {len(node)}")
+        nxt = node[int(part)]
+    else:
+        raise SceneError(f"{file}: --set {key}: {part!r} is inside a value that is not a table")
+    if not isinstance(nxt, (dict, list)):
+        raise SceneError(f"{file}: --set {key}: {part!r} is not a table")
+    return nxt
+
+
+def _assign(node, path, value, key, file):
+    for p in path[:-1]:
+        node = _step_into(node, p, key, file)
+    last = path[-1]
+    if isinstance(node, list):
+        if not (last.isdigit() and int(last) < len(node)):
+            raise SceneError(f"{file}: --set {key}: {last!r} is not an index of a list of {len(node)}")
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+# deeper than any scene (body.NAME.inertia is 4 levels); Python's recursion limit lies beyond
+MAX_NESTING = 32
+
+
+class _TooDeep(ValueError):
+    pass
+
+
+def _depth(x, limit):
+    """Raise _TooDeep when x nests tables or lists deeper than limit (iteratively: a value
+    nested thousands deep must not exhaust the stack here either)."""
+    stack = [(x, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            if d > limit:
+                raise _TooDeep(f"tables or lists nested deeper than {limit} levels")
+            stack.extend((c, d + 1) for c in (v.values() if isinstance(v, dict) else v))
+
+
+def _parse_toml(text):
+    try:
+        value = tomllib.loads(text)
+    except RecursionError:
+        raise _TooDeep(f"tables or lists nested deeper than {MAX_NESTING} levels") from None
+    _depth(value, MAX_NESTING)
+    return value
 
 
 def read_raw(path):
     """The table of a scene file as TOML gives it (SceneError if unreadable or not TOML)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as err:
         raise SceneError(f"{path}: cannot read the scene file ({err.strerror})") from None
     try:
-        raw = tomllib.loads(text)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError(f"{path}: not a text file in UTF-8 (TOML's encoding): byte 0x{data[err.start]:02x} at "
+                         f"position {err.start}") from None
+    if "\0" in text:
+        raise SceneError(f"{path}: not a text file (a NUL character at position {text.index(chr(0))})")
+    try:
+        raw = _parse_toml(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{path}: not valid TOML: {err}") from None
+    except _TooDeep as err:
+        raise SceneError(f"{path}: {err}") from None
     # a grid surface's point file is named relative to the scene file
     for b in raw.get("body", []) if isinstance(raw.get("body"), list) else []:
         if isinstance(b, dict) and isinstance(b.get("points"), str) and not Path(b["points"]).is_absolute():

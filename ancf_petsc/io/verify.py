@@ -63,8 +63,8 @@ def _fields(d):
                     return [f"{h5}: {name} holds {f[name].shape[0]} field steps, fields.xdmf lists {listed}"], ""
             steps = sorted(k for k in recorded if k < listed)
             bad = [k for k, digest in zip(steps, field_step_digests(f, steps)) if digest != recorded[k]]
-    except OSError as err:
-        return [f"{h5} cannot be read ({err})"], ""
+    except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
+        return [f"{h5} cannot be read ({type(err).__name__}: {err})"], ""
     problems = [f"{h5}: field step {k} is damaged (its digest is not the one recorded in fields.xdmf)" for k in bad]
     note = f"{listed} field steps" + ("" if len(steps) == listed else f" ({listed - len(steps)} without a digest)")
     return problems, note

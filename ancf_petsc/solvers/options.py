@@ -12,6 +12,8 @@ length's bordered solves, the saddle-point system of generalized-α), -ts_* (TSA
 Each solver's defaults live with it: LINEAR_DEFAULTS and SNES_DEFAULTS here for all,
 static.newton_defaults, alpha2.Alpha2.defaults and newtonal's step size in their modules.
 """
+import re
+
 from petsc4py import PETSc
 
 from .sequential_lu import SEQUENTIAL_LU_UNKNOWNS
@@ -136,3 +138,109 @@ def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True
         if opts.getString("pc_factor_mat_solver_type", "") == "petsc":
             scope.insert({"pc_factor_mat_ordering_type": "rcm"})
     return scope
+
+
+# the type options of the objects our solvers create, and how to ask PETSc whether a
+# value is registered: set it on a throwaway object of that class (PETSc's own registry,
+# so aliases and registered plugins pass)
+def _try_type(make, value):
+    obj = make()
+    try:
+        obj.setType(value)
+        return True
+    except PETSc.Error:
+        return False
+    finally:
+        obj.destroy()
+
+
+def _linesearch(value):
+    snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
+    try:
+        snes.getLineSearch().setType(value)
+        return True
+    except PETSc.Error:
+        return False
+    finally:
+        snes.destroy()
+
+
+def _solver_package(value):
+    known = {v for k, v in vars(PETSc.Mat.SolverType).items() if not k.startswith("_")}
+    return value == "petsc" or (value in known and PETSc.Sys.hasExternalPackage(value))
+
+
+TYPE_OPTIONS = {
+    "snes_type": lambda v: _try_type(lambda: PETSc.SNES().create(comm=PETSc.COMM_SELF), v),
+    "ksp_type": lambda v: _try_type(lambda: PETSc.KSP().create(comm=PETSc.COMM_SELF), v),
+    "pc_type": lambda v: _try_type(lambda: PETSc.PC().create(comm=PETSc.COMM_SELF), v),
+    "ts_type": lambda v: _try_type(lambda: PETSc.TS().create(comm=PETSc.COMM_SELF), v),
+    "snes_linesearch_type": _linesearch,
+    "pc_factor_mat_solver_type": _solver_package,
+    "pc_factor_mat_ordering_type": lambda v: v in {x for k, x in vars(PETSc.Mat.OrderingType).items()
+                                                   if not k.startswith("_")},
+}
+# numeric options our solvers read and the values PETSc accepts for them (a NaN tolerance
+# makes every convergence test false: PETSc's error 63 deep in the first solve)
+NONNEGATIVE = ("snes_rtol", "snes_atol", "snes_stol", "ksp_rtol", "ksp_atol", "ksp_divtol", "ts_dt", "ts_max_time",
+               "snes_max_it", "snes_max_funcs", "ksp_max_it", "ts_max_steps", "ts_max_snes_failures",
+               "ts_max_reject", "snes_linesearch_damping")
+UNIT_INTERVAL = ("ts_alpha_radius",)
+# what PETSc reads in place of a number (PetscOptionsReal/Int)
+PETSC_NUMBER_WORDS = ("default", "petsc_default", "decide", "petsc_decide", "determine", "petsc_determine",
+                      "unlimited", "petsc_unlimited")
+
+
+# options whose value is a viewer, "[TYPE][:FILE[:FORMAT]]" (PetscOptionsCreateViewer):
+# "-snes_monitor stdout" or "-ksp_view nosuch" failed only when the solver first used them
+VIEWER_OPTION = re.compile(r"(.+_(monitor(_short|_true_residual)?|converged_reason|view)|log_view)")
+
+
+def viewer_spec_problem(text):
+    """None when text is a viewer specification PETSc reads, else what is wrong with it."""
+    if not text:
+        return None
+    parts = text.split(":")
+    types = {v for k, v in vars(PETSc.Viewer.Type).items() if not k.startswith("_")}
+    if parts[0] and parts[0] not in types:
+        return f"not a viewer: '[TYPE][:FILE[:FORMAT]]' with TYPE one of {', '.join(sorted(types))}"
+    formats = {k.lower() for k in vars(PETSc.Viewer.Format) if not k.startswith("_")}
+    if len(parts) > 2 and parts[2] and parts[2] not in formats:
+        return f"{parts[2]!r} is not a viewer format (e.g. ascii_info, ascii_info_detail, default)"
+    return None
+
+
+def check_database(scene_table=None, file="scene"):
+    """Every option in the database (command line and the scene's [petsc] table) that names
+    a type of one of our solvers' objects must be a registered type, and every value that
+    reads as a number must be finite (those in NONNEGATIVE >= 0, UNIT_INTERVAL in [0, 1]).
+    SolverOptionError names the option (as the scene's `petsc.NAME` where the value is the
+    scene table's), before anything is created or written."""
+    values = PETSc.Options().getAll()
+    scene_table = scene_table or {}
+    for name, value in sorted(values.items()):
+        text = "" if value is None else str(value).strip()      # None: a flag given no value
+        source = (f"{file}: petsc.{name} = {text!r}" if name in scene_table and _text(scene_table[name]) == text
+                  else f"-{name} {text}")
+        if VIEWER_OPTION.fullmatch(name):
+            problem = viewer_spec_problem(text)
+            if problem:
+                raise SolverOptionError(f"{source}: {problem}")
+            continue
+        check = TYPE_OPTIONS.get(name)
+        if check is not None and not check(text):
+            raise SolverOptionError(f"{source}: not a {name[:-5].replace('_', ' ')} type this PETSc build knows "
+                                    f"(PETSc {'.'.join(map(str, PETSc.Sys.getVersion()))}; -help lists them)")
+        try:
+            number = float(text)
+        except ValueError:
+            if name in NONNEGATIVE + UNIT_INTERVAL and text.lower() not in PETSC_NUMBER_WORDS:
+                raise SolverOptionError(f"{source}: must be a number") from None
+            continue
+        if number != number or number in (float("inf"), float("-inf")):
+            raise SolverOptionError(f"{source}: must be a finite number")
+        if name in NONNEGATIVE and number < 0 and not (name.endswith(("_max_it", "_max_funcs", "_max_steps"))
+                                                       and number == -1):
+            raise SolverOptionError(f"{source}: must be >= 0")
+        if name in UNIT_INTERVAL and not 0.0 <= number <= 1.0:
+            raise SolverOptionError(f"{source}: must lie in [0, 1]")
