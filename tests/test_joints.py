@@ -250,11 +250,11 @@ SLOW_FINISH = f"""
 import sys, time
 from ancf_petsc.io import interrupt
 requested = interrupt.StepBoundaryInterrupt.requested
-def slow_requested(self, comm):
+def slow_requested(self, comm, *args, **kwargs):
     if self.signal_name is not None and not getattr(self, "slowed", False):
         self.slowed = True
         time.sleep({SLOW_FINISH_S})
-    return requested(self, comm)
+    return requested(self, comm, *args, **kwargs)
 interrupt.StepBoundaryInterrupt.requested = slow_requested
 from ancf_petsc.cli import main
 sys.exit(main(sys.argv[1:]))

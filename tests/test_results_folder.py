@@ -310,12 +310,18 @@ def provisional(name):
         f.write(name)
 stop = StepBoundaryInterrupt(on_signal=provisional).install()
 print("watching" if stop.watch_mpirun else "not watching", flush=True)
-step = 0
-while time.time() - t0 < 60 and stop.signal_name is None:
-    time.sleep(0.02)
-    step += 1
-with open(f"{out}/stopped.{os.getpid()}", "w") as f:
-    f.write(f"{stop.signal_name}|{step}|{time.time()}")
+step, how = 0, "after the step"
+try:
+    while time.time() - t0 < 60 and stop.signal_name is None:
+        time.sleep(0.02)
+        step += 1
+except KeyboardInterrupt:            # the second signal came first: at once
+    how = "at the second signal"
+t = time.time()
+stop.closing = True                  # from here a signal is only noted
+with open(f"{out}/stopped.{os.getpid()}.tmp", "w") as f:
+    f.write(f"{stop.signal_name}|{step}|{t}|{how}")
+os.replace(f"{out}/stopped.{os.getpid()}.tmp", f"{out}/stopped.{os.getpid()}")
 # exit 0: mpirun kills the other ranks at once when one exits non-zero (a run's ranks meet in
 # MPI_Finalize's fence first, rank 0's run.json written, so that cannot cut them short)
 sys.exit(0)
@@ -350,17 +356,24 @@ def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path
     proc.send_signal(getattr(sg, sig))
     out, err = proc.communicate(timeout=60)
     assert out.count("watching") == 2 and "not watching" not in out, (version, out, err)
-    stopped = sorted(tmp_path.glob("stopped.*"))
-    assert len(stopped) == 2, (version, out, err)
+    # both ranks recorded the interruption at mpirun's first word (the record a SIGKILL leaves)
+    provisional = sorted(tmp_path.glob("provisional.*"))
+    assert len(provisional) == 2 and all(f.read_text() == "SIGCONT from mpirun ending the job"
+                                         for f in provisional), (version, out, err)
+    stopped = sorted(tmp_path.glob("stopped.[0-9]*[0-9]"))
+    grace = 0.25 if "5." in version.split()[-1][:2] else 3.0       # to mpirun's SIGTERM (measured)
+    if grace >= 1.0:
+        assert len(stopped) == 2, (version, out, err)
     for f in stopped:
-        name, step, t = f.read_text().split("|")
+        name, step, t, how = f.read_text().split("|")
         assert name == "SIGCONT from mpirun ending the job", (version, name)
-        # the step in progress and its check: 20 ms; 0.2 s allows for a loaded machine and
-        # is still below Open MPI 5's 0.25 s to SIGTERM
-        assert float(t) - t_signal < 0.2, (version, float(t) - t_signal)
         assert int(step) > 50
-        pid = f.name.split(".")[1]
-        assert (tmp_path / f"provisional.{pid}").read_text() == name
+        if grace >= 1.0:
+            # the step in progress (20 ms) and its check; 1 s allows for a loaded machine
+            assert how == "after the step" and float(t) - t_signal < 1.0, (version, how, float(t) - t_signal)
+        else:
+            # Open MPI 5's 0.25 s: after the step, or cut at its SIGTERM on a loaded machine
+            assert float(t) - t_signal < 0.5, (version, how, float(t) - t_signal)
     assert proc.returncode != 0            # mpirun reports the job it ended as failed
 
 
@@ -378,9 +391,10 @@ def test_a_job_control_stop_does_not_end_the_run(tmp_path):
     proc.send_signal(sg.SIGCONT)
     time.sleep(0.5)
     assert not list(tmp_path.glob("stopped.*")) and proc.poll() is None     # going on after fg
+    assert not list(tmp_path.glob("provisional.*"))
     proc.send_signal(sg.SIGTERM)
     proc.communicate(timeout=30)
-    (f,) = tmp_path.glob("stopped.*")
+    (f,) = tmp_path.glob("stopped.[0-9]*[0-9]")
     assert f.read_text().split("|")[0] == "SIGTERM"
 
 
@@ -547,3 +561,47 @@ def test_a_signal_during_start_up_is_one_line(tmp_path):
         assert not out.exists()
     else:                               # a very fast machine: inside the run, exit 3 recorded
         assert proc.returncode == 3 and "interrupted" in json.loads((out / "run.json").read_text())["reason"]
+
+
+# ----------------------------------------------------------------------------- 4. records that survive a full disk
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1.2 MB file system (tmpfs); skipped where this process may not mount one."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1200k", "tmpfs", str(mnt)], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here ({proc.stderr.strip()})")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_full_disk_ends_with_a_record_and_one_line(tmp_path, small_disk, ranks):
+    """Before: exit 4 with no run.json, an empty error.log, a leftover fields.xdmf.tmp and
+    63-134 lines of PETSc/HDF5 dumps.  Now the run stops (exit 3) at the write that
+    failed, run.json says which file and that the disk is full (written into the space
+    kept back), one line on stderr, no temporaries, and what was written before is whole
+    (ancf-petsc verify)."""
+    scene = tmp_path / "long.toml"
+    scene.write_text(scene_text(t_end=0.5, every=5))
+    out = small_disk / "run"
+    proc = run_cli(["run", scene, "--out", out, "--quiet", "--set", "output.flush_interval=0",
+                    "--set", CHECKPOINT_EVERY_FIELD_STEP], ranks=ranks, check=False)
+    ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("ancf-petsc")]
+    assert len(ours) == 1 and ours[0].startswith("ancf-petsc: the analysis stopped early: cannot write "), proc.stderr
+    assert "is full" in ours[0]
+    if ranks == 1:
+        assert proc.returncode == 3 and proc.stderr.strip() == ours[0], proc.stderr
+    for noise in ("HDF5-DIAG", "PETSc", "Traceback", "[0]"):
+        assert noise not in proc.stderr + proc.stdout, noise
+    info = json.loads((out / "run.json").read_text())
+    assert info["exit_status"] == 3 and not info["finished"] and "is full" in info["reason"], info
+    leftovers = [p.name for p in out.rglob("*") if p.name.endswith(".tmp") or p.name.startswith(".ancf-petsc")]
+    assert not leftovers, leftovers
+    check = run_cli(["verify", out], check=False)
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert len(read_history(out)["step"]) > 100

@@ -44,6 +44,7 @@ class StepBoundaryInterrupt:
         self.on_signal = on_signal
         self.watch_mpirun = launched_by_open_mpi() if watch_mpirun is None else watch_mpirun
         self.closing = False             # the run is being recorded: only note a signal
+        self.write_failed = False        # a rank could not write (requested(), io/write_guard.py)
         self._job_stopped = False
         self._previous = {}
 
@@ -85,6 +86,9 @@ class StepBoundaryInterrupt:
         if self.on_signal is not None and not self.closing:
             self.on_signal(name)
 
-    def requested(self, comm):
-        """True on every rank when any rank has received a signal (collective)."""
-        return bool(comm.tompi4py().allreduce(int(self.signal_name is not None), op=MPI.MAX))
+    def requested(self, comm, write_failed=False):
+        """True on every rank when any rank has received a signal (collective); with it,
+        whether any rank could not write its results (write_failed, then self.write_failed)."""
+        flags = comm.tompi4py().allreduce(int(self.signal_name is not None) | (2 if write_failed else 0), op=MPI.BOR)
+        self.write_failed = bool(flags & 2)
+        return bool(flags & 1)

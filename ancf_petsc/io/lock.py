@@ -21,7 +21,7 @@ from pathlib import Path
 
 LOCK = ".ancf-petsc.lock"
 # the temporaries of our own atomic writes (write, then rename): never a user's file
-STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", "history.csv.tmp", "fields.xdmf.tmp", "restart/state.json.tmp",
+STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", ".ancf-petsc.reserve", ".ancf-petsc.stderr.*", "history.csv.tmp", "fields.xdmf.tmp", "restart/state.json.tmp",
                      "restart/scene.json.tmp", "restart/checkpoint_*.h5.tmp")
 
 

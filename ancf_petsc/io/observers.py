@@ -18,6 +18,7 @@ its parts in order; each part may ask to stop the analysis after this step:
 import time
 
 from . import restart as restart_io
+from .write_guard import OutputError
 
 
 class RunObserver:
@@ -94,14 +95,18 @@ class Fields:
 
 
 class Interrupt:
-    """Stops after the step in progress when any rank got a signal (collective)."""
+    """Stops after the step in progress when any rank got a signal, and raises OutputError
+    on every rank when rank 0 could not write history.csv (one collective a step)."""
 
-    def __init__(self, interrupt, comm):
-        self.interrupt, self.comm = interrupt, comm
+    def __init__(self, interrupt, comm, output=None):
+        self.interrupt, self.comm, self.output = interrupt, comm, output
         self.requested = False
 
     def __call__(self, record, values):
-        self.requested = self.interrupt.requested(self.comm)
+        failure = self.output.write_failure if self.output is not None else None
+        self.requested = self.interrupt.requested(self.comm, write_failed=failure is not None)
+        if self.interrupt.write_failed:
+            raise OutputError(self.comm.tompi4py().bcast(failure, root=0))
         return self.requested
 
 
@@ -138,7 +143,7 @@ class Checkpoint:
                             {**self.meta, "step": record.step, "time": record.time, "next_dt": record.next_dt,
                              "iterations": self.counter.iterations, "steps_written": output.steps_written},
                             {**record.solver.checkpoint_chunks(), **self.probes.checkpoint_chunks()},
-                            fingerprint=self.fingerprint)
+                            fingerprint=self.fingerprint, capture=output.capture)
             self.clock = time.perf_counter()
         return False
 
@@ -164,7 +169,7 @@ def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_li
     criterion = StopCriterion(kind.stop, probes.names) if kind.stop else None
     fields = Fields(output, scene["output"]["every"], kind.is_last, scene["output"].get("stages"),
                     probes.names, criterion)
-    signal = Interrupt(interrupt, comm)
+    signal = Interrupt(interrupt, comm, output)
     limit = StepLimit(step_limit, first) if step_limit is not None else None
     parts = [History(output)] + ([criterion] if criterion else []) + [fields, signal] + ([limit] if limit else [])
     observer = RunObserver(probes, parts, steps=first, iterations=resume.meta["iterations"] if resume else 0)

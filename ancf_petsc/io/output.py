@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
+from .write_guard import CapturedStderr, OutputError, Reserve, describe, silence_hdf5_error_stack
+
 # corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
 HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)
@@ -44,6 +46,10 @@ class Output:
         self._queued = 0                 # how many of those (the last ones) fields.h5 lacks too
         self._shadow_exists = self._fields_exist = False
         self._digests = []               # rank 0: SHA-256 of each published field step (fields.xdmf)
+        self.write_failure = None        # rank 0: why history.csv could not be written (io/write_guard.py)
+        self.capture = CapturedStderr(self.dir, self.rank)     # the C libraries' dumps of a failed write
+        silence_hdf5_error_stack()
+        self.reserve = Reserve(self.dir)                       # space for run.json after a disk fills
         self._last_flush = self._last_field = time.perf_counter()
         if resume is not None:
             self.steps_written = [tuple(s) for s in resume["steps_written"]]
@@ -86,6 +92,8 @@ class Output:
             self._csv = csv.writer(self._csv_file)
             self._csv.writerow(["step", "time", "load_factor", "iterations", *probe_names])
             self._csv_file.flush()
+        if self.rank == 0:
+            self.reserve.keep()
         comm.barrier()
         n0, n1 = assembler.node_range
         n_own = n1 - n0
@@ -173,9 +181,14 @@ class Output:
             v.assemblyEnd()
 
     def history_row(self, values):
-        if self.rank == 0:
-            self._csv.writerow([_fmt(v) for v in values])
-            self._csv_file.flush()
+        """One row (rank 0); a failed write is noted (write_failure) and the run stops after
+        the step on every rank (observers.Interrupt asks)."""
+        if self.rank == 0 and self.write_failure is None:
+            try:
+                self._csv.writerow([_fmt(v) for v in values])
+                self._csv_file.flush()
+            except OSError as err:
+                self.write_failure = describe(self.dir, err, "history.csv")
 
     def fields(self, x, time, load_factor):
         shells = self.asm.model.num_nodes > 0
@@ -243,27 +256,32 @@ class Output:
     def _publish(self):
         shadow = self.dir / self.SHADOW
         mode = PETSc.Viewer.FileMode.APPEND if self._shadow_exists else PETSc.Viewer.FileMode.WRITE
-        viewer = PETSc.ViewerHDF5().create(str(shadow), mode=mode, comm=self.comm)
-        viewer.pushTimestepping()
-        for step, saved in self._pending:
-            viewer.setTimestep(step)
-            for v in saved:
-                viewer.view(v)
-        viewer.popTimestepping()
-        viewer.destroy()
-        self.comm.barrier()
+        failure = None
+        with self.capture():
+            try:
+                self._write_shadow(shadow, mode)
+            except (PETSc.Error, OSError) as err:
+                failure = describe(self.dir, err, "fields.h5")
+                if self.rank == 0:       # the torn shadow: its space back (a restart copies fields.h5 anew)
+                    shadow.unlink(missing_ok=True)
+            # (the failed viewer is freed with the exception, here: PETSc's complaint about
+            # closing it goes to the capture too)
+        self._raise_if_any(failure)      # fields.h5 is as the last publication left it
         if self.rank == 0:
-            published, previous = self.dir / "fields.h5", self.dir / self.PREVIOUS
-            previous.unlink(missing_ok=True)
-            if published.exists():
-                try:
-                    os.link(published, previous)
-                except OSError:              # a file system without hard links: a copy
-                    shutil.copyfile(published, previous)
-            os.replace(shadow, published)
-            if previous.exists():
-                os.replace(previous, shadow)
-        self.comm.barrier()
+            try:
+                published, previous = self.dir / "fields.h5", self.dir / self.PREVIOUS
+                previous.unlink(missing_ok=True)
+                if published.exists():
+                    try:
+                        os.link(published, previous)
+                    except OSError:              # a file system without hard links: a copy
+                        shutil.copyfile(published, previous)
+                os.replace(shadow, published)
+                if previous.exists():
+                    os.replace(previous, shadow)
+            except OSError as err:
+                failure = describe(self.dir, err, "fields.h5")
+        self._raise_if_any(failure)
         # the new shadow is the old fields.h5, if there was one: it lacks the steps just
         # published only; with none, the next shadow is written afresh with every step
         self._shadow_exists, self._fields_exist = self._fields_exist, True
@@ -276,8 +294,30 @@ class Output:
         self._published = len(self.steps_written)
         self._last_flush = time.perf_counter()
         if self.rank == 0:
-            self._update_digests()
-            self._write_xdmf()
+            try:
+                self._update_digests()
+                self._write_xdmf()
+            except OSError as err:
+                failure = describe(self.dir, err, "fields.xdmf")
+                (self.dir / "fields.xdmf.tmp").unlink(missing_ok=True)
+        self._raise_if_any(failure)
+
+    def _write_shadow(self, shadow, mode):
+        viewer = PETSc.ViewerHDF5().create(str(shadow), mode=mode, comm=self.comm)
+        viewer.pushTimestepping()
+        for step, saved in self._pending:
+            viewer.setTimestep(step)
+            for v in saved:
+                viewer.view(v)
+        viewer.popTimestepping()
+        viewer.destroy()
+
+    def _raise_if_any(self, failure):
+        """OutputError on every rank when a write failed on any (collective)."""
+        failures = self.comm.tompi4py().allgather(failure) if self.comm.getSize() > 1 else [failure]
+        first = next((f for f in failures if f), None)
+        if first:
+            raise OutputError(first)
 
     def _update_digests(self):
         """Rank 0: the digests of the field steps just published, read back from fields.h5
@@ -387,7 +427,26 @@ class Output:
         """Close history.csv (the queued field steps are published by flush(), which the run
         record calls where every rank gets to it)."""
         if self.rank == 0 and not self._csv_file.closed:
-            self._csv_file.close()
+            try:
+                self._csv_file.close()
+            except OSError as err:            # its last buffered row: a disk that filled
+                self.write_failure = self.write_failure or describe(self.dir, err, "history.csv")
+
+    def finish_record(self, failed):
+        """After run.json: the reserve goes; the C libraries' dumps of a failed write become
+        error.log (rank r > 0: error.rank<r>.log), an empty capture is removed."""
+        dump = self.capture.text()
+        self.capture.close(keep=False)
+        if failed and dump:
+            log = self.dir / ("error.log" if self.rank == 0 else f"error.rank{self.rank}.log")
+            try:
+                with open(log, "a") as f:
+                    f.write("the libraries' messages while writing:\n" + dump)
+            except OSError:
+                pass
+            self.capture.path.unlink(missing_ok=True)
+        if self.rank == 0:
+            self.reserve.release()
 
 
 def remove_checkpoints(out_dir):
@@ -514,8 +573,20 @@ def recorded_digests(xdmf):
 def write_run_json(out_dir, info, tmp_name="run.json.tmp"):
     """run.json, replaced atomically (a reader never sees half of it)."""
     tmp = Path(out_dir) / tmp_name
-    tmp.write_text(json.dumps(info, indent=2, default=_json_default) + "\n")
-    os.replace(tmp, Path(out_dir) / "run.json")
+    text = json.dumps(info, indent=2, default=_json_default) + "\n"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, Path(out_dir) / "run.json")
+    except OSError:
+        # a full disk: the space kept back for the run's record (io/write_guard.py), then again
+        tmp.unlink(missing_ok=True)
+        Reserve(out_dir).release()
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, Path(out_dir) / "run.json")
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 def _fmt(v):

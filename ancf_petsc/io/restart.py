@@ -27,6 +27,7 @@ the scene must be the one checkpointed: `restart/scene.json` holds the validated
 (less the keys a restart may change, RESTART_MAY_CHANGE), and any other key that differs
 is named in the refusal.
 """
+import contextlib
 import hashlib
 import json
 import math
@@ -37,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 from petsc4py import PETSc
+
+from .write_guard import OutputError, describe
 
 FORMAT = 2          # 1: per-rank npz files (same rank count only), before 2026-12-15
 KEEP = 2            # complete checkpoints kept (the newest and its predecessor)
@@ -121,11 +124,13 @@ def _vec(comm, local, name):
     return v
 
 
-def save(out_dir, comm, meta, chunks, fingerprint=None):
+def save(out_dir, comm, meta, chunks, fingerprint=None, capture=contextlib.nullcontext):
     """Write one checkpoint.  chunks: {name: this rank's part of the global array, in
     rank order} (a replicated array: the whole array on rank 0, an empty one elsewhere);
     fingerprint: scene_fingerprint of the run's scene (written once, to restart/scene.json,
-    and its digest into every entry)."""
+    and its digest into every entry); capture: where the C libraries' messages of a failed
+    write go (io/write_guard.CapturedStderr).  A failed write raises OutputError on every
+    rank and leaves the checkpoints before it as they were."""
     d = _dir(out_dir)
     rank = comm.getRank()
     if rank == 0:
@@ -136,6 +141,25 @@ def save(out_dir, comm, meta, chunks, fingerprint=None):
     step = meta["step"]
     name = f"checkpoint_{step}.h5"
     tmp = d / (name + ".tmp")
+    failure = None
+    with capture():
+        try:
+            _write_checkpoint(tmp, comm, chunks, step)
+        except (PETSc.Error, OSError) as err:
+            failure = describe(out_dir, err, f"the checkpoint {name}")
+        # (the failed viewer is freed with the exception, here: PETSc's words go to the capture)
+    _raise_if_any(comm, failure, tmp)
+    if rank == 0:
+        try:
+            _publish_checkpoint(d, tmp, name, meta, comm, fingerprint)
+        except OSError as err:
+            failure = describe(out_dir, err, f"the checkpoint {name}")
+            for t in (tmp, d / "state.json.tmp", d / (SCENE_FILE + ".tmp")):
+                t.unlink(missing_ok=True)
+    _raise_if_any(comm, failure, None)
+
+
+def _write_checkpoint(tmp, comm, chunks, step):
     viewer = PETSc.ViewerHDF5().create(str(tmp), mode=PETSc.Viewer.FileMode.WRITE, comm=comm)
     vecs = []
     for key, local in chunks.items():
@@ -143,32 +167,44 @@ def save(out_dir, comm, meta, chunks, fingerprint=None):
         viewer.view(v)
         vecs.append(v)
     # written last: a file that has it is complete
-    marker = _vec(comm, np.array([float(step)]) if rank == 0 else np.zeros(0), "complete")
+    marker = _vec(comm, np.array([float(step)]) if comm.getRank() == 0 else np.zeros(0), "complete")
     viewer.view(marker)
     viewer.destroy()
     for v in vecs + [marker]:
         v.destroy()
-    comm.barrier()
-    if rank == 0:
-        os.replace(tmp, d / name)
-        entry = {**meta, "file": name, "sha256": file_digest(d / name)}
-        if fingerprint is not None:
-            entry["scene_sha256"] = fingerprint_digest(fingerprint)
-            if not (d / SCENE_FILE).exists():
-                t = d / (SCENE_FILE + ".tmp")
-                t.write_text(json.dumps(fingerprint, sort_keys=True, default=str))
-                os.replace(t, d / SCENE_FILE)
-        entries = [entry] + [e for e in _entries(d) if e.get("file") != name]
-        keep, drop = entries[:KEEP], entries[KEEP:]
-        t = d / "state.json.tmp"
-        # compact: json's C encoder (indent would use the pure-Python one, ms per step)
-        t.write_text(json.dumps({"format": FORMAT, "ranks": comm.getSize(), "checkpoints": keep}))
-        os.replace(t, d / "state.json")
-        for e in drop:
-            # only a name this module writes, inside restart/ (never a path read from a file)
-            if isinstance(e.get("file"), str) and CHECKPOINT_NAME.fullmatch(e["file"]):
-                (d / e["file"]).unlink(missing_ok=True)
-    comm.barrier()
+
+
+def _raise_if_any(comm, failure, tmp):
+    """OutputError on every rank when the checkpoint's write failed on any (collective); the
+    torn temporary is removed, state.json still names the complete checkpoints before."""
+    failures = comm.tompi4py().allgather(failure) if comm.getSize() > 1 else [failure]
+    first = next((f for f in failures if f), None)
+    if first:
+        if tmp is not None and comm.getRank() == 0:
+            tmp.unlink(missing_ok=True)
+        raise OutputError(first)
+
+
+def _publish_checkpoint(d, tmp, name, meta, comm, fingerprint):
+    """Rank 0: the written checkpoint renamed into place, then state.json replaced."""
+    os.replace(tmp, d / name)
+    entry = {**meta, "file": name, "sha256": file_digest(d / name)}
+    if fingerprint is not None:
+        entry["scene_sha256"] = fingerprint_digest(fingerprint)
+        if not (d / SCENE_FILE).exists():
+            t = d / (SCENE_FILE + ".tmp")
+            t.write_text(json.dumps(fingerprint, sort_keys=True, default=str))
+            os.replace(t, d / SCENE_FILE)
+    entries = [entry] + [e for e in _entries(d) if e.get("file") != name]
+    keep, drop = entries[:KEEP], entries[KEEP:]
+    t = d / "state.json.tmp"
+    # compact: json's C encoder (indent would use the pure-Python one, ms per step)
+    t.write_text(json.dumps({"format": FORMAT, "ranks": comm.getSize(), "checkpoints": keep}))
+    os.replace(t, d / "state.json")
+    for e in drop:
+        # only a name this module writes, inside restart/ (never a path read from a file)
+        if isinstance(e.get("file"), str) and CHECKPOINT_NAME.fullmatch(e["file"]):
+            (d / e["file"]).unlink(missing_ok=True)
 
 
 def _entries(d):

@@ -1,5 +1,6 @@
 """run.json and error.log: what a run says about itself, on every exit path (README, "What
 we promise").  A run's outcome is recorded explicitly; nothing defaults to success."""
+import contextlib
 import time
 import traceback
 from dataclasses import asdict, dataclass
@@ -8,6 +9,7 @@ from pathlib import Path
 from petsc4py import PETSc
 
 from .output import write_run_json
+from .write_guard import OutputError, Reserve
 
 # exit statuses of `ancf-petsc run`; run.json records the same
 EXIT_OK, EXIT_INPUT, EXIT_STEP, EXIT_INTERNAL = 0, 2, 3, 4
@@ -42,7 +44,15 @@ def record_internal_error(out_dir, err, comm, info=None):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     log = out_dir / ("error.log" if rank == 0 else f"error.rank{rank}.log")
-    log.write_text("".join(traceback.format_exception(err)))
+    text = "".join(traceback.format_exception(err))
+    try:
+        log.write_text(text)
+    except OSError:                   # a full disk: the space kept back for the record
+        Reserve(out_dir).release()
+        try:
+            log.write_text(text)
+        except OSError:
+            pass
     message = f"{type(err).__name__}: {err}".splitlines()[0] if str(err) else type(err).__name__
     if rank == 0:
         write_run_json(out_dir, {**(info or {}), "converged": False, "finished": False,
@@ -93,11 +103,18 @@ class RunRecord:
         run is stopping, so that a SIGKILL before the step in progress ends (mpirun's, a
         scheduler's) leaves a record of the interruption, never one of success or none."""
         if self.output.comm.getRank() == 0:
-            write_run_json(self.out_dir, {**self.info, "converged": False, "finished": False, "exit_status": EXIT_STEP,
-                                          "reason": f"interrupted in step {self.observer.steps + 1} ({signal_name}): "
-                                                    "stopping after it; if this record remains, the run was killed "
-                                                    "before that step ended"},
-                           tmp_name="run.json.signal.tmp")
+            reason = (f"interrupted in step {self.observer.steps + 1} ({signal_name}): stopping after it; if this "
+                      "record remains, the run was killed before that step ended")
+            with contextlib.suppress(OSError):         # inside a signal handler: never raise
+                write_run_json(self.out_dir, {**self.info, "converged": False, "finished": False,
+                                              "exit_status": EXIT_STEP, "reason": reason},
+                               tmp_name="run.json.signal.tmp")
+
+    def _output_failed(self, err):
+        """The outcome of a run whose results could not be written (exit 3, one line)."""
+        steps = self.observer.steps
+        return Outcome(False, False, EXIT_STEP, f"{err} (after step {steps}; history.csv, fields.h5 and the "
+                                                "checkpoints keep what was written before)")
 
     def interrupted(self, signal_name):
         return f"interrupted after step {self.observer.steps} ({signal_name})"
@@ -123,6 +140,8 @@ class RunRecord:
         unexpected = None
         if err is None:
             pass
+        elif isinstance(err, OutputError):               # a full disk, an I/O error (io/write_guard.py)
+            self.outcome = self._output_failed(err)
         elif isinstance(err, self.step_failures):
             self.outcome = Outcome(False, False, EXIT_STEP, str(err))
         elif isinstance(err, self.input_errors):
@@ -136,10 +155,12 @@ class RunRecord:
         # the queued field steps go into fields.h5 within the solve's time, wherever every
         # rank gets here (publishing is collective: not after an unexpected error on
         # several ranks, which may have left the others elsewhere)
-        if err is None or isinstance(err, self.step_failures) or isinstance(err, self.input_errors) \
-                or self.output.comm.getSize() == 1:
+        if (err is None or isinstance(err, self.step_failures) or isinstance(err, self.input_errors)
+                or self.output.comm.getSize() == 1) and not isinstance(err, OutputError):
             try:
                 self.output.flush()
+            except OutputError as flush_err:
+                self.outcome, unexpected = self._output_failed(flush_err), None
             except Exception as flush_err:          # noqa: BLE001
                 # fields.h5 lacks steps the run finished: an internal error (exit 4), unless
                 # one is being recorded already
@@ -157,16 +178,21 @@ class RunRecord:
         if self.path is not None:
             self.info["path"] = self.path.as_dict()
         self.output.close()
+        if self.output.write_failure and self.outcome is not None and self.outcome.exit_status == EXIT_OK:
+            # history.csv's last row did not reach the disk (rank 0 closing it)
+            self.outcome = self._output_failed(OutputError(self.output.write_failure))
         if self.resume is not None:
             self.resume.close()
         if self.outcome is None:        # an unexpected error, or a BaseException (SystemExit ...) passing through
             failure = record_internal_error(self.out_dir, unexpected or RuntimeError("the run was aborted"),
                                             self.output.comm, self.info)
+            self.output.finish_record(failed=True)
             self.interrupt.restore()
             if unexpected is None:
                 return False
             raise failure from unexpected
         self.output.run_json({**self.info, **asdict(self.outcome)})
+        self.output.finish_record(failed=self.outcome.exit_status != EXIT_OK)
         self.interrupt.restore()
         if unexpected is not None:
             raise unexpected
