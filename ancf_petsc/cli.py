@@ -1,4 +1,4 @@
-"""Command line: ancf-petsc {run, check, plot} (SCENES.md).
+"""Command line: ancf-petsc {run, check, plot, export, verify} (docs/scenes_contract.md).
 
 Arguments with a single leading dash belong to PETSc (-snes_monitor, -ksp_type gmres,
 -log_view ...) and override the scene's [petsc] table; anything else unknown is an error.

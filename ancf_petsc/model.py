@@ -20,7 +20,8 @@ from .constraints.joints import JointEquations, joint_equations
 from .elements import shape
 from .elements.mass import mass_and_weight
 from .geometry.mesh import DOFS_PER_NODE, SelectorError, build_shell_mesh, edge_elements, select_nodes
-from .geometry.patches import GeometryError, make_patch
+from .geometry.errors import GeometryError
+from .geometry.patches import make_patch
 from .geometry.seams import merge_nodes
 
 

@@ -1,4 +1,4 @@
-"""Probe values for history.csv (SCENES.md [[probe]]), reduced over the ranks.
+"""Probe values for history.csv (docs/scenes_contract.md, [[probe]]), reduced over the ranks.
 
 Energies (all relative to the reference state at rest):
 - energy_kinetic ½ q̇ᵀMq̇; energy_strain the stored elastic energy (layers: of the

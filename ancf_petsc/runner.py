@@ -1,4 +1,4 @@
-"""Run a scene: validate, build, solve, write results (SCENES.md).
+"""Run a scene: validate, build, solve, write results (docs/scenes_contract.md).
 
 prepare (scene → model, nothing written) → set_up: the assembler and the analysis
 (analyses.py; settings it refuses are bad input), the probes and the output → the

@@ -84,3 +84,65 @@ def test_a_lone_process_starts_as_an_isolated_singleton_and_launched_ranks_keep_
     assert seen(OMPI_COMM_WORLD_SIZE="2") == ["None", "None"]
     assert seen(SLURM_STEP_ID="0") == ["None", "None"]
     assert seen(OMPI_MCA_pml="ucx") == ["1", "ucx"]
+
+
+def test_nothing_cites_a_file_outside_the_repository():
+    """The code, scripts, tests and README cite in-repository files only (the first sketches
+    DESIGN.md and SCENES.md lived beside the repository; docs/scenes_contract.md is the copy)."""
+    outside = ("DESIGN.md", "SCENES.md", "../shared")
+    found = []
+    files = [ROOT / "README.md", *sorted(PACKAGE.rglob("*.py")), *sorted((ROOT / "scripts").iterdir()),
+             *sorted((ROOT / "tests").glob("*.py"))]
+    for path in files:
+        if path.is_file() and path.name not in ("test_architecture.py", "test_trust.py"):
+            for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
+                # (the README may say that nothing reads ../shared: its promise)
+                found += [f"{path.relative_to(ROOT)}:{n}: {name}" for name in outside if name in line
+                          and not (path.name == "README.md" and name == "../shared")]
+    assert not found, "\n".join(found)
+
+
+def test_geometry_imports_no_io():
+    """Geometry is below the scene reader: it may not import it (issue 31: no import circles)."""
+    for path in _modules("geometry"):
+        assert not {m for m in _imports(path) if m.split(".")[0] in ("io", "runner", "model", "solvers")}, path
+
+
+def _module_imports(path):
+    """The ancf_petsc modules a file imports anywhere (function-level imports included), as
+    dotted names relative to the package; `from . import x` names the module x."""
+    here = path.relative_to(PACKAGE).with_suffix("").parts
+    package = here[:-1] if here[-1] != "__init__" else here[:-1]
+    known = {".".join(q.relative_to(PACKAGE).with_suffix("").parts) for q in PACKAGE.rglob("*.py")}
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(package[:len(package) - node.level + 1])
+                mod = ".".join(base + ([node.module] if node.module else []))
+            elif node.module and node.module.startswith("ancf_petsc"):
+                mod = node.module.removeprefix("ancf_petsc").lstrip(".")
+            else:
+                continue
+            for alias in node.names:
+                sub = f"{mod}.{alias.name}" if mod else alias.name
+                out.add(sub if sub in known else mod)
+    return {m for m in out if m in known and m != ".".join(here)}
+
+
+def test_no_import_circles():
+    """No module imports (directly or through others) a module that imports it back."""
+    graph = {".".join(p.relative_to(PACKAGE).with_suffix("").parts): _module_imports(p) for p in PACKAGE.rglob("*.py")}
+    cycles = []
+
+    def visit(node, stack, seen):
+        for nxt in graph.get(node, ()):
+            if nxt in stack:
+                cycles.append(" -> ".join(stack[stack.index(nxt):] + [nxt]))
+            elif nxt not in seen:
+                seen.add(nxt)
+                visit(nxt, stack + [nxt], seen)
+
+    for start in sorted(graph):
+        visit(start, [start], {start})
+    assert not cycles, "\n".join(sorted(set(cycles))[:10])

@@ -1,4 +1,4 @@
-"""Distributed assembly into PETSc objects (DESIGN.md §4).
+"""Distributed assembly into PETSc objects (docs/architecture.md).
 
 Elements of each block are split in contiguous chunks over the ranks; nodes (nine
 coordinates each) likewise define the PETSc ownership of vectors and matrix rows.

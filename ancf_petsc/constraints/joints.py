@@ -1,4 +1,4 @@
-"""Joint equations Φ(q) = 0 of a model (SCENES.md [[joint]]), free of PETSc.
+"""Joint equations Φ(q) = 0 of a model (docs/scenes_contract.md, [[joint]]), free of PETSc.
 
 Joints are linear in the absolute nodal and natural coordinates, Φ(q) = G q - g with a
 constant G: a `spherical` joint ties a node's position r to its reference point (three

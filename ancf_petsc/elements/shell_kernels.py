@@ -1,6 +1,6 @@
 """Numba kernels of the gradient-deficient Kirchhoff-Love ANCF shell element.
 
-Organised at the stress-resultant level (DESIGN.md §2): per element and in-plane
+Organised at the stress-resultant level (docs/architecture.md): per element and in-plane
 Gauss point the kinematics give the membrane strain ε_m and the bending strain χ
 (Li et al. Eqs. 16-19), a section model (material/) turns them into resultants
 N, M and the 6x6 section moduli [[A, B], [B, D]], and the kernels here turn those

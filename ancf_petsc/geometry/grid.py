@@ -17,7 +17,9 @@ exactly and interpolates a smooth surface with O(h⁴) position and O(h³) slope
 """
 import numpy as np
 
-from .patches import GeometryError
+from ..limits import MAX_MAGNITUDE
+
+from .errors import GeometryError
 
 
 def spline_slopes_matrix(n, h, periodic=False):
@@ -216,7 +218,6 @@ def read_point_grid(path, grid_shape=None, where="body"):
         raise GeometryError(f"{where}.points: a grid needs at least 2 x 2 points, got {P.shape[1]} x {P.shape[0]}")
     if not np.isfinite(P).all():
         raise GeometryError(f"{where}.points: {str(path)!r} holds non-finite coordinates")
-    from ..io.scene import MAX_MAGNITUDE          # the bound every scene coordinate has
     if np.abs(P).max() > MAX_MAGNITUDE:
         raise GeometryError(f"{where}.points: {str(path)!r} holds coordinates of magnitude above {MAX_MAGNITUDE:g} "
                             f"(largest {np.abs(P).max():.3g}): products in the element arithmetic would overflow; "

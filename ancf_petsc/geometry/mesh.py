@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .patches import GeometryError, Patch
+from .errors import GeometryError
+from .patches import Patch
 
 DOFS_PER_NODE = 9
 
@@ -69,7 +70,7 @@ _EDGE = re.compile(r"^([uv])\s*=\s*([01])$")
 
 
 def select_nodes(selector, meshes):
-    """Global node indices of one selector 'BODY:spec' (SCENES.md); raises SelectorError."""
+    """Global node indices of one selector 'BODY:spec' (docs/scenes_contract.md); raises SelectorError."""
     if ":" not in selector:
         raise SelectorError(f"selector {selector!r} must be 'BODY:spec'")
     body, spec = selector.split(":", 1)

@@ -1,16 +1,15 @@
 """Parametric surface patches with exact position and parameter derivatives.
 
 Each patch maps (u, v) in a parameter rectangle to r(u, v) and gives r_u, r_v in
-closed form, so the ANCF nodal slopes of a structured mesh are exact (DESIGN.md §2).
+closed form, so the ANCF nodal slopes of a structured mesh are exact (docs/architecture.md).
 Angles are given in degrees in scenes and used in radians as parameters.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
-
-class GeometryError(ValueError):
-    """A mesh that cannot be built; the message names the body and the cause."""
+from .errors import GeometryError
+from .grid import GridSurface, read_point_grid
 
 
 @dataclass(frozen=True)
@@ -117,7 +116,6 @@ def make_patch(body, where):
             raise GeometryError(f"{where}.angles must increase")
         return Patch(kind, (ri, ro), (a0, a1), {})
     if kind == "grid":
-        from .grid import GridSurface, read_point_grid
         P = read_point_grid(body["points"], body.get("grid_shape"), where)
         try:
             surface = GridSurface(P, periodic=body.get("periodic", ()))

@@ -17,7 +17,7 @@ node's coordinates contiguous and in order (model._numbering).
 import numpy as np
 
 from .mesh import SelectorError, select_nodes
-from .patches import GeometryError
+from .errors import GeometryError
 
 # two nodes are one when their nine coordinates agree to this fraction of the body's size
 # (positions) or of the slope's length (slopes): far above round-off of the patch

@@ -1,4 +1,4 @@
-"""Results of a run (SCENES.md): history.csv, fields.h5 + fields.xdmf, run.json.
+"""Results of a run (docs/scenes_contract.md): history.csv, fields.h5 + fields.xdmf, run.json.
 
 Everything is written as the run goes: a history row is flushed whole per converged step;
 the field steps are published (Output.flush) at most every `output.flush_interval` seconds

@@ -1,4 +1,4 @@
-"""Scene files (TOML): reading, `--set` overrides and validation (SCENES.md contract).
+"""Scene files (TOML): reading, `--set` overrides and validation (docs/scenes_contract.md).
 
 Every problem is reported before any computation as a SceneError whose message names
 the file and the dotted key, e.g. ``strip.toml: body.strip.thickness: must be > 0``.
@@ -10,6 +10,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
 from ..solvers.settings import ArcLengthSettings, DynamicSettings, StaticSettings
 
@@ -31,10 +32,6 @@ def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-# Largest magnitude of a real input: the element arithmetic multiplies moduli, lengths
-# cubed and their squares (E h³/L² ... in the tangent), and a value beyond this makes
-# those products overflow double precision; no unit system needs more (steel in Pa: 2e11).
-MAX_MAGNITUDE = 1e15
 
 
 def _num(ctx, key, x, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):

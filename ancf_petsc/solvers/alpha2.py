@@ -34,8 +34,8 @@ from petsc4py import PETSc
 
 from .dynamic import DynamicFailure, DynamicProblem, alpha_parameters
 from .limits import ALPHA2_RIGID_MAX_RHO
-from .options import OptionsScope, SolverOptionError, reason_name_of
-from .records import StepRecord
+from .options import OptionsScope, SolverOptionError
+from .records import StepRecord, reason_name_of
 from .reuse import Work
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback

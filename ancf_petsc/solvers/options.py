@@ -1,4 +1,4 @@
-"""PETSc options: scene defaults under the command line (SCENES.md).
+"""PETSc options: scene defaults under the command line (docs/scenes_contract.md).
 
 Order of precedence: command line > scene [petsc] table > the solver's defaults.  The
 command line is already in the options database when PETSc is initialised, so a scene
@@ -23,7 +23,7 @@ class SolverOptionError(ValueError):
     """A PETSc option or solver setting that the solver refuses (bad input: exit 2)."""
 
 
-# a direct factorisation through MUMPS on any number of ranks (DESIGN.md §4): LDLᵀ
+# a direct factorisation through MUMPS on any number of ranks: LDLᵀ
 # (-pc_type cholesky, MUMPS' symmetric indefinite factorisation) where the matrices are
 # symmetric, LU elsewhere (bench/stepping.md: LDLᵀ 37 % cheaper per factorisation on the
 # §5.2 octant, 1 and 2 ranks)
@@ -43,14 +43,6 @@ SNES_DEFAULTS = {
     # a large first residual of a big load step is normal; cut-back handles real divergence
     "snes_divergence_tolerance": "unlimited",
 }
-
-
-def reason_name_of(reasons, code):
-    """The name of a PETSc converged-reason code (reasons: e.g. PETSc.SNES.ConvergedReason)."""
-    for name, value in vars(reasons).items():
-        if value == code and not name.startswith("_"):
-            return name
-    return str(code)
 
 
 def _text(v):

@@ -25,3 +25,12 @@ class StepRecord:
 class Observer(Protocol):
     def __call__(self, record: StepRecord) -> bool:
         """Called after each converged step; True stops the analysis after it."""
+
+
+def reason_name_of(reasons, code):
+    """The name of a PETSc converged-reason code (reasons: e.g. PETSc.SNES.ConvergedReason),
+    for the records and messages of a step."""
+    for name, value in vars(reasons).items():
+        if value == code and not name.startswith("_"):
+            return name
+    return str(code)

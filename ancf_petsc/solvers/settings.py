@@ -1,5 +1,5 @@
 """The solvers' settings: frozen dataclasses that io/scene.py builds once from the
-validated `[analysis]` table (SCENES.md; the README's key table gives the meaning of
+validated `[analysis]` table (docs/scenes_contract.md; the README's key table gives the meaning of
 each).  The defaults here are the scene's; a test or a script may build them directly
 (`ArcLengthSettings(tolerance=1e-10, arc_length=0.1)`) and derive variants with
 `dataclasses.replace`."""

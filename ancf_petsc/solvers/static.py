@@ -13,8 +13,7 @@ import math
 
 from petsc4py import PETSc
 
-from .options import reason_name_of
-from .records import StepRecord
+from .records import StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
 
 
