@@ -108,7 +108,8 @@ class ArcLength(Static):
         if self.settings.driver == "petsc":
             return run_newtonal(self.settings, self.asm, observer, log=self.log, work=self.work)
         return run_arclength(self.settings, self.asm, observer, log=self.log, control=self.control,
-                             targets=self.targets, work=self.work, monitor=self.monitor, health=self.health)
+                             targets=self.targets, work=self.work, monitor=self.monitor, health=self.health,
+                             measures=self.asm)
 
     def is_last(self, record):
         return False           # the stop criterion ends it (Fields writes that step too)

@@ -10,6 +10,7 @@ or -1 where the body does not carry it; element dof arrays hold those -1 too, an
 assembler lets the kernels read 0 there (the plane z = 0) and drops their rows.
 """
 from dataclasses import dataclass, field
+from typing import Optional
 
 import math
 
@@ -46,7 +47,7 @@ class ElementBlock:
     material: dict
     thickness_points: int     # 0: elastic resultants; > 0: Gauss layers with the material law
     dimension: int = 3        # 2: in-plane membrane (slots without z), see the module docstring
-    full_dofs: np.ndarray = None   # (ne, 36) indices into X0_full.ravel() (all nine slots)
+    full_dofs: Optional[np.ndarray] = None   # (ne, 36) indices into X0_full.ravel() (all nine slots)
 
 
 @dataclass
@@ -68,7 +69,7 @@ class RigidBody:
     J: np.ndarray             # (3, 3) second moments ½ tr(I) 1 - I
     dofs: np.ndarray          # (12,) global coordinate indices
     M: np.ndarray             # (12, 12) constant mass matrix
-    box: np.ndarray = None    # (3,) edge lengths of the box drawn in fields.xdmf (body axes), or None
+    box: Optional[np.ndarray] = None    # (3,) edge lengths of the box drawn in fields.xdmf (body axes), or None
 
 
 @dataclass
@@ -83,13 +84,13 @@ class Model:
     edge_moments: list = field(default_factory=list)
     force_groups: dict = field(default_factory=dict)   # time function -> load vector (dynamics)
     node_sets: dict = field(default_factory=dict)
-    node_dof: np.ndarray = None         # (num_nodes, 9) global coordinate index per slot, -1 if absent
-    master: np.ndarray = None           # (num_nodes,) the node whose coordinates each node shares (seams)
-    X0_full: np.ndarray = None          # (num_nodes, 9) reference slots of every node (z = 0 in 2-D)
+    node_dof: Optional[np.ndarray] = None         # (num_nodes, 9) global coordinate index per slot, -1 if absent
+    master: Optional[np.ndarray] = None           # (num_nodes,) the node whose coordinates each node shares (seams)
+    X0_full: Optional[np.ndarray] = None          # (num_nodes, 9) reference slots of every node (z = 0 in 2-D)
     joints: JointEquations = field(default_factory=JointEquations)   # dynamics: with multipliers
-    gravity: np.ndarray = None          # (ndofs,) consistent gravity force of the 'constant' loads
+    gravity: Optional[np.ndarray] = None          # (ndofs,) consistent gravity force of the 'constant' loads
     rigid_bodies: list = field(default_factory=list)
-    V0: np.ndarray = None               # (ndofs,) initial velocities (rigid bodies' velocity, angular_velocity)
+    V0: Optional[np.ndarray] = None               # (ndofs,) initial velocities (rigid bodies' velocity, angular_velocity)
     moments: list = field(default_factory=list)     # (rigid body index, moment (3,), time function)
 
     @property

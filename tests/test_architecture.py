@@ -146,3 +146,47 @@ def test_no_import_circles():
     for start in sorted(graph):
         visit(start, [start], {start})
     assert not cycles, "\n".join(sorted(set(cycles))[:10])
+
+
+def _protocol_members(proto):
+    return {n for n in vars(proto) if not n.startswith("_")} | set(getattr(proto, "__annotations__", {}))
+
+
+def test_the_problems_have_every_member_of_their_interfaces(petsc_options):
+    """At run time what tests/protocol_conformance.py states for mypy: an Assembler has every
+    member of the four solver interfaces (attributes made in __init__ included), the
+    analytic arc-length models every member of ArcLengthProblem."""
+    from petsc4py import PETSc
+
+    from ancf_petsc.assembly.assembler import Assembler
+    from ancf_petsc.runner import prepare
+    from ancf_petsc.solvers import problem as interfaces
+    from test_arclength import SeriesModel
+    _, model = prepare(RUNS / "li2021_5_4_pendulum_plastic.toml", ["body.plate.divisions=[2,2]"])
+    assembler = Assembler(model, PETSc.COMM_WORLD)
+    for proto in (interfaces.StaticProblem, interfaces.ArcLengthProblem, interfaces.PathMeasures,
+                  interfaces.DynamicAssembly):
+        missing = sorted(m for m in _protocol_members(proto) if not hasattr(assembler, m))
+        assert not missing, (proto.__name__, missing)
+    for model_ in (SeriesModel(), SeriesModel(0.25)):
+        missing = sorted(m for m in _protocol_members(interfaces.ArcLengthProblem) if not hasattr(model_, m))
+        assert not missing, missing
+    assert len(_protocol_members(interfaces.DynamicAssembly)) >= 20
+
+
+def test_the_solvers_are_typed_against_the_interfaces():
+    """Every solver entry point names its problem by an interface of solvers/problem.py (the
+    type checker then holds the solver to it), and no solver looks a member up by hasattr."""
+    import inspect
+
+    from ancf_petsc.solvers import alpha2, arclength, dynamic, newtonal, saddle, static
+    entries = {static.run_static: "assembler", static.NewtonSolver.__init__: "assembler",
+               arclength.run_arclength: "problem", arclength.ArcLength.__init__: "problem",
+               newtonal.run_newtonal: "problem", dynamic.run_dynamic: "assembler",
+               dynamic.DynamicProblem.__init__: "assembler", alpha2.Alpha2.__init__: "assembler",
+               saddle.SaddlePointSystem.__init__: "assembler"}
+    for function, name in entries.items():
+        annotation = inspect.signature(function).parameters[name].annotation
+        assert getattr(annotation, "__module__", "") == "ancf_petsc.solvers.problem", (function, annotation)
+    for path in _modules("solvers"):
+        assert "hasattr(" not in path.read_text(), path

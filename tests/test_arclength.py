@@ -55,6 +55,10 @@ class SeriesModel:
     def load_vector(self, x, v):
         v.setArray([1.0] if self.k is None else [0.0, 1.0])
 
+    def force_scale(self, lam):
+        """The load's size |λ F| (|F| = 1), at least |F|: the forces in equilibrium."""
+        return max(1.0, abs(lam))
+
     def commit(self, x):
         self.commits += 1
 

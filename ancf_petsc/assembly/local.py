@@ -5,6 +5,7 @@ quantities (computed once here) and the section state; `evaluate` returns elemen
 force vectors and optionally tangents that the assembler scatters through COO.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from numba import njit
@@ -38,8 +39,8 @@ class LocalBlock:
     stress: np.ndarray
     Fe: np.ndarray
     Ke: np.ndarray
-    surface: np.ndarray = None        # (ne, ngp, 19): the mid-surface at the last strains (shell_kernels)
-    _state_at: np.ndarray = None      # q of the last evaluation (strains, resultants, trial history)
+    surface: Optional[np.ndarray] = None        # (ne, ngp, 19): the mid-surface at the last strains (shell_kernels)
+    _state_at: Optional[np.ndarray] = None      # q of the last evaluation (strains, resultants, trial history)
     _moduli_valid: bool = False       # whether that evaluation produced the section moduli too
     work_plastic: float = 0.0         # plastic work dissipated up to the last committed state
 

@@ -30,19 +30,24 @@ Plastic history is committed at q_{n+1} after each converged step (post-step hoo
 failed Newton solve halves the step up to max_cutbacks times, and it grows back by
 doubling towards dt.
 """
+from typing import Callable, Optional
+
 from petsc4py import PETSc
 
 from .dynamic import DynamicFailure, DynamicProblem, alpha_parameters
 from .limits import ALPHA2_RIGID_MAX_RHO
 from .options import OptionsScope, SolverOptionError
+from .problem import DynamicAssembly
 from .records import StepRecord, reason_name_of
 from .reuse import Work
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
+from .settings import DynamicSettings
 
 
 class Alpha2:
-    def __init__(self, assembler, settings, options=None, work=None, log=None):
+    def __init__(self, assembler: DynamicAssembly, settings: DynamicSettings, options: Optional[OptionsScope] = None,
+                 work: Optional[Work] = None, log: Optional[Callable[..., None]] = None):
         """options: the OptionsScope of the run, which holds our defaults until it closes;
         work: a reuse.Work that counts what the run spends (SNES decides the Jacobians:
         -snes_lag_jacobian); log: where a change of linear solver is told."""
@@ -73,7 +78,7 @@ class Alpha2:
         ts.setTimeStep(h)
         ts.setMaxTime(settings.t_end)
         ts.setMaxSteps(10 ** 9)
-        ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
+        ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)  # type: ignore[arg-type]  # (the stub's enum)
         # a failed Newton solve halves the step (TSAdapt's scale_solve_failed), up to
         # max_cutbacks times in a row; the step grows back by doubling (run's post-step
         # hook) as in our integrator; -ts_max_snes_failures / -ts_max_reject override

@@ -80,11 +80,14 @@ jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric v
 """
 import math
 from dataclasses import dataclass, field, replace
+from typing import Callable, Optional, Sequence
 
 from petsc4py import PETSc
 
-from .records import StepRecord
+from .problem import NO_PATH_MEASURES, ArcLengthProblem, PathMeasures
+from .records import Observer, StepRecord
 from .reuse import ReusePolicy, Work
+from .settings import ArcLengthSettings
 
 
 class ArcLengthFailure(RuntimeError):
@@ -118,20 +121,20 @@ MAX_REFINEMENTS = 4
 @dataclass
 class PathHealth:
     """How the traced path went (run.json "path")."""
-    monitored: str = None              # the stop probe watched for retracing (None: the load only)
+    monitored: Optional[str] = None              # the stop probe watched for retracing (None: the load only)
     min_load_factor: float = math.inf
     max_load_factor: float = -math.inf
     largest_retrace: float = 0.0       # of the monitored probe behind its furthest progress, accepted
     rejected_increments: int = 0       # turned back, not accepted
     cutbacks: int = 0                  # failed increments (halved arc length), all modes
-    plastic_increment_bound: float = None      # analysis.max_plastic_increment in force (None: off)
+    plastic_increment_bound: Optional[float] = None      # analysis.max_plastic_increment in force (None: off)
     refined_increments: int = 0        # converged but over max_plastic_increment: retried shorter
     largest_plastic_increment: float = 0.0     # of the accepted increments
-    dissipation_share_bound: float = None      # analysis.max_dissipation_share in force (None: off)
+    dissipation_share_bound: Optional[float] = None      # analysis.max_dissipation_share in force (None: off)
     largest_dissipation_share: float = 0.0     # plastic work / external work done, accepted increments
     switches: list = field(default_factory=list)   # {"increment", "to", "why"}
     allowed_retraces: int = 0          # increments the watch flags, kept because retrace = "allow"
-    first_allowed_retrace: str = None  # which, and why
+    first_allowed_retrace: Optional[str] = None  # which, and why
 
     def accepted(self, lam, back):
         self.min_load_factor = min(self.min_load_factor, lam)
@@ -192,7 +195,8 @@ class RetraceWatch:
 
 
 class ArcLength:
-    def __init__(self, problem, metric, settings, log=print, control=None, work=None):
+    def __init__(self, problem: ArcLengthProblem, metric: PETSc.Vec, settings: ArcLengthSettings,
+                 log: Callable[..., None] = print, control: Optional[PETSc.Vec] = None, work: Optional[Work] = None):
         self.p = problem
         self.M = metric
         self.c = control              # displacement control: the selector vector, else None
@@ -297,9 +301,8 @@ class ArcLength:
             history.append(rnorm)
             if not math.isfinite(rnorm):
                 raise ArcLengthFailure("non-finite residual")
-            # force scale: applied load plus support reactions at this iterate (problems
-            # without one: the tangent load times max(1, |λ|))
-            ref = (p.force_scale(lam) if hasattr(p, "force_scale") else self.v.norm() * max(1.0, abs(lam)))
+            # force scale: applied load plus support reactions at this iterate
+            ref = p.force_scale(lam)
             if rnorm <= s.tolerance * max(ref, 1e-300):
                 self.tangent_at_last_iterate = built
                 return x, lam, dq, it - 1, history, dl
@@ -397,16 +400,19 @@ def _largest_root_in_unit(A, B, C):
     return 0.999 * max(inside) if inside else 1e-12
 
 
-def run_arclength(analysis, problem, observer, log=print, control=None, targets=(), work=None, monitor=None,
-                  health=None):
+def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
+                  log: Callable[..., None] = print, control: Optional[PETSc.Vec] = None, targets: Sequence[float] = (),
+                  work: Optional[Work] = None, monitor: Optional[tuple] = None, health: Optional["PathHealth"] = None,
+                  measures: PathMeasures = NO_PATH_MEASURES) -> tuple:
     """Trace the path. observer(StepRecord) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
     control: the selector vector c of a controlled displacement (else the cylindrical
     constraint); targets: values of cᵀx that increments land on exactly (shortened, the
     step size itself kept), e.g. the stages of a figure; monitor: (selector, direction,
     name) of the stop probe, watched for retracing (analysis.retrace); health: a
-    PathHealth to fill.  Returns (increments, iterations, stopped); work: a reuse.Work that
-    counts what the run spends."""
+    PathHealth to fill; measures: the plastic work and strain of an increment (the accuracy
+    bounds; NO_PATH_MEASURES for a problem without plasticity).  Returns (increments,
+    iterations, stopped); work: a reuse.Work that counts what the run spends."""
     targets = list(targets)
     s = analysis
     health = health if health is not None else PathHealth()
@@ -414,7 +420,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
     solver = ArcLength(problem, M, s, log=log, control=control, work=work)
     x_n = problem.x
     problem.X0.copy(x_n)
-    watch = RetraceWatch(*(monitor[:2] if monitor else (None, 1.0)), s.retrace_tolerance)
+    selector, direction = (monitor[0], monitor[1]) if monitor else (None, 1.0)
+    watch = RetraceWatch(selector, direction, s.retrace_tolerance)
     health.monitored = monitor[2] if monitor else None
     watch.start(x_n)
     lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
@@ -491,7 +498,7 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
             log(f"increment {step + 1}: {err}; halving the arc length to {dl:.4g}")
             continue
         # plastic work of the increment per unit arc length (0 without plasticity)
-        rate = (problem.dissipation(x) if hasattr(problem, "dissipation") else 0.0) / max(dl_used, 1e-300)
+        rate = measures.dissipation(x) / max(dl_used, 1e-300)
         back, why = watch.check(x, lam, rate)
         # only the cylindrical constraint can take the unloading branch: displacement control
         # moves its probe forward by construction (it may start behind the furthest point,
@@ -517,8 +524,8 @@ def run_arclength(analysis, problem, observer, log=print, control=None, targets=
         # shorter step can end on a snap-back of the controlled displacement (a limit point
         # of it, where the control stalls) that a longer one steps over (§5.2 8x8, w = 185)
         cylindrical = solver.c is None
-        bounded = bound and cylindrical and hasattr(problem, "plastic_strain_increment")
-        dep = problem.plastic_strain_increment(x) if bounded else 0.0
+        bounded = bound and cylindrical
+        dep = measures.plastic_strain_increment(x) if bounded else 0.0
         # the loads' work over the increment (trapezoid in λ; F at the last iterate, exact for
         # dead loads) and the share of all the work done that the increment dissipates
         increment_work = 0.5 * (lam_n + lam) * solver.v.dot(dq)

@@ -18,14 +18,17 @@ dt.
 """
 import math
 import re
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from ..constraints.distributed import DistributedJoints
-from .records import StepRecord
+from .problem import DynamicAssembly
+from .records import Observer, StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
+from .settings import DynamicSettings
 
 
 class DynamicFailure(RuntimeError):
@@ -66,7 +69,7 @@ class DynamicProblem:
     with their multipliers λ, the state (q, q̇) and the quantities the probes ask of a
     dynamic run (kinetic energy, angular momentum, joint reactions)."""
 
-    def __init__(self, assembler, settings):
+    def __init__(self, assembler: DynamicAssembly, settings: DynamicSettings):
         self.asm = assembler
         self.s = settings
         self.mass_values = assembler.mass_values()
@@ -438,7 +441,9 @@ class GeneralizedAlpha:
         return it
 
 
-def run_dynamic(analysis, assembler, observer, log=print, restart=None, work=None, renew_every=None):
+def run_dynamic(analysis: DynamicSettings, assembler: DynamicAssembly, observer: Observer,
+                log: Callable[..., None] = print, restart: Any = None, work: Optional[Work] = None,
+                renew_every: Optional[int] = None) -> tuple:
     """Integrate to t_end; observer(StepRecord) after each converged step (True stops).
     restart: a checkpoint (io/restart.Checkpoint) to continue from; work: a reuse.Work
     that counts what the run spends; renew_every: the modified Newton's matrix is renewed

@@ -14,16 +14,20 @@ Euclidean norm of all coordinates (slopes unscaled; petsc4py exposes no diagonal
 scaling), no cut-back of a failed increment.  Any -snes_newtonal_* option overrides.
 """
 import math
+from typing import Callable, Optional, cast
 
 from petsc4py import PETSc
 
 from .arclength import ArcLengthFailure
 from .options import OptionsScope
-from .records import StepRecord
+from .problem import ArcLengthProblem
+from .records import Observer, StepRecord
 from .reuse import Work
+from .settings import ArcLengthSettings
 
 
-def run_newtonal(analysis, problem, observer, log=print, work=None):
+def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
+                 log: Callable[..., None] = print, work: Optional[Work] = None) -> tuple:
     """work: a reuse.Work that counts what the run spends (SNES decides the Jacobians)."""
     s = analysis
     work = work if work is not None else Work()
@@ -59,7 +63,7 @@ def run_newtonal(analysis, problem, observer, log=print, work=None):
         v, dq = x.duplicate(), x.duplicate()
         problem.load_vector(x, v)
         ksp.solve(v, dq)
-        step = abs(s.initial_load_factor) * dq.norm()
+        step = abs(cast(float, s.initial_load_factor)) * cast(float, dq.norm())
         ksp.destroy()
     defaults = {"snes_type": "newtonal", "snes_newtonal_step_size": step, "snes_newtonal_psisq": 0.0,
                 "snes_newtonal_lambda_max": 1e300, "snes_newtonal_max_continuation_steps": s.max_steps,
@@ -92,7 +96,7 @@ def run_newtonal(analysis, problem, observer, log=print, work=None):
 
     snes.setConvergenceTest(converged)
     snes.solve(None, x)
-    reason = snes.getConvergedReason()
+    reason: int = snes.getConvergedReason()  # type: ignore[assignment]  # an int (the stub: the enum)
     total = snes.getIterationNumber()
     work.iterations += total
     snes.destroy()

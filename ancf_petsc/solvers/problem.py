@@ -1,85 +1,143 @@
-"""The interface the solvers are written against (docs/architecture.md).
+"""The interfaces the solvers are written against (docs/architecture.md).
 
-`assembly.assembler.Assembler` implements both protocols; the analytic models of
-tests/test_arclength.py implement StaticProblem in a few lines.  Vectors are PETSc Vecs
-in the problem's layout (`x.duplicate()`), matrices PETSc Mats on its pattern.
+Each solver takes the smallest of these that it needs, and is typed against it; mypy
+checks them (scripts/test) and tests/protocol_conformance.py states which classes
+implement which:
+
+- `ArcLengthProblem`: what Crisfield's driver (arclength.py) and SNESNEWTONAL
+  (newtonal.py) use; the analytic models of tests/test_arclength.py implement it.
+- `PathMeasures`: the arc length's accuracy measures (plastic work and plastic strain of
+  an increment); `NO_PATH_MEASURES` for problems without plasticity.
+- `StaticProblem`: the static Newton's (static.py).
+- `DynamicAssembly`: what generalized-α and TSALPHA2 (dynamic.py, alpha2.py) use of the
+  discrete problem.
+
+`assembly.assembler.Assembler` implements all four.  Vectors are PETSc Vecs in the
+problem's layout (`x.duplicate()`), matrices PETSc Mats on its pattern.  Arguments are
+positional-only: an implementation may name them as it likes.
 """
-from typing import Any, Protocol, Sequence
+from typing import Any, Optional, Protocol, Sequence
 
 import numpy as np
+from petsc4py import PETSc
+
+__all__ = ["ArcLengthProblem", "PathMeasures", "NoPathMeasures", "NO_PATH_MEASURES", "StaticProblem",
+           "DynamicAssembly"]
 
 
-class StaticProblem(Protocol):
-    x: Any                    # a vector of the layout (work vector of the solvers)
-    X0: Any                   # the reference coordinates
-    J: Any                    # the Jacobian matrix (values set by jacobian)
+class ArcLengthProblem(Protocol):
+    x: PETSc.Vec              # a vector of the layout (work vector of the solvers)
+    X0: PETSc.Vec             # the reference coordinates
+    J: PETSc.Mat              # the Jacobian matrix (values set by jacobian)
 
-    def residual(self, x, f, load_factor: float, force=None) -> None:
-        """f := F_int(x) - λ F_ext (or - force), held rows replaced by s (x - x̄(λ))."""
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /) -> None:
+        """f := F_int(x) - λ F_ext, held rows replaced by s (x - x̄(λ))."""
 
-    def jacobian(self, x, J, load_factor: float) -> None:
+    def jacobian(self, x: PETSc.Vec, J: PETSc.Mat, load_factor: float, /) -> None:
         """J := ∂f/∂x at x, assembled."""
 
-    def load_vector(self, x, v) -> None:
+    def load_vector(self, x: PETSc.Vec, v: PETSc.Vec, /) -> None:
         """v := -∂f/∂λ at x (the arc-length method's tangent load)."""
 
-    def force_scale(self, load_factor: float, force=None) -> float:
+    def force_scale(self, load_factor: float, /) -> float:
         """The size of the forces in equilibrium after the last residual (convergence
         tests are relative to it)."""
 
-    def commit(self, x) -> None:
+    def commit(self, x: PETSc.Vec, /) -> None:
         """x is a converged state: commit the material history."""
 
-    # the static Newton's yardstick under prescribed motion (solvers/static.py)
+    def arclength_metric(self) -> PETSc.Vec:
+        """The diagonal weights of the arc-length norm, as a vector."""
+
+
+class PathMeasures(Protocol):
+    def dissipation(self, x: PETSc.Vec, /) -> float:
+        """The plastic work of the increment from the committed state to x (global)."""
+
+    def plastic_strain_increment(self, x: PETSc.Vec, /) -> float:
+        """The largest effective plastic strain increment from the committed state to x."""
+
+
+class NoPathMeasures:
+    """The measures of a problem without plasticity: nothing dissipates, nothing yields."""
+
+    def dissipation(self, x: PETSc.Vec, /) -> float:
+        return 0.0
+
+    def plastic_strain_increment(self, x: PETSc.Vec, /) -> float:
+        return 0.0
+
+
+NO_PATH_MEASURES = NoPathMeasures()
+
+
+class StaticProblem(Protocol):
+    x: PETSc.Vec
+    X0: PETSc.Vec
+    J: PETSc.Mat
+    comm: PETSc.Comm
     prescribes_motion: bool   # some held coordinate moves with λ (not only supports)
+
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /) -> None:
+        """f := F_int(x) - λ F_ext, held rows replaced by s (x - x̄(λ))."""
+
+    def jacobian(self, x: PETSc.Vec, J: PETSc.Mat, load_factor: float, /) -> None:
+        """J := ∂f/∂x at x, assembled."""
+
+    def commit(self, x: PETSc.Vec, /) -> None:
+        """x is a converged state: commit the material history."""
 
     def driving_reactions(self) -> np.ndarray:
         """This rank's reactions on the rows of prescribed motion, after the last residual."""
 
-    def free_rows_norm(self, f) -> float:
+    def free_rows_norm(self, f: PETSc.Vec, /) -> float:
         """|f| over the rows that are not held (global)."""
 
-    def global_sum(self, local: float) -> float:
+    def global_sum(self, local: float, /) -> float:
         """Σ over the ranks of a float."""
 
-    def arclength_metric(self) -> Any:
-        """The diagonal weights of the arc-length norm, as a vector."""
 
-    def mean_selector(self, nodes: Sequence[int], slot: int) -> Any:
-        """The vector c with cᵀx = mean of `slot` over `nodes` (displacement control)."""
-
-
-class DynamicAssembly(StaticProblem, Protocol):
-    comm: Any
-    owned: tuple              # (first, last + 1) global coordinate owned by this rank
+class DynamicAssembly(Protocol):
+    x: PETSc.Vec
+    X0: PETSc.Vec
+    comm: PETSc.Comm
+    owned: tuple[int, int]              # (first, last + 1) global coordinate owned by this rank
     con_local: np.ndarray     # held coordinates, owned-local indices
     con_scale: float          # weight of the held rows
-    rigid: list               # this rank's rigid bodies (the last rank owns them)
+    rigid: list[Any]               # this rank's rigid bodies (the last rank owns them)
     rigid_local: np.ndarray   # (nb, 12) owned-local natural coordinates of those bodies
-    moments: list             # this rank's moments on rigid bodies
-    blocks: list              # this rank's element blocks (history_state, restore_history)
+    moments: list[Any]             # this rank's moments on rigid bodies
+    blocks: list[Any]              # this rank's element blocks (history_state, restore_history)
     model: Any                # the discrete model (loads by time function, joints, V0)
+    event_assembly: Any       # the PETSc.Log.Event of -log_view's ANCFAssembly
+    reaction: PETSc.Vec       # the internal forces on the held rows after the last residual
 
-    def tangent_values(self, x, load_factor: float) -> np.ndarray:
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /, force: Optional[PETSc.Vec] = None) -> None:
+        """f := F_int(x) - λ F_ext (or - force), held rows replaced by s (x - x̄(λ))."""
+
+    def commit(self, x: PETSc.Vec, /) -> None:
+        """x is a converged state: commit the material history."""
+
+    def tangent_values(self, x: PETSc.Vec, load_factor: float, /) -> np.ndarray:
         """The tangent at x as values on the COO pattern (not assembled)."""
 
     def mass_values(self) -> np.ndarray:
         """The constant consistent mass on the COO pattern (held rows zero)."""
 
-    def matrix_from_values(self, values: np.ndarray, drop_zeros: bool = False) -> Any:
+    def matrix_from_values(self, values: np.ndarray, /, drop_zeros: bool = False) -> PETSc.Mat:
         """A new matrix on the pattern holding `values` (drop_zeros: on their nonzeros)."""
 
-    def coo_pattern(self) -> tuple:
+    def coo_pattern(self) -> tuple[Any, ...]:
         """(rows, cols, (local rows, global size)) of the pattern."""
 
-    def with_held_diagonal(self, values: np.ndarray, diagonal: float) -> np.ndarray:
+    def with_held_diagonal(self, values: np.ndarray, diagonal: float, /) -> np.ndarray:
         """A copy of `values` whose held rows carry `diagonal`."""
 
-    def add_rigid_values(self, values: np.ndarray, block) -> np.ndarray:
+    def add_rigid_values(self, values: np.ndarray, block: Any, /) -> np.ndarray:
         """values += the rigid bodies' (nb, 12, 12) block, held rows kept."""
 
-    def moment_forces(self, x, tangent: bool = True) -> tuple:
+    def moment_forces(self, x: PETSc.Vec, /, tangent: bool = True) -> tuple[Any, ...]:
         """The rigid bodies' moment forces (nb, 12) at x and their derivatives (or None)."""
 
-    def set_moment_factors(self, factors: Sequence[float]) -> None:
+    def set_moment_factors(self, factors: Sequence[float], /) -> None:
         """The moments' time-function values φ_k(t)."""

@@ -27,10 +27,10 @@ class Observer(Protocol):
         """Called after each converged step; True stops the analysis after it."""
 
 
-def reason_name_of(reasons, code):
+def reason_name_of(reasons: Any, code: int) -> str:
     """The name of a PETSc converged-reason code (reasons: e.g. PETSc.SNES.ConvergedReason),
     for the records and messages of a step."""
     for name, value in vars(reasons).items():
         if value == code and not name.startswith("_"):
-            return name
+            return str(name)
     return str(code)

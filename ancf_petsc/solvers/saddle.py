@@ -12,12 +12,16 @@ h.  The multipliers are the last m unknowns, owned by the last rank; with no joi
 system is the structural one.  Solved by the KSP/PC in force (MUMPS LU by default, any
 -ksp_/-pc_ option overrides).
 """
+from typing import Any
+
 import numpy as np
 from petsc4py import PETSc
 
+from .problem import DynamicAssembly
+
 
 class SaddlePointSystem:
-    def __init__(self, assembler, joints):
+    def __init__(self, assembler: DynamicAssembly, joints: Any):
         self.asm = assembler
         self.joints = joints
         comm = assembler.comm
@@ -37,7 +41,8 @@ class SaddlePointSystem:
         self.A = PETSc.Mat().create(comm=comm)
         self.A.setSizes(((nloc_aug, N + self.m), (nloc_aug, N + self.m)), bsize=1)
         self.A.setType(PETSc.Mat.Type.AIJ)
-        self.A.setPreallocationCOO(self._rows.copy(), self._cols.copy())
+        # (petsc4py's stub says Sequence[int]; it takes index arrays, as PETSc does)
+        self.A.setPreallocationCOO(self._rows.copy(), self._cols.copy())  # type: ignore[arg-type]
         self.values = np.zeros(self._rows.size)
         self._nq = rows.size
         self.rhs = self.A.createVecRight()

@@ -4,7 +4,7 @@ each).  The defaults here are the scene's; a test or a script may build them dir
 (`ArcLengthSettings(tolerance=1e-10, arc_length=0.1)`) and derive variants with
 `dataclasses.replace`."""
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class ArcLengthSettings:
     desired_iterations: int = 5         # the arc length adapts towards this many iterations
     driver: str = "crisfield"           # "crisfield" (ours) | "petsc" (SNESNEWTONAL)
     reuse_factorization: bool = True
-    stop: dict = field(default_factory=lambda: {"probe": "load_factor", "above": 1.0})
+    stop: dict[str, Any] = field(default_factory=lambda: {"probe": "load_factor", "above": 1.0})
     arc_length: Optional[float] = None          # exactly one of arc_length and initial_load_factor
     initial_load_factor: Optional[float] = None
     max_arc_length: Optional[float] = None

@@ -10,11 +10,14 @@ to the step's own first residual (NewtonSolver._converged), whatever the predict
 prescribed motion to the increment of the driving force instead (NewtonSolver._yardstick).
 """
 import math
+from typing import Callable, Optional
 
 from petsc4py import PETSc
 
-from .records import StepRecord, reason_name_of
+from .problem import StaticProblem
+from .records import Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
+from .settings import StaticSettings
 
 
 # the first Newton correction from a predicted start must cut the residual at least by this
@@ -42,7 +45,7 @@ class NewtonSolver:
     the scene's [petsc] table hands that decision to SNES: we then assemble whenever SNES
     asks."""
 
-    def __init__(self, assembler, settings, work=None):
+    def __init__(self, assembler: StaticProblem, settings: StaticSettings, work: Optional[Work] = None):
         self.asm = assembler
         self.load_factor = 0.0
         self.work = work if work is not None else Work()
@@ -65,7 +68,7 @@ class NewtonSolver:
         self.predicted = False             # the step starts from a predicted state
         self.predictor_rejected = False
         self._fnorm_start = None
-        self.residual_history = []
+        self.residual_history: list[float] = []
         # displacement control: the step's driving force (see _yardstick)
         self.prescribed_motion = assembler.prescribes_motion
         self.converged_load_factor = 0.0   # λ at the last converged state
@@ -184,7 +187,8 @@ class NewtonSolver:
         return reason, its
 
 
-def run_static(analysis, assembler, observer, log=print, work=None):
+def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Observer, log: Callable[..., None] = print,
+               work: Optional[Work] = None) -> tuple:
     """Drive λ from 0 to 1; observer(StepRecord) after each converged step (True stops).
     work: a reuse.Work that counts what the run spends.  Returns (steps, iterations,
     stopped by the observer)."""
