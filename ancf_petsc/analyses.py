@@ -109,7 +109,7 @@ class ArcLength(Static):
             return run_newtonal(self.settings, self.asm, observer, log=self.log, work=self.work)
         return run_arclength(self.settings, self.asm, observer, log=self.log, control=self.control,
                              targets=self.targets, work=self.work, monitor=self.monitor, health=self.health,
-                             measures=self.asm)
+                             measures=self.asm.measures)
 
     def is_last(self, record):
         return False           # the stop criterion ends it (Fields writes that step too)

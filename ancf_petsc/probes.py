@@ -13,7 +13,7 @@ up to the integrator's (numerical) dissipation.
 """
 import numpy as np
 
-from .assembly.assembler import _MPI_MAX
+from .assembly.reductions import mpi_max
 from .constraints import rigid
 
 COMPONENT = {"x": 0, "y": 1, "z": 2}
@@ -155,14 +155,14 @@ class Probes:
             elif qty == "energy_strain":
                 if q is None:
                     q = asm.localize(x)
-                shares[k] = asm.strain_energy_share(x, bodies, q=q)
+                shares[k] = asm.measures.strain_energy_share(x, bodies, q=q)
             elif qty == "eps_p_max":
-                maxima[k] = asm.max_plastic_strain_share(bodies)
+                maxima[k] = asm.measures.max_plastic_strain_share(bodies)
                 has_max = True
             elif qty == "energy_kinetic":
                 shares[k] = dynamics.kinetic_energy_share()
             elif qty == "work_plastic":
-                shares[k] = asm.plastic_work_share(bodies)
+                shares[k] = asm.measures.plastic_work_share(bodies)
             elif qty in ("work_external", "constraint_residual"):
                 pass                                       # from the reduced shares below
             elif qty.startswith("rigid:"):
@@ -173,7 +173,7 @@ class Probes:
                 if key not in momenta:          # once per body set for its three components
                     if q is None:
                         q = asm.localize(x)
-                    momenta[key] = asm.angular_momentum_share(x, dynamics.v, bodies, q=q)
+                    momenta[key] = asm.measures.angular_momentum_share(x, dynamics.v, bodies, q=q)
                 shares[n + 3 * k:n + 3 * k + 3] = momenta[key]
             elif qty == "energy_potential":
                 scale = 1.0 if dynamics is not None else load_factor
@@ -198,7 +198,7 @@ class Probes:
         if asm.comm.getSize() > 1:
             self.mpi.Allreduce(shares.copy(), shares)
             if has_max:
-                self.mpi.Allreduce(maxima.copy(), maxima, op=_MPI_MAX())
+                self.mpi.Allreduce(maxima.copy(), maxima, op=mpi_max())
         self._work += shares[4 * n]
         total = shares[:n].copy()
         for k, (name, qty, rows, count, bodies) in enumerate(self.items):

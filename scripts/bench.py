@@ -220,7 +220,7 @@ def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repe
         plastic = 0.0
         if tp:
             asm.commit(x)           # surface strain 0.2 * 0.05 = 5 x yield (0.002)
-            plastic = asm.max_plastic_strain({"strip"})
+            plastic = asm.measures.max_plastic_strain({"strip"})
         rows.append((tp, len(model.blocks[0].dofs), statistics.median(ts), plastic))
     return rows
 

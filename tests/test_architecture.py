@@ -154,8 +154,8 @@ def _protocol_members(proto):
 
 def test_the_problems_have_every_member_of_their_interfaces(petsc_options):
     """At run time what tests/protocol_conformance.py states for mypy: an Assembler has every
-    member of the four solver interfaces (attributes made in __init__ included), the
-    analytic arc-length models every member of ArcLengthProblem."""
+    member of the three problem interfaces (attributes made in __init__ included), its
+    measures those of PathMeasures, the analytic arc-length models those of ArcLengthProblem."""
     from petsc4py import PETSc
 
     from ancf_petsc.assembly.assembler import Assembler
@@ -164,10 +164,11 @@ def test_the_problems_have_every_member_of_their_interfaces(petsc_options):
     from test_arclength import SeriesModel
     _, model = prepare(RUNS / "li2021_5_4_pendulum_plastic.toml", ["body.plate.divisions=[2,2]"])
     assembler = Assembler(model, PETSc.COMM_WORLD)
-    for proto in (interfaces.StaticProblem, interfaces.ArcLengthProblem, interfaces.PathMeasures,
-                  interfaces.DynamicAssembly):
+    for proto in (interfaces.StaticProblem, interfaces.ArcLengthProblem, interfaces.DynamicAssembly):
         missing = sorted(m for m in _protocol_members(proto) if not hasattr(assembler, m))
         assert not missing, (proto.__name__, missing)
+    missing = sorted(m for m in _protocol_members(interfaces.PathMeasures) if not hasattr(assembler.measures, m))
+    assert not missing, missing
     for model_ in (SeriesModel(), SeriesModel(0.25)):
         missing = sorted(m for m in _protocol_members(interfaces.ArcLengthProblem) if not hasattr(model_, m))
         assert not missing, missing
@@ -189,4 +190,37 @@ def test_the_solvers_are_typed_against_the_interfaces():
         annotation = inspect.signature(function).parameters[name].annotation
         assert getattr(annotation, "__module__", "") == "ancf_petsc.solvers.problem", (function, annotation)
     for path in _modules("solvers"):
+        assert "hasattr(" not in path.read_text(), path
+
+
+def _attributes_made_outside_init(path):
+    """{class: {attribute: method}} of self.X assignments outside __init__ to attributes
+    that __init__ (or the class body, for dataclasses) does not make."""
+    out = {}
+    for cls in [n for n in ast.parse(path.read_text()).body if isinstance(n, ast.ClassDef)]:
+        made, later = set(), {}
+        made |= {t.target.id for t in cls.body if isinstance(t, ast.AnnAssign) and isinstance(t.target, ast.Name)}
+        for fn in [n for n in cls.body if isinstance(n, ast.FunctionDef)]:
+            for node in ast.walk(fn):
+                targets = (node.targets if isinstance(node, ast.Assign)
+                           else [node.target] if isinstance(node, (ast.AnnAssign, ast.AugAssign)) else [])
+                for target in targets:
+                    for e in (target.elts if isinstance(target, ast.Tuple) else [target]):
+                        if isinstance(e, ast.Attribute) and isinstance(e.value, ast.Name) and e.value.id == "self":
+                            (made.add(e.attr) if fn.name == "__init__" else later.setdefault(e.attr, fn.name))
+        bad = {a: f for a, f in later.items() if a not in made}
+        if bad:
+            out[cls.name] = bad
+    return out
+
+
+def test_the_assembly_makes_its_attributes_in_init_and_no_class_grows_past_its_concern():
+    """assembly/: every attribute is made in __init__ (none appears later behind hasattr), and
+    no class has more than 27 methods (the Assembler had 35 before its measures moved to
+    assembly/measures.py; issue 31 asks ~20: its layout is next)."""
+    for path in _modules("assembly"):
+        assert not _attributes_made_outside_init(path), (path, _attributes_made_outside_init(path))
+        for cls in [n for n in ast.parse(path.read_text()).body if isinstance(n, ast.ClassDef)]:
+            methods = [n for n in cls.body if isinstance(n, ast.FunctionDef)]
+            assert len(methods) <= 27, (path, cls.name, len(methods))
         assert "hasattr(" not in path.read_text(), path

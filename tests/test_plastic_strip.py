@@ -162,7 +162,7 @@ def test_newton_converges_quadratically_in_the_plastic_range(petsc_options):
     options.linear_solver_defaults(scope, asm.symmetric)
     histories = []
     run_static(scene["analysis"], asm, lambda rec: histories.append(
-        (rec.step, asm.max_plastic_strain({"strip"}), rec.solver.residual_history)), log=lambda *a: None)
+        (rec.step, asm.measures.max_plastic_strain({"strip"}), rec.solver.residual_history)), log=lambda *a: None)
     step, eps_p, r = histories[-1]                      # w = 4: deep in the plastic range
     assert eps_p > 0.01
     r = np.array(r)

@@ -22,15 +22,10 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..constraints import rigid
-from ..elements.mass import angular_momentum as element_angular_momentum
 from ..elements.mass import mass_and_weight
 
 from .local import LocalEdgeMoment, make_local_block
-
-
-def _MPI_MAX():
-    from mpi4py import MPI      # imported when first reduced: after PETSc's own initialisation
-    return MPI.MAX
+from .measures import Measures
 
 
 def split(n, size, rank):
@@ -200,6 +195,8 @@ class Assembler:
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
         self.con_scale = self._constraint_scale()
         self.mat_values[self._diag_slice] = self.con_scale
+        # the arc length's path measures and the probes' quantities (assembly/measures.py)
+        self.measures = Measures(self)
 
     def coo_pattern(self):
         """(rows, cols, (local rows, global size)) of the tangent's COO pattern, whose
@@ -459,67 +456,3 @@ class Assembler:
         for lb in self.blocks:
             if lb.section.layered:
                 lb.commit(q)
-
-    # The probes' quantities as this rank's shares (sums or maxima over its elements and
-    # rigid bodies): probes.py reduces all the shares of a step at once.
-    def max_plastic_strain_share(self, bodies):
-        return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
-
-    def max_plastic_strain(self, bodies):
-        return self.comm.tompi4py().allreduce(self.max_plastic_strain_share(bodies), op=_MPI_MAX())
-
-    def _momentum_arrays(self):
-        """What the angular momentum needs, built on its first use: the elements' mass
-        matrices (returned), a velocity work vector, the rigid bodies' masses and J."""
-        if not hasattr(self, "_element_mass"):
-            X0_local = np.append(self.model.X0[self.needed], 0.0)
-            self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
-                                                  blk.material["density"] * blk.thickness)[0]
-                                  for lb, blk in zip(self.blocks, self.model.blocks)]
-            self._v_local = self.q_local.duplicate()
-            self._qd_ext = np.zeros_like(self.q_ext)       # velocities, with the absent slot
-            self._rigid_mass = np.array([rb.mass for rb in self.rigid])
-            self._rigid_J = np.array([rb.J for rb in self.rigid]).reshape(-1, 3, 3)
-        return self._element_mass
-
-    def angular_momentum_share(self, x, v, bodies, q=None):
-        """This rank's share of Σ ∫ρ r × ṙ about the origin over the named bodies: shells
-        from the element mass (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their
-        natural coordinates.  q: localize(x), if the caller has it."""
-        masses = self._momentum_arrays()
-        L = np.zeros(3)
-        shells = [(lb, m) for lb, m in zip(self.blocks, masses) if lb.body in bodies]
-        if shells:
-            q = self.localize(x) if q is None else q
-            self.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
-            self._qd_ext[:-1] = self._v_local.getArray(readonly=True)
-            for lb, m in shells:
-                L += element_angular_momentum(q, self._qd_ext, lb.ldofs, m)
-        mine = [k for k, rb in enumerate(self.rigid) if rb.name in bodies]
-        if mine:
-            xa, va = x.getArray(readonly=True), v.getArray(readonly=True)
-            idx = self.rigid_local[mine]
-            L += rigid.angular_momentum(xa[idx], va[idx], self._rigid_mass[mine], self._rigid_J[mine]).sum(axis=0)
-        return L
-
-    def dissipation(self, x):
-        """Plastic work of the increment from the committed state to x, all bodies (the
-        arc length's retrace watch: elastic unloading dissipates nothing)."""
-        q = self.localize(x)
-        local = sum(lb.trial_plastic_work(q) for lb in self.blocks)
-        return self.comm.tompi4py().allreduce(local)
-
-    def plastic_strain_increment(self, x):
-        """Largest effective plastic strain increment from the committed state to x over
-        every layer point of every body (the arc length's accuracy bound)."""
-        q = self.localize(x)
-        local = max([lb.trial_plastic_strain_increment(q) for lb in self.blocks] or [0.0])
-        return self.comm.tompi4py().allreduce(local, op=_MPI_MAX())
-
-    def plastic_work_share(self, bodies):
-        return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
-
-    def strain_energy_share(self, x, bodies=None, q=None):
-        """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
-        q = self.localize(x) if q is None else q
-        return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)

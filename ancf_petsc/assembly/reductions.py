@@ -1,0 +1,9 @@
+"""MPI reductions of the assembly's quantities (mpi4py's operations, looked up when first
+used: after PETSc's own initialisation of MPI)."""
+
+__all__ = ["mpi_max"]
+
+
+def mpi_max():
+    from mpi4py import MPI
+    return MPI.MAX
