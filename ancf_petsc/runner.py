@@ -25,13 +25,12 @@ from .io.scene import SceneError, load_scene, scene_from_raw
 from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
-from .solvers.arclength import ArcLengthFailure
-from .solvers.dynamic import DynamicFailure
-from .solvers.static import StepFailure
+from .solvers.records import AnalysisFailure
 
 # errors in what the user gave (scene, overrides, checkpoint, PETSc options): exit 2, nothing written
 INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverOptionError, FolderInUse)
-STEP_FAILURES = (StepFailure, ArcLengthFailure, DynamicFailure)
+# a step that could not be converged (every solver's failure derives from AnalysisFailure): exit 3
+STEP_FAILURES = (AnalysisFailure,)
 
 
 def _scene_names(scene_file):

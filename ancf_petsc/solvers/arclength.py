@@ -85,13 +85,13 @@ from typing import Callable, Optional, Sequence
 from petsc4py import PETSc
 
 from .problem import NO_PATH_MEASURES, ArcLengthProblem, PathMeasures
-from .records import Observer, StepRecord
+from .records import AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work
 from .settings import ArcLengthSettings
 
 
-class ArcLengthFailure(RuntimeError):
-    pass
+class ArcLengthFailure(AnalysisFailure):
+    """An arc-length increment that could not be converged, or a path stopped by its retrace watch."""
 
 
 MAX_SWITCHES = 8       # between the cylindrical constraint and displacement control, per run

@@ -24,15 +24,15 @@ import numpy as np
 
 from ..constraints.distributed import DistributedJoints
 from .problem import DynamicAssembly
-from .records import Observer, StepRecord
+from .records import AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
 from .settings import DynamicSettings
 
 
-class DynamicFailure(RuntimeError):
-    pass
+class DynamicFailure(AnalysisFailure):
+    """A time step that could not be converged after its cut-backs."""
 
 
 def time_function(text):

@@ -34,3 +34,10 @@ def reason_name_of(reasons: Any, code: int) -> str:
         if value == code and not name.startswith("_"):
             return str(name)
     return str(code)
+
+
+class AnalysisFailure(RuntimeError):
+    """An analysis that could not go on: a step not converged after its cut-backs, a path
+    that turns back with analysis.retrace = "stop".  Each solver's failure class derives
+    from it, and the runner catches this one class (exit 3; run.json keeps the steps
+    before): a new solver registers its failure by deriving from it."""

@@ -15,7 +15,7 @@ from typing import Callable, Optional
 from petsc4py import PETSc
 
 from .problem import StaticProblem
-from .records import Observer, StepRecord, reason_name_of
+from .records import AnalysisFailure, Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
 from .settings import StaticSettings
 
@@ -27,8 +27,8 @@ from .settings import StaticSettings
 PREDICTOR_CONTRACTION = 0.5
 
 
-class StepFailure(RuntimeError):
-    pass
+class StepFailure(AnalysisFailure):
+    """A static step that could not be converged after its cut-backs."""
 
 
 def newton_defaults(settings):
