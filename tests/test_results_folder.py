@@ -310,6 +310,7 @@ def provisional(name):
         f.write(name)
 stop = StepBoundaryInterrupt(on_signal=provisional).install()
 print("watching" if stop.watch_mpirun else "not watching", flush=True)
+open(f"{out}/ready.{os.getpid()}", "w").close()
 step, how = 0, "after the step"
 try:
     while time.time() - t0 < 60 and stop.signal_name is None:
@@ -344,14 +345,19 @@ def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path
     """Before: under mpirun the ranks saw the user's signal only odls_base_sigkill_timeout
     (10 s) later and ran 731 more steps; a run could end meanwhile and record exit 0.  Now
     a SIGCONT that is not the end of a job-control stop counts: both ranks stop after the
-    20 ms step in progress, well before SIGTERM (Open MPI 4: 3 s later, scripts/env.sh;
+    20 ms step in progress, before SIGTERM (Open MPI 4: 1 s later by its default;
     Open MPI 5: 0.25 s later), and on_signal has recorded the interruption first."""
     import signal as sg
     version = subprocess.run([mpirun, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    env = {**os.environ, **MPI_ENV, "PYTHONPATH": str(ROOT)}
+    # Open MPI 4's own default grace (1 s, not scripts/env.sh's 3): the ranks stop at the
+    # SIGCONT whatever it is (and mpirun returns after 2 s instead of 6)
+    env = {**os.environ, **MPI_ENV, "PYTHONPATH": str(ROOT), "OMPI_MCA_odls_base_sigkill_timeout": "1"}
     proc = subprocess.Popen([mpirun, "-n", "2", "--oversubscribe", sys.executable, "-c", STEPPER, str(tmp_path)],
                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)                                  # both ranks stepping
+    deadline = time.time() + 60
+    while len(list(tmp_path.glob("ready.*"))) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.6)                                  # both ranks stepping (~30 steps)
     t_signal = time.time()
     proc.send_signal(getattr(sg, sig))
     out, err = proc.communicate(timeout=60)
@@ -361,15 +367,15 @@ def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path
     assert len(provisional) == 2 and all(f.read_text() == "SIGCONT from mpirun ending the job"
                                          for f in provisional), (version, out, err)
     stopped = sorted(tmp_path.glob("stopped.[0-9]*[0-9]"))
-    grace = 0.25 if "5." in version.split()[-1][:2] else 3.0       # to mpirun's SIGTERM (measured)
+    grace = 0.25 if "5." in version.split()[-1][:2] else 1.0       # to mpirun's SIGTERM (measured)
     if grace >= 1.0:
         assert len(stopped) == 2, (version, out, err)
     for f in stopped:
         name, step, t, how = f.read_text().split("|")
         assert name == "SIGCONT from mpirun ending the job", (version, name)
-        assert int(step) > 50
+        assert int(step) > 10
         if grace >= 1.0:
-            # the step in progress (20 ms) and its check; 1 s allows for a loaded machine
+            # the step in progress (20 ms) and its check, before the SIGTERM 1 s later
             assert how == "after the step" and float(t) - t_signal < 1.0, (version, how, float(t) - t_signal)
         else:
             # Open MPI 5's 0.25 s: after the step, or cut at its SIGTERM on a loaded machine
