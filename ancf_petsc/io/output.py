@@ -12,7 +12,6 @@ small fast runs, Sze §3.1, a publication per step was a third of the solve, iss
 stepping".)
 """
 import csv
-import hashlib
 import json
 import os
 import shutil
@@ -45,7 +44,8 @@ class Output:
         self._pending = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
         self._queued = 0                 # how many of those (the last ones) fields.h5 lacks too
         self._shadow_exists = self._fields_exist = False
-        self._digests = []               # rank 0: SHA-256 of each published field step (fields.xdmf)
+        self._checksums = []             # rank 0: the checksum of each published field step (fields.xdmf)
+        self._local_sums = []            # this rank's share of each queued step's checksum
         self.write_failure = None        # rank 0: why history.csv could not be written (io/write_guard.py)
         self.capture = CapturedStderr(self.dir, self.rank)     # the C libraries' dumps of a failed write
         silence_hdf5_error_stack()
@@ -67,11 +67,9 @@ class Output:
                 self._csv_file = open(self.dir / "history.csv", "a", newline="")
                 self._csv = csv.writer(self._csv_file)
                 shadow = self._recover_shadow()
-                recorded = recorded_digests(self.dir / "fields.xdmf")
-                self._digests = [recorded.get(k) for k in range(self._published)]
-                if None in self._digests:        # a folder of a version that recorded none
-                    self._digests = []
-                    self._update_digests()
+                # checked by check_resumable (a folder of a version that recorded none: none)
+                recorded = recorded_checksums(self.dir / "fields.xdmf")
+                self._checksums = [recorded.get(k, "") for k in range(self._published)]
             else:
                 shadow = None
             self._shadow_exists = self._fields_exist = comm.tompi4py().bcast(shadow, root=0)
@@ -217,6 +215,7 @@ class Output:
             c = v.copy()
             c.setName(v.getName())
             snapshot.append(c)
+        self._local_sums.append(field_checksum_share(snapshot))
         self._pending.append((k, snapshot))
         self._queued += 1
         self.steps_written.append((k, time, load_factor))
@@ -293,9 +292,17 @@ class Output:
         self._queued = 0
         self._published = len(self.steps_written)
         self._last_flush = time.perf_counter()
+        # the published steps' checksums: one reduction for the publication
+        shares = np.array(self._local_sums, dtype=np.uint64)
+        if self.comm.getSize() > 1:
+            from mpi4py import MPI
+            total = np.zeros_like(shares)
+            self.comm.tompi4py().Allreduce(shares, total, op=MPI.SUM)    # modulo 2^64, as the shares
+            shares = total
+        self._checksums += [f"{int(c):016x}" for c in shares]
+        self._local_sums = []
         if self.rank == 0:
             try:
-                self._update_digests()
                 self._write_xdmf()
             except OSError as err:
                 failure = describe(self.dir, err, "fields.xdmf")
@@ -318,15 +325,6 @@ class Output:
         first = next((f for f in failures if f), None)
         if first:
             raise OutputError(first)
-
-    def _update_digests(self):
-        """Rank 0: the digests of the field steps just published, read back from fields.h5
-        (what `ancf-petsc verify` and a restart check the file against)."""
-        import h5py
-        if len(self._digests) >= self._published:
-            return
-        with h5py.File(self.dir / "fields.h5", "r") as f:
-            self._digests += field_step_digests(f, range(len(self._digests), self._published))
 
     def _recover_shadow(self):
         """On --restart: fields.h5 is complete (see _publish); make the shadow its copy."""
@@ -360,9 +358,9 @@ class Output:
                 parts.append(self._shell_grid(k, nsteps, len(conn)))
             if self.boxes:
                 parts.append(self._box_grid(k, nsteps))
-            # the step's digest (field_step_digests) as an attribute of its Time: XDMF readers
-            # (ParaView, meshio) read the Value alone
-            time_tag = f'<Time Value="{t!r}" Sha256="{self._digests[k]}"/>'
+            # the step's checksum (field_checksum_share) as an attribute of its Time: XDMF
+            # readers (ParaView, meshio) read the Value alone
+            time_tag = f'<Time Value="{t!r}" Checksum="{self._checksums[k]}"/>'
             lam_tag = (f'<Attribute Name="load_factor" AttributeType="Scalar" Center="Grid">'
                        f'<DataItem Dimensions="1" Format="XML">{lam!r}</DataItem></Attribute>')
             if len(parts) == 1:
@@ -495,17 +493,43 @@ def history_rows(path, columns, last_step):
     return out
 
 
-def field_step_digests(h5, steps):
-    """SHA-256 of each of the field steps `steps` of an open fields.h5 (h5py): the bytes of
-    every dataset's slice of that step, little-endian float64, datasets by name."""
-    out = []
-    for k in steps:
-        h = hashlib.sha256()
-        for name in sorted(h5):
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(h5[name][k], dtype="<f8").tobytes())
-        out.append(h.hexdigest())
-    return out
+# Field steps carry a 64-bit checksum, recorded in fields.xdmf: each value's IEEE bits mixed
+# with its place (the dataset's number among the step's datasets in name order, its index in
+# the dataset's global order) by splitmix64's finaliser, summed modulo 2^64.  A sum is
+# rank-count independent (each rank adds its own part in memory, one reduction per
+# publication; no file is read back), and any changed value, swapped pair or shifted block
+# changes it but with probability 2^-64.
+_GOLDEN, _MIX1, _MIX2 = np.uint64(0x9E3779B97F4A7C15), np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
+def _mixed_sum(values, first_index, dataset_number):
+    """Σ splitmix64(bits(v_i) ^ (place_i · φ)) mod 2^64 over a block of one dataset."""
+    bits = np.ascontiguousarray(values, dtype="<f8").ravel().view(np.uint64)
+    with np.errstate(over="ignore"):
+        place = np.arange(first_index, first_index + bits.size, dtype=np.uint64) + np.uint64(dataset_number << 40)
+        z = bits ^ (place * _GOLDEN)
+        z = (z ^ (z >> np.uint64(30))) * _MIX1
+        z = (z ^ (z >> np.uint64(27))) * _MIX2
+        z = z ^ (z >> np.uint64(31))
+        return int(z.sum(dtype=np.uint64))
+
+
+def field_checksum_share(vecs):
+    """This rank's share of one field step's checksum: its own part of each dataset (Vecs
+    named as the datasets, in their global order)."""
+    names = sorted(v.getName() for v in vecs)
+    total = 0
+    for v in vecs:
+        lo, _ = v.getOwnershipRange()
+        total += _mixed_sum(v.getArray(readonly=True), lo, names.index(v.getName()))
+    return total % 2**64
+
+
+def field_step_checksums(h5, steps):
+    """The checksum (16 hex digits) of each of the field steps `steps` of an open fields.h5
+    (h5py), as field_checksum_share summed over the ranks made it."""
+    names = sorted(h5)
+    return [f"{sum(_mixed_sum(h5[name][k], 0, i) for i, name in enumerate(names)) % 2**64:016x}" for k in steps]
 
 
 def check_resumable(out_dir, meta, probe_names, comm):
@@ -538,7 +562,7 @@ def _check_fields(d, n):
     path = d / "fields.h5"
     if not path.is_file():
         return f"{path} is missing (the checkpoint lists {n} field steps)"
-    recorded = recorded_digests(d / "fields.xdmf")
+    recorded = recorded_checksums(d / "fields.xdmf")
     try:
         with h5py.File(path, "r") as f:
             if not len(f):
@@ -547,16 +571,16 @@ def _check_fields(d, n):
                 if f[name].shape[0] < n:
                     return f"{path}: {name} holds {f[name].shape[0]} field steps, the checkpoint lists {n}"
             steps = [k for k in range(n) if k in recorded]
-            for k, digest in zip(steps, field_step_digests(f, steps)):
-                if digest != recorded[k]:
-                    return f"{path}: field step {k} is damaged (its digest is not the one recorded in fields.xdmf)"
+            for k, checksum in zip(steps, field_step_checksums(f, steps)):
+                if checksum != recorded[k]:
+                    return f"{path}: field step {k} is damaged (its checksum is not the one recorded in fields.xdmf)"
     except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
         return f"{path} cannot be read ({type(err).__name__}: {err})"
     return None
 
 
-def recorded_digests(xdmf):
-    """{field step: SHA-256} as fields.xdmf records them ({} for a file without them)."""
+def recorded_checksums(xdmf):
+    """{field step: checksum} as fields.xdmf records them ({} for a file without them)."""
     import xml.etree.ElementTree as ET
     try:
         root = ET.parse(xdmf).getroot()
@@ -565,8 +589,8 @@ def recorded_digests(xdmf):
     out = {}
     for grid in root.iter("Grid"):
         tag, name = grid.find("Time"), grid.get("Name", "")
-        if tag is not None and tag.get("Sha256") and name.startswith("step") and name[4:].isdigit():
-            out[int(name[4:])] = tag.get("Sha256")
+        if tag is not None and tag.get("Checksum") and name.startswith("step") and name[4:].isdigit():
+            out[int(name[4:])] = tag.get("Checksum")
     return out
 
 

@@ -4,8 +4,8 @@ Serial and read-only (h5py, no PETSc).  It checks what a run records about its o
 
 - run.json parses and says how the run ended;
 - history.csv: a header and whole rows of numbers, steps counting up;
-- fields.h5 opens, holds every field step fields.xdmf lists, and each step's digest
-  (io/output.field_step_digests, recorded in fields.xdmf) matches;
+- fields.h5 opens, holds every field step fields.xdmf lists, and each step's checksum
+  (io/output.field_checksum_share, recorded in fields.xdmf) matches;
 - restart/state.json lists checkpoints by bare names, and each checkpoint file's SHA-256
   is the one recorded when it was written;
 - a lock (io/lock.py) held by a running process is reported (the folder is being written).
@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 
 from .lock import LOCK, holder_is_gone
-from .output import field_step_digests, recorded_digests
+from .output import field_step_checksums, recorded_checksums
 
 
 class NotAResultsFolder(ValueError):
@@ -52,7 +52,7 @@ def _fields(d):
         return [], "no fields"
     if not xdmf.exists():
         return [f"{xdmf} is missing"], ""
-    recorded = recorded_digests(xdmf)
+    recorded = recorded_checksums(xdmf)
     listed = (xdmf.read_text(errors="replace")).count("<Time ")
     if not h5.is_file():
         return [f"{h5} is missing ({listed} field steps listed in fields.xdmf)"], ""
@@ -62,11 +62,11 @@ def _fields(d):
                 if f[name].shape[0] < listed:
                     return [f"{h5}: {name} holds {f[name].shape[0]} field steps, fields.xdmf lists {listed}"], ""
             steps = sorted(k for k in recorded if k < listed)
-            bad = [k for k, digest in zip(steps, field_step_digests(f, steps)) if digest != recorded[k]]
+            bad = [k for k, c in zip(steps, field_step_checksums(f, steps)) if c != recorded[k]]
     except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
         return [f"{h5} cannot be read ({type(err).__name__}: {err})"], ""
-    problems = [f"{h5}: field step {k} is damaged (its digest is not the one recorded in fields.xdmf)" for k in bad]
-    note = f"{listed} field steps" + ("" if len(steps) == listed else f" ({listed - len(steps)} without a digest)")
+    problems = [f"{h5}: field step {k} is damaged (its checksum is not the one recorded in fields.xdmf)" for k in bad]
+    note = f"{listed} field steps" + ("" if len(steps) == listed else f" ({listed - len(steps)} without a checksum)")
     return problems, note
 
 
