@@ -18,6 +18,8 @@ from .solvers.newtonal import run_newtonal
 from .solvers.reuse import Work
 from .solvers.static import run_static
 
+__all__ = ["ANALYSES", "ArcLength", "Dynamic", "DynamicAlpha2", "Static", "analysis_for"]
+
 
 def _probes(values, names):
     return "  ".join(f"{n}={v:.6g}" for n, v in zip(names, values))

@@ -23,6 +23,8 @@ import numpy as np
 
 from .io.scene import SceneError, apply_set, read_raw, scene_from_raw
 
+__all__ = ["Results", "Scene", "run"]
+
 
 def _toml_value(v, key):
     """A Python value as the TOML text `--set` takes."""

@@ -9,6 +9,8 @@ import signal
 import sys
 import threading
 
+__all__ = ["StartupInterrupt", "main", "split_petsc_args"]
+
 # one thread per MPI rank: threaded BLAS inside MUMPS otherwise spins on the cores the
 # ranks need (measured: 2 of 3 CPU-minutes in system time on a 2-core machine).  Set
 # before numpy/PETSc load their BLAS; an explicit environment setting wins.

@@ -6,4 +6,7 @@ moduli, lengths cubed and their squares (E h³/L² ... in the tangent), and a va
 this makes those products overflow double precision; no unit system needs more (steel
 in Pa: 2e11).
 """
+
+__all__ = ["MAX_MAGNITUDE"]
+
 MAX_MAGNITUDE = 1e15

@@ -25,6 +25,11 @@ from .geometry.errors import GeometryError
 from .geometry.patches import make_patch
 from .geometry.seams import merge_nodes
 
+__all__ = ["EdgeMoment", "ElementBlock", "GLOBAL_QUANTITIES", "LONGEST_RUN_S", "MAX_STEPS", "Model",
+           "ModelError", "PER_BODY_BYTES", "PLANE_SLOTS", "RigidBody", "STEP_COST_FIXED",
+           "STEP_COST_PER_COORDINATE", "WARN_RUN_S", "available_memory", "build_model", "check_memory",
+           "check_run_length", "estimated_memory", "run_length"]
+
 
 # probe quantities of whole bodies (no node set)
 GLOBAL_QUANTITIES = ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic", "energy_potential",

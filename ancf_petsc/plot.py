@@ -4,6 +4,8 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["plot_histories", "read_history"]
+
 
 def read_history(path):
     path = Path(path)

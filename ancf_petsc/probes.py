@@ -16,6 +16,8 @@ import numpy as np
 from .assembly.reductions import mpi_max
 from .constraints import rigid
 
+__all__ = ["COMPONENT", "Probes"]
+
 COMPONENT = {"x": 0, "y": 1, "z": 2}
 
 

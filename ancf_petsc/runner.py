@@ -27,6 +27,8 @@ from .probes import Probes
 from .solvers import options
 from .solvers.records import AnalysisFailure
 
+__all__ = ["INPUT_ERRORS", "RunFailed", "STEP_FAILURES", "prepare", "results_folder", "run", "set_up", "solve"]
+
 # errors in what the user gave (scene, overrides, checkpoint, PETSc options): exit 2, nothing written
 INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverOptionError, FolderInUse)
 # a step that could not be converged (every solver's failure derives from AnalysisFailure): exit 3

@@ -243,3 +243,17 @@ def test_every_solver_failure_registers_by_deriving_from_analysis_failure():
     assert len(failures) >= 3 and all(issubclass(c, AnalysisFailure) for c in failures), failures
     runner = (PACKAGE / "runner.py").read_text()
     assert not any(c.__name__ in runner for c in failures)
+
+
+def test_every_module_declares_what_it_exports():
+    """Each module of the package with public names lists them in __all__, and every name
+    listed is there (issue 31: __all__ on the public modules)."""
+    import importlib
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path.name == "__init__.py" or not path.read_text().strip():
+            continue
+        name = "ancf_petsc." + ".".join(path.relative_to(PACKAGE).with_suffix("").parts)
+        module = importlib.import_module(name)
+        exported = getattr(module, "__all__", None)
+        assert exported is not None, name
+        assert all(hasattr(module, n) for n in exported), (name, [n for n in exported if not hasattr(module, n)])

@@ -27,6 +27,8 @@ from ..elements.mass import mass_and_weight
 from .local import LocalEdgeMoment, make_local_block
 from .measures import Measures
 
+__all__ = ["Assembler", "split"]
+
 
 def split(n, size, rank):
     """Contiguous [start, stop) of n items for `rank` of `size` (remainder to the first)."""

@@ -13,6 +13,8 @@ from numba import njit
 from ..elements import shell_kernels as sk
 from ..material.sections import make_section
 
+__all__ = ["LocalBlock", "LocalEdgeMoment", "make_local_block"]
+
 
 @njit(cache=True)
 def _equal(a, b):

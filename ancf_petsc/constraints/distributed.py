@@ -12,6 +12,8 @@ import numpy as np
 
 from . import rigid
 
+__all__ = ["DistributedJoints"]
+
 
 class DistributedJoints:
     def __init__(self, equations, owned, comm, rigid_local=None, held_local=()):

@@ -17,6 +17,8 @@ import numpy as np
 
 from ..geometry.mesh import DOFS_PER_NODE
 
+__all__ = ["JOINT_COORDS", "JointEquations", "joint_equations"]
+
 JOINT_COORDS = {"spherical": (0, 1, 2), "clamp": tuple(range(DOFS_PER_NODE))}
 
 

@@ -17,6 +17,9 @@ per-call overhead was ~0.1 ms a call, a sixth of a §5.5 residual (issue "fast s
 import numpy as np
 from numba import njit
 
+__all__ = ["EQUATIONS_PER_BODY", "PAIRS", "add_constraint_force", "angular_momentum", "angular_velocity",
+           "hessian", "jacobian", "mass_matrix", "moment_force", "residual", "skew", "velocity_term"]
+
 EQUATIONS_PER_BODY = 6
 PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))
 _PAIR_I = np.array([i for i, _ in PAIRS])

@@ -12,6 +12,8 @@ from numba import njit
 from . import shape
 from .shell_kernels import reference_quantities
 
+__all__ = ["MASS_POINTS", "angular_momentum", "mass_and_weight"]
+
 MASS_POINTS = 4
 
 

@@ -13,6 +13,9 @@ size (a, b) scales the functions of the slope coordinates by a resp. b.
 """
 import numpy as np
 
+__all__ = ["COEFFICIENTS", "DERIVATIVES", "MONOMIALS", "NODES", "evaluate", "gauss_legendre_01",
+           "gauss_tables", "slope_scales"]
+
 # exponents (i, j) of ξ^i η^j
 MONOMIALS = np.array([(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2),
                       (3, 0), (2, 1), (1, 2), (0, 3), (3, 1), (1, 3)], dtype=np.int64)

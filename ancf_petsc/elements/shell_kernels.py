@@ -22,6 +22,9 @@ element vector index 3*t + l.  S_t already carries the slope scale a or b.
 import numpy as np
 from numba import njit
 
+__all__ = ["NGP_DERIVS", "SURFACE_SIZE", "elastic_section", "internal_force", "internal_force_and_tangent",
+           "reference_quantities", "strains"]
+
 NGP_DERIVS = 6  # value, ξ, η, ξξ, ξη, ηη
 
 # table rows of the second derivatives in the curvilinear order (ξξ, ηη, ξη)

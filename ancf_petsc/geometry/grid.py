@@ -21,6 +21,8 @@ from ..limits import MAX_MAGNITUDE
 
 from .errors import GeometryError
 
+__all__ = ["GridSurface", "read_point_grid", "spline_slopes_matrix", "structured_from_quads"]
+
 
 def spline_slopes_matrix(n, h, periodic=False):
     """D (n, n): the slopes m = D y of the cubic spline through n values y at spacing h.

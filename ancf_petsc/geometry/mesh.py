@@ -14,6 +14,8 @@ import numpy as np
 from .errors import GeometryError
 from .patches import Patch
 
+__all__ = ["DOFS_PER_NODE", "SelectorError", "ShellMesh", "build_shell_mesh", "edge_elements", "select_nodes"]
+
 DOFS_PER_NODE = 9
 
 

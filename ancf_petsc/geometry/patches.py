@@ -11,6 +11,8 @@ import numpy as np
 from .errors import GeometryError
 from .grid import GridSurface, read_point_grid
 
+__all__ = ["Patch", "SURFACES", "make_patch"]
+
 
 @dataclass(frozen=True)
 class Patch:

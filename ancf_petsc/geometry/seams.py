@@ -19,6 +19,8 @@ import numpy as np
 from .mesh import SelectorError, select_nodes
 from .errors import GeometryError
 
+__all__ = ["COINCIDENCE", "merge_nodes"]
+
 # two nodes are one when their nine coordinates agree to this fraction of the body's size
 # (positions) or of the slope's length (slopes): far above round-off of the patch
 # formulas (1e-15), far below any gap a user means (a 1e-9 gap on a 1 m shell is 1 nm)

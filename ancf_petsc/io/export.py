@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["ExportError", "export", "state_times", "states"]
+
 
 class ExportError(ValueError):
     """A folder or format that cannot be exported (bad input: exit 2)."""

@@ -27,6 +27,8 @@ import threading
 
 from mpi4py import MPI
 
+__all__ = ["JOB_CONTROL", "MPIRUN_ENDING", "SIGNALS", "StepBoundaryInterrupt", "launched_by_open_mpi"]
+
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # mpirun's first word when it ends a job (see above); SIGTSTP: a job-control stop, after
 # which a SIGCONT is only the job going on

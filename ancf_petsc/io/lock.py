@@ -19,6 +19,8 @@ import socket
 import time
 from pathlib import Path
 
+__all__ = ["FolderInUse", "LOCK", "ResultsLock", "STALE_TEMPORARIES", "holder_is_gone"]
+
 LOCK = ".ancf-petsc.lock"
 # the temporaries of our own atomic writes (write, then rename): never a user's file
 STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", ".ancf-petsc.reserve", ".ancf-petsc.stderr.*", "history.csv.tmp", "fields.xdmf.tmp", "restart/state.json.tmp",

@@ -20,6 +20,9 @@ import time
 from . import restart as restart_io
 from .write_guard import OutputError
 
+__all__ = ["Checkpoint", "Fields", "History", "Interrupt", "Progress", "RunObserver", "StepLimit",
+           "StopCriterion", "for_run"]
+
 
 class RunObserver:
     def __init__(self, probes, parts, steps=0, iterations=0):

@@ -23,6 +23,9 @@ from petsc4py import PETSc
 
 from .write_guard import CapturedStderr, OutputError, Reserve, describe, silence_hdf5_error_stack
 
+__all__ = ["HEX_CORNERS", "Output", "check_resumable", "field_checksum_share", "field_step_checksums",
+           "history_rows", "recorded_checksums", "remove_checkpoints", "write_run_json"]
+
 # corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
 HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)

@@ -41,6 +41,10 @@ from petsc4py import PETSc
 
 from .write_guard import OutputError, describe
 
+__all__ = ["CHECKPOINT_NAME", "Checkpoint", "ENTRY_KEYS", "FORMAT", "KEEP", "RESTART_MAY_CHANGE",
+           "RestartError", "SCENE_FILE", "check_scene", "checked_state", "file_digest", "fingerprint_digest",
+           "load", "load_for", "save", "scene_fingerprint"]
+
 FORMAT = 2          # 1: per-rank npz files (same rank count only), before 2026-12-15
 KEEP = 2            # complete checkpoints kept (the newest and its predecessor)
 

@@ -11,6 +11,9 @@ from petsc4py import PETSc
 from .output import write_run_json
 from .write_guard import OutputError, Reserve
 
+__all__ = ["EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_STEP", "InternalError", "Outcome", "RunFailed",
+           "RunRecord", "record_internal_error", "timings"]
+
 # exit statuses of `ancf-petsc run`; run.json records the same
 EXIT_OK, EXIT_INPUT, EXIT_STEP, EXIT_INTERNAL = 0, 2, 3, 4
 

@@ -14,6 +14,12 @@ from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
 from ..solvers.settings import ArcLengthSettings, DynamicSettings, StaticSettings
 
+__all__ = ["ANALYSIS_KEYS", "ARCLENGTH_KEYS", "COMPONENTS", "COORDS", "DYNAMIC_KEYS", "IMPLEMENTED_ANALYSES",
+           "IMPLEMENTED_MATERIALS", "LOAD_TYPES", "MATERIAL_KEYS", "MAX_NESTING", "NEWTON_KEYS",
+           "PROBE_QUANTITIES", "RIGID_KEYS", "SHELL_KEYS", "STATIC_KEYS", "SURFACE_KEYS", "SURFACE_OPTIONAL",
+           "SceneError", "TIME_FUNCTION", "TOP_KEYS", "apply_set", "coordinate_offsets", "load_scene",
+           "read_raw", "scene_from_raw", "validate"]
+
 
 class SceneError(ValueError):
     pass

@@ -19,6 +19,8 @@ from pathlib import Path
 from .lock import LOCK, holder_is_gone
 from .output import field_step_checksums, recorded_checksums
 
+__all__ = ["NotAResultsFolder", "verify"]
+
 
 class NotAResultsFolder(ValueError):
     pass

@@ -20,6 +20,9 @@ import shutil
 import sys
 from pathlib import Path
 
+__all__ = ["CapturedStderr", "OutputError", "RESERVE", "RESERVE_BYTES", "Reserve", "describe",
+           "silence_hdf5_error_stack"]
+
 RESERVE = ".ancf-petsc.reserve"
 RESERVE_BYTES = 256 * 1024          # run.json (a few KiB), error.log with a dump (~10 KiB), the renames' temporaries
 

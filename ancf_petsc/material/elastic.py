@@ -1,6 +1,8 @@
 """Linear elastic plane-stress moduli (St. Venant-Kirchhoff, Li et al. Eq. 33)."""
 import numpy as np
 
+__all__ = ["plane_stress_matrix"]
+
 
 def plane_stress_matrix(E, nu):
     """C in Voigt notation [11, 22, 12] with engineering shear strain."""

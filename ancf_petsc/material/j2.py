@@ -19,6 +19,9 @@ History per layer point (7): ε^p (3), ε̄ᵖ, σ at the last converged state (
 import numpy as np
 from numba import njit
 
+__all__ = ["EXACT", "GERSTMAYR", "HISTORY_SIZE", "SIXTH", "THIRD", "layered_plastic_work", "layered_section",
+           "layered_stored_energy", "return_map_exact", "return_map_gerstmayr"]
+
 HISTORY_SIZE = 7
 EXACT, GERSTMAYR = 0, 1
 SIXTH, THIRD = 1.0 / 6.0, 1.0 / 3.0

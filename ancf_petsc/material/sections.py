@@ -12,6 +12,8 @@ import numpy as np
 from . import j2
 from .elastic import plane_stress_matrix
 
+__all__ = ["ElasticSection", "LayeredSection", "make_section"]
+
 
 class ElasticSection:
     layered = False

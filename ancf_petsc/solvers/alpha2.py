@@ -44,6 +44,8 @@ from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
 from .settings import DynamicSettings
 
+__all__ = ["Alpha2"]
+
 
 class Alpha2:
     def __init__(self, assembler: DynamicAssembly, settings: DynamicSettings, options: Optional[OptionsScope] = None,

@@ -89,6 +89,10 @@ from .records import AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work
 from .settings import ArcLengthSettings
 
+__all__ = ["ArcLength", "ArcLengthFailure", "DISSIPATION_SHARE_DEFAULT", "MAX_REFINEMENTS", "MAX_SWITCHES",
+           "PLASTIC_INCREMENT_OF_YIELD", "PLASTIC_OVERSHOOT", "PathHealth", "RetraceWatch",
+           "SWITCH_BACK_PAST", "UNLOADING_DISSIPATION", "constraint_correction", "run_arclength"]
+
 
 class ArcLengthFailure(AnalysisFailure):
     """An arc-length increment that could not be converged, or a path stopped by its retrace watch."""

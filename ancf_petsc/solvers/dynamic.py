@@ -30,6 +30,9 @@ from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
 from .settings import DynamicSettings
 
+__all__ = ["DynamicFailure", "DynamicProblem", "GeneralizedAlpha", "alpha_parameters", "run_dynamic",
+           "time_function"]
+
 
 class DynamicFailure(AnalysisFailure):
     """A time step that could not be converged after its cut-backs."""

@@ -1,6 +1,8 @@
 """Limits of the solvers that the scene reader checks before anything runs (free of PETSc,
 so that io/scene.py can import them without initialising PETSc)."""
 
+__all__ = ["ALPHA2_RIGID_MAX_RHO"]
+
 # TSALPHA2 enforces the rigid bodies' quadratic normality constraints at q_{n+α_f} only;
 # the part of q_{n+1} normal to the constraint manifold then has an alternating mode that
 # only ρ∞ < 1 damps (at ρ∞ = 1 |Φ(q_{n+1})| alternates between 1e-6 and 1e-9 from step

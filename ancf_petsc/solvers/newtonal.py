@@ -25,6 +25,8 @@ from .records import Observer, StepRecord
 from .reuse import Work
 from .settings import ArcLengthSettings
 
+__all__ = ["run_newtonal"]
+
 
 def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
                  log: Callable[..., None] = print, work: Optional[Work] = None) -> tuple:

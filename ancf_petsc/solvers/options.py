@@ -18,6 +18,11 @@ from petsc4py import PETSc
 
 from .sequential_lu import SEQUENTIAL_LU_UNKNOWNS
 
+__all__ = ["LINEAR_DEFAULTS", "NONNEGATIVE", "OptionsScope", "PETSC_NUMBER_WORDS", "SEQUENTIAL_LU",
+           "SMALL_SEQUENTIAL_UNKNOWNS", "SNES_DEFAULTS", "SolverOptionError", "TYPE_OPTIONS",
+           "UNIT_INTERVAL", "VIEWER_OPTION", "check_database", "linear_solver_defaults", "scene_options",
+           "viewer_spec_problem"]
+
 
 class SolverOptionError(ValueError):
     """A PETSc option or solver setting that the solver refuses (bad input: exit 2)."""

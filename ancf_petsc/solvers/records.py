@@ -8,6 +8,8 @@ history, fields and checkpoints and prints progress)."""
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+__all__ = ["AnalysisFailure", "Observer", "StepRecord", "reason_name_of"]
+
 
 @dataclass(frozen=True)
 class StepRecord:

@@ -29,6 +29,8 @@ and Jacobian evaluations, and factorisations (new matrices handed to the linear 
 """
 from dataclasses import dataclass
 
+__all__ = ["POLICIES", "ReusePolicy", "Work", "error_factor"]
+
 POLICIES = ("modified", "full")
 
 

@@ -19,6 +19,8 @@ from petsc4py import PETSc
 
 from .problem import DynamicAssembly
 
+__all__ = ["SaddlePointSystem"]
+
 
 class SaddlePointSystem:
     def __init__(self, assembler: DynamicAssembly, joints: Any):

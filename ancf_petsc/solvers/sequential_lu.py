@@ -30,6 +30,9 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+__all__ = ["GatheredMatrix", "ORDERINGS", "SEQUENTIAL_LU_UNKNOWNS", "SequentialLU", "ZeroPivot",
+           "take_fallback_notice", "tell_fallback"]
+
 # the default for dynamics up to this many coordinates: on square plates MUMPS' distributed LU
 # catches up there (bench/saddle.md: §5.4's plate 10x10, 1089, and 12x12, 1521, faster by
 # PETSc's LU, 14x14, 2025, even; the long arms of §5.5, 1902, gain the most)

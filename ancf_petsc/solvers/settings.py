@@ -6,6 +6,8 @@ each).  The defaults here are the scene's; a test or a script may build them dir
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+__all__ = ["ArcLengthSettings", "DynamicSettings", "StaticSettings"]
+
 
 @dataclass(frozen=True)
 class StaticSettings:

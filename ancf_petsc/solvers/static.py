@@ -19,6 +19,8 @@ from .records import AnalysisFailure, Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
 from .settings import StaticSettings
 
+__all__ = ["NewtonSolver", "PREDICTOR_CONTRACTION", "StepFailure", "newton_defaults", "run_static"]
+
 
 # the first Newton correction from a predicted start must cut the residual at least by this
 # factor, else the step restarts from the last converged state.  Measured first-correction
