@@ -13,7 +13,7 @@ from dataclasses import replace
 
 from .solvers.alpha2 import Alpha2
 from .solvers.arclength import DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, PathHealth, run_arclength
-from .solvers.dynamic import run_dynamic
+from .solvers.dynamic import DynamicProblem, run_dynamic
 from .solvers.newtonal import run_newtonal
 from .solvers.reuse import Work
 from .solvers.static import run_static
@@ -142,6 +142,8 @@ class ArcLength(Static):
 class Dynamic(Static):
     def __init__(self, scene, model, assembler, log, options):
         super().__init__(scene, model, assembler, log, options)
+        # the integrators' shared state (mass matrix, loads, joints, q, q̇, λ), built once
+        self.problem = DynamicProblem(assembler, self.settings)
         self.progress_every = max(1, scene["output"]["every"])
         self.clock, self.t0 = None, 0.0
 
@@ -150,7 +152,7 @@ class Dynamic(Static):
         return self.integrate(observer, resume)
 
     def integrate(self, observer, resume):
-        return run_dynamic(self.settings, self.asm, observer, log=self.log, restart=resume, work=self.work,
+        return run_dynamic(self.settings, self.problem, observer, log=self.log, restart=resume, work=self.work,
                            renew_every=self.progress_every)
 
     def is_last(self, record):
@@ -169,7 +171,7 @@ class DynamicAlpha2(Dynamic):
     def __init__(self, scene, model, assembler, log, options):
         super().__init__(scene, model, assembler, log, options)
         # refuses a radius it cannot run
-        self.integrator = Alpha2(assembler, self.settings, options, self.work, log=self.log)
+        self.integrator = Alpha2(self.problem, self.settings, options, self.work, log=self.log)
 
     def integrate(self, observer, resume):
         return self.integrator.run(observer, restart=resume)

@@ -184,12 +184,16 @@ def test_the_solvers_are_typed_against_the_interfaces():
     from ancf_petsc.solvers import alpha2, arclength, dynamic, newtonal, saddle, static
     entries = {static.run_static: "assembler", static.NewtonSolver.__init__: "assembler",
                arclength.run_arclength: "problem", arclength.ArcLength.__init__: "problem",
-               newtonal.run_newtonal: "problem", dynamic.run_dynamic: "assembler",
-               dynamic.DynamicProblem.__init__: "assembler", alpha2.Alpha2.__init__: "assembler",
+               newtonal.run_newtonal: "problem", dynamic.DynamicProblem.__init__: "assembler",
                saddle.SaddlePointSystem.__init__: "assembler"}
     for function, name in entries.items():
         annotation = inspect.signature(function).parameters[name].annotation
         assert getattr(annotation, "__module__", "") == "ancf_petsc.solvers.problem", (function, annotation)
+    # the integrators are handed the run's DynamicProblem (built once by the analysis), itself
+    # typed against DynamicAssembly
+    for function in (dynamic.run_dynamic, alpha2.Alpha2.__init__):
+        annotation = inspect.signature(function, eval_str=True).parameters["problem"].annotation
+        assert annotation is dynamic.DynamicProblem, (function, annotation)
     for path in _modules("solvers"):
         assert "hasattr(" not in path.read_text(), path
 

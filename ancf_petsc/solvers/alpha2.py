@@ -48,16 +48,17 @@ __all__ = ["Alpha2"]
 
 
 class Alpha2:
-    def __init__(self, assembler: DynamicAssembly, settings: DynamicSettings, options: Optional[OptionsScope] = None,
+    def __init__(self, problem: DynamicProblem, settings: DynamicSettings, options: Optional[OptionsScope] = None,
                  work: Optional[Work] = None, log: Optional[Callable[..., None]] = None):
-        """options: the OptionsScope of the run, which holds our defaults until it closes;
+        """problem: the DynamicProblem of the run (the state TS advances: q, q̇, λ; built once
+        by the analysis, analyses.py); options: the OptionsScope of the run, which holds our defaults until it closes;
         work: a reuse.Work that counts what the run spends (SNES decides the Jacobians:
         -snes_lag_jacobian); log: where a change of linear solver is told."""
         self.work = work if work is not None else Work()
         self.log = log if log is not None else (lambda *a: None)
-        self.p = DynamicProblem(assembler, settings)        # the state TS advances: q, q̇, λ
+        self.p = problem
         self.s = settings
-        asm = assembler
+        asm: DynamicAssembly = problem.asm
         self.system = SaddlePointSystem(asm, self.p.joints)
         self.nloc = asm.x.getLocalSize()
         self._last = asm.comm.getRank() == asm.comm.getSize() - 1

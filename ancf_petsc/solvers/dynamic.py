@@ -444,16 +444,17 @@ class GeneralizedAlpha:
         return it
 
 
-def run_dynamic(analysis: DynamicSettings, assembler: DynamicAssembly, observer: Observer,
+def run_dynamic(analysis: DynamicSettings, problem: "DynamicProblem", observer: Observer,
                 log: Callable[..., None] = print, restart: Any = None, work: Optional[Work] = None,
                 renew_every: Optional[int] = None) -> tuple:
     """Integrate to t_end; observer(StepRecord) after each converged step (True stops).
+    problem: the DynamicProblem of the run (built once by the analysis, analyses.py);
     restart: a checkpoint (io/restart.Checkpoint) to continue from; work: a reuse.Work
     that counts what the run spends; renew_every: the modified Newton's matrix is renewed
     at the steps k·renew_every (the field steps, where checkpoints are written: a run
     continued from one builds its matrix there too, and repeats the uninterrupted run).
     Returns (steps, iterations, stopped by the observer)."""
-    ga = GeneralizedAlpha(DynamicProblem(assembler, analysis), analysis, log=log, work=work)
+    ga = GeneralizedAlpha(problem, analysis, log=log, work=work)
     t, h, dt = 0.0, analysis.dt, analysis.dt
     k, total, cutbacks = 0, 0, 0
     if restart is None:
