@@ -176,7 +176,7 @@ def _main(argv):
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
-    from .io.run_record import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, InternalError, RunFailed
+    from .io.run_record import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, InternalError, OutputStopped, RunFailed
     from .runner import INPUT_ERRORS, prepare, run
     rank = PETSc.COMM_WORLD.getRank()
     try:
@@ -200,6 +200,13 @@ def _main(argv):
     except RunFailed as err:
         if rank == 0:
             print(f"ancf-petsc: the analysis stopped early: {err}", file=sys.stderr)
+        if isinstance(err, OutputStopped):
+            # the record is written on every rank; PetscFinalize would close the HDF5 file
+            # whose write failed, which can crash HDF5 (io/run_record.OutputStopped)
+            PETSc.COMM_WORLD.barrier()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(EXIT_STEP)
         return EXIT_STEP
     except InternalError as err:
         if rank == 0:

@@ -611,3 +611,28 @@ def test_a_full_disk_ends_with_a_record_and_one_line(tmp_path, small_disk, ranks
     check = run_cli(["verify", out], check=False)
     assert check.returncode == 0, check.stdout + check.stderr
     assert len(read_history(out)["step"]) > 100
+
+
+def test_a_file_size_limit_ends_with_a_record_and_one_line(tmp_path):
+    """The same under `ulimit -f` (EFBIG; no mount needed): exit 3 naming the limit, run.json,
+    verify whole.  Before: run.json said exit 3, then HDF5 crashed closing the failed file at
+    MPI_Finalize (SIGSEGV); the process now ends without finalising (run_record.OutputStopped)."""
+    import resource
+    scene = tmp_path / "long.toml"
+    scene.write_text(scene_text(t_end=0.5, every=5))
+    out = tmp_path / "run"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+    proc = subprocess.run([sys.executable, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet",
+                           "--set", "output.flush_interval=0", "--set", CHECKPOINT_EVERY_FIELD_STEP],
+                          cwd=ROOT, env={**os.environ, **MPI_ENV}, preexec_fn=limit, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 3, (proc.returncode, proc.stderr[-2000:])
+    assert proc.stderr.strip().startswith("ancf-petsc: the analysis stopped early: cannot write "), proc.stderr
+    assert "file-size limit (ulimit -f: 300000 bytes)" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["exit_status"] == 3 and "file-size limit" in info["reason"]
+    check = run_cli(["verify", out], check=False)
+    assert check.returncode == 0, check.stdout + check.stderr

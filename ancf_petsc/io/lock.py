@@ -23,8 +23,12 @@ __all__ = ["FolderInUse", "LOCK", "ResultsLock", "STALE_TEMPORARIES", "holder_is
 
 LOCK = ".ancf-petsc.lock"
 # the temporaries of our own atomic writes (write, then rename): never a user's file
-STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", ".ancf-petsc.reserve", ".ancf-petsc.stderr.*", "history.csv.tmp", "fields.xdmf.tmp", "restart/state.json.tmp",
-                     "restart/scene.json.tmp", "restart/checkpoint_*.h5.tmp")
+# (and Open MPI's lock files of our HDF5 files, left by a run that ended without MPI_Finalize:
+# io/run_record.OutputStopped)
+STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", "history.csv.tmp", "fields.xdmf.tmp",
+                     "restart/state.json.tmp", "restart/scene.json.tmp", "restart/checkpoint_*.h5.tmp",
+                     ".ancf-petsc.reserve", ".ancf-petsc.stderr.*",
+                     ".fields.shadow.h5-*.lock", "fields.h5-*.lock", "restart/checkpoint_*.h5*.lock")
 
 
 class FolderInUse(RuntimeError):

@@ -11,8 +11,8 @@ from petsc4py import PETSc
 from .output import write_run_json
 from .write_guard import OutputError, Reserve
 
-__all__ = ["EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_STEP", "InternalError", "Outcome", "RunFailed",
-           "RunRecord", "record_internal_error", "timings"]
+__all__ = ["EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_STEP", "InternalError", "Outcome",
+           "OutputStopped", "RunFailed", "RunRecord", "record_internal_error", "timings"]
 
 # exit statuses of `ancf-petsc run`; run.json records the same
 EXIT_OK, EXIT_INPUT, EXIT_STEP, EXIT_INTERNAL = 0, 2, 3, 4
@@ -20,6 +20,13 @@ EXIT_OK, EXIT_INPUT, EXIT_STEP, EXIT_INTERNAL = 0, 2, 3, 4
 
 class RunFailed(RuntimeError):
     """The analysis did not reach its end; results of finished steps are kept (exit 3)."""
+
+
+class OutputStopped(RunFailed):
+    """RunFailed of a run whose results could not be written (io/write_guard.OutputError).
+    Its record is complete; the HDF5 library may still hold the file whose write failed,
+    and closing it at MPI_Finalize crashed HDF5 1.10 (a SIGSEGV in H5F__close_cb after a
+    file-size limit's EFBIG): the command line ends such a process without finalising."""
 
 
 class InternalError(RuntimeError):
@@ -95,6 +102,7 @@ class RunRecord:
         self.work = work               # solvers/reuse.Work of the solve (run.json "work"), or None
         self.path = path               # solvers/arclength.PathHealth (run.json "path"), or None
         self.outcome = None
+        self._output_failure = False       # the outcome is a failed write (OutputStopped)
 
     def __enter__(self):
         self.stages[1].push()                       # the solve stage
@@ -115,6 +123,7 @@ class RunRecord:
 
     def _output_failed(self, err):
         """The outcome of a run whose results could not be written (exit 3, one line)."""
+        self._output_failure = True
         steps = self.observer.steps
         return Outcome(False, False, EXIT_STEP, f"{err} (after step {steps}; history.csv, fields.h5 and the "
                                                 "checkpoints keep what was written before)")
@@ -200,5 +209,6 @@ class RunRecord:
         if unexpected is not None:
             raise unexpected
         if self.outcome.exit_status != EXIT_OK:
-            raise RunFailed(self.outcome.reason) from err
+            failure = OutputStopped if self._output_failure else RunFailed
+            raise failure(self.outcome.reason) from err
         return False

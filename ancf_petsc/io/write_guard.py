@@ -41,13 +41,21 @@ def describe(out_dir, err, what):
     code = getattr(err, "errno", None)
     if code in (errno.ENOSPC, errno.EDQUOT) or (free is not None and free < RESERVE_BYTES):
         cause = f"the file system holding {out_dir} is full ({free // 1024 if free is not None else '?'} KiB free)"
-    elif code == errno.EFBIG:
-        cause = "a file would exceed the file-size limit (ulimit -f)"
+    elif code == errno.EFBIG or (code is None and _file_size_limit() is not None):
+        # (an error of PETSc's HDF5 viewer carries no errno: a finite limit is the likely cause)
+        cause = f"a file would exceed the file-size limit (ulimit -f: {_file_size_limit()} bytes)"
     elif isinstance(err, OSError) and err.strerror:
         cause = err.strerror
     else:
         cause = f"an I/O error ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
     return f"cannot write {what}: {cause}"
+
+
+def _file_size_limit():
+    """The process' file-size limit in bytes (RLIMIT_FSIZE), None when unlimited."""
+    import resource
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    return None if soft == resource.RLIM_INFINITY else soft
 
 
 class Reserve:
