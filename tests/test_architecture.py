@@ -17,7 +17,9 @@ def test_no_private_attribute_crosses_an_object():
     for path in _modules(""):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
-                if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                # (os._exit is the standard library's public way to end without finalising)
+                if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")) \
+                        and ast.unparse(node) != "os._exit":
                     found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
     assert not found, "\n".join(found)
 

@@ -323,8 +323,14 @@ stop.closing = True                  # from here a signal is only noted
 with open(f"{out}/stopped.{os.getpid()}.tmp", "w") as f:
     f.write(f"{stop.signal_name}|{step}|{t}|{how}")
 os.replace(f"{out}/stopped.{os.getpid()}.tmp", f"{out}/stopped.{os.getpid()}")
-# exit 0: mpirun kills the other ranks at once when one exits non-zero (a run's ranks meet in
-# MPI_Finalize's fence first, rank 0's run.json written, so that cannot cut them short)
+# the ranks of a run meet in MPI_Finalize's fence before any exits (rank 0's run.json written);
+# these, without MPI, meet on the stopped files: mpirun ending the job sends SIGTERM at once to
+# the ranks left when one exits
+import glob
+deadline = time.time() + 2.0
+while len(glob.glob(f"{out}/stopped.[0-9]*[0-9]")) < int(os.environ.get("OMPI_COMM_WORLD_SIZE", "1")) \
+        and time.time() < deadline:
+    time.sleep(0.005)
 sys.exit(0)
 """
 

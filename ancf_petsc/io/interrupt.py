@@ -77,6 +77,8 @@ class StepBoundaryInterrupt:
             if self._job_stopped:        # fg after Ctrl-Z: the run goes on
                 self._job_stopped = False
                 return
+            if self.signal_name is not None:
+                return                   # mpirun may send it more than once: only SIGINT/SIGTERM are a second signal
             name = MPIRUN_ENDING
         else:
             name = signal.Signals(signum).name
