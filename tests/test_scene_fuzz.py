@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import scene_fuzz as fz
+from test_joints import scene_text
 
 BASES = fz.base_scenes()
 PATHS = {name: fz.paths(raw) for name, raw in BASES.items()}
@@ -106,42 +107,9 @@ def test_mutated_petsc_options_run_or_name_the_option(data):
         assert f"petsc.{option}" in message, message
 
 
-FOLDER_SCENE = """
-[[body]]
-name = "p"
-surface = "rectangle"
-lengths = [0.3, 0.3]
-divisions = [3, 3]
-thickness = 0.35e-3
-material = "m"
-
-[material.m]
-E = 2.4e9
-nu = 0.3
-density = 1800.0
-
-[[joint]]
-type = "spherical"
-at = ["p:node(0,0)"]
-
-[[load]]
-type = "gravity"
-value = [0.0, 0.0, -9.81]
-
-[analysis]
-type = "dynamic"
-dt = 1e-4
-t_end = 0.003
-
-[output]
-every = 5
-checkpoint_interval = 0.0
-
-[[probe]]
-name = "tip_z"
-at = ["p:node(-1,-1)"]
-quantity = "u.z"
-"""
+# the pendulum of the joint tests, 3 x 3, 30 steps; a checkpoint at every field step
+FOLDER_SCENE = dict(n=3, t_end=0.003, every=5)
+FOLDER_SETS = ["output.checkpoint_interval=0"]
 
 
 @pytest.fixture(scope="module")
@@ -150,8 +118,8 @@ def finished_folder(tmp_path_factory):
     from ancf_petsc import runner
     base = tmp_path_factory.mktemp("folder")
     scene = base / "p.toml"
-    scene.write_text(FOLDER_SCENE)
-    runner.run(scene, out_dir=base / "out", quiet=True)
+    scene.write_text(scene_text(**FOLDER_SCENE))
+    runner.run(scene, out_dir=base / "out", quiet=True, overrides=FOLDER_SETS)
     return scene, base / "out"
 
 

@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
-from .write_guard import CapturedStderr, OutputError, Reserve, describe, silence_hdf5_error_stack
+from .write_guard import CapturedStderr, Reserve, describe, raise_if_any, silence_hdf5_error_stack
 
-__all__ = ["HEX_CORNERS", "Output", "check_resumable", "field_checksum_share", "field_step_checksums",
-           "history_rows", "recorded_checksums", "remove_checkpoints", "write_run_json"]
+__all__ = ["check_resumable", "field_checksum_share", "field_problems", "field_step_checksums",
+           "HEX_CORNERS", "history_rows", "Output", "recorded_checksums", "remove_checkpoints",
+           "write_run_json"]
 
 # corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
 HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
@@ -268,7 +269,7 @@ class Output:
                     shadow.unlink(missing_ok=True)
             # (the failed viewer is freed with the exception, here: PETSc's complaint about
             # closing it goes to the capture too)
-        self._raise_if_any(failure)      # fields.h5 is as the last publication left it
+        raise_if_any(self.comm, failure)      # fields.h5 is as the last publication left it
         if self.rank == 0:
             try:
                 published, previous = self.dir / "fields.h5", self.dir / self.PREVIOUS
@@ -283,7 +284,7 @@ class Output:
                     os.replace(previous, shadow)
             except OSError as err:
                 failure = describe(self.dir, err, "fields.h5")
-        self._raise_if_any(failure)
+        raise_if_any(self.comm, failure)
         # the new shadow is the old fields.h5, if there was one: it lacks the steps just
         # published only; with none, the next shadow is written afresh with every step
         self._shadow_exists, self._fields_exist = self._fields_exist, True
@@ -310,7 +311,7 @@ class Output:
             except OSError as err:
                 failure = describe(self.dir, err, "fields.xdmf")
                 (self.dir / "fields.xdmf.tmp").unlink(missing_ok=True)
-        self._raise_if_any(failure)
+        raise_if_any(self.comm, failure)
 
     def _write_shadow(self, shadow, mode):
         viewer = PETSc.ViewerHDF5().create(str(shadow), mode=mode, comm=self.comm)
@@ -321,13 +322,6 @@ class Output:
                 viewer.view(v)
         viewer.popTimestepping()
         viewer.destroy()
-
-    def _raise_if_any(self, failure):
-        """OutputError on every rank when a write failed on any (collective)."""
-        failures = self.comm.tompi4py().allgather(failure) if self.comm.getSize() > 1 else [failure]
-        first = next((f for f in failures if f), None)
-        if first:
-            raise OutputError(first)
 
     def _recover_shadow(self):
         """On --restart: fields.h5 is complete (see _publish); make the shadow its copy."""
@@ -561,25 +555,33 @@ def check_resumable(out_dir, meta, probe_names, comm):
 
 def _check_fields(d, n):
     """None when fields.h5 holds its first n field steps intact, else what is wrong."""
+    problems, _ = field_problems(d, n, "the checkpoint")
+    return problems[0] if problems else None
+
+
+def field_problems(d, n, lister):
+    """What is wrong with fields.h5 of folder d for its first n field steps (listed by
+    `lister`, for the messages): missing, unreadable, holding fewer steps, each step whose
+    checksum is not the one fields.xdmf records.  Returns (problems, the steps checked
+    against a recorded checksum); --restart takes the first problem, verify all."""
     import h5py
     path = d / "fields.h5"
     if not path.is_file():
-        return f"{path} is missing (the checkpoint lists {n} field steps)"
+        return [f"{path} is missing ({n} field steps listed in {lister})"], 0
     recorded = recorded_checksums(d / "fields.xdmf")
     try:
         with h5py.File(path, "r") as f:
             if not len(f):
-                return f"{path} holds no fields"
+                return [f"{path} holds no fields"], 0
             for name in f:
                 if f[name].shape[0] < n:
-                    return f"{path}: {name} holds {f[name].shape[0]} field steps, the checkpoint lists {n}"
+                    return [f"{path}: {name} holds {f[name].shape[0]} field steps, {lister} lists {n}"], 0
             steps = [k for k in range(n) if k in recorded]
-            for k, checksum in zip(steps, field_step_checksums(f, steps)):
-                if checksum != recorded[k]:
-                    return f"{path}: field step {k} is damaged (its checksum is not the one recorded in fields.xdmf)"
+            bad = [k for k, checksum in zip(steps, field_step_checksums(f, steps)) if checksum != recorded[k]]
     except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
-        return f"{path} cannot be read ({type(err).__name__}: {err})"
-    return None
+        return [f"{path} cannot be read ({type(err).__name__}: {err})"], 0
+    return [f"{path}: field step {k} is damaged (its checksum is not the one recorded in fields.xdmf)"
+            for k in bad], len(steps)
 
 
 def recorded_checksums(xdmf):

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
-from .write_guard import OutputError, describe
+from .write_guard import describe, raise_if_any
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "ENTRY_KEYS", "FORMAT", "KEEP", "RESTART_MAY_CHANGE",
            "RestartError", "SCENE_FILE", "check_scene", "checked_state", "file_digest", "fingerprint_digest",
@@ -152,7 +152,8 @@ def save(out_dir, comm, meta, chunks, fingerprint=None, capture=contextlib.nullc
         except (PETSc.Error, OSError) as err:
             failure = describe(out_dir, err, f"the checkpoint {name}")
         # (the failed viewer is freed with the exception, here: PETSc's words go to the capture)
-    _raise_if_any(comm, failure, tmp)
+    # a torn temporary is removed; state.json still names the complete checkpoints before
+    raise_if_any(comm, failure, lambda: tmp.unlink(missing_ok=True) if rank == 0 else None)
     if rank == 0:
         try:
             _publish_checkpoint(d, tmp, name, meta, comm, fingerprint)
@@ -160,7 +161,7 @@ def save(out_dir, comm, meta, chunks, fingerprint=None, capture=contextlib.nullc
             failure = describe(out_dir, err, f"the checkpoint {name}")
             for t in (tmp, d / "state.json.tmp", d / (SCENE_FILE + ".tmp")):
                 t.unlink(missing_ok=True)
-    _raise_if_any(comm, failure, None)
+    raise_if_any(comm, failure)
 
 
 def _write_checkpoint(tmp, comm, chunks, step):
@@ -176,17 +177,6 @@ def _write_checkpoint(tmp, comm, chunks, step):
     viewer.destroy()
     for v in vecs + [marker]:
         v.destroy()
-
-
-def _raise_if_any(comm, failure, tmp):
-    """OutputError on every rank when the checkpoint's write failed on any (collective); the
-    torn temporary is removed, state.json still names the complete checkpoints before."""
-    failures = comm.tompi4py().allgather(failure) if comm.getSize() > 1 else [failure]
-    first = next((f for f in failures if f), None)
-    if first:
-        if tmp is not None and comm.getRank() == 0:
-            tmp.unlink(missing_ok=True)
-        raise OutputError(first)
 
 
 def _publish_checkpoint(d, tmp, name, meta, comm, fingerprint):

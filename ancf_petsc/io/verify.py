@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 
 from .lock import LOCK, holder_is_gone
-from .output import field_step_checksums, recorded_checksums
+from .output import field_problems
 
 __all__ = ["NotAResultsFolder", "verify"]
 
@@ -48,27 +48,16 @@ def _history(path):
 
 
 def _fields(d):
-    import h5py
     xdmf, h5 = d / "fields.xdmf", d / "fields.h5"
     if not xdmf.exists() and not h5.exists():
         return [], "no fields"
     if not xdmf.exists():
         return [f"{xdmf} is missing"], ""
-    recorded = recorded_checksums(xdmf)
     listed = (xdmf.read_text(errors="replace")).count("<Time ")
-    if not h5.is_file():
-        return [f"{h5} is missing ({listed} field steps listed in fields.xdmf)"], ""
-    try:
-        with h5py.File(h5, "r") as f:
-            for name in f:
-                if f[name].shape[0] < listed:
-                    return [f"{h5}: {name} holds {f[name].shape[0]} field steps, fields.xdmf lists {listed}"], ""
-            steps = sorted(k for k in recorded if k < listed)
-            bad = [k for k, c in zip(steps, field_step_checksums(f, steps)) if c != recorded[k]]
-    except Exception as err:        # noqa: BLE001 (h5py on a damaged file: OSError, KeyError, ValueError ...)
-        return [f"{h5} cannot be read ({type(err).__name__}: {err})"], ""
-    problems = [f"{h5}: field step {k} is damaged (its checksum is not the one recorded in fields.xdmf)" for k in bad]
-    note = f"{listed} field steps" + ("" if len(steps) == listed else f" ({listed - len(steps)} without a checksum)")
+    problems, checked = field_problems(d, listed, "fields.xdmf")
+    if problems and not checked:         # missing, unreadable, too few steps: nothing was compared
+        return problems, ""
+    note = f"{listed} field steps" + ("" if checked == listed else f" ({listed - checked} without a checksum)")
     return problems, note
 
 

@@ -20,8 +20,8 @@ import shutil
 import sys
 from pathlib import Path
 
-__all__ = ["CapturedStderr", "OutputError", "RESERVE", "RESERVE_BYTES", "Reserve", "describe",
-           "silence_hdf5_error_stack"]
+__all__ = ["CapturedStderr", "describe", "OutputError", "raise_if_any", "RESERVE", "Reserve",
+           "RESERVE_BYTES", "silence_hdf5_error_stack"]
 
 RESERVE = ".ancf-petsc.reserve"
 RESERVE_BYTES = 256 * 1024          # run.json (a few KiB), error.log with a dump (~10 KiB), the renames' temporaries
@@ -29,6 +29,17 @@ RESERVE_BYTES = 256 * 1024          # run.json (a few KiB), error.log with a dum
 
 class OutputError(RuntimeError):
     """Results could not be written (exit 3; run.json says which file and why)."""
+
+
+def raise_if_any(comm, failure, on_failure=None):
+    """OutputError on every rank when a write failed on any (collective: a rank's `failure`
+    is its message or None); on_failure() runs first on every rank (its cleanup)."""
+    failures = comm.tompi4py().allgather(failure) if comm.getSize() > 1 else [failure]
+    first = next((f for f in failures if f), None)
+    if first:
+        if on_failure is not None:
+            on_failure()
+        raise OutputError(first)
 
 
 def describe(out_dir, err, what):
