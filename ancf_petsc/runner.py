@@ -93,6 +93,7 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
     options.check_database(scene["petsc"], name)
     lock = ResultsLock(out_dir, comm, command=f"run {label}" + (f" --restart {restart}" if restart else ""),
                        log=_warn).acquire()
+    resume = None
     try:
         fingerprint = restart_io.scene_fingerprint(scene) if scene["analysis"].type == "dynamic" else None
         resume = restart_io.load_for(restart, scene["analysis"], model, comm, _warn, fingerprint=fingerprint)
@@ -107,7 +108,7 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
         output = Output(out_dir, asm, probes.names, comm, resume=resume.meta if resume else None,
                         flush_interval=scene["output"]["flush_interval"])
     except INPUT_ERRORS:
-        if "resume" in locals() and resume is not None:
+        if resume is not None:
             resume.close()
         lock.release(remove_empty_dir=True)
         raise
