@@ -62,7 +62,7 @@ def _probe(scene, name):
 
 def _selector(model, assembler, probe):
     """c with cᵀq = the mean of a u.*/r.* probe's component over its nodes."""
-    return assembler.mean_selector(model.node_sets[probe["name"]], "xyz".index(probe["quantity"][-1]))
+    return assembler.layout.mean_selector(model.node_sets[probe["name"]], "xyz".index(probe["quantity"][-1]))
 
 
 class ArcLength(Static):

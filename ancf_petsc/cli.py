@@ -51,6 +51,8 @@ def _parser():
     r.add_argument("--restart", metavar="DIR",
                    help="continue the dynamic run whose results are in DIR from its last checkpoint (written "
                         "with every field output step); same scene (t_end may grow), any number of ranks")
+    r.add_argument("--max-steps", type=int, metavar="N",
+                   help="stop after N steps (a preview; exit 0, run.json says finished = false)")
     c = sub.add_parser("check", help="validate a scene and build its mesh without solving")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -146,7 +148,10 @@ def main(argv=None):
 
 def _main(argv):
     ours, petsc_args = split_petsc_args(argv)
-    args = _parser().parse_args(ours)
+    parser = _parser()
+    args = parser.parse_args(ours)
+    if getattr(args, "max_steps", None) is not None and args.max_steps < 1:
+        parser.error(f"--max-steps must be at least 1 (got {args.max_steps})")
     if args.command == "plot":
         from .plot import plot_histories
         plot_histories(args)
@@ -187,7 +192,7 @@ def _main(argv):
                       f"{sum(len(b.dofs) for b in model.blocks)} elements, "
                       f"{len(model.constrained)} constrained coordinates)")
             return 0
-        run(args.scene, args.out, args.set, quiet=args.quiet, restart=args.restart)
+        run(args.scene, args.out, args.set, quiet=args.quiet, restart=args.restart, step_limit=args.max_steps)
         _warn_unused(petsc_args, rank)
         return 0
     except INPUT_ERRORS as err:

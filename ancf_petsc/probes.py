@@ -38,7 +38,7 @@ class Probes:
                 continue
             if p["name"] in model.node_sets:
                 nodes = model.node_sets[p["name"]]
-                rows = assembler.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
+                rows = assembler.layout.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
                 count = len(nodes)
             else:
                 count = 1
@@ -156,7 +156,7 @@ class Probes:
                 shares[k] = load_factor if asm.comm.getRank() == 0 else 0.0
             elif qty == "energy_strain":
                 if q is None:
-                    q = asm.localize(x)
+                    q = asm.layout.localize(x)
                 shares[k] = asm.measures.strain_energy_share(x, bodies, q=q)
             elif qty == "eps_p_max":
                 maxima[k] = asm.measures.max_plastic_strain_share(bodies)
@@ -174,7 +174,7 @@ class Probes:
                 key = tuple(sorted(bodies))
                 if key not in momenta:          # once per body set for its three components
                     if q is None:
-                        q = asm.localize(x)
+                        q = asm.layout.localize(x)
                     momenta[key] = asm.measures.angular_momentum_share(x, dynamics.v, bodies, q=q)
                 shares[n + 3 * k:n + 3 * k + 3] = momenta[key]
             elif qty == "energy_potential":

@@ -6,10 +6,13 @@ Li et al. 2021 §5.4 data as in runs/li2021_5_4_pendulum_elastic.toml: 0.3 x 0.3
 ρ = 1800, E = 2.4e9, ν = 0.3, 10 x 10 elements, 5 x 5 Gauss points (Exudyn's default
 integration; the slope scalings left to Exudyn, which computes them from the node
 distances: given as half the side, as its docstring reads, the plate fell at g/4), the corner node (0, 0) clamped (all nine coordinates held), gravity -z,
-generalized-α ρ∞ = 0.8 (index 3), dt = 1e-4.  Prints one JSON line: wall time of the
-solve, steps, Newton iterations, and the far corner's displacement trace.
+generalized-α ρ∞ = 0.8 (index 3), dt = 1e-4, the linear solver SOLVER (EigenSparse, Eigen's
+SparseLU, the default; EigenSparseSymmetric where this Exudyn has it).  Prints one JSON line: wall
+time of the time steps (SolveSteps) and of the solver's set-up before them (InitializeSolver:
+the mass matrix, the initial accelerations), steps, Newton iterations, Jacobians, and the far
+corner's displacement trace.
 
-usage: python peer_exudyn_pendulum.py T_END {modified|full}
+usage: python peer_exudyn_pendulum.py T_END {modified|full} [SOLVER]
 """
 import json
 import sys
@@ -22,6 +25,7 @@ from exudyn.itemInterface import (LoadMassProportional, MarkerBodyMass, MarkerNo
                                   SensorNode)
 
 t_end, newton = float(sys.argv[1]), sys.argv[2]
+solver_name = sys.argv[3] if len(sys.argv) > 3 else "EigenSparse"
 L, h, rho, E, nu, n, dt = 0.3, 0.35e-3, 1800.0, 2.4e9, 0.3, 10, 1e-4
 
 SC = exu.SystemContainer()
@@ -67,14 +71,18 @@ s.timeIntegration.newton.absoluteTolerance = 1e-8
 s.timeIntegration.verboseMode = 0
 s.solution.file.write = False
 s.solution.sensors.writePeriod = dt
-s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+s.linearSolver.solverType = getattr(exu.LinearSolverType, solver_name)
 s.parallel.numberOfThreads = 1
 solver = exu.MainSolverImplicitSecondOrder()
+# set-up and steps timed apart, as our run.json's setup and solve (SolveSystem = both)
 t0 = time.perf_counter()
-solver.SolveSystem(mbs, s)
-wall = time.perf_counter() - t0
+solver.InitializeSolver(mbs, s)
+t1 = time.perf_counter()
+solver.SolveSteps(mbs, s)
+wall = time.perf_counter() - t1
+solver.FinalizeSolver(mbs, s)
 data = mbs.GetSensorStoredData(tip)
-print(json.dumps({"wall_s": wall, "steps": s.timeIntegration.numberOfSteps,
+print(json.dumps({"wall_s": wall, "setup_s": t1 - t0, "solver": solver_name, "steps": s.timeIntegration.numberOfSteps,
                   "newton_iterations": int(solver.it.newtonStepsCount),
                   "jacobians": int(solver.it.newtonJacobiCount),
                   "time": data[:, 0].tolist(), "tip_uz": data[:, 3].tolist(), "tip_ux": data[:, 1].tolist()}))

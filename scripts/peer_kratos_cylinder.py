@@ -11,10 +11,14 @@ ConstitutiveLawsApplication, which is not among the packages the issue names, so
 elastic resultant law the element takes (ReissnerMindlinShellElasticConstitutiveLaw, 8 strains:
 membrane, bending, transverse shear).
 Load control in STEPS equal steps to P_END, Newton-Raphson with a residual criterion (1e-6
-relative), Eigen's sparse LU (LinearSolversApplication).  Prints one JSON line: wall time of
-the solution loop, steps, Newton iterations, and the crown deflection after each step.
+relative), the direct solver SOLVER (Kratos' factory name: sparse_lu, Eigen's SparseLU from
+the LinearSolversApplication, the default; skyline_lu_factorization, Kratos' own; the wheel
+ships no Pardiso, Cholmod or UMFPACK).  The builder's echo level 1 prints one "Build time" and
+one "System solve time" line per linear solve (a factorisation and its solve for a direct
+solver): the bench counts and sums them.  Prints one JSON line: wall time of the solution loop,
+of the set-up before it, steps, Newton iterations, the crown deflection after each step.
 
-usage: OMP_NUM_THREADS=1 python peer_kratos_cylinder.py P_END STEPS
+usage: OMP_NUM_THREADS=1 python peer_kratos_cylinder.py P_END STEPS [SOLVER]
 """
 import json
 import math
@@ -26,7 +30,9 @@ import KratosMultiphysics.LinearSolversApplication  # noqa: F401  (registers spa
 import KratosMultiphysics.StructuralMechanicsApplication as SMA
 from KratosMultiphysics.python_linear_solver_factory import ConstructSolver
 
+setup_start = time.perf_counter()
 p_end, steps = float(sys.argv[1]), int(sys.argv[2])
+solver_type = sys.argv[3] if len(sys.argv) > 3 else "sparse_lu"
 R, L, h, E, nu, n = 300.0, 300.0, 3.0, 3000.0, 0.3, 16
 
 model = KM.Model()
@@ -76,17 +82,19 @@ for node in mp.Nodes:
 crown = mp.Nodes[node_id(n, n)]
 mp.CreateNewCondition("PointLoadCondition3D1N", 1, [crown.Id], props)
 
-linear_solver = ConstructSolver(KM.Parameters('{"solver_type": "LinearSolversApplication.sparse_lu"}'))
+linear_solver = ConstructSolver(KM.Parameters(json.dumps({"solver_type": solver_type})))
 builder = KM.ResidualBasedBlockBuilderAndSolver(linear_solver)
 scheme = KM.ResidualBasedIncrementalUpdateStaticScheme()
 criterion = KM.ResidualCriteria(1e-6, 1e-12)
 strategy = KM.ResidualBasedNewtonRaphsonStrategy(mp, scheme, criterion, builder, 30, True, False, True)
 strategy.SetEchoLevel(0)
+builder.SetEchoLevel(1)          # a "System solve time" line per linear solve (counted by the bench)
 strategy.Initialize()
 strategy.Check()
 
 iterations, w = 0, []
 start = time.perf_counter()
+setup = start - setup_start
 for step in range(1, steps + 1):
     mp.CloneTimeStep(float(step))
     mp.ProcessInfo[KM.STEP] = step
@@ -100,5 +108,6 @@ for step in range(1, steps + 1):
     iterations += mp.ProcessInfo[KM.NL_ITERATION_NUMBER]
     w.append(crown.GetSolutionStepValue(KM.DISPLACEMENT_Z))
 wall = time.perf_counter() - start
-print(json.dumps({"wall_s": wall, "steps": steps, "newton_iterations": iterations, "w": w,
+sys.stdout.flush()
+print(json.dumps({"wall_s": wall, "setup_s": setup, "solver": solver_type, "steps": steps, "newton_iterations": iterations, "w": w,
                   "unknowns": 6 * mp.NumberOfNodes()}))

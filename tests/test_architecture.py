@@ -223,13 +223,13 @@ def _attributes_made_outside_init(path):
 
 def test_the_assembly_makes_its_attributes_in_init_and_no_class_grows_past_its_concern():
     """assembly/: every attribute is made in __init__ (none appears later behind hasattr), and
-    no class has more than 27 methods (the Assembler had 35 before its measures moved to
-    assembly/measures.py; issue 31 asks ~20: its layout is next)."""
+    no class has more than 22 methods (the Assembler had 35 before its measures moved to
+    assembly/measures.py and its layout to assembly/layout.py; issue 31 asks ~20)."""
     for path in _modules("assembly"):
         assert not _attributes_made_outside_init(path), (path, _attributes_made_outside_init(path))
         for cls in [n for n in ast.parse(path.read_text()).body if isinstance(n, ast.ClassDef)]:
             methods = [n for n in cls.body if isinstance(n, ast.FunctionDef)]
-            assert len(methods) <= 27, (path, cls.name, len(methods))
+            assert len(methods) <= 22, (path, cls.name, len(methods))
         assert "hasattr(" not in path.read_text(), path
 
 

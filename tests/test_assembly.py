@@ -22,7 +22,7 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
     rng = np.random.default_rng(7)
     x.setArray(x.getArray() + 0.05 * rng.standard_normal(x.getSize()))
     a = x.getArray()              # constrained coordinates at their values at this load factor
-    a[asm.con_local] = asm.con_ref + lam * asm.con_disp
+    a[asm.con_local] = asm.layout.con_ref + lam * asm.layout.con_disp
     del a
     f = x.duplicate()
     asm.jacobian(x, asm.J, lam)
@@ -43,7 +43,7 @@ def test_assembled_jacobian_with_edge_moment_against_differences():
     # the held coordinates' corrections are zero, assembler.py)
     con = model.constrained
     free = np.setdiff1d(np.arange(model.ndofs), con)
-    assert asm.symmetric_elimination
+    assert asm.layout.symmetric_elimination
     assert np.abs(K[:, free] - Kfd[:, free]).max() < 1e-6 * np.abs(K).max()
     assert np.array_equal(K[con], asm.con_scale * np.eye(model.ndofs)[con])
     assert not K[np.ix_(free, con)].any()
@@ -58,7 +58,7 @@ def test_prescribed_displacement_keeps_the_held_columns():
     finite differences, and the matrix is not flagged symmetric (LU by default)."""
     scene, model = prepare(RUNS / "li2021_5_1_strip_plastic.toml", ["body.strip.divisions=[3,1]"])
     asm = Assembler(model, PETSc.COMM_SELF)
-    assert np.any(model.prescribed) and not asm.symmetric_elimination and not asm.symmetric
+    assert np.any(model.prescribed) and not asm.layout.symmetric_elimination and not asm.symmetric
     asm.jacobian(asm.X0, asm.J, 0.5)
     K = dense(asm.J)
     con = model.constrained

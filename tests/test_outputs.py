@@ -194,3 +194,16 @@ def test_field_steps_wait_for_their_publication_and_a_kill_keeps_the_published_o
     with h5py.File(done / "fields.h5", "r") as f:
         assert f["position"].shape[0] == 21
     assert (done / "fields.xdmf").read_text().count("<Time ") == 21
+
+
+def test_max_steps_previews_a_run_and_says_it_did_not_finish(tmp_path):
+    """`--max-steps N`: the first N steps (exit 0), run.json says finished = false and why;
+    0 or less is refused before anything runs."""
+    run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "a", "--quiet", "--max-steps", "3"])
+    info = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert info["steps"] == 3 and info["finished"] is False
+    h = read_history(tmp_path / "a")
+    assert list(h["step"][-3:]) == [1, 2, 3]
+    bad = run_cli(["run", RUNS / "sze_3_1_end_shear.toml", "--out", tmp_path / "b", "--max-steps", "0"], check=False)
+    assert bad.returncode == 2 and "--max-steps must be at least 1" in bad.stderr
+    assert not (tmp_path / "b").exists()

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import scene_fuzz as fz
+from ancf_petsc.bench import scene_fuzz as fz
 from test_joints import scene_text
 
 BASES = fz.base_scenes()

@@ -3,8 +3,8 @@
 What the arc length's accuracy bounds read (solvers/problem.PathMeasures: the plastic work
 and the largest plastic strain increment of a trial increment) and the probes' quantities
 as this rank's shares (sums or maxima over its elements and rigid bodies; probes.py
-reduces all the shares of a step at once).  It reads the assembler's layout and blocks,
-never its private state.
+reduces all the shares of a step at once).  It reads the layout (layout.py) and this rank's
+element blocks, nothing else of the assembler.
 """
 import numpy as np
 from petsc4py import PETSc
@@ -18,9 +18,10 @@ __all__ = ["Measures"]
 
 
 class Measures:
-    def __init__(self, assembler):
-        self.asm = assembler
-        self.comm = assembler.comm
+    def __init__(self, layout, blocks):
+        self.layout = layout
+        self.blocks = blocks
+        self.comm = layout.comm
         # what the angular momentum needs, built on its first use (dynamics probes only)
         self._element_mass = None
         self._v_local = None
@@ -29,7 +30,7 @@ class Measures:
         self._rigid_J = None
 
     def max_plastic_strain_share(self, bodies):
-        return max([lb.section.max_plastic_strain() for lb in self.asm.blocks if lb.body in bodies] or [0.0])
+        return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
 
     def max_plastic_strain(self, bodies):
         return self.comm.tompi4py().allreduce(self.max_plastic_strain_share(bodies), op=mpi_max())
@@ -37,57 +38,56 @@ class Measures:
     def _momentum_arrays(self):
         """The elements' mass matrices (built on the first call, with a velocity work
         vector and the rigid bodies' masses and J)."""
-        asm = self.asm
+        layout = self.layout
         if self._element_mass is None:
-            X0_local = np.append(asm.model.X0[asm.needed], 0.0)
-            self._element_mass = [mass_and_weight(X0_local, lb.ldofs, blk.scale,
+            self._element_mass = [mass_and_weight(layout.X0_local, lb.ldofs, blk.scale,
                                                   blk.material["density"] * blk.thickness)[0]
-                                  for lb, blk in zip(asm.blocks, asm.model.blocks)]
-            self._v_local = asm.q_local.duplicate()
-            self._qd_ext = np.zeros_like(asm.q_ext)       # velocities, with the absent slot
-            self._rigid_mass = np.array([rb.mass for rb in asm.rigid])
-            self._rigid_J = np.array([rb.J for rb in asm.rigid]).reshape(-1, 3, 3)
+                                  for lb, blk in zip(self.blocks, layout.model.blocks)]
+            self._v_local = layout.q_local.duplicate()
+            self._qd_ext = np.zeros_like(layout.q_ext)       # velocities, with the absent slot
+            self._rigid_mass = np.array([rb.mass for rb in layout.rigid])
+            self._rigid_J = np.array([rb.J for rb in layout.rigid]).reshape(-1, 3, 3)
         return self._element_mass
 
     def angular_momentum_share(self, x, v, bodies, q=None):
         """This rank's share of Σ ∫ρ r × ṙ about the origin over the named bodies: shells
         from the element mass (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their
         natural coordinates.  q: localize(x), if the caller has it."""
-        asm = self.asm
+        layout = self.layout
         masses = self._momentum_arrays()
         L = np.zeros(3)
-        shells = [(lb, m) for lb, m in zip(asm.blocks, masses) if lb.body in bodies]
+        shells = [(lb, m) for lb, m in zip(self.blocks, masses) if lb.body in bodies]
         if shells:
-            q = asm.localize(x) if q is None else q
-            asm.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+            q = layout.localize(x) if q is None else q
+            layout.scatter.scatter(v, self._v_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
             self._qd_ext[:-1] = self._v_local.getArray(readonly=True)
             for lb, m in shells:
                 L += element_angular_momentum(q, self._qd_ext, lb.ldofs, m)
-        mine = [k for k, rb in enumerate(asm.rigid) if rb.name in bodies]
+        mine = [k for k, rb in enumerate(layout.rigid) if rb.name in bodies]
         if mine:
             xa, va = x.getArray(readonly=True), v.getArray(readonly=True)
-            idx = asm.rigid_local[mine]
+            idx = layout.rigid_local[mine]
             L += rigid.angular_momentum(xa[idx], va[idx], self._rigid_mass[mine], self._rigid_J[mine]).sum(axis=0)
         return L
 
     def dissipation(self, x):
         """Plastic work of the increment from the committed state to x, all bodies (the
         arc length's retrace watch: elastic unloading dissipates nothing)."""
-        q = self.asm.localize(x)
-        local = sum(lb.trial_plastic_work(q) for lb in self.asm.blocks)
+        q = self.layout.localize(x)
+        local = sum(lb.trial_plastic_work(q) for lb in self.blocks)
         return self.comm.tompi4py().allreduce(local)
 
     def plastic_strain_increment(self, x):
         """Largest effective plastic strain increment from the committed state to x over
         every layer point of every body (the arc length's accuracy bound)."""
-        q = self.asm.localize(x)
-        local = max([lb.trial_plastic_strain_increment(q) for lb in self.asm.blocks] or [0.0])
+        q = self.layout.localize(x)
+        local = max([lb.trial_plastic_strain_increment(q) for lb in self.blocks] or [0.0])
         return self.comm.tompi4py().allreduce(local, op=mpi_max())
 
     def plastic_work_share(self, bodies):
-        return sum(lb.work_plastic for lb in self.asm.blocks if lb.body in bodies)
+        return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
 
     def strain_energy_share(self, x, bodies=None, q=None):
         """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
-        q = self.asm.localize(x) if q is None else q
-        return sum(lb.strain_energy(q) for lb in self.asm.blocks if bodies is None or lb.body in bodies)
+        q = self.layout.localize(x) if q is None else q
+        return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)

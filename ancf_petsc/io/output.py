@@ -97,7 +97,7 @@ class Output:
         if self.rank == 0:
             self.reserve.keep()
         comm.barrier()
-        n0, n1 = assembler.node_range
+        n0, n1 = assembler.layout.node_range
         n_own = n1 - n0
         N = assembler.model.num_nodes
         # positions of this rank's nodes (in-plane bodies: z = 0), gathered by one scatter:
@@ -160,7 +160,7 @@ class Output:
             return
         offsets = np.cumsum([0] + [len(b.dofs) for b in asm.model.blocks])
         self._cells = np.concatenate([offsets[k] + np.arange(*r)
-                                      for k, r in enumerate(asm.element_ranges)]).astype(PETSc.IntType)
+                                      for k, r in enumerate(asm.layout.element_ranges)]).astype(PETSc.IntType)
         ne = int(offsets[-1])
         self.eps_p_layers = PETSc.Vec().createMPI((PETSc.DECIDE, ne * self.layers), bsize=self.layers, comm=comm)
         self.eps_p_layers.setName("eps_p_layers")

@@ -1,5 +1,5 @@
 """Mutation fuzzing of the scene reader (issue "Trust", item 3), shared by the test
-(tests/test_scene_fuzz.py, a few hundred mutants) and the long sweep
+(tests/test_scene_fuzz.py, a few hundred mutants) and the long sweep of the benchmark
 (`scripts/bench fuzz`, bench/fuzz.md).
 
 A mutant is a valid scene of runs/ with one change: a key dropped or misspelt, a value
@@ -25,7 +25,11 @@ from pathlib import Path
 
 import tomli_w
 
-RUNS = Path(__file__).resolve().parents[1] / "runs"
+__all__ = ["RUNS", "KINDS", "TOP_KEYS", "TEXT_KINDS", "PETSC_OPTIONS", "PETSC_VALUES", "FOLDER_KINDS", "coarse",
+           "base_scenes", "paths", "mutate", "describe", "run_mutant", "normalised", "mutate_text",
+           "run_text_mutant", "mutate_petsc", "mutate_folder", "snapshot", "run_folder_mutant"]
+
+RUNS = Path(__file__).resolve().parents[2] / "runs"
 KINDS = ("drop", "misspell", "string", "number", "list", "table", "bool", "nan", "inf", "-inf", "negative",
          "zero", "huge", "empty", "repeat", "shorten", "lengthen")
 TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "seam", "analysis", "petsc", "probe",
