@@ -2,21 +2,24 @@
 is built, run, reported and judged.  The runner looks them up in ANALYSES; a new analysis
 type is one class here with the same four members, and its key.
 
-Each class is built before anything is written (so that a refused setting is bad input),
-then `solve(observer, resume)` runs the solver and returns (steps, iterations, stopped
-by the observer); `is_last(record)` says whether a step is the analysis' last (its fields
-are always written), `progress(record, values, names)` is the progress line, and
-`finished(stopped, criterion)` whether the run reached its end.
+Each class is built before anything is written (so that a refused setting is bad input)
+and holds its solver (`self.solver`, a solvers/problem.Solver built once from the problem
+and the settings); `solve(observer, resume)` runs it the same way for every analysis and
+returns (steps, iterations, stopped by the observer); `is_last(record)` says whether a step
+is the analysis' last (its fields are always written), `progress(record, values, names)` is
+the progress line, and `finished(stopped, criterion)` whether the run reached its end.
 """
 import time
 from dataclasses import replace
+from typing import Any, Callable
 
 from .solvers.alpha2 import Alpha2
-from .solvers.arclength import DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, PathHealth, run_arclength
-from .solvers.dynamic import DynamicProblem, run_dynamic
-from .solvers.newtonal import run_newtonal
+from .solvers.arclength import DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, CrisfieldArcLength, PathHealth
+from .solvers.dynamic import DynamicProblem, GeneralizedAlphaSolver
+from .solvers.newtonal import NewtonAL
+from .solvers.problem import Solver
 from .solvers.reuse import Work
-from .solvers.static import run_static
+from .solvers.static import StaticNewton
 
 __all__ = ["ANALYSES", "ArcLength", "Dynamic", "DynamicAlpha2", "Static", "analysis_for"]
 
@@ -35,14 +38,16 @@ class Static:
     progress_every = 1
     stop = None
 
-    def __init__(self, scene, model, assembler, log, options):
+    def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> None:
         self.settings, self.asm, self.log = scene["analysis"], assembler, log
         self.work = Work()             # what the solve spends (run.json "work")
         self.clock = None
+        self.solver: Solver = StaticNewton(assembler, self.settings, log=log, work=self.work)
 
     def solve(self, observer, resume=None):
         self.clock = time.perf_counter()                   # for the ETA
-        return run_static(self.settings, self.asm, observer, log=self.log, work=self.work)
+        return self.solver.run(observer, resume)
 
     def is_last(self, record):
         return record.load_factor >= 1.0 - 1e-12
@@ -104,14 +109,12 @@ class ArcLength(Static):
                 # land on the stages exactly: cᵀx = value (+ cᵀX0 for a displacement u.*)
                 offset = self.control.dot(assembler.X0) if probe["quantity"].startswith("u.") else 0.0
                 self.targets = [v + offset for v in stages["values"]]
-
-    def solve(self, observer, resume=None):
-        self.clock = time.perf_counter()
-        if self.settings.driver == "petsc":
-            return run_newtonal(self.settings, self.asm, observer, log=self.log, work=self.work)
-        return run_arclength(self.settings, self.asm, observer, log=self.log, control=self.control,
-                             targets=self.targets, work=self.work, monitor=self.monitor, health=self.health,
-                             measures=self.asm.measures)
+        if not ours:
+            self.solver = NewtonAL(assembler, self.settings, log=log, work=self.work)
+        else:
+            self.solver = CrisfieldArcLength(assembler, self.settings, log=log, work=self.work, control=self.control,
+                                             targets=self.targets, monitor=self.monitor, health=self.health,
+                                             measures=assembler.measures)
 
     def is_last(self, record):
         return False           # the stop criterion ends it (Fields writes that step too)
@@ -146,14 +149,16 @@ class Dynamic(Static):
         self.problem = DynamicProblem(assembler, self.settings)
         self.progress_every = max(1, scene["output"]["every"])
         self.clock, self.t0 = None, 0.0
+        self.solver = self.integrator()
+
+    def integrator(self):
+        """The integrator of the run's DynamicProblem (built once, in __init__)."""
+        return GeneralizedAlphaSolver(self.problem, self.settings, log=self.log, work=self.work,
+                                      renew_every=self.progress_every)
 
     def solve(self, observer, resume=None):
         self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0   # for the ETA
-        return self.integrate(observer, resume)
-
-    def integrate(self, observer, resume):
-        return run_dynamic(self.settings, self.problem, observer, log=self.log, restart=resume, work=self.work,
-                           renew_every=self.progress_every)
+        return self.solver.run(observer, resume)
 
     def is_last(self, record):
         return record.time >= self.settings.t_end - 1e-12
@@ -169,12 +174,12 @@ class Dynamic(Static):
 
 class DynamicAlpha2(Dynamic):
     def __init__(self, scene, model, assembler, log, options):
+        self.options = options
         super().__init__(scene, model, assembler, log, options)
-        # refuses a radius it cannot run
-        self.integrator = Alpha2(self.problem, self.settings, options, self.work, log=self.log)
 
-    def integrate(self, observer, resume):
-        return self.integrator.run(observer, restart=resume)
+    def integrator(self):
+        # TSALPHA2 takes its options now (the run's scope) and refuses a radius it cannot run
+        return Alpha2(self.problem, self.settings, self.options, self.work, log=self.log)
 
 
 ANALYSES = {"static": Static, "arclength": ArcLength, "dynamic": Dynamic, "dynamic/alpha2": DynamicAlpha2}

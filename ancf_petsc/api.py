@@ -18,6 +18,7 @@ import copy
 import json
 import math
 from pathlib import Path
+from typing import Any, Mapping, Optional, Union
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from .io.scene import SceneError, apply_set, read_raw, scene_from_raw
 __all__ = ["Results", "Scene", "run"]
 
 
-def _toml_value(v, key):
+def _toml_value(v: object, key: str) -> str:
     """A Python value as the TOML text `--set` takes."""
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -49,20 +50,20 @@ class Scene:
     """A validated scene (docs/scenes_contract.md).  `raw` is the table as a file would
     give it; `name` names it in messages and is the default results folder's name."""
 
-    def __init__(self, raw, name="scene"):
+    def __init__(self, raw: Mapping[str, Any], name: str = "scene"):
         self.raw = copy.deepcopy(dict(raw))
         self.name = str(name)
         self.validated, _ = scene_from_raw(self.raw, file=self.name)
 
     @classmethod
-    def from_toml(cls, path):
+    def from_toml(cls, path: Union[str, Path]) -> "Scene":
         return cls(read_raw(path), name=Path(path).name)
 
     @classmethod
-    def from_dict(cls, table, name="scene"):
+    def from_dict(cls, table: Mapping[str, Any], name: str = "scene") -> "Scene":
         return cls(table, name=name)
 
-    def with_overrides(self, overrides):
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scene":
         """A new Scene with {"dotted.key": value} set as `--set dotted.key=value` would
         (`body.NAME.key` addresses a body by name)."""
         raw = copy.deepcopy(self.raw)
@@ -71,14 +72,16 @@ class Scene:
         return Scene(raw, name=self.name)
 
     @property
-    def stem(self):
+    def stem(self) -> str:
         return Path(self.name).stem
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Scene({self.name!r}: {len(self.raw.get('body', []))} bodies, analysis {self.validated['analysis'].type})"
 
 
-def run(scene, out=None, petsc_options=None, quiet=True, restart=None, step_limit=None):
+def run(scene: Union["Scene", str, Path], out: Optional[Union[str, Path]] = None,
+        petsc_options: Optional[Mapping[str, Any]] = None, quiet: bool = True,
+        restart: Optional[Union[str, Path]] = None, step_limit: Optional[int] = None) -> "Results":
     """Run a Scene (or a scene file's path); returns the Results of `out` (default
     results/<scene name>).  petsc_options: {"snes_monitor": None, "ksp_type": "gmres", ...}
     as on the command line (a leading '-' is optional; None: a flag)."""
@@ -96,19 +99,20 @@ def run(scene, out=None, petsc_options=None, quiet=True, restart=None, step_limi
 class Results:
     """A result folder (history.csv, fields.h5/.xdmf, run.json), read lazily."""
 
-    def __init__(self, path):
+    def __init__(self, path: Union[str, Path]):
         self.path = Path(path)
         if not (self.path / "run.json").exists() and not (self.path / "history.csv").exists():
             raise FileNotFoundError(f"{self.path}: not a result folder (no run.json, no history.csv)")
-        self._history = None
+        self._history: Optional[dict[str, np.ndarray]] = None
 
     @property
-    def info(self):
+    def info(self) -> dict[str, Any]:
         """run.json as a dict (converged, finished, reason, work, path, timings ...)."""
-        return json.loads((self.path / "run.json").read_text())
+        info: dict[str, Any] = json.loads((self.path / "run.json").read_text())
+        return info
 
     @property
-    def history(self):
+    def history(self) -> dict[str, np.ndarray]:
         """history.csv as {column: numpy array} (step, time, load_factor, iterations, probes)."""
         if self._history is None:
             from .plot import read_history
@@ -116,19 +120,19 @@ class Results:
         return self._history
 
     @property
-    def steps(self):
+    def steps(self) -> np.ndarray:
         return self.history["step"]
 
     @property
-    def times(self):
+    def times(self) -> np.ndarray:
         return self.history["time"]
 
-    def field_times(self):
+    def field_times(self) -> np.ndarray:
         """The history time of each state in fields.h5 (0: the reference state)."""
         from .io.export import state_times
         return np.array(state_times(self.path))
 
-    def field_steps(self):
+    def field_steps(self) -> np.ndarray:
         """The analysis step of each state in fields.h5 (0: the reference state)."""
         times, h = self.field_times(), self.history
         steps = [0]
@@ -137,7 +141,7 @@ class Results:
             steps.append(int(h["step"][match[-1]]) if match.size else -1)
         return np.array(steps)
 
-    def field(self, name, step=-1):
+    def field(self, name: str, step: int = -1) -> np.ndarray:
         """A field of fields.h5 (position, displacement: nodes x 3; eps_p_layers: elements
         x layers; eps_p_max) at an analysis step (0: the reference state, -1: the last
         written); fields are written every output.every steps and at the last."""
@@ -154,7 +158,8 @@ class Results:
         with h5py.File(self.path / "fields.h5", "r") as f:
             if name not in f:
                 raise KeyError(f"{self.path}: no field {name!r} (fields: {', '.join(f)})")
-            return f[name][row]
+            value: np.ndarray = f[name][row]
+            return value
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Results({str(self.path)!r})"

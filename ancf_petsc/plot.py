@@ -1,13 +1,14 @@
 """`ancf-petsc plot`: history.csv columns of result folders as one PNG (matplotlib, Agg)."""
 import csv
 from pathlib import Path
+from typing import Union
 
 import numpy as np
 
 __all__ = ["plot_histories", "read_history"]
 
 
-def read_history(path):
+def read_history(path: Union[str, Path]) -> dict[str, np.ndarray]:
     path = Path(path)
     if path.is_dir():
         path = path / "history.csv"

@@ -8,6 +8,7 @@ outcome to run.json on every exit path (io/run_record.py).
 import sys
 import time
 from pathlib import Path
+from typing import Any, Optional, Sequence, Union
 from types import SimpleNamespace
 
 from petsc4py import PETSc
@@ -123,7 +124,8 @@ def set_up(scene_file, out_dir, overrides, restart, scope, log):
                            kind=kind, probes=probes, output=output, lock=lock, fingerprint=fingerprint)
 
 
-def run(scene_file, out_dir=None, overrides=(), quiet=False, restart=None, step_limit=None):
+def run(scene_file: Any, out_dir: Optional[Union[str, Path]] = None, overrides: Sequence[str] = (), quiet: bool = False,
+        restart: Optional[Union[str, Path]] = None, step_limit: Optional[int] = None) -> Path:
     """Run a scene; restart = a result folder with a checkpoint to continue (dynamics);
     step_limit = stop (successfully, run.json "finished": false) after that many steps.
     The scene's PETSc options and the solvers' defaults are in the options database for

@@ -263,3 +263,16 @@ def test_every_module_declares_what_it_exports():
         exported = getattr(module, "__all__", None)
         assert exported is not None, name
         assert all(hasattr(module, n) for n in exported), (name, [n for n in exported if not hasattr(module, n)])
+
+
+def test_the_type_checker_holds_the_solvers_and_the_api_strictly():
+    """scripts/test runs mypy with pyproject's configuration: the solvers (typed against
+    solvers/problem.py's Protocols) and the Python API are checked strictly (every function
+    typed, no untyped call)."""
+    import tomllib
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]
+    strict = [o for o in config["overrides"] if o.get("disallow_untyped_defs") and o.get("disallow_untyped_calls")]
+    modules = {m for o in strict for m in o["module"]}
+    assert {"ancf_petsc.solvers.*", "ancf_petsc.api"} <= modules
+    assert "ancf_petsc" in config["files"]
+    assert "mypy" in (ROOT / "scripts" / "test").read_text()

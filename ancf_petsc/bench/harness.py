@@ -127,14 +127,15 @@ def try_run(scene: Path | str, out: Path | str, sets: Sequence[str],
 
 def warm_process_time(repeats: int = 5) -> float:
     """Median whole-process wall time of `ancf-petsc run runs/sze_3_1_end_shear.toml` after
-    one run that may compile."""
+    one run that may compile (none in the tiny setting)."""
     scene = ROOT / "runs" / "sze_3_1_end_shear.toml"
     ts = []
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(repeats + 1):
+        first = 0 if tiny() else 1
+        for k in range(repeats + first):
             t = time.perf_counter()
             subprocess.run(cli_command(scene, tmp), check=True, cwd=ROOT)
-            if k:
+            if k >= first:
                 ts.append(time.perf_counter() - t)
     return statistics.median(ts)
 

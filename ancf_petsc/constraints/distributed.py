@@ -8,6 +8,8 @@ Jacobian changes with q and their Hessian Σλ∂²Φ enters the structural bloc
 multipliers λ are replicated on every rank; in the saddle-point matrix they are the last
 m unknowns, owned by the last rank.
 """
+from typing import Any, Optional, Sequence, Union
+
 import numpy as np
 
 from . import rigid
@@ -16,7 +18,8 @@ __all__ = ["DistributedJoints"]
 
 
 class DistributedJoints:
-    def __init__(self, equations, owned, comm, rigid_local=None, held_local=()):
+    def __init__(self, equations: Any, owned: tuple[int, int], comm: Any, rigid_local: Optional[np.ndarray] = None,
+                 held_local: Union[np.ndarray, Sequence[int]] = ()) -> None:
         self.mpi = comm.tompi4py()
         lo, hi = owned
         self.linear_count = equations.count
@@ -37,7 +40,7 @@ class DistributedJoints:
         self.coefficient = equations.coefficient[mine]
         self._target_share = np.zeros(self.count)
         # each equation's target is subtracted once, by the rank holding its first triplet
-        first = {}
+        first: dict[int, int] = {}
         for e, c in zip(equations.equation, equations.coordinate):
             first.setdefault(int(e), int(c))
         for e, c in first.items():
@@ -56,7 +59,7 @@ class DistributedJoints:
         self._lin_rows, self._lin_equation = self.local[free], self.equation[free]
         self._lin_coefficient = self.coefficient[free]
 
-    def residual_share(self, x_owned):
+    def residual_share(self, x_owned: np.ndarray) -> np.ndarray:
         """This rank's share of Φ(q) (m,): the ranks' shares sum to Φ (a solver that
         reduces several quantities at once adds it to its own reduction)."""
         phi = -self._target_share.copy()
@@ -65,28 +68,29 @@ class DistributedJoints:
             phi[self._rigid_eq.ravel()] += rigid.residual(x_owned[self.rigid_local]).ravel()
         return phi
 
-    def residual(self, x_owned):
+    def residual(self, x_owned: np.ndarray) -> np.ndarray:
         """Φ(q) (m,), the same on every rank."""
         phi = self.residual_share(x_owned)
         if self.mpi.Get_size() > 1:
             self.mpi.Allreduce(phi.copy(), phi)
         return phi
 
-    def velocity_term(self, x_owned, v_owned):
+    def velocity_term(self, x_owned: np.ndarray, v_owned: np.ndarray) -> np.ndarray:
         """(Φ_q q̇)_q q̇ (m,): zero for the linear joints, the rigid bodies' from rigid.py."""
         out = np.zeros(self.count)
         if len(self.rigid_local):
             out[self._rigid_eq.ravel()] = rigid.velocity_term(v_owned[self.rigid_local]).ravel()
         return np.array(self.mpi.allreduce(out)) if self.mpi.Get_size() > 1 else out
 
-    def add_force(self, f_owned, lam, factor=1.0, x_owned=None):
+    def add_force(self, f_owned: np.ndarray, lam: np.ndarray, factor: float = 1.0,
+                  x_owned: Optional[np.ndarray] = None) -> None:
         """f += factor Φ_qᵀ λ on the owned rows (x_owned: the state, for rigid bodies)."""
         np.add.at(f_owned, self._lin_rows, factor * self._lin_coefficient * lam[self._lin_equation])
         if len(self.rigid_local):
             rigid.add_constraint_force(f_owned, x_owned, self.rigid_local, self._rigid_eq, lam, factor,
                                        self._free_row)
 
-    def coo_entries(self, first_multiplier):
+    def coo_entries(self, first_multiplier: int) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of Φ_q (rows first_multiplier + equation) then of Φ_qᵀ."""
         lam = first_multiplier + self.equation
         rows, cols = [lam], [self.coordinate]
@@ -95,20 +99,21 @@ class DistributedJoints:
             c = np.tile(self._rigid_e, (1, rigid.EQUATIONS_PER_BODY)).ravel()
             rows.append(r)
             cols.append(c)
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        return np.concatenate([rows, cols]), np.concatenate([cols, rows])
+        r_all, c_all = np.concatenate(rows), np.concatenate(cols)
+        return np.concatenate([r_all, c_all]), np.concatenate([c_all, r_all])
 
-    def coo_values(self, scale, x_owned=None):
+    def coo_values(self, scale: Union[float, np.ndarray], x_owned: Optional[np.ndarray] = None) -> np.ndarray:
         """Φ_q entries, then the Φ_qᵀ ones (zero in held coordinates' rows)."""
         v = [scale * self.coefficient]
         free = [self._free_row[self.local]]
         if len(self.rigid_local):
+            assert x_owned is not None          # (rigid bodies' Jacobians depend on the state)
             v.append(scale * rigid.jacobian(x_owned[self.rigid_local]).ravel())
             free.append(np.tile(self._free_row[self.rigid_local[:, 3:]], (1, rigid.EQUATIONS_PER_BODY)).ravel())
-        v = np.concatenate(v)
-        return np.concatenate([v, v * np.concatenate(free)])
+        values = np.concatenate(v)
+        return np.concatenate([values, values * np.concatenate(free)])
 
-    def hessian_values(self, lam):
+    def hessian_values(self, lam: np.ndarray) -> np.ndarray:
         """Σ λ ∂²Φ of the rigid bodies, (nb, 12, 12) (zero in the r rows/columns)."""
         H = np.zeros((self._n_rigid_all, 12, 12))
         if len(self.rigid_local):

@@ -8,6 +8,7 @@ states' times.  Serial post-processing: it reads files only.
 """
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Union
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def _times(domain):
     return [float(g.find("Time").get("Value")) for g in domain.find("Grid").findall("Grid")]
 
 
-def state_times(result_dir):
+def state_times(result_dir: Union[str, Path]) -> list[float]:
     """The history time of each state in fields.h5 (0: the reference state), from fields.xdmf."""
     return _times(_domain(Path(result_dir)))
 

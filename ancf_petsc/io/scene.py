@@ -9,6 +9,7 @@ import math
 import re
 import tomllib
 from pathlib import Path
+from typing import Any, Sequence, Union
 
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
@@ -585,7 +586,7 @@ def validate(raw, file="scene"):
 
 
 # --------------------------------------------------------------------------- reading
-def apply_set(raw, assignment, file="scene"):
+def apply_set(raw: dict[str, Any], assignment: str, file: str = "scene") -> None:
     """Apply one ``KEY=VALUE`` override (VALUE in TOML syntax) to a raw scene dict in place."""
     if "=" not in assignment:
         raise SceneError(f"--set {assignment!r}: expected KEY=VALUE")
@@ -683,7 +684,7 @@ def _parse_toml(text):
     return value
 
 
-def read_raw(path):
+def read_raw(path: Union[str, Path]) -> dict[str, Any]:
     """The table of a scene file as TOML gives it (SceneError if unreadable or not TOML)."""
     path = Path(path)
     try:
@@ -710,7 +711,8 @@ def read_raw(path):
     return raw
 
 
-def scene_from_raw(raw, overrides=(), file="scene"):
+def scene_from_raw(raw: dict[str, Any], overrides: Sequence[str] = (),
+                   file: str = "scene") -> tuple[dict[str, Any], dict[str, Any]]:
     """Apply `--set` overrides to a copy of a raw table and validate it; returns (scene
     dict, the overridden raw dict)."""
     raw = copy.deepcopy(raw)

@@ -30,21 +30,31 @@ Plastic history is committed at q_{n+1} after each converged step (post-step hoo
 failed Newton solve halves the step up to max_cutbacks times, and it grows back by
 doubling towards dt.
 """
-from typing import Callable, Optional
+from dataclasses import dataclass
+from typing import Callable, Optional, cast
 
+import numpy as np
 from petsc4py import PETSc
 
 from .dynamic import DynamicFailure, DynamicProblem, alpha_parameters
 from .limits import ALPHA2_RIGID_MAX_RHO
 from .options import OptionsScope, SolverOptionError
-from .problem import DynamicAssembly
-from .records import StepRecord, reason_name_of
+from .problem import Checkpoint, DynamicAssembly
+from .records import Observer, StepRecord, reason_name_of
 from .reuse import Work
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
 from .settings import DynamicSettings
 
 __all__ = ["Alpha2"]
+
+
+@dataclass
+class _Progress:
+    steps: int = 0
+    iterations: int = 0
+    stopped: bool = False
+    error: Optional[BaseException] = None     # raised by the observer inside TSSolve: re-raised after it
 
 
 class Alpha2:
@@ -93,12 +103,12 @@ class Alpha2:
         self._grow_back = PETSc.Options().getString("ts_adapt_type", "none") == "none"
 
     @staticmethod
-    def defaults(settings):
+    def defaults(settings: DynamicSettings) -> dict[str, float]:
         return {"ts_alpha_radius": settings.rho_inf, "snes_rtol": settings.tolerance,
                 "snes_max_it": settings.max_iterations}
 
     # -- the augmented vector [q; μ] and its parts -------------------------------------
-    def _split(self, U):
+    def _split(self, U: PETSc.Vec) -> tuple[np.ndarray, np.ndarray]:
         """(q owned array, λ on every rank) of an augmented vector."""
         ua = U.getArray(readonly=True)
         q = ua[:self.nloc]
@@ -108,13 +118,14 @@ class Alpha2:
         comm = self.p.asm.comm
         if comm.getSize() > 1:
             mu = comm.tompi4py().bcast(mu, root=comm.getSize() - 1)
+        assert mu is not None             # (the last rank's, on every rank)
         return q, self.kappa * mu
 
-    def _function(self, ts, t, U, V, A, F):
+    def _function(self, ts: PETSc.TS, t: float, U: PETSc.Vec, V: PETSc.Vec, A: PETSc.Vec, F: PETSc.Vec) -> None:
         self.work.residuals += 1
         q, lam = self._split(U)
-        self._q.setArray(q)
-        self.p.tmp.setArray(A.getArray(readonly=True)[:self.nloc])
+        self._q.setArray(q)  # type: ignore[arg-type]  # (an array)
+        self.p.tmp.setArray(A.getArray(readonly=True)[:self.nloc])  # type: ignore[arg-type]
         self.p.equations_of_motion(self._q, self.p.tmp, lam, t, self._f)
         fa = F.getArray()
         fa[:self.nloc] = self._f.getArray(readonly=True)
@@ -124,25 +135,26 @@ class Alpha2:
                 fa[self.nloc:] = self.kappa * phi
         del fa
 
-    def _jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P):
+    def _jacobian(self, ts: PETSc.TS, t: float, U: PETSc.Vec, V: PETSc.Vec, A: PETSc.Vec, shift_v: float,
+                  shift_a: float, J: PETSc.Mat, P: PETSc.Mat) -> None:
         self.work.jacobians += 1
         self.work.factorizations += 1
         q, lam = self._split(U)
-        self._q.setArray(q)
+        self._q.setArray(q)  # type: ignore[arg-type]  # (an array)
         self.p.set_moment_factors(t)
         self.system.set_matrix(self.p.iteration_values(self._q, shift_a, lam), 1.0, self.kappa, q)
         if P != J:
-            P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)
+            P.setValuesCOO(self.system.values, PETSc.InsertMode.INSERT_VALUES)  # type: ignore[arg-type]
             P.assemble()
 
-    def checkpoint_chunks(self):
+    def checkpoint_chunks(self) -> dict[str, np.ndarray]:
         """The TS state [q; μ] and its rate (global order: coordinates, then multipliers)
         and the committed material state, for a checkpoint (io/restart.py)."""
         U, V = self.ts.getSolution2()
         return {"ts_U": U.getArray(readonly=True).copy(), "ts_V": V.getArray(readonly=True).copy(),
                 **self.p.material_chunks()}
 
-    def run(self, observer, restart=None):
+    def run(self, observer: Observer, restart: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
         """Integrate to t_end; observer(StepRecord) after each converged step (True stops);
         restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
         iterations, stopped by the observer).  TS then starts afresh from (U, U̇) of the checkpoint: its start-up
@@ -151,7 +163,7 @@ class Alpha2:
         U, V = self.system.rhs.duplicate(), self.system.rhs.duplicate()
         U.zeroEntries()
         V.zeroEntries()
-        state = {"steps": 0, "iterations": 0, "stopped": False, "error": None}
+        state = _Progress()
         if restart is None:
             lo, hi = self.p.asm.owned
             ua, va = U.getArray(), V.getArray()
@@ -159,24 +171,24 @@ class Alpha2:
             va[:self.nloc] = self.p.asm.model.V0[lo:hi]
             del ua, va
         else:
-            U.setArray(restart.read("ts_U", U.getLocalSize()))
-            V.setArray(restart.read("ts_V", V.getLocalSize()))
+            U.setArray(restart.read("ts_U", U.getLocalSize()))  # type: ignore[arg-type]  # (an array)
+            V.setArray(restart.read("ts_V", V.getLocalSize()))  # type: ignore[arg-type]
             self.p.restore_material(restart)
             meta = restart.meta
-            state["steps"], state["iterations"] = meta["step"], 0
+            state.steps, state.iterations = meta["step"], 0
             self.ts.setTime(meta["time"])
             self.ts.setStepNumber(meta["step"])
             self.ts.setTimeStep(meta["next_dt"])
             q, self.p.lam = self._split(U)
-            self.p.q.setArray(q)
-            self.p.v.setArray(V.getArray(readonly=True)[:self.nloc])
+            self.p.q.setArray(q)  # type: ignore[arg-type]  # (an array)
+            self.p.v.setArray(V.getArray(readonly=True)[:self.nloc])  # type: ignore[arg-type]
         self.ts.setSolution2(U, V)
 
-        def post_step(ts):
+        def post_step(ts: PETSc.TS) -> None:
             U1, V1 = ts.getSolution2()
             q, self.p.lam = self._split(U1)
-            self.p.q.setArray(q)
-            self.p.v.setArray(V1.getArray(readonly=True)[:self.nloc])
+            self.p.q.setArray(q)  # type: ignore[arg-type]  # (an array)
+            self.p.v.setArray(V1.getArray(readonly=True)[:self.nloc])  # type: ignore[arg-type]
             self.p.asm.commit(self.p.q)
             its = ts.getSNES().getIterationNumber()
             h, left = ts.getTimeStep(), self.s.t_end - ts.getTime()
@@ -184,32 +196,32 @@ class Alpha2:
                 # after a cut-back (not after TS shortened the step to land on t_end):
                 # double it back, never past t_end
                 ts.setTimeStep(min(2.0 * h, self.s.dt, left))
-            state["steps"] += 1
-            state["iterations"] += its
+            state.steps += 1
+            state.iterations += its
             t = ts.getTime()
             tell_fallback(ts.getSNES().getKSP(), t, self.work, self.log)
             try:
-                state["stopped"] = observer(StepRecord(state["steps"], t, self.p.load_factor(t), its, self.p.q,
+                state.stopped = observer(StepRecord(state.steps, t, self.p.load_factor(t), its, self.p.q,
                                                        dynamics=self.p, next_dt=ts.getTimeStep(), solver=self))
             except BaseException as err:
                 # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
-                state["error"] = err
-            if state["stopped"] or state["error"] is not None:
-                ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
+                state.error = err
+            if state.stopped or state.error is not None:
+                ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)  # type: ignore[arg-type]  # (an int: the stub asks its class)
 
         self.ts.setPostStep(post_step)
         try:
             self.ts.solve(U)
         finally:
             self.work.iterations += self.ts.getSNESIterations()     # rejected steps' too
-        if state["error"] is not None:
-            raise state["error"]
-        if state["stopped"]:
-            return state["steps"], state["iterations"], True
-        reason = self.ts.getConvergedReason()
+        if state.error is not None:
+            raise state.error
+        if state.stopped:
+            return state.steps, state.iterations, True
+        reason = cast(int, self.ts.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
             raise DynamicFailure(f"TS alpha2 stopped at t = {self.ts.getTime():.6g}: "
                                  f"{reason_name_of(PETSc.TS.ConvergedReason, reason)} (try a smaller dt, or "
                                  "-ts_adapt_type basic)")
-        return state["steps"], state["iterations"], False
+        return state.steps, state.iterations, False
 

@@ -80,16 +80,19 @@ jacobian(x, J, λ), load_vector(x, v), commit(x), J, x (template) and a metric v
 """
 import math
 from dataclasses import dataclass, field, replace
-from typing import Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, cast
 
 from petsc4py import PETSc
 
-from .problem import NO_PATH_MEASURES, ArcLengthProblem, PathMeasures
+from .problem import NO_PATH_MEASURES, ArcLengthProblem, Checkpoint, PathMeasures
 from .records import AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work
 from .settings import ArcLengthSettings
 
-__all__ = ["ArcLength", "ArcLengthFailure", "DISSIPATION_SHARE_DEFAULT", "MAX_REFINEMENTS", "MAX_SWITCHES",
+# the stop probe watched for retracing: (its selector c, +1 or -1 (stop above or below), its name)
+Monitor = tuple[PETSc.Vec, float, str]
+
+__all__ = ["ArcLength", "ArcLengthFailure", "CrisfieldArcLength", "Monitor", "DISSIPATION_SHARE_DEFAULT", "MAX_REFINEMENTS", "MAX_SWITCHES",
            "PLASTIC_INCREMENT_OF_YIELD", "PLASTIC_OVERSHOOT", "PathHealth", "RetraceWatch",
            "SWITCH_BACK_PAST", "UNLOADING_DISSIPATION", "constraint_correction", "run_arclength"]
 
@@ -136,16 +139,16 @@ class PathHealth:
     largest_plastic_increment: float = 0.0     # of the accepted increments
     dissipation_share_bound: Optional[float] = None      # analysis.max_dissipation_share in force (None: off)
     largest_dissipation_share: float = 0.0     # plastic work / external work done, accepted increments
-    switches: list = field(default_factory=list)   # {"increment", "to", "why"}
+    switches: list[dict[str, Any]] = field(default_factory=list)   # {"increment", "to", "why"}
     allowed_retraces: int = 0          # increments the watch flags, kept because retrace = "allow"
     first_allowed_retrace: Optional[str] = None  # which, and why
 
-    def accepted(self, lam, back):
+    def accepted(self, lam: float, back: float) -> None:
         self.min_load_factor = min(self.min_load_factor, lam)
         self.max_load_factor = max(self.max_load_factor, lam)
         self.largest_retrace = max(self.largest_retrace, back)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         finite = math.isfinite(self.min_load_factor)
         return {"monitored": self.monitored, "min_load_factor": self.min_load_factor if finite else None,
                 "max_load_factor": self.max_load_factor if finite else None,
@@ -163,20 +166,20 @@ class RetraceWatch:
     probe's c (its value is cᵀx up to a constant), direction: +1 (stop above) or -1
     (below); None: nothing is watched (a stop on the load factor)."""
 
-    def __init__(self, selector, direction, tolerance):
+    def __init__(self, selector: Optional[PETSc.Vec], direction: float, tolerance: float):
         self.c, self.d, self.tol = selector, direction, tolerance
-        self.origin, self.best, self.lam_best = None, 0.0, 0.0
-        self.rates = []                # plastic work per unit arc length, last accepted increments
+        self.origin, self.best, self.lam_best = 0.0, 0.0, 0.0     # (origin: cᵀx₀, set by start)
+        self.rates: list[float] = []                # plastic work per unit arc length, last accepted increments
         self.last, self.last_step = 0.0, 0.0   # progress of the last accepted state, and its increment
 
-    def start(self, x0):
+    def start(self, x0: PETSc.Vec) -> None:
         if self.c is not None:
-            self.origin = self.c.dot(x0)
+            self.origin = cast(float, self.c.dot(x0))
 
-    def progress(self, x):
-        return self.d * (self.c.dot(x) - self.origin) if self.c is not None else 0.0
+    def progress(self, x: PETSc.Vec) -> float:
+        return self.d * (cast(float, self.c.dot(x)) - self.origin) if self.c is not None else 0.0
 
-    def check(self, x, lam, rate):
+    def check(self, x: PETSc.Vec, lam: float, rate: float) -> tuple[float, Optional[str]]:
         """(how far the monitored probe is behind its furthest progress, why it counts as
         turning back or None); rate: the increment's plastic work per unit arc length."""
         prog = self.progress(x)
@@ -190,7 +193,7 @@ class RetraceWatch:
                           f"elastic unloading")
         return back, None
 
-    def accept(self, x, lam, rate):
+    def accept(self, x: PETSc.Vec, lam: float, rate: float) -> None:
         prog = self.progress(x)
         if prog > self.best:
             self.best, self.lam_best = prog, lam
@@ -204,7 +207,7 @@ class ArcLength:
         self.p = problem
         self.M = metric
         self.c = control              # displacement control: the selector vector, else None
-        self.direction = None         # its sign, fixed by the first increment
+        self.direction: Optional[float] = None     # its sign, fixed by the first increment
         self.s = settings
         self.log = log
         self.ksp = PETSc.KSP().create(comm=problem.J.getComm())
@@ -223,17 +226,17 @@ class ArcLength:
         # corrections (predictor_tangent = "last" may use it for the next predictor)
         self.tangent_at_last_iterate = False
 
-    def forget_tangent(self):
+    def forget_tangent(self) -> None:
         """The converged increment was not kept (rejected, refined): its tangent is not at
         the state the next increment starts from."""
         self.tangent_at_last_iterate = False
 
     # --------------------------------------------------------------- helpers
-    def dot(self, a, b):
+    def dot(self, a: PETSc.Vec, b: PETSc.Vec) -> float:
         self.Mw.pointwiseMult(self.M, a)
-        return self.Mw.dot(b)
+        return cast(float, self.Mw.dot(b))
 
-    def _tangent_solves(self, x, lam, need_residual_solve, rebuild=True):
+    def _tangent_solves(self, x: PETSc.Vec, lam: float, need_residual_solve: bool, rebuild: bool = True) -> None:
         """Factor K(x) once (rebuild=False: keep the factored K of an earlier iterate);
         δq_F = K⁻¹ v and (optionally) δq_R = -K⁻¹ R."""
         if rebuild:
@@ -258,13 +261,15 @@ class ArcLength:
             self.R.scale(-1.0)
             self._check_ksp()
 
-    def _check_ksp(self):
-        reason = self.ksp.getConvergedReason()
+    def _check_ksp(self) -> None:
+        reason = cast(int, self.ksp.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
             raise ArcLengthFailure(f"linear solve failed ({reason})")
 
     # --------------------------------------------------------------- one increment
-    def increment(self, x_n, lam_n, dl, dq_prev, first, secant=None):
+    def increment(self, x_n: PETSc.Vec, lam_n: float, dl: float, dq_prev: Optional[PETSc.Vec], first: bool,
+                  secant: Optional[tuple[PETSc.Vec, float]] = None
+                  ) -> tuple[PETSc.Vec, float, PETSc.Vec, int, list[float], float]:
         """Returns (x, λ, Δq, iterations, residual history, Δl) or raises ArcLengthFailure.
 
         secant = (Δq_prev, Δλ_prev): predict along the last converged increment instead of
@@ -278,7 +283,8 @@ class ArcLength:
         if secant is not None:
             dq_s, dlam_s = secant
             if self.c is not None:
-                scale = self.direction * dl / self.c.dot(dq_s)
+                assert self.direction is not None        # (fixed by the first increment)
+                scale = self.direction * dl / cast(float, self.c.dot(dq_s))
             else:
                 scale = dl / math.sqrt(self.dot(dq_s, dq_s))
             dq = dq_s.copy()
@@ -297,11 +303,11 @@ class ArcLength:
             dq.scale(dlam)
         x.axpy(1.0, dq)
         lam = lam_n + dlam
-        history = []
+        history: list[float] = []
         for it in range(1, s.max_iterations + 1):
             p.residual(x, self.R, lam)
             self.work.residuals += 1
-            rnorm = self.R.norm()
+            rnorm = cast(float, self.R.norm())
             history.append(rnorm)
             if not math.isfinite(rnorm):
                 raise ArcLengthFailure("non-finite residual")
@@ -317,7 +323,9 @@ class ArcLength:
             self.work.iterations += 1
             if self.c is not None:
                 # cᵀ(Δq + δq_R + δλ δq_F) = ±Δl
-                eta, best = 1.0, (self.direction * dl - self.c.dot(dq) - self.c.dot(self.dR)) / self._control_response()
+                assert self.direction is not None
+                eta, best = 1.0, ((self.direction * dl - cast(float, self.c.dot(dq)) - cast(float, self.c.dot(self.dR)))
+                                  / self._control_response())
             else:
                 # constraint |dq + η dR + δλ dF|_M = dl
                 FF = self.dot(self.dF, self.dF)
@@ -335,7 +343,8 @@ class ArcLength:
         raise ArcLengthFailure(f"no convergence in {s.max_iterations} iterations "
                                f"(residual {history[-1]:.3e}, target {s.tolerance * ref:.3e})")
 
-    def _cylindrical_predictor(self, dl, nF, first, dq_prev):
+    def _cylindrical_predictor(self, dl: float, nF: float, first: bool,
+                               dq_prev: Optional[PETSc.Vec]) -> tuple[float, float]:
         """(δλ, Δl) of the tangent predictor on |Δq|_M = Δl, nF = |δq_F|_M: the first
         increment from arc_length or initial_load_factor, later ones signed by Feng et al."""
         if first and self.s.initial_load_factor:
@@ -345,15 +354,16 @@ class ArcLength:
             sign = 1.0 if dq_prev is None or self.dot(dq_prev, self.dF) >= 0.0 else -1.0
         return sign * dl / nF, dl
 
-    def _control_response(self):
+    def _control_response(self) -> float:
         """cᵀδq_F: how the controlled displacement responds to the load."""
-        cF = self.c.dot(self.dF)
+        assert self.c is not None
+        cF = cast(float, self.c.dot(self.dF))
         if cF == 0.0 or not math.isfinite(cF):
             raise ArcLengthFailure("the controlled displacement does not respond to the load (a limit "
                                    "point of the control: try the cylindrical constraint)")
         return cF
 
-    def _controlled_predictor(self, dl, first):
+    def _controlled_predictor(self, dl: float, first: bool) -> tuple[float, float]:
         """Displacement control: (δλ, Δl) of the tangent predictor; the first increment
         fixes the direction (load growing, or the sign of initial_load_factor)."""
         cF = self._control_response()
@@ -362,14 +372,16 @@ class ArcLength:
             dlam = lam0 if lam0 else dl / abs(cF)
             self.direction = math.copysign(1.0, dlam * cF)
             return dlam, abs(dlam * cF)
+        assert self.direction is not None
         return self.direction * dl / cF, dl
 
 
-def constraint_correction(FF, FQ, FR, QQ, QR, RR, dl):
+def constraint_correction(FF: float, FQ: float, FR: float, QQ: float, QR: float, RR: float,
+                          dl: float) -> tuple[float, float]:
     """(η, δλ) with |Δq + η δq_R + δλ δq_F|_M = Δl, from the M-products of δq_F (F),
     the current increment Δq (Q) and δq_R (R).  η = 1 unless the roots are complex
     (Lam & Morley); of the two roots the one closest in angle to Δq."""
-    def coeffs(eta):
+    def coeffs(eta: float) -> tuple[float, float, float]:
         return FF, 2.0 * (FQ + eta * FR), QQ + 2.0 * eta * QR + eta * eta * RR - dl * dl
 
     eta = 1.0
@@ -390,7 +402,7 @@ def constraint_correction(FF, FQ, FR, QQ, QR, RR, dl):
     return eta, best
 
 
-def _largest_root_in_unit(A, B, C):
+def _largest_root_in_unit(A: float, B: float, C: float) -> float:
     """Largest η in (0, 1] with Aη² + Bη + C >= 0, given C >= 0 (η → 0 always works)."""
     if A * 1 + B + C >= 0.0:
         return 1.0
@@ -406,8 +418,8 @@ def _largest_root_in_unit(A, B, C):
 
 def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
                   log: Callable[..., None] = print, control: Optional[PETSc.Vec] = None, targets: Sequence[float] = (),
-                  work: Optional[Work] = None, monitor: Optional[tuple] = None, health: Optional["PathHealth"] = None,
-                  measures: PathMeasures = NO_PATH_MEASURES) -> tuple:
+                  work: Optional[Work] = None, monitor: Optional[Monitor] = None, health: Optional["PathHealth"] = None,
+                  measures: PathMeasures = NO_PATH_MEASURES) -> tuple[int, int, bool]:
     """Trace the path. observer(StepRecord) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
     control: the selector vector c of a controlled displacement (else the cylindrical
@@ -428,7 +440,8 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     watch = RetraceWatch(selector, direction, s.retrace_tolerance)
     health.monitored = monitor[2] if monitor else None
     watch.start(x_n)
-    lam_n, dq_prev, dlam_prev, arc = 0.0, None, 0.0, 0.0
+    lam_n, dlam_prev, arc = 0.0, 0.0, 0.0
+    dq_prev: Optional[PETSc.Vec] = None
     dl = s.arc_length or 0.0
     dl_max = s.max_arc_length or math.inf
     step, cutbacks, total_its, dl_first, refinements = 0, 0, 0, 0.0, 0
@@ -440,11 +453,11 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     dl_cylindrical = 0.0
     turned_at = 0.0                      # the probe's furthest progress when the path turned back
 
-    def switched():
+    def switched() -> bool:
         """Going on by displacement control of the stop probe after a retrace."""
         return monitor is not None and solver.c is monitor[0]
 
-    def switch(to_control, why, stalled=True):
+    def switch(to_control: bool, why: str, stalled: bool = True) -> None:
         nonlocal dl, dl_first, dl_cylindrical, cutbacks, turned_at
         if len(health.switches) >= MAX_SWITCHES:
             raise ArcLengthFailure(f"increment {step + 1} (load factor {lam_n:.6g}): {why}; {MAX_SWITCHES} "
@@ -453,6 +466,7 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
         health.switches.append({"increment": step + 1, "to": "displacement control" if to_control else "cylindrical",
                                 "why": why})
         if to_control:
+            assert monitor is not None               # (a switch needs the watched probe)
             dl_cylindrical, turned_at = dl, watch.best
             solver.c, solver.direction = monitor[0], monitor[1]
             dl = max(abs(watch.last_step), s.retrace_tolerance * watch.best, 1e-12)
@@ -467,7 +481,7 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
             dl = dl_cylindrical
         dl_first, cutbacks = 0.0, 0
         log(f"increment {step + 1}: {why}; going on by "
-            + (f"displacement control of {monitor[2]} (step {dl:.4g})" if to_control
+            + (f"displacement control of {monitor[2] if monitor else ''} (step {dl:.4g})" if to_control
                else f"the cylindrical constraint (arc length {dl:.4g})"))
 
     while step < s.max_steps:
@@ -532,7 +546,7 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
         dep = measures.plastic_strain_increment(x) if bounded else 0.0
         # the loads' work over the increment (trapezoid in λ; F at the last iterate, exact for
         # dead loads) and the share of all the work done that the increment dissipates
-        increment_work = 0.5 * (lam_n + lam) * solver.v.dot(dq)
+        increment_work = 0.5 * (lam_n + lam) * cast(float, solver.v.dot(dq))
         work_done = external_work + increment_work
         share = rate * dl_used / work_done if cylindrical and work_done > 0.0 else 0.0
         # the accuracy bounds (a bound of 0 is off) and the measures of this increment: path-
@@ -586,14 +600,33 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     return step, total_its, False
 
 
-def _landing_length(control, direction, x_n, targets, dl):
+def _landing_length(control: Optional[PETSc.Vec], direction: Optional[float], x_n: PETSc.Vec,
+                    targets: list[float], dl: float) -> float:
     """The step that lands the controlled displacement on the next target it has not
     passed (targets are dropped as they are reached), or dl."""
     if control is None or direction is None or not targets:
         return dl
-    cx = control.dot(x_n)
+    cx = cast(float, control.dot(x_n))
     while targets and direction * (targets[0] - cx) <= 1e-9 * max(abs(targets[0]), 1.0):
         targets.pop(0)
     if targets and direction * (targets[0] - cx) < dl:
         return direction * (targets[0] - cx)
     return dl
+
+
+class CrisfieldArcLength:
+    """Our arc length (run_arclength) as a problem.Solver; the keywords are run_arclength's."""
+
+    def __init__(self, problem: ArcLengthProblem, settings: ArcLengthSettings, log: Callable[..., None] = print,
+                 work: Optional[Work] = None, control: Optional[PETSc.Vec] = None, targets: Sequence[float] = (),
+                 monitor: Optional[Monitor] = None, health: Optional[PathHealth] = None,
+                 measures: PathMeasures = NO_PATH_MEASURES):
+        self.problem, self.settings, self.log, self.work = problem, settings, log, work
+        self.control, self.targets, self.monitor, self.health, self.measures = control, targets, monitor, health, measures
+
+    def run(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
+        if resume is not None:
+            raise ValueError("an arc-length analysis is not continued from a checkpoint")
+        return run_arclength(self.settings, self.problem, observer, log=self.log, control=self.control,
+                             targets=self.targets, work=self.work, monitor=self.monitor, health=self.health,
+                             measures=self.measures)

@@ -18,19 +18,20 @@ dt.
 """
 import math
 import re
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
 import numpy as np
+from petsc4py import PETSc
 
 from ..constraints.distributed import DistributedJoints
-from .problem import DynamicAssembly
+from .problem import Checkpoint, DynamicAssembly
 from .records import AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work, error_factor
 from .saddle import SaddlePointSystem
 from .sequential_lu import tell_fallback
 from .settings import DynamicSettings
 
-__all__ = ["DynamicFailure", "DynamicProblem", "GeneralizedAlpha", "alpha_parameters", "run_dynamic",
+__all__ = ["DynamicFailure", "DynamicProblem", "GeneralizedAlpha", "GeneralizedAlphaSolver", "alpha_parameters", "run_dynamic",
            "time_function"]
 
 
@@ -38,7 +39,7 @@ class DynamicFailure(AnalysisFailure):
     """A time step that could not be converged after its cut-backs."""
 
 
-def time_function(text):
+def time_function(text: str) -> Callable[[float], float]:
     """'constant' | 'ramp(T)' | 'pulse(T)' | 'smooth(T)' -> φ(t).
 
     smooth(T) rises from 0 to 1 over T with zero first and second derivatives at both
@@ -46,19 +47,21 @@ def time_function(text):
     (membrane) modes, which a ramp's slope jump at t = 0 sets ringing."""
     if text == "constant":
         return lambda t: 1.0
-    kind, T = re.match(r"^(ramp|pulse|smooth)\(\s*([^)]+)\)$", text).groups()
-    T = float(T)
+    match = re.match(r"^(ramp|pulse|smooth)\(\s*([^)]+)\)$", text)
+    if match is None:           # (the scene reader accepts only these forms)
+        raise ValueError(f"not a time function: {text!r}")
+    kind, T = match.group(1), float(match.group(2))
     if kind == "ramp":
         return lambda t: min(max(t / T, 0.0), 1.0)
     if kind == "smooth":
-        def smooth(t):
+        def smooth(t: float) -> float:
             s = min(max(t / T, 0.0), 1.0)
             return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
         return smooth
     return lambda t: 1.0 if t < T else 0.0
 
 
-def alpha_parameters(rho_inf):
+def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
     af = rho_inf / (rho_inf + 1.0)
     gamma = 0.5 + af - am
@@ -78,7 +81,7 @@ class DynamicProblem:
         self.mass_values = assembler.mass_values()
         self.M = assembler.matrix_from_values(self.mass_values, drop_zeros=True)
         lo, hi = assembler.owned
-        self.groups = []
+        self.groups: list[tuple[Callable[[float], float], PETSc.Vec]] = []
         for tf, vec in assembler.model.force_groups.items():
             v = assembler.x.duplicate()
             v.setArray(vec[lo:hi])
@@ -89,16 +92,17 @@ class DynamicProblem:
         self.lam = np.zeros(self.joints.count)
         self.q, self.v, self.tmp = assembler.x.duplicate(), assembler.x.duplicate(), assembler.x.duplicate()
         self.force = assembler.x.duplicate()       # F(t) of the last evaluation
-        self._force_at = self._moments_at = None   # the times self.force and the moments' φ are at
+        self._force_at: Optional[float] = None     # the times self.force and the moments' φ are at
+        self._moments_at: Optional[float] = None
         self.constraint_force = np.zeros(assembler.x.getLocalSize())   # Φ_qᵀλ of the last evaluation
         self.residual_moduli = True                # residuals keep the section moduli for a tangent at their q
         self.mqdd = assembler.x.duplicate()        # M q̈ of the last evaluation
         mpi = assembler.comm.tompi4py()
         # mean diagonal of M over the free coordinates: the scale of the constraint rows
         d = self.M.getDiagonal().getArray(readonly=True)
-        self.mass_diag = mpi.allreduce(float(np.abs(d).sum())) / max(mpi.allreduce(int((d != 0).sum())), 1)
+        self.mass_diag: float = mpi.allreduce(float(np.abs(d).sum())) / max(mpi.allreduce(int((d != 0).sum())), 1)
 
-    def external_force(self, t, out, x=None):
+    def external_force(self, t: float, out: PETSc.Vec, x: Optional[PETSc.Vec] = None) -> PETSc.Vec:
         """out := Σ_k φ_k(t) F_k (+ the rigid bodies' moments at the state x, if given)."""
         out.zeroEntries()
         for phi, v in self.groups:
@@ -111,13 +115,13 @@ class DynamicProblem:
             del oa
         return out
 
-    def set_moment_factors(self, t):
+    def set_moment_factors(self, t: float) -> None:
         """The moments' time functions at t, for the assembler."""
         if t != self._moments_at:
             self.asm.set_moment_factors([phi(t) for phi in self.moment_functions])
             self._moments_at = t
 
-    def _external(self, t):
+    def _external(self, t: float) -> None:
         """self.force := F(t) and the moments' φ_k(t), for the assembler's residual (once per
         time: a step's Newton iterations share them)."""
         if t != self._force_at:
@@ -125,7 +129,7 @@ class DynamicProblem:
             self._force_at = t
         self.set_moment_factors(t)
 
-    def equations_of_motion(self, q, qdd, lam, t, r):
+    def equations_of_motion(self, q: PETSc.Vec, qdd: PETSc.Vec, lam: np.ndarray, t: float, r: PETSc.Vec) -> None:
         """r := M q̈ + F_int(q) + Φ_qᵀλ - F(t) on free rows, s (q - q̄) on held ones
         (Li et al. Eq. 90, the rows of q)."""
         self._external(t)
@@ -140,19 +144,19 @@ class DynamicProblem:
             ra += cf
             del ra
 
-    def iteration_values(self, q, mass_factor, lam):
+    def iteration_values(self, q: PETSc.Vec, mass_factor: float, lam: np.ndarray) -> np.ndarray:
         """COO values of the structural block K_t(q) + mass_factor·M (+ the rigid bodies'
         Σλ∂²Φ) of the iteration matrix, on the assembler's pattern."""
-        values = self.asm.tangent_values(q, 1.0) + mass_factor * self.mass_values
+        values: np.ndarray = self.asm.tangent_values(q, 1.0) + mass_factor * self.mass_values
         if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
             self.asm.add_rigid_values(values, self.joints.hessian_values(lam))
         return values
 
-    def load_factor(self, t):
+    def load_factor(self, t: float) -> float:
         """φ(t) of the first load group: history.csv's load_factor column in dynamics."""
         return self.groups[0][0](t) if self.groups else 0.0
 
-    def joint_reaction(self, out):
+    def joint_reaction(self, out: PETSc.Vec) -> PETSc.Vec:
         """out := -Φ_qᵀλ, the joints' forces on the bodies (generalised, per coordinate)."""
         out.zeroEntries()
         if self.joints.count:
@@ -161,7 +165,7 @@ class DynamicProblem:
             del oa
         return out
 
-    def material_chunks(self):
+    def material_chunks(self) -> dict[str, np.ndarray]:
         """The committed plastic history (element order) and the plastic work per block
         (summed over the ranks, on rank 0) for a checkpoint."""
         first = self.asm.comm.getRank() == 0
@@ -171,7 +175,7 @@ class DynamicProblem:
             out[f"history_{i}"] = lb.history_state()
         return out
 
-    def restore_material(self, checkpoint):
+    def restore_material(self, checkpoint: Checkpoint) -> None:
         work = checkpoint.read("work_plastic", None)
         first = self.asm.comm.getRank() == 0
         for i, lb in enumerate(self.asm.blocks):
@@ -179,7 +183,7 @@ class DynamicProblem:
             lb.restore_history(checkpoint.read(f"history_{i}", lb.history_state().size),
                                work[i] if first else 0.0)
 
-    def kinetic_energy_share(self):
+    def kinetic_energy_share(self) -> float:
         """This rank's share of ½ q̇ᵀMq̇ (the rows it owns; the probes reduce it)."""
         self.M.mult(self.v, self.tmp)
         return 0.5 * float(self.tmp.getArray(readonly=True) @ self.v.getArray(readonly=True))
@@ -189,7 +193,8 @@ class GeneralizedAlpha:
     """Our generalized-α integrator of a DynamicProblem (the state it advances lives there:
     q, q̇, λ; the acceleration q̈ and the acceleration-like a are the integrator's)."""
 
-    def __init__(self, problem, settings, log=print, work=None):
+    def __init__(self, problem: DynamicProblem, settings: DynamicSettings, log: Callable[..., None] = print,
+                 work: Optional[Work] = None):
         self.p = problem
         self.s = settings
         assembler = problem.asm
@@ -199,7 +204,8 @@ class GeneralizedAlpha:
         self.r, self.inc, self.dq = x.duplicate(), x.duplicate(), x.duplicate()
         # the step's iterates (work vectors: no Vec is created on the hot path)
         self.q1, self.v1, self.qdd1, self.a1 = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
-        self.qdd_prev, self._h_prev = x.duplicate(), None     # q̈_{n-1} and its step (predictor "extrapolate")
+        self.qdd_prev = x.duplicate()                # q̈_{n-1} and its step (predictor "extrapolate")
+        self._h_prev: Optional[float] = None
         self.system = SaddlePointSystem(assembler, self.p.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
         self.policy = ReusePolicy.for_settings(settings)
@@ -210,7 +216,7 @@ class GeneralizedAlpha:
         self._inc = np.zeros(x.getLocalSize())
         self._mpi = assembler.comm.tompi4py()
 
-    def _measure(self, q1, lam1):
+    def _measure(self, q1: PETSc.Vec, lam1: np.ndarray) -> tuple[float, float, float, float, float, np.ndarray]:
         """Everything an iteration's tests need, in one reduction (one collective per
         Newton iteration instead of nine: on 2 ranks each waited for the slower rank):
         |r| after the residual at (q1, λ1), the size of the forces in play |M q̈| + |F| +
@@ -239,9 +245,10 @@ class GeneralizedAlpha:
         if p.asm.comm.getSize() > 1:
             self._mpi.Allreduce(buf.copy(), buf)
         norms = np.sqrt(buf[:8])
-        return norms[0], norms[1] + norms[2] + norms[3] + norms[4], norms[5], norms[6], norms[7], buf[8:].copy()
+        return (float(norms[0]), float(norms[1] + norms[2] + norms[3] + norms[4]), float(norms[5]), float(norms[6]),
+                float(norms[7]), buf[8:].copy())
 
-    def initialize(self):
+    def initialize(self) -> None:
         self.p.asm.X0.copy(self.p.q)
         lo, hi = self.p.asm.owned
         self.p.v.setArray(self.p.asm.model.V0[lo:hi])
@@ -260,17 +267,17 @@ class GeneralizedAlpha:
         dq, dlam = self.system.solve(ra, phi, 1.0, c)
         del ra
         self._tell_fallback(0.0)
-        self.qdd.setArray(dq)
+        self.qdd.setArray(dq)  # type: ignore[arg-type]  # (an array)
         self.p.lam += dlam
         self.qdd.copy(self.a)
 
-    def _tell_fallback(self, t):
+    def _tell_fallback(self, t: float) -> None:
         tell_fallback(self.system.ksp, t, self.work, self.log)
 
-    def _state_vectors(self):
+    def _state_vectors(self) -> dict[str, PETSc.Vec]:
         return {"q": self.p.q, "v": self.p.v, "qdd": self.qdd, "a": self.a}
 
-    def checkpoint_chunks(self):
+    def checkpoint_chunks(self) -> dict[str, np.ndarray]:
         """This rank's parts of the integrator state and of the committed material state,
         in the global order (io/restart.py: rank-count independent)."""
         first = self.p.asm.comm.getRank() == 0
@@ -281,11 +288,11 @@ class GeneralizedAlpha:
         out["h_prev"] = np.array([self._h_prev or 0.0]) if first else np.zeros(0)
         return {**out, **self.p.material_chunks()}
 
-    def restore(self, checkpoint):
+    def restore(self, checkpoint: Checkpoint) -> None:
         """Continue from a checkpoint written on any number of ranks."""
         from .options import SolverOptionError
         for name, vec in self._state_vectors().items():
-            vec.setArray(checkpoint.read(name, vec.getLocalSize()))
+            vec.setArray(checkpoint.read(name, vec.getLocalSize()))  # type: ignore[arg-type]  # (an array)
         # (a checkpoint written before the predictor "extrapolate" existed has no history of it)
         qdd_prev = checkpoint.read_or("qdd_prev", self.qdd_prev.getLocalSize(), None)
         h_prev = 0.0 if qdd_prev is None else float(checkpoint.read("h_prev", None)[0])
@@ -300,7 +307,7 @@ class GeneralizedAlpha:
         self.p.restore_material(checkpoint)
         self.policy.invalidate()
 
-    def step(self, t, h, predictor="acceleration"):
+    def step(self, t: float, h: float, predictor: str = "acceleration") -> int:
         """Advance from t to t + h; returns iterations or raises DynamicFailure (state kept).
 
         predictor "acceleration": Newton starts from Algorithm 1's extrapolation (q̈ = 0,
@@ -426,7 +433,7 @@ class GeneralizedAlpha:
             if not kept:
                 self._tell_fallback(t)       # a new matrix is factored at its first solve
             work.iterations += 1
-            dqv.setArray(dq)
+            dqv.setArray(dq)  # type: ignore[arg-type]  # (an array)
             corrected = True
             q1.axpy(1.0, dqv)
             v1.axpy(gp, dqv)
@@ -445,8 +452,8 @@ class GeneralizedAlpha:
 
 
 def run_dynamic(analysis: DynamicSettings, problem: "DynamicProblem", observer: Observer,
-                log: Callable[..., None] = print, restart: Any = None, work: Optional[Work] = None,
-                renew_every: Optional[int] = None) -> tuple:
+                log: Callable[..., None] = print, restart: Optional[Checkpoint] = None, work: Optional[Work] = None,
+                renew_every: Optional[int] = None) -> tuple[int, int, bool]:
     """Integrate to t_end; observer(StepRecord) after each converged step (True stops).
     problem: the DynamicProblem of the run (built once by the analysis, analyses.py);
     restart: a checkpoint (io/restart.Checkpoint) to continue from; work: a reuse.Work
@@ -504,3 +511,15 @@ def run_dynamic(analysis: DynamicSettings, problem: "DynamicProblem", observer: 
         if observer(StepRecord(k, t, ga.p.load_factor(t), its, ga.p.q, dynamics=ga.p, next_dt=h, solver=ga)):
             return k, total, True
     return k, total, False
+
+
+class GeneralizedAlphaSolver:
+    """Our generalized-α over the run (run_dynamic) as a problem.Solver."""
+
+    def __init__(self, problem: DynamicProblem, settings: DynamicSettings, log: Callable[..., None] = print,
+                 work: Optional[Work] = None, renew_every: Optional[int] = None):
+        self.problem, self.settings, self.log, self.work, self.renew_every = problem, settings, log, work, renew_every
+
+    def run(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
+        return run_dynamic(self.settings, self.problem, observer, log=self.log, restart=resume, work=self.work,
+                           renew_every=self.renew_every)

@@ -14,22 +14,31 @@ Euclidean norm of all coordinates (slopes unscaled; petsc4py exposes no diagonal
 scaling), no cut-back of a failed increment.  Any -snes_newtonal_* option overrides.
 """
 import math
-from typing import Callable, Optional, cast
+from dataclasses import dataclass
+from typing import Any, Callable, Optional, cast
 
 from petsc4py import PETSc
 
 from .arclength import ArcLengthFailure
 from .options import OptionsScope
-from .problem import ArcLengthProblem
+from .problem import ArcLengthProblem, Checkpoint
 from .records import Observer, StepRecord
 from .reuse import Work
 from .settings import ArcLengthSettings
 
-__all__ = ["run_newtonal"]
+__all__ = ["NewtonAL", "run_newtonal"]
+
+
+@dataclass
+class _Progress:
+    step: int = 0               # increments converged
+    its_at_last: int = 0        # SNES iterations at the last converged increment
+    stopped: bool = False       # by the observer
+    arc: float = 0.0            # accumulated arc length
 
 
 def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
-                 log: Callable[..., None] = print, work: Optional[Work] = None) -> tuple:
+                 log: Callable[..., None] = print, work: Optional[Work] = None) -> tuple[int, int, bool]:
     """work: a reuse.Work that counts what the run spends (SNES decides the Jacobians)."""
     s = analysis
     work = work if work is not None else Work()
@@ -38,14 +47,14 @@ def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observe
     problem.X0.copy(x)
     f = x.duplicate()
 
-    def lam():
+    def lam() -> float:
         return snes.getNewtonALLoadParameter()
 
-    def residual(snes_, X, F):
+    def residual(snes_: PETSc.SNES, X: PETSc.Vec, F: PETSc.Vec) -> None:
         work.residuals += 1
         problem.residual(X, F, lam())
 
-    def jacobian(snes_, X, J, P):
+    def jacobian(snes_: PETSc.SNES, X: PETSc.Vec, J: PETSc.Mat, P: PETSc.Mat) -> None:
         work.jacobians += 1
         work.factorizations += 1
         problem.jacobian(X, J, lam())
@@ -75,24 +84,25 @@ def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observe
     # type-specific: only after the type is set
     snes.setNewtonALFunction(lambda snes_, X, Q: problem.load_vector(X, Q))
 
-    state = {"step": 0, "its_at_last": 0, "stopped": False, "arc": 0.0}
+    state = _Progress()
 
-    def converged(snes_, it, norms):
+    # (returns a PETSc.SNES.ConvergedReason value: ints at run time, the stub's class name for them)
+    def converged(snes_: PETSc.SNES, it: int, norms: tuple[float, float, float]) -> Any:
         xnorm, ynorm, fnorm = norms
         if not math.isfinite(fnorm):
-            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
-        if it == state["its_at_last"]:          # the predictor's residual: iterate
+            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN  # type: ignore[attr-defined]  # (not in the stub)
+        if it == state.its_at_last:          # the predictor's residual: iterate
             return PETSc.SNES.ConvergedReason.ITERATING
         ref = problem.force_scale(lam())
         if fnorm > s.tolerance * max(ref, 1e-300):
             return PETSc.SNES.ConvergedReason.ITERATING
-        state["step"] += 1
-        state["arc"] += step
-        record = StepRecord(state["step"], state["arc"], lam(), it - state["its_at_last"], snes_.getSolution())
-        state["its_at_last"] = it
+        state.step += 1
+        state.arc += step
+        record = StepRecord(state.step, state.arc, lam(), it - state.its_at_last, snes_.getSolution())
+        state.its_at_last = it
         problem.commit(snes_.getSolution())
         if observer(record):
-            state["stopped"] = True
+            state.stopped = True
             return PETSc.SNES.ConvergedReason.DIVERGED_USER
         return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
 
@@ -102,8 +112,21 @@ def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observe
     total = snes.getIterationNumber()
     work.iterations += total
     snes.destroy()
-    if state["stopped"]:
-        return state["step"], total, True
+    if state.stopped:
+        return state.step, total, True
     if reason < 0:
-        raise ArcLengthFailure(f"SNESNEWTONAL stopped after {state['step']} increments: reason {reason}")
-    return state["step"], total, False
+        raise ArcLengthFailure(f"SNESNEWTONAL stopped after {state.step} increments: reason {reason}")
+    return state.step, total, False
+
+
+class NewtonAL:
+    """SNESNEWTONAL's continuation (run_newtonal) as a problem.Solver."""
+
+    def __init__(self, problem: ArcLengthProblem, settings: ArcLengthSettings, log: Callable[..., None] = print,
+                 work: Optional[Work] = None):
+        self.problem, self.settings, self.log, self.work = problem, settings, log, work
+
+    def run(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
+        if resume is not None:
+            raise ValueError("an arc-length analysis is not continued from a checkpoint")
+        return run_newtonal(self.settings, self.problem, observer, log=self.log, work=self.work)

@@ -13,6 +13,7 @@ Each solver's defaults live with it: LINEAR_DEFAULTS and SNES_DEFAULTS here for 
 static.newton_defaults, alpha2.Alpha2.defaults and newtonal's step size in their modules.
 """
 import re
+from typing import Any, Callable, Literal, Mapping, Optional
 
 from petsc4py import PETSc
 
@@ -50,7 +51,7 @@ SNES_DEFAULTS = {
 }
 
 
-def _text(v):
+def _text(v: object) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     return str(v)
@@ -60,11 +61,11 @@ class OptionsScope:
     """Inserts options where the database has none, and removes exactly those at exit.
     Scopes nest: the runner's (scene table, solver defaults) holds the solvers' own."""
 
-    def __init__(self):
-        self.inserted = []
-        self.replaced = {}             # name: the value it had before override()
+    def __init__(self) -> None:
+        self.inserted: list[str] = []
+        self.replaced: dict[str, str] = {}     # name: the value it had before override()
 
-    def insert(self, values):
+    def insert(self, values: Mapping[str, object]) -> "OptionsScope":
         """Insert {name: value} unless the database already has the name."""
         opts = PETSc.Options()
         for name, value in values.items():
@@ -73,22 +74,22 @@ class OptionsScope:
                 self.inserted.append(name)
         return self
 
-    def override(self, values):
+    def override(self, values: Mapping[str, object]) -> "OptionsScope":
         """Set {name: value} as the command line would (None: a flag), whatever the
         database has; the previous values come back at exit."""
         opts = PETSc.Options()
         for name, value in values.items():
             if opts.hasName(name):
-                self.replaced.setdefault(name, opts.getString(name))
+                self.replaced.setdefault(name, str(opts.getString(name)))
             else:
                 self.inserted.append(name)
             opts.setValue(name, "" if value is None else _text(value))
         return self
 
-    def __enter__(self):
+    def __enter__(self) -> "OptionsScope":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         opts = PETSc.Options()
         for name in reversed(self.inserted):
             opts.delValue(name)
@@ -99,7 +100,7 @@ class OptionsScope:
         return False
 
 
-def scene_options(scene, scope):
+def scene_options(scene: Mapping[str, Any], scope: OptionsScope) -> OptionsScope:
     """The scene's [petsc] table, then our defaults for its analysis, into `scope` (SNES
     options only for the analyses that use SNES: PETSc reports options that nothing read).
     The linear solver's defaults follow once the problem is known (linear_solver_defaults)."""
@@ -113,7 +114,8 @@ def scene_options(scene, scope):
     return scope
 
 
-def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True):
+def linear_solver_defaults(scope: OptionsScope, symmetric: bool, unknowns: Optional[int] = None, ranks: int = 1,
+                           saddle: bool = True) -> OptionsScope:
     """preonly with LDLᵀ (symmetric: the problem's matrices are, assembly.Assembler.symmetric)
     or LU, by MUMPS where the preconditioner in force is a factorisation, except a small
     symmetric system without multipliers (saddle False) on one rank: PETSc's own Cholesky
@@ -140,7 +142,7 @@ def linear_solver_defaults(scope, symmetric, unknowns=None, ranks=1, saddle=True
 # the type options of the objects our solvers create, and how to ask PETSc whether a
 # value is registered: set it on a throwaway object of that class (PETSc's own registry,
 # so aliases and registered plugins pass)
-def _try_type(make, value):
+def _try_type(make: Callable[[], Any], value: str) -> bool:
     obj = make()
     try:
         obj.setType(value)
@@ -151,7 +153,7 @@ def _try_type(make, value):
         obj.destroy()
 
 
-def _linesearch(value):
+def _linesearch(value: str) -> bool:
     snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
     try:
         snes.getLineSearch().setType(value)
@@ -162,12 +164,12 @@ def _linesearch(value):
         snes.destroy()
 
 
-def _solver_package(value):
+def _solver_package(value: str) -> bool:
     known = {v for k, v in vars(PETSc.Mat.SolverType).items() if not k.startswith("_")}
-    return value == "petsc" or (value in known and PETSc.Sys.hasExternalPackage(value))
+    return value == "petsc" or (value in known and bool(PETSc.Sys.hasExternalPackage(value)))
 
 
-TYPE_OPTIONS = {
+TYPE_OPTIONS: dict[str, Callable[[str], bool]] = {
     "snes_type": lambda v: _try_type(lambda: PETSc.SNES().create(comm=PETSc.COMM_SELF), v),
     "ksp_type": lambda v: _try_type(lambda: PETSc.KSP().create(comm=PETSc.COMM_SELF), v),
     "pc_type": lambda v: _try_type(lambda: PETSc.PC().create(comm=PETSc.COMM_SELF), v),
@@ -193,7 +195,7 @@ PETSC_NUMBER_WORDS = ("default", "petsc_default", "decide", "petsc_decide", "det
 VIEWER_OPTION = re.compile(r"(.+_(monitor(_short|_true_residual)?|converged_reason|view)|log_view)")
 
 
-def viewer_spec_problem(text):
+def viewer_spec_problem(text: str) -> Optional[str]:
     """None when text is a viewer specification PETSc reads, else what is wrong with it."""
     if not text:
         return None
@@ -207,7 +209,7 @@ def viewer_spec_problem(text):
     return None
 
 
-def check_database(scene_table=None, file="scene"):
+def check_database(scene_table: Optional[Mapping[str, Any]] = None, file: str = "scene") -> None:
     """Every option in the database (command line and the scene's [petsc] table) that names
     a type of one of our solvers' objects must be a registered type, and every value that
     reads as a number must be finite (those in NONNEGATIVE >= 0, UNIT_INTERVAL in [0, 1]).

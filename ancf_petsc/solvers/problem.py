@@ -9,8 +9,12 @@ implement which:
 - `PathMeasures`: the arc length's accuracy measures (plastic work and plastic strain of
   an increment); `NO_PATH_MEASURES` for problems without plasticity.
 - `StaticProblem`: the static Newton's (static.py).
+- `Solver`: what every analysis' solver is, built from (problem, settings) and run with an
+  observer: `StaticNewton`, `CrisfieldArcLength`, `NewtonAL`, `GeneralizedAlphaSolver`,
+  `Alpha2` (analyses.py holds one of them per analysis).
 - `DynamicAssembly`: what generalized-α and TSALPHA2 (dynamic.py, alpha2.py) use of the
-  discrete problem.
+  discrete problem; `Checkpoint`: what they read of a checkpoint to continue from
+  (io/restart.Checkpoint implements it).
 
 `assembly.assembler.Assembler` implements all four.  Vectors are PETSc Vecs in the
 problem's layout (`x.duplicate()`), matrices PETSc Mats on its pattern.  Arguments are
@@ -21,8 +25,10 @@ from typing import Any, Optional, Protocol, Sequence
 import numpy as np
 from petsc4py import PETSc
 
+from .records import Observer
+
 __all__ = ["ArcLengthProblem", "PathMeasures", "NoPathMeasures", "NO_PATH_MEASURES", "StaticProblem",
-           "DynamicAssembly"]
+           "DynamicAssembly", "Checkpoint", "Solver"]
 
 
 class ArcLengthProblem(Protocol):
@@ -112,8 +118,10 @@ class DynamicAssembly(Protocol):
     event_assembly: Any       # the PETSc.Log.Event of -log_view's ANCFAssembly
     reaction: PETSc.Vec       # the internal forces on the held rows after the last residual
 
-    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /, force: Optional[PETSc.Vec] = None) -> None:
-        """f := F_int(x) - λ F_ext (or - force), held rows replaced by s (x - x̄(λ))."""
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /, force: Optional[PETSc.Vec] = None,
+                 moduli: bool = True) -> None:
+        """f := F_int(x) - λ F_ext (or - force), held rows replaced by s (x - x̄(λ)); moduli:
+        keep the section moduli at x for a tangent there (a kept matrix rarely needs them)."""
 
     def commit(self, x: PETSc.Vec, /) -> None:
         """x is a converged state: commit the material history."""
@@ -141,3 +149,20 @@ class DynamicAssembly(Protocol):
 
     def set_moment_factors(self, factors: Sequence[float], /) -> None:
         """The moments' time-function values φ_k(t)."""
+
+
+class Checkpoint(Protocol):
+    meta: dict[str, Any]      # time, next_dt, step of the checkpointed state
+
+    def read(self, name: str, local_size: Optional[int], /) -> np.ndarray:
+        """This rank's part of a saved array (local_size None: the whole array)."""
+
+    def read_or(self, name: str, local_size: Optional[int], default: Any, /) -> Any:
+        """read(), or default where the checkpoint has no such array."""
+
+
+class Solver(Protocol):
+    def run(self, observer: Observer, resume: Optional[Checkpoint] = None, /) -> tuple[int, int, bool]:
+        """Run the analysis: observer(StepRecord) after each converged step (True stops it);
+        resume: a checkpoint to continue from (dynamics).  Returns (steps, iterations,
+        stopped by the observer); raises its AnalysisFailure when a step cannot be converged."""

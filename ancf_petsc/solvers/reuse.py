@@ -28,6 +28,9 @@ most |δq| ρ / (1 - ρ), Kantorovich / Deuflhard), never loosened.
 and Jacobian evaluations, and factorisations (new matrices handed to the linear solver).
 """
 from dataclasses import dataclass
+from typing import Hashable, Optional
+
+from .settings import NewtonSettings
 
 __all__ = ["POLICIES", "ReusePolicy", "Work", "error_factor"]
 
@@ -42,7 +45,7 @@ class Work:
     factorizations: int = 0        # new matrices handed to the linear solver (numeric factorisations)
     solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: sequential_lu.py)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, int]:
         counts = {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,
                   "jacobian_evaluations": self.jacobians, "factorizations": self.factorizations}
         if self.solver_fallbacks:
@@ -57,28 +60,31 @@ class ReusePolicy:
     forces a rebuild.  `invalidate()` after anything that changes the problem (a cut-back,
     a restart, another matrix in the same solver)."""
 
-    def __init__(self, policy="modified", max_contraction=0.25, max_age=10, across_steps=True):
+    def __init__(self, policy: str = "modified", max_contraction: float = 0.25, max_age: int = 10,
+                 across_steps: bool = True):
         if policy not in POLICIES:
             raise ValueError(f"unknown Newton policy {policy!r} ({', '.join(POLICIES)})")
         self.policy, self.max_contraction, self.max_age = policy, max_contraction, max_age
         self.across_steps = across_steps   # False: each step starts with a new matrix (statics)
-        self.key, self.valid, self.age = None, False, 0
+        self.key: Hashable = None
+        self.valid, self.age = False, 0
 
     @classmethod
-    def for_settings(cls, settings, across_steps=True, policy=None):
+    def for_settings(cls, settings: NewtonSettings, across_steps: bool = True,
+                     policy: Optional[str] = None) -> "ReusePolicy":
         """The policy of an analysis' settings (newton, max_contraction; at most
         max_iterations // 2 iterations on one matrix); policy overrides settings.newton."""
         return cls(policy or settings.newton, settings.max_contraction, max(settings.max_iterations // 2, 1),
                    across_steps)
 
     @property
-    def modified(self):
+    def modified(self) -> bool:
         return self.policy == "modified"
 
-    def invalidate(self):
+    def invalidate(self) -> None:
         self.valid = False
 
-    def rebuild(self, key, rate=None):
+    def rebuild(self, key: Hashable, rate: Optional[float] = None) -> bool:
         """True if the matrix must be rebuilt before the next correction; rate = |r_k| /
         |r_{k-1}| of the correction just made (None at a step's first iteration)."""
         if not self.modified or not self.valid or key != self.key:
@@ -87,19 +93,19 @@ class ReusePolicy:
             return True
         return self.age >= self.max_age
 
-    def built(self, key):
+    def built(self, key: Hashable) -> None:
         self.key, self.valid, self.age = key, True, 0
 
-    def used(self):
+    def used(self) -> None:
         self.age += 1
 
-    def new_step(self):
+    def new_step(self) -> None:
         self.age = 0
         if not self.across_steps:
             self.valid = False
 
 
-def error_factor(rate):
+def error_factor(rate: float) -> float:
     """ρ / (1 - ρ), at least 1 (ρ capped at 0.99): the factor by which the last correction
     bounds the distance to the solution when the matrix was kept (the module's docstring)."""
     r = min(rate, 0.99)

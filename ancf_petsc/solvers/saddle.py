@@ -12,7 +12,7 @@ h.  The multipliers are the last m unknowns, owned by the last rank; with no joi
 system is the structural one.  Solved by the KSP/PC in force (MUMPS LU by default, any
 -ksp_/-pc_ option overrides).
 """
-from typing import Any
+from typing import Any, Optional, Union, cast
 
 import numpy as np
 from petsc4py import PETSc
@@ -55,16 +55,18 @@ class SaddlePointSystem:
         self._last = rank == size - 1
         self._mpi = comm.tompi4py()
 
-    def set_matrix(self, structural_values, s, c, x_owned=None):
+    def set_matrix(self, structural_values: np.ndarray, s: float, c: Union[float, np.ndarray],
+                   x_owned: Optional[np.ndarray] = None) -> None:
         """Write s * structural_values and the c-scaled constraint Jacobian at x, assemble."""
         np.multiply(structural_values, s, out=self.values[:self._nq])
         joint_values = self.joints.coo_values(c, x_owned)
         self.values[self._nq:self._nq + joint_values.size] = joint_values    # then the diagonal's zeros
-        self.A.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)
+        self.A.setValuesCOO(self.values, PETSc.InsertMode.INSERT_VALUES)  # type: ignore[arg-type]  # (an array)
         self.A.assemble()
         self.ksp.setOperators(self.A)
 
-    def solve(self, r_owned, phi, s, c):
+    def solve(self, r_owned: np.ndarray, phi: np.ndarray, s: float,
+              c: Union[float, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Solve for (Δq, Δλ) with right-hand side (-r, -Φ); returns (Δq owned array, Δλ)."""
         b = self.rhs.getArray()
         b[:self.nloc] = -s * r_owned
@@ -72,7 +74,7 @@ class SaddlePointSystem:
             b[self.nloc:] = -c * phi
         del b
         self.ksp.solve(self.rhs, self.sol)
-        reason = self.ksp.getConvergedReason()
+        reason = cast(int, self.ksp.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
             raise np.linalg.LinAlgError(f"linear solve failed (KSP reason {reason})")
         z = self.sol.getArray(readonly=True)

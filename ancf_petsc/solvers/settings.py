@@ -4,9 +4,23 @@ each).  The defaults here are the scene's; a test or a script may build them dir
 (`ArcLengthSettings(tolerance=1e-10, arc_length=0.1)`) and derive variants with
 `dataclasses.replace`."""
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Protocol
 
-__all__ = ["ArcLengthSettings", "DynamicSettings", "StaticSettings"]
+__all__ = ["ArcLengthSettings", "DynamicSettings", "NewtonSettings", "StaticSettings"]
+
+
+class NewtonSettings(Protocol):
+    """What every analysis' settings say of its Newton iteration (solvers/reuse.py)."""
+    @property
+    def newton(self) -> str: ...
+    @property
+    def max_contraction(self) -> float: ...
+    @property
+    def max_iterations(self) -> int: ...
+    @property
+    def tolerance(self) -> float: ...
+    @property
+    def max_cutbacks(self) -> int: ...
 
 
 @dataclass(frozen=True)

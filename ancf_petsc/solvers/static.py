@@ -10,16 +10,18 @@ to the step's own first residual (NewtonSolver._converged), whatever the predict
 prescribed motion to the increment of the driving force instead (NewtonSolver._yardstick).
 """
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, cast
+
+import numpy as np
 
 from petsc4py import PETSc
 
-from .problem import StaticProblem
+from .problem import Checkpoint, StaticProblem
 from .records import AnalysisFailure, Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
 from .settings import StaticSettings
 
-__all__ = ["NewtonSolver", "PREDICTOR_CONTRACTION", "StepFailure", "newton_defaults", "run_static"]
+__all__ = ["NewtonSolver", "PREDICTOR_CONTRACTION", "StaticNewton", "StepFailure", "newton_defaults", "run_static"]
 
 
 # the first Newton correction from a predicted start must cut the residual at least by this
@@ -33,7 +35,7 @@ class StepFailure(AnalysisFailure):
     """A static step that could not be converged after its cut-backs."""
 
 
-def newton_defaults(settings):
+def newton_defaults(settings: StaticSettings) -> dict[str, float]:
     """The static Newton's PETSc defaults from the scene's analysis table."""
     return {"snes_rtol": settings.tolerance, "snes_max_it": settings.max_iterations}
 
@@ -53,7 +55,7 @@ class NewtonSolver:
         self.work = work if work is not None else Work()
         lagged = PETSc.Options().hasName("snes_lag_jacobian")      # SNES decides: assemble when asked
         self.policy = ReusePolicy.for_settings(settings, across_steps=False, policy="full" if lagged else None)
-        self._fnorm_prev = None
+        self._fnorm_prev: Optional[float] = None
         self.snes = PETSc.SNES().create(comm=assembler.comm)
         self.f = assembler.x.duplicate()
         self.snes.setFunction(self._residual, self.f)
@@ -66,22 +68,22 @@ class NewtonSolver:
         # ended §5.1's modified Newton 1-4 % short), unless -snes_stol was asked for
         self.stol_always = PETSc.Options().hasName("snes_stol")
         self._fresh = False                # the last correction used a matrix built at its iterate
-        self.reference = None
+        self.reference: Optional[float] = None
         self.predicted = False             # the step starts from a predicted state
         self.predictor_rejected = False
-        self._fnorm_start = None
+        self._fnorm_start = 0.0
         self.residual_history: list[float] = []
         # displacement control: the step's driving force (see _yardstick)
         self.prescribed_motion = assembler.prescribes_motion
         self.converged_load_factor = 0.0   # λ at the last converged state
-        self._start_forces = None
+        self._start_forces: Optional[tuple[float, np.ndarray, float]] = None
 
-    def _residual(self, snes, x, f):
+    def _residual(self, snes: Optional[PETSc.SNES], x: PETSc.Vec, f: PETSc.Vec) -> None:
         self.work.residuals += 1
         self.asm.residual(x, f, self.load_factor)
 
-    def _jacobian(self, snes, x, J, P):
-        fnorm = snes.getFunctionNorm()
+    def _jacobian(self, snes: PETSc.SNES, x: PETSc.Vec, J: PETSc.Mat, P: PETSc.Mat) -> None:
+        fnorm = float(snes.getFunctionNorm())
         rate = fnorm / self._fnorm_prev if self._fnorm_prev else None
         self._fnorm_prev = fnorm
         self._fresh = self.policy.rebuild(None, rate)
@@ -93,7 +95,8 @@ class NewtonSolver:
         else:
             self.policy.used()
 
-    def _converged(self, snes, its, norms):
+    # (returns a PETSc.SNES.ConvergedReason value: ints at run time, the stub's class name for them)
+    def _converged(self, snes: PETSc.SNES, its: int, norms: tuple[float, float, float]) -> Any:
         """PETSc's default test, but relative to the step's own first residual (self.reference,
         the residual at the last converged state under the new load factor), not to the
         residual at the predicted start: a good predictor makes that one tiny, and
@@ -108,7 +111,7 @@ class NewtonSolver:
                 self.reference = fnorm
                 self._record_start_forces()
         if not math.isfinite(fnorm):
-            return R.DIVERGED_FNORM_NAN
+            return R.DIVERGED_FNORM_NAN  # type: ignore[attr-defined]  # (not in the stub)
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
         if fnorm <= rtol * self._yardstick():
@@ -126,7 +129,7 @@ class NewtonSolver:
             return R.DIVERGED_MAX_IT
         return R.ITERATING
 
-    def _record_start_forces(self):
+    def _record_start_forces(self) -> None:
         """After the residual at the last converged state under the new load factor: its
         free rows' norm (the external load's increment) and the driven rows' reactions."""
         if self.prescribed_motion:
@@ -134,7 +137,7 @@ class NewtonSolver:
             self._start_forces = (self.asm.free_rows_norm(self.f), R0,
                                   math.sqrt(self.asm.global_sum(float(R0 @ R0))))
 
-    def _yardstick(self):
+    def _yardstick(self) -> float:
         """What the step's residual is measured against.  Load control: the residual at the
         last converged state under the new load factor, |Δλ F_ext|.  Prescribed motion: the
         constraint rows of that residual hold s·Δq̄ (s = con_scale, the mean tangent diagonal,
@@ -145,7 +148,7 @@ class NewtonSolver:
         that a limit point of the reaction (ΔR → 0) does not make the test unreachable (a
         time-averaged force, as Abaqus' q̃)."""
         if not self.prescribed_motion or self._start_forces is None:
-            return self.reference
+            return cast(float, self.reference)       # (set at the step's first residual)
         free, R0, R0_norm = self._start_forces
         lam0 = self.converged_load_factor
         dR = self.asm.driving_reactions() - R0
@@ -154,15 +157,16 @@ class NewtonSolver:
             increment = max(increment, (self.load_factor - lam0) / lam0 * R0_norm)
         return math.hypot(free, increment)
 
-    def step_reference(self, x_start, load_factor):
+    def step_reference(self, x_start: PETSc.Vec, load_factor: float) -> float:
         """The residual norm at the last converged state under the new load factor: the
         yardstick of the step (what its first residual is without a predictor)."""
         self.load_factor = load_factor
         self._residual(None, x_start, self.f)
         self._record_start_forces()
-        return self.f.norm()
+        return cast(float, self.f.norm())
 
-    def solve(self, x, load_factor, reference=None, converged_load_factor=0.0):
+    def solve(self, x: PETSc.Vec, load_factor: float, reference: Optional[float] = None,
+              converged_load_factor: float = 0.0) -> tuple[int, int]:
         """Newton from x (the constrained coordinates reach q̄(λ) in the first iteration).
         reference: the step's yardstick (step_reference) when x is a predicted state; None:
         x is the last converged state and its residual is the yardstick.
@@ -183,14 +187,14 @@ class NewtonSolver:
         self.residual_history = list(hist)
         its = self.snes.getIterationNumber()
         self.work.iterations += its
-        reason = self.snes.getConvergedReason()
+        reason = cast(int, self.snes.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
             self.policy.invalidate()           # a cut-back follows: start it with a new matrix
         return reason, its
 
 
 def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Observer, log: Callable[..., None] = print,
-               work: Optional[Work] = None) -> tuple:
+               work: Optional[Work] = None) -> tuple[int, int, bool]:
     """Drive λ from 0 to 1; observer(StepRecord) after each converged step (True stops).
     work: a reuse.Work that counts what the run spends.  Returns (steps, iterations,
     stopped by the observer)."""
@@ -199,7 +203,8 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
     assembler.X0.copy(x)
     x_prev, x_old = x.copy(), x.copy()
     nominal = 1.0 / analysis.steps
-    lam, dlam, dlam_prev = 0.0, nominal, None
+    lam, dlam = 0.0, nominal
+    dlam_prev: Optional[float] = None
     step, cutbacks, total_its = 0, 0, 0
     predict = analysis.predictor == "secant"
     while lam < 1.0 - 1e-12:
@@ -210,7 +215,7 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
             reference = newton.step_reference(x_prev, lam + dlam)
             # linear extrapolation of the last increment (free coordinates; the
             # constrained ones are set exactly by apply_constraints)
-            x.axpy(dlam / dlam_prev, x_prev - x_old)
+            x.axpy(dlam / dlam_prev, x_prev - x_old)  # type: ignore[operator]  # (Vec arithmetic: not in the stub)
         reason, its = newton.solve(x, lam + dlam, reference, converged_load_factor=lam)
         total_its += its
         if reason > 0:
@@ -246,3 +251,16 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
             f"to {dlam / 2:.4g}")
         dlam /= 2
     return step, total_its, False
+
+
+class StaticNewton:
+    """The static Newton over load steps (run_static) as a problem.Solver."""
+
+    def __init__(self, problem: StaticProblem, settings: StaticSettings, log: Callable[..., None] = print,
+                 work: Optional[Work] = None):
+        self.problem, self.settings, self.log, self.work = problem, settings, log, work
+
+    def run(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
+        if resume is not None:
+            raise ValueError("a static analysis is not continued from a checkpoint")
+        return run_static(self.settings, self.problem, observer, log=self.log, work=self.work)

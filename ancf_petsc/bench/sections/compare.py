@@ -4,7 +4,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from ..harness import ROOT, run, tiny_subset
+from ..harness import ROOT, run, tiny
 from ..histories import per_step
 from ..registry import option, section
 
@@ -44,13 +44,14 @@ def compare(args):
         subprocess.run(["git", "worktree", "add", "--detach", str(base), base_rev], cwd=ROOT, check=True,
                        capture_output=True)
         try:
-            for label, scene, sets, ranks, measure in tiny_subset(cases):
+            for label, scene, sets, ranks, measure in (cases[:1] if tiny() else cases):
                 values = {"base": [], "this": []}
                 work = {}
-                for r in range(args.compare_repeats + 1):
+                first = 0 if tiny() else 1          # a warm-up run per tree (none when tiny)
+                for r in range(args.compare_repeats + first):
                     for key, tree in (("base", base), ("this", ROOT)):
                         _, info = run(tree / scene, Path(tmp) / f"{key}{r}", sets, ranks=ranks, tree=tree)
-                        if r:                       # the first is the warm-up
+                        if r >= first:
                             values[key].append(measure(info))
                         w = info.get("work", {})
                         work[key] = f"{w.get('factorizations', '?')} factorisations, {w.get('newton_iterations', '?')} its"

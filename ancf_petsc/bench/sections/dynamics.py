@@ -13,8 +13,10 @@ __all__ = ["dynamics"]
 @section("dynamics", "§5.3 cantilever and §5.4 pendulum: run time against error over mesh and dt sweeps, "
          "generalized-α against TS alpha2, plastic against elastic cost",
          options=(option("--dynamics-t-ends", type=float, nargs=2, default=[0.05, 0.2],
-                         help="dynamics: simulated seconds of the §5.3 and of the §5.4 runs"),),
-         tiny={"dynamics_t_ends": [0.0005, 0.0005]})
+                         help="dynamics: simulated seconds of the §5.3 and of the §5.4 runs"),
+                  option("--dynamics-kinds", nargs="+", choices=["elastic", "plastic"], default=["elastic", "plastic"],
+                         help="dynamics: the material models of the mesh and dt sweeps")),
+         tiny={"dynamics_t_ends": [0.0005, 0.0005], "dynamics_kinds": ["plastic"]})
 def dynamics(args):
     """§5.3 and §5.4: run time against error (mesh and dt sweeps against fine references),
     generalized-α against TS alpha2, and the plastic model's cost against the elastic one."""
@@ -34,7 +36,7 @@ def dynamics(args):
         lines += [f"§5.3 plane-stress cantilever, 0-{T_BEAM} s, 2 ranks, error = max over time of |v_A - v_A,ref| / "
                   "max |v_A,ref|; meshes at dt = 1e-4 against 48x24, time steps on 12x6 against dt = 1.25e-5:", ""]
         lines += DYN_HEADER
-        for kind in ("elastic", "plastic"):
+        for kind in args.dynamics_kinds:
             t_end = [f"analysis.t_end={T_BEAM}"]
             lines += sweep(beam[kind], tmp, f"bm{kind}", [(f"{kind} {nu}x{nv}, dt 1e-4", [f"body.beam.divisions=[{nu},{nv}]"])
                                                           for nu, nv in ((6, 3), (12, 6), (24, 12), (48, 24))],
@@ -51,7 +53,7 @@ def dynamics(args):
                   "|u_z,tip - ref| / max |ref|; meshes at dt = 1e-4 against 16x16, time steps on 6x6 against "
                   "dt = 2.5e-5:", ""]
         lines += DYN_HEADER
-        for kind in ("elastic", "plastic"):
+        for kind in args.dynamics_kinds:
             t_end = [f"analysis.t_end={T_PLATE}"]
             lines += sweep(plate[kind], tmp, f"pm{kind}", [(f"{kind} {n}x{n}, dt 1e-4", [f"body.plate.divisions=[{n},{n}]"])
                                                            for n in (4, 6, 10, 16)], "tip_uz", t_end)

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ..harness import PLATE, PY, ROOT, run_json, warm_process_time
+from ..harness import PLATE, PY, ROOT, run_json, tiny, warm_process_time
 from ..registry import option, section
 
 __all__ = ["foundation"]
@@ -76,10 +76,11 @@ def startup_stages(repeats=5):
     rows = []
     for label, code, as_cli in STARTUP_STAGES:
         ts = []
-        for k in range(repeats + 1):
+        first = 0 if tiny() else 1           # a run that may load caches first (none when tiny)
+        for k in range(repeats + first):
             t = time.perf_counter()
             subprocess.run([PY, "-c", code], check=True, cwd=ROOT, env=lone if as_cli else clean)
-            if k:
+            if k >= first:
                 ts.append(time.perf_counter() - t)
         rows.append((label, statistics.median(ts)))
     return rows

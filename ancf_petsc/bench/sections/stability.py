@@ -11,7 +11,9 @@ from ..harness import ROOT, run, run_or_record, try_run
 from ..histories import first_yield, history_error
 from ..registry import option, section
 
-__all__ = ["stability", "elastica_tip"]
+__all__ = ["stability", "elastica_tip", "TIME_STEP_CASES"]
+
+TIME_STEP_CASES = ("5.4-elastic", "5.4-plastic", "5.5-plastic")     # the dt study's scenes, in its order
 
 
 def elastica_tip(k, n=2000):
@@ -49,9 +51,12 @@ def elastica_tip(k, n=2000):
                          help="stability: the hemisphere meshes n x n (the last the reference)"),
                   option("--dt-t-end", type=float, default=0.05, help="stability: simulated seconds of the dt study"),
                   option("--time-steps", type=float, nargs="+", default=[1e-4, 3e-4, 1e-3, 3e-3, 1e-2],
-                         help="stability: the time steps of the dt study")),
+                         help="stability: the time steps of the dt study"),
+                  option("--time-step-cases", nargs="+", choices=list(TIME_STEP_CASES), default=list(TIME_STEP_CASES),
+                         help="stability: the scenes of the dt study")),
          tiny={"thin_meshes": [2], "thin_thicknesses": [0.1], "hemisphere_thicknesses": [0.04],
-               "hemisphere_meshes": [2, 4], "dt_t_end": 0.001, "time_steps": [1e-3]})
+               "hemisphere_meshes": [2, 4], "dt_t_end": 0.001, "time_steps": [1e-3],
+               "time_step_cases": ["5.5-plastic"]})
 def stability(args):
     """Stress tests of numerical stability (issue 13 item 5): thinness, large strain,
     conditioning, time step."""
@@ -83,7 +88,7 @@ def stability(args):
                              f"{info['wall_time_s']:.2f} |")
         hemisphere = _hemisphere_table(Path(tmp), args.hemisphere_thicknesses, args.hemisphere_meshes)
         large_strain = _large_strain_table(Path(tmp))
-        time_step = _time_step_table(Path(tmp), args.dt_t_end, args.time_steps)
+        time_step = _time_step_table(Path(tmp), args.dt_t_end, args.time_steps, args.time_step_cases)
         # last: the conditioning table initialises MPI in this process, and an mpirun started
         # from an MPI process inherits its singleton's environment and fails (exit 1)
         conditioning = _conditioning_table()
@@ -171,7 +176,7 @@ def _conditioning_table(divisions=4):
     return "\n".join(lines)
 
 
-def _time_step_table(tmp, t_end, time_steps):
+def _time_step_table(tmp, t_end, time_steps, which=TIME_STEP_CASES):
     """§5.4 (elastic and elasto-plastic) and §5.5 (elasto-plastic) over dt = 1e-4 .. 1e-2, both
     integrators, against a fine-step reference; the plastic windows run past first yield."""
     constant = ['load.0.time_function="constant"', 'load.1.time_function="constant"']
@@ -181,6 +186,7 @@ def _time_step_table(tmp, t_end, time_steps):
         # the scene's moments ramp over 4 s (first yield at 1.15 s); constant ones yield at 0.19 s
         ("§5.5 plastic", "li2021_5_5_multibody_plastic.toml", "uz", 0.22, 2e-5, 2, constant),
     ]
+    cases = [c for c, key in zip(cases, TIME_STEP_CASES) if key in which]
     lines = ["Time step: the §5.4 pendulum (10x10, clamped corner) and the §5.5 cube with plastic arms (ρ∞ = 0.8 "
              "both), dt from 1e-4 to 1e-2 with both integrators against our generalized-α at the reference dt; "
              f"windows: §5.4 elastic 0-{t_end:g} s, §5.4 plastic 0-0.15 s (first yield at 0.118 s), §5.5 plastic "

@@ -90,13 +90,13 @@ def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
          options=(option("--stepping-t-end", type=float, default=0.05, help="stepping: simulated seconds of §5.4"),
                   option("--stepping-plates", type=int, nargs="+", default=[10, 32, 104],
                          help="stepping: plate divisions of the linear-solver-by-size table (9(n+1)^2 unknowns)"),
-                  option("--small-plates", type=int, nargs="+", default=[4, 6, 8, 12],
+                  option("--small-plates", type=int, nargs="*", default=[4, 6, 8, 12],
                          help="stepping: plate divisions of the small-systems table"),
                   option("--stepping-t55", type=float, default=0.2, help="stepping: simulated seconds of §5.5"),
                   option("--stepping-repeats", type=int, default=3,
                          help="stepping: runs of each short case (§5.4, §5.5 0.2 s; Sze twice as many less one), "
                               "the median's row; the small systems' least of as many")),
-         tiny={"stepping_t_end": 0.0005, "stepping_plates": [2], "small_plates": [2], "stepping_t55": 0.0005,
+         tiny={"stepping_t_end": 0.0005, "stepping_plates": [2], "small_plates": [], "stepping_t55": 0.0005,
                "stepping_repeats": 1})
 def stepping(args):
     """The modified-Newton policy against full Newton on the issue's targets, side by side."""
