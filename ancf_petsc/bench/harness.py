@@ -11,8 +11,9 @@
   the invocation.
 
 The tiny setting of the tests (`--tiny`) also stops every run after a few steps
-(ANCF_BENCH_STEP_LIMIT, `ancf-petsc run --max-steps`): the tables then hold what those
-steps gave, which checks that each section runs, not its figures.
+(ANCF_BENCH_STEP_LIMIT, `ancf-petsc run --max-steps`) and runs every case on one rank
+(MPI is the suite's other tests' business): the tables then hold what those steps gave,
+which checks that each section runs, not its figures.
 """
 import json
 import os
@@ -56,12 +57,13 @@ def tiny_subset(items: Sequence[T]) -> list[T]:
 
 def cli_command(scene: Path | str, out: Path | str, sets: Sequence[str] = (), ranks: int = 1,
                 extra: Sequence[str] = ()) -> list[str]:
-    """The command line of `ancf-petsc run` for a case (the tiny setting's step limit included)."""
+    """The command line of `ancf-petsc run` for a case (the tiny setting: its step limit, one rank)."""
     cmd = [PY, "-m", "ancf_petsc.cli", "run", str(scene), "--out", str(out), "--quiet", *extra]
     for k in sets:
         cmd += ["--set", k]
     if os.environ.get(STEP_LIMIT_VARIABLE):
         cmd += ["--max-steps", os.environ[STEP_LIMIT_VARIABLE]]
+        ranks = 1
     return ["mpirun", "-n", str(ranks), *cmd] if ranks > 1 else cmd
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness import CYLINDER, ROOT, run, try_run
+from ..harness import CYLINDER, ROOT, run, tiny, try_run
 from ..histories import first_crossing
 from ..registry import option, section
 from ._pinched import MESH_HEADER, STATIONS, loads_at, mesh_row
@@ -100,8 +100,8 @@ def arclength(args):
                   "fixed step from the same first increment, Euclidean norm), 1 rank:", "",
                   "| scene | driver | increments | iterations | wall [s] | first limit load | result at the end |",
                   "|---|---|---|---|---|---|---|"]
-        for label, scene, probe, extra in (("Sze §3.8 roof", roof, "W_C", []),
-                                           ("§5.2 cylinder 8x8", cyl, "wA", ["body.cyl.divisions=[8,8]"])):
+        drivers = (("Sze §3.8 roof", roof, "W_C", []), ("§5.2 cylinder 8x8", cyl, "wA", ["body.cyl.divisions=[8,8]"]))
+        for label, scene, probe, extra in (drivers[:1] if tiny() else drivers):
             for driver in ("crisfield", "petsc"):
                 try:
                     h, info = run(scene, Path(tmp) / f"{driver}{probe}", extra + [f'analysis.driver="{driver}"'],

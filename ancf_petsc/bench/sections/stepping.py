@@ -88,7 +88,7 @@ def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
 @section("stepping", "the modified-Newton policy against full Newton on §5.4, §5.5, §5.2 and Sze §3.1; MUMPS / "
          "PETSc LU / Cholesky and orderings on the §5.2 octant on 1 and 2 ranks and by size",
          options=(option("--stepping-t-end", type=float, default=0.05, help="stepping: simulated seconds of §5.4"),
-                  option("--stepping-plates", type=int, nargs="+", default=[10, 32, 104],
+                  option("--stepping-plates", type=int, nargs="*", default=[10, 32, 104],
                          help="stepping: plate divisions of the linear-solver-by-size table (9(n+1)^2 unknowns)"),
                   option("--small-plates", type=int, nargs="*", default=[4, 6, 8, 12],
                          help="stepping: plate divisions of the small-systems table"),
@@ -96,7 +96,7 @@ def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
                   option("--stepping-repeats", type=int, default=3,
                          help="stepping: runs of each short case (§5.4, §5.5 0.2 s; Sze twice as many less one), "
                               "the median's row; the small systems' least of as many")),
-         tiny={"stepping_t_end": 0.0005, "stepping_plates": [2], "small_plates": [], "stepping_t55": 0.0005,
+         tiny={"stepping_t_end": 0.0005, "stepping_plates": [], "small_plates": [], "stepping_t55": 0.0005,
                "stepping_repeats": 1})
 def stepping(args):
     """The modified-Newton policy against full Newton on the issue's targets, side by side."""
@@ -125,7 +125,7 @@ def stepping(args):
     ]
     extrapolated = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, scene, sets, ranks, probes in tiny_subset(cases):
+        for label, scene, sets, ranks, probes in (cases[:1] if tiny() else cases):
             res = {}
             for policy in ("full", "modified"):
                 res[policy] = run_median(scene, Path(tmp) / f"{len(extrapolated)}{policy}",
@@ -180,7 +180,7 @@ def stepping(args):
                  ["-pc_type", "redundant", "-redundant_pc_type", "cholesky",
                   "-redundant_pc_factor_mat_solver_type", "mumps"])]
     with tempfile.TemporaryDirectory() as tmp:
-        for k, (ranks, label, opts) in enumerate(tiny_subset(variants)):
+        for k, (ranks, label, opts) in enumerate(variants[:1] if tiny() else variants):
             out = Path(tmp) / f"ls{k}"
             cmd = cli_command(cyl, out, ["analysis.max_steps=40", 'analysis.newton="full"'], ranks, opts)
             subprocess.run(cmd, cwd=ROOT, capture_output=True)

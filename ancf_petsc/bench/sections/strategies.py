@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness import CYLINDER, run_or_record
+from ..harness import CYLINDER, run_or_record, tiny_subset
 from ..registry import option, section
 from ._pinched import FINE_STEP, STATIONS, arc_length_cap, loads_at
 
@@ -51,7 +51,7 @@ def strategies(args):
             P_ref = loads_at(ref, STATIONS) if ref is not None else None
             runs = [(dl, label, [f"analysis.max_arc_length={dl or 1e9}", *sets])
                     for dl in map(arc_length_cap, args.strategy_arc_lengths)
-                    for label, sets in PATH_STRATEGIES]
+                    for label, sets in tiny_subset(PATH_STRATEGIES)]
             # under control max_arc_length is the step of w itself: the cells' 8 and the finer 2
             runs += [(dw, f"displacement control of w (`control = \"wA\"`, Δw ≤ {dw:g})",
                       ['analysis.control="wA"', f"analysis.max_arc_length={dw}"]) for dw in (8.0, 2.0)]
