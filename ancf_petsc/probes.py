@@ -11,21 +11,38 @@ Energies (all relative to the reference state at rest):
 In dynamics kinetic + potential + strain + plastic work - external work stays constant
 up to the integrator's (numerical) dissipation.
 """
-import numpy as np
+from typing import Any, Protocol
 
+import numpy as np
+from petsc4py import PETSc
+
+from .assembly.layout import Layout
+from .assembly.measures import Measures
 from .assembly.reductions import mpi_max
 from .constraints import rigid
 
-__all__ = ["COMPONENT", "Probes"]
+__all__ = ["COMPONENT", "ProbedProblem", "Probes"]
 
 COMPONENT = {"x": 0, "y": 1, "z": 2}
 
 
+class ProbedProblem(Protocol):
+    """What the probes read of the assembled problem (assembly.assembler.Assembler is one)."""
+    layout: Layout            # ownership, the rigid bodies' slots, held rows, local coordinates
+    X0: PETSc.Vec             # the reference state
+    reaction: PETSc.Vec       # the forces after the last residual (the held rows' reactions)
+    measures: Measures        # energies, plastic work and strain, momenta as rank shares
+
+    def load_vector(self, x: PETSc.Vec, v: PETSc.Vec, /) -> None:
+        """v := the external load at λ = 1 (statics: the work of the loads)."""
+
+
 class Probes:
-    def __init__(self, scene, model, assembler):
-        self.asm = assembler
-        self.mpi = assembler.comm.tompi4py()
-        self.items = []
+    def __init__(self, scene: Any, model: Any, problem: ProbedProblem) -> None:
+        self.problem = problem
+        layout = self.layout = problem.layout
+        self.mpi = layout.comm.tompi4py()
+        self.items: list[tuple[Any, ...]] = []        # (name, quantity, rows or bodies, count or index, bodies)
         rigid_index = {rb.name: k for k, rb in enumerate(model.rigid_bodies)}
         for p in scene["probe"]:
             q = p["quantity"]
@@ -33,31 +50,31 @@ class Probes:
             if p["at"][0] in rigid_index and not q.startswith("angular_momentum") and "." in q:
                 # a rigid body's centre (r, u, v) or angular velocity, on the rank owning it
                 k = rigid_index[p["at"][0]]
-                here = [i for i, rb in enumerate(assembler.rigid) if rb.name == p["at"][0]]
+                here = [i for i, rb in enumerate(layout.rigid) if rb.name == p["at"][0]]
                 self.items.append((p["name"], "rigid:" + q, here, k, set(p["at"])))
                 continue
             if p["name"] in model.node_sets:
                 nodes = model.node_sets[p["name"]]
-                rows = assembler.layout.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
+                rows = layout.owned_slots_of(nodes, COMPONENT[q.split(".")[1]])
                 count = len(nodes)
             else:
                 count = 1
             bodies = {sel.split(":", 1)[0] for sel in p["at"]}
             self.items.append((p["name"], q, rows, count, bodies))
-        lo, hi = assembler.owned
+        lo, hi = layout.owned
         self.gravity = model.gravity[lo:hi] if model.gravity is not None else np.zeros(hi - lo)
-        self.x0 = assembler.X0.getArray(readonly=True).copy()
+        self.x0 = problem.X0.getArray(readonly=True).copy()
         self._track_work = any(q == "work_external" for _, q, *_ in self.items)
         self._wants_constraints = any(q == "constraint_residual" for _, q, *_ in self.items)
         self._work = 0.0
         self._prev = None            # (q, f) of the last step, for work_external
-        self._fvec = assembler.x.duplicate()
-        self._reaction = assembler.x.duplicate()
+        self._fvec = layout.x.duplicate()
+        self._reaction = layout.x.duplicate()
 
     def checkpoint_chunks(self):
         """The running work integral for a checkpoint (io/restart.py): the sum on rank 0,
         the last step's owned coordinates and forces in the global order."""
-        first = self.asm.comm.getRank() == 0
+        first = self.layout.comm.getRank() == 0
         out = {"probe_work": np.array([self._work] if first else [])}
         if self._track_work and self._prev is not None:
             out["probe_prev_q"], out["probe_prev_f"] = self._prev
@@ -75,7 +92,7 @@ class Probes:
 
     def _external_force(self, x, load_factor, dynamics, time):
         """The non-potential generalised external force on the owned rows."""
-        asm, f = self.asm, self._fvec
+        asm, f = self.problem, self._fvec
         if dynamics is not None:
             dynamics.external_force(time, f, x)
             fa = f.getArray()
@@ -85,7 +102,8 @@ class Probes:
             f.scale(load_factor)
             fa = f.getArray()
             fa -= load_factor * self.gravity
-            fa[asm.con_local] = asm.reaction.getArray(readonly=True)[asm.con_local]
+            con = self.layout.con_local
+            fa[con] = asm.reaction.getArray(readonly=True)[con]
         out = fa.copy()
         del fa
         return out
@@ -95,7 +113,7 @@ class Probes:
         last step's (q, f) move on."""
         xa = x.getArray(readonly=True)
         if self._prev is None:
-            f0 = self._external_force(self.asm.X0, 0.0, dynamics, 0.0) if dynamics is not None \
+            f0 = self._external_force(self.problem.X0, 0.0, dynamics, 0.0) if dynamics is not None \
                 else np.zeros_like(self.x0)
             self._prev = (self.x0, f0)
         f = self._external_force(x, load_factor, dynamics, time)
@@ -113,14 +131,14 @@ class Probes:
         else:
             r.zeroEntries()
         ra = r.getArray()
-        con = self.asm.con_local
-        ra[con] += self.asm.reaction.getArray(readonly=True)[con]
+        con = self.layout.con_local
+        ra[con] += self.problem.reaction.getArray(readonly=True)[con]
         del ra
         return r.getArray(readonly=True)
 
     def _rigid_value(self, quantity, body, xa, dynamics):
         kind, comp = quantity.split(".")
-        idx = self.asm.rigid_local[body]
+        idx = self.layout.rigid_local[body]
         c = COMPONENT[comp]
         if kind == "r":
             return xa[idx[c]]
@@ -138,7 +156,7 @@ class Probes:
         eps_p_max), and one sum- and at most one max-reduction complete them all: the probes
         are evaluated at every step (history.csv has a row per step), and on 2 ranks each
         collective waited for the slower rank (issue "fast stepping")."""
-        asm = self.asm
+        asm = self.problem
         xa = x.getArray(readonly=True)
         n = len(self.items)
         joints = dynamics.joints if dynamics is not None else None
@@ -153,10 +171,10 @@ class Probes:
         momenta = {}
         for k, (name, qty, rows, count, bodies) in enumerate(self.items):
             if qty == "load_factor":
-                shares[k] = load_factor if asm.comm.getRank() == 0 else 0.0
+                shares[k] = load_factor if self.layout.comm.getRank() == 0 else 0.0
             elif qty == "energy_strain":
                 if q is None:
-                    q = asm.layout.localize(x)
+                    q = self.layout.localize(x)
                 shares[k] = asm.measures.strain_energy_share(x, bodies, q=q)
             elif qty == "eps_p_max":
                 maxima[k] = asm.measures.max_plastic_strain_share(bodies)
@@ -174,7 +192,7 @@ class Probes:
                 key = tuple(sorted(bodies))
                 if key not in momenta:          # once per body set for its three components
                     if q is None:
-                        q = asm.layout.localize(x)
+                        q = self.layout.localize(x)
                     momenta[key] = asm.measures.angular_momentum_share(x, dynamics.v, bodies, q=q)
                 shares[n + 3 * k:n + 3 * k + 3] = momenta[key]
             elif qty == "energy_potential":
@@ -197,7 +215,7 @@ class Probes:
             shares[4 * n] = self._work_share(x, load_factor, dynamics, time)
         if m:
             shares[4 * n + 1:] = joints.residual_share(xa)
-        if asm.comm.getSize() > 1:
+        if self.layout.comm.getSize() > 1:
             self.mpi.Allreduce(shares.copy(), shares)
             if has_max:
                 self.mpi.Allreduce(maxima.copy(), maxima, op=mpi_max())

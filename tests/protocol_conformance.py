@@ -5,6 +5,7 @@ another signature.  tests/test_architecture.py asserts the same members at run t
 from ancf_petsc.assembly.assembler import Assembler
 from ancf_petsc.assembly.measures import Measures
 from ancf_petsc.io.restart import Checkpoint as CheckpointFile
+from ancf_petsc.probes import ProbedProblem
 from ancf_petsc.solvers.alpha2 import Alpha2
 from ancf_petsc.solvers.arclength import CrisfieldArcLength
 from ancf_petsc.solvers.dynamic import GeneralizedAlphaSolver
@@ -19,7 +20,8 @@ def the_assembler_implements_every_problem_interface(assembler: Assembler) -> No
     static: StaticProblem = assembler
     arc: ArcLengthProblem = assembler
     dynamic: DynamicAssembly = assembler
-    del static, arc, dynamic
+    probed: ProbedProblem = assembler
+    del static, arc, dynamic, probed
 
 
 def an_assemblers_measures_are_path_measures(measures: Measures) -> None:

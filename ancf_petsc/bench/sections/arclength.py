@@ -17,12 +17,12 @@ __all__ = ["arclength"]
 
 @section("arclength", "§5.2 run time against error over meshes, cylindrical and under displacement control; "
          "increment size; Crisfield against SNESNEWTONAL; factorisation reuse",
-         options=(option("--meshes", type=int, nargs="+", default=[8, 12, 16, 24],
+         options=(option("--meshes", type=int, nargs="*", default=[8, 12, 16, 24],
                          help="arclength: pinched-cylinder meshes n (n x n on the octant)"),
                   option("--reference-mesh", type=int, default=32, help="arclength: the reference mesh"),
                   option("--increment-mesh", type=int, default=16,
                          help="arclength: the mesh of the increment-size table")),
-         tiny={"meshes": [4], "reference_mesh": 6, "increment_mesh": 4})
+         tiny={"meshes": [], "reference_mesh": 4, "increment_mesh": 4})
 def arclength(args):
     cyl = CYLINDER
     roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"

@@ -21,8 +21,11 @@ CONSTRAINT_PROBE = '\n[[probe]]\nname = "constraints"\nat = ["{body}"]\nquantity
                          help="multibody, multibody_mesh, integrators: simulated seconds of the §5.5 runs "
                               "(constant moments: first yield at 0.19 s)"),
                   option("--integrators-t-ends", type=float, nargs=2, default=[0.2, 5.0],
-                         help="integrators: simulated seconds of the §5.4 and of the free-body runs")),
-         tiny={"multibody_t_end": 0.0005, "integrators_t_ends": [0.0005, 0.005]})
+                         help="integrators: simulated seconds of the §5.4 and of the free-body runs"),
+                  option("--integrator-scenes", nargs="+", choices=["pendulum", "free-body", "multibody"],
+                         default=["pendulum", "free-body", "multibody"],
+                         help="integrators: the scenes (§5.4, the free rigid body, §5.5)")),
+         tiny={"multibody_t_end": 0.0005, "integrators_t_ends": [0.0005, 0.005], "integrator_scenes": ["free-body"]})
 def integrators(args):
     """Our index-3 generalized-α (constraints at t_{n+1}) against PETSc TSALPHA2 with the
     multipliers as TS unknowns (Chung-Hulbert form: constraints at t_{n+α_f}) on scenes
@@ -42,22 +45,25 @@ def integrators(args):
         warm_up(body, tmp / "warm_body", ["analysis.t_end=0.01"])
         warm_up(pend, tmp / "warm_pend", ["analysis.t_end=0.001", "body.plate.divisions=[2,2]"])
         t_pend, t_body = args.integrators_t_ends
-        lines += [f"§5.4 plate pendulum, elasto-plastic, clamped corner (linear joint equations), 6x6, 0-{t_pend:g} s, "
-                  "ρ∞ = 0.8, 2 ranks; error = max over time of |u_z,tip - ref| / max |ref|, reference our "
-                  "dt = 2.5e-5:", ""]
-        lines += INTEG_HEADER + integrator_sweep(pend, tmp, "pend", (4e-4, 2e-4, 1e-4), 2.5e-5, "tip_uz",
-                                                  [f"analysis.t_end={t_pend}", "body.plate.divisions=[6,6]"])
-        lines += ["", "Torque-free asymmetric rigid body (natural coordinates: six quadratic normality/orthogonality "
-                  f"equations), I = (1, 2, 2.5), ω0 = (2, 0, 1), 0-{t_body:g} s, ρ∞ = 0.8, 1 rank; error = max over time "
-                  "of |ω_x - ref| / max |ref|, reference our dt = 1.25e-4:", ""]
-        lines += INTEG_HEADER + integrator_sweep(body, tmp, "body", (2e-3, 1e-3, 5e-4), 1.25e-4, "wx",
-                                                 [f"analysis.t_end={t_body}"], ranks=1)
-        T = args.multibody_t_end
-        lines += ["", f"§5.5 cube with two elasto-plastic arms (shells clamped to the body, the body's quadratic "
-                  f"constraints), constant moments, 0-{T} s, ρ∞ = 0.8, 2 ranks; error = max over time of "
-                  "|u_z - ref| / max |ref| at the free edge's midpoint, reference our dt = 5e-5:", ""]
-        lines += INTEG_HEADER + integrator_sweep(
-            mb, tmp, "mb", (2e-4, 1e-4), 5e-5, "uz",
-            ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
-             "output.every=1000"])
+        if "pendulum" in args.integrator_scenes:
+            lines += [f"§5.4 plate pendulum, elasto-plastic, clamped corner (linear joint equations), 6x6, 0-{t_pend:g} s, "
+                      "ρ∞ = 0.8, 2 ranks; error = max over time of |u_z,tip - ref| / max |ref|, reference our "
+                      "dt = 2.5e-5:", ""]
+            lines += INTEG_HEADER + integrator_sweep(pend, tmp, "pend", (4e-4, 2e-4, 1e-4), 2.5e-5, "tip_uz",
+                                                      [f"analysis.t_end={t_pend}", "body.plate.divisions=[6,6]"])
+        if "free-body" in args.integrator_scenes:
+            lines += ["", "Torque-free asymmetric rigid body (natural coordinates: six quadratic normality/orthogonality "
+                      f"equations), I = (1, 2, 2.5), ω0 = (2, 0, 1), 0-{t_body:g} s, ρ∞ = 0.8, 1 rank; error = max over time "
+                      "of |ω_x - ref| / max |ref|, reference our dt = 1.25e-4:", ""]
+            lines += INTEG_HEADER + integrator_sweep(body, tmp, "body", (2e-3, 1e-3, 5e-4), 1.25e-4, "wx",
+                                                     [f"analysis.t_end={t_body}"], ranks=1)
+        if "multibody" in args.integrator_scenes:
+            T = args.multibody_t_end
+            lines += ["", f"§5.5 cube with two elasto-plastic arms (shells clamped to the body, the body's quadratic "
+                      f"constraints), constant moments, 0-{T} s, ρ∞ = 0.8, 2 ranks; error = max over time of "
+                      "|u_z - ref| / max |ref| at the free edge's midpoint, reference our dt = 5e-5:", ""]
+            lines += INTEG_HEADER + integrator_sweep(
+                mb, tmp, "mb", (2e-4, 1e-4), 5e-5, "uz",
+                ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
+                 "output.every=1000"])
     return "\n".join(lines) + "\n"

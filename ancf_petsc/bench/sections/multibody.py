@@ -80,7 +80,10 @@ def multibody(args):
 @section("multibody_mesh", "§5.5 run time against error over the arms' mesh, elastic and plastic",
          options=(option("--multibody-t-end", type=float, default=0.3,
                          help="multibody, multibody_mesh, integrators: simulated seconds of the §5.5 runs "
-                              "(constant moments: first yield at 0.19 s)"),), tiny={"multibody_t_end": 0.0005})
+                              "(constant moments: first yield at 0.19 s)"),
+                  option("--multibody-kinds", nargs="+", choices=["plastic", "elastic"], default=["plastic", "elastic"],
+                         help="multibody_mesh: the material models")),
+         tiny={"multibody_t_end": 0.0005, "multibody_kinds": ["plastic"]})
 def multibody_mesh(args):
     """§5.5 run time against error over the arms' mesh, elastic and elasto-plastic, constant
     moments, 0-T s, dt = 2e-4, against 40x8 (the probes sit at the free edge's midpoint,
@@ -98,7 +101,7 @@ def multibody_mesh(args):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         warm_up(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001"])
-        for kind, scene in (("plastic", plastic), ("elastic", elastic)):
+        for kind, scene in [(k, {"plastic": plastic, "elastic": elastic}[k]) for k in args.multibody_kinds]:
             lines += sweep(scene, tmp, f"mesh{kind}", [(f"{kind} {nu}x{nv}", mesh(nu, nv))
                                                         for nu, nv in ((10, 2), (20, 4), (40, 8))], "uz", base)
     return "\n".join(lines) + "\n"

@@ -14,8 +14,10 @@ __all__ = ["onset"]
 
 @section("onset", "the §5.2 24x24 local buckle near w = 200 against the plastic strain allowed per "
          "increment and the arc length",
-         options=(option("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n"),),
-         tiny={"onset_mesh": 4})
+         options=(option("--onset-mesh", type=int, default=24, help="onset: the pinched-cylinder mesh n x n"),
+                  option("--onset-divisors", type=int, nargs="+", default=[1, 2, 4],
+                         help="onset: the strain bound divided by each (1: the default bound alone)")),
+         tiny={"onset_mesh": 4, "onset_divisors": [2]})
 def onset(args):
     """With the strain bound alone, the sweep's cells over 3 % were 24x24 at arc lengths >= 8,
     at the station w = 200: there the path has a local buckle (a load peak, then a dip of
@@ -43,7 +45,7 @@ def onset(args):
         bound, share = info["path"]["plastic_increment_bound"], info["path"]["dissipation_share_bound"] or 0.0
         runs = [("reference", ref, ref_info, bound, share, "1"), ("default bounds", default, info, bound, share, "none")]
         off = "analysis.max_dissipation_share=0"
-        for k in (1, 2, 4):
+        for k in args.onset_divisors:
             h, i = run(cyl, Path(tmp) / f"b{k}", [mesh, "analysis.max_arc_length=1e9", many, off,
                                                    f"analysis.max_plastic_increment={bound / k}"])
             runs.append(("strain bound alone" if k == 1 else f"bound / {k}", h, i, bound / k, 0.0, "none"))
