@@ -13,11 +13,11 @@ from typing import Any, Sequence, Union
 
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
-from ..solvers.settings import ArcLengthSettings, DynamicSettings, StaticSettings
+from ..solvers.settings import ArcLengthSettings, DynamicSettings, KeySpec, StaticSettings, key_specs
 
 __all__ = ["ANALYSIS_KEYS", "ARCLENGTH_KEYS", "COMPONENTS", "COORDS", "DYNAMIC_KEYS", "IMPLEMENTED_ANALYSES",
            "IMPLEMENTED_MATERIALS", "LOAD_TYPES", "MATERIAL_KEYS", "MAX_NESTING", "NEWTON_KEYS",
-           "PROBE_QUANTITIES", "RIGID_KEYS", "SHELL_KEYS", "STATIC_KEYS", "SURFACE_KEYS", "SURFACE_OPTIONAL",
+           "PROBE_QUANTITIES", "RIGID_KEYS", "SETTINGS", "SHELL_KEYS", "STATIC_KEYS", "SURFACE_KEYS", "SURFACE_OPTIONAL",
            "SceneError", "TIME_FUNCTION", "TOP_KEYS", "apply_set", "coordinate_offsets", "load_scene",
            "read_raw", "scene_from_raw", "validate"]
 
@@ -133,13 +133,13 @@ COORDS = {"r": 0, "r_u": 3, "r_v": 6}
 TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse|smooth)\(\s*(\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)\s*\))$")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "gravity", "moment")
-NEWTON_KEYS = {"tolerance", "max_iterations", "max_cutbacks", "newton", "max_contraction"}
-STATIC_KEYS = {"type", "steps", "min_increment", "predictor"} | NEWTON_KEYS
-ARCLENGTH_KEYS = NEWTON_KEYS | {"type", "arc_length", "initial_load_factor", "max_steps", "stop",
-                                "desired_iterations", "max_arc_length", "driver", "reuse_factorization",
-                  "control", "retrace", "retrace_tolerance", "max_plastic_increment", "predictor_tangent",
-                  "max_dissipation_share"}
-DYNAMIC_KEYS = NEWTON_KEYS | {"type", "dt", "t_end", "rho_inf", "integrator", "predictor"}
+# [analysis]'s keys: each analysis' settings fields (solvers/settings.py declares each key once,
+# with its default and its check)
+SETTINGS = {"static": StaticSettings, "arclength": ArcLengthSettings, "dynamic": DynamicSettings}
+STATIC_KEYS = {name for name, _, _ in key_specs(StaticSettings)}
+ARCLENGTH_KEYS = {name for name, _, _ in key_specs(ArcLengthSettings)}
+DYNAMIC_KEYS = {name for name, _, _ in key_specs(DynamicSettings)}
+NEWTON_KEYS = STATIC_KEYS & ARCLENGTH_KEYS & DYNAMIC_KEYS - {"type", "predictor"}
 ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum") for c in "xyz"}
                     | {"load_factor"}
@@ -304,41 +304,45 @@ def _validate_material(ctx, key, m):
     return out
 
 
-def _newton_keys(ctx, a, max_iterations, max_cutbacks, newton="modified"):
-    """The Newton settings every analysis has: tolerance (relative, default 1e-6),
-    max_iterations and max_cutbacks (their defaults differ by analysis), the policy
-    `newton` ("modified": keep the factored matrix while the iteration contracts by
-    `max_contraction`; "full": a new one every iteration; solvers/reuse.py)."""
-    return {"newton": _str(ctx, "analysis.newton", a.get("newton", newton), ("modified", "full")),
-            "max_contraction": _num(ctx, "analysis.max_contraction", a.get("max_contraction", 0.25), lo=0.0, hi=1.0,
-                                    lo_open=True),
-            "tolerance": _num(ctx, "analysis.tolerance", a.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True),
-            "max_iterations": _num(ctx, "analysis.max_iterations", a.get("max_iterations", max_iterations), lo=1,
-                                   integer=True),
-            "max_cutbacks": _num(ctx, "analysis.max_cutbacks", a.get("max_cutbacks", max_cutbacks), lo=0,
-                                 integer=True)}
+def _key_value(ctx, path, value, spec: KeySpec):
+    """A value of [analysis] checked as its settings field declares (solvers/settings.key)."""
+    if spec.kind == "number":
+        return _num(ctx, path, value, lo=spec.lo, hi=spec.hi, lo_open=spec.lo_open, hi_open=spec.hi_open,
+                    integer=spec.integer)
+    if spec.kind == "string":
+        return _str(ctx, path, value, spec.choices)
+    if spec.kind == "bool":
+        if not isinstance(value, bool):
+            ctx.fail(path, "must be true or false")
+        return value
+    raise AssertionError(f"{path}: a {spec.kind} key is checked by its analysis' own rule")
+
+
+def _declared_keys(ctx, a, atype):
+    """Every key of the analysis' settings from its declaration: the value given or the
+    default, checked; a key without a default (None) only when given; `required` ones must be;
+    tables ("stop") are the analysis' own rule."""
+    out = {"type": atype}
+    for name, default, spec in key_specs(SETTINGS[atype]):
+        if name == "type" or spec.kind == "table":
+            continue
+        path = f"analysis.{name}"
+        if name not in a:
+            if spec.required:
+                ctx.fail(path, f"required for analysis.type = {atype!r}")
+            if default is None:
+                continue
+        out[name] = _key_value(ctx, path, a.get(name, default), spec)
+    return out
 
 
 def _validate_arclength(ctx, a, probes):
     # arc length: full Newton by default (near a snap-back a kept matrix stalls: README, "Newton policy")
-    out = {"type": "arclength", **_newton_keys(ctx, a, max_iterations=20, max_cutbacks=10, newton="full"),
-           "max_steps": _num(ctx, "analysis.max_steps", a.get("max_steps", 500), lo=1, integer=True),
-           "desired_iterations": _num(ctx, "analysis.desired_iterations", a.get("desired_iterations", 5), lo=1,
-                                      integer=True),
-           "driver": _str(ctx, "analysis.driver", a.get("driver", "crisfield"), ("crisfield", "petsc")),
-           "reuse_factorization": a.get("reuse_factorization", True)}
-    if not isinstance(out["reuse_factorization"], bool):
-        ctx.fail("analysis.reuse_factorization", "must be true or false")
+    out = _declared_keys(ctx, a, "arclength")
     if ("arc_length" in a) == ("initial_load_factor" in a):
         ctx.fail("analysis.arc_length", "give exactly one of arc_length and initial_load_factor")
-    if "arc_length" in a:
-        out["arc_length"] = _num(ctx, "analysis.arc_length", a["arc_length"], lo=0.0, lo_open=True)
-    else:
-        out["initial_load_factor"] = _num(ctx, "analysis.initial_load_factor", a["initial_load_factor"])
-        if out["initial_load_factor"] == 0.0:
-            ctx.fail("analysis.initial_load_factor", "must not be 0")
-    if "max_arc_length" in a:
-        out["max_arc_length"] = _num(ctx, "analysis.max_arc_length", a["max_arc_length"], lo=0.0, lo_open=True)
+    if out.get("initial_load_factor") == 0.0:
+        ctx.fail("analysis.initial_load_factor", "must not be 0")
     stop = a.get("stop", {"probe": "load_factor", "above": 1.0})
     _table(ctx, "analysis.stop", stop, {"probe", "above", "below"})
     name = _str(ctx, "analysis.stop.probe", stop.get("probe"))
@@ -349,19 +353,6 @@ def _validate_arclength(ctx, a, probes):
         ctx.fail("analysis.stop", "give exactly one of above and below")
     side = "above" if "above" in stop else "below"
     out["stop"] = {"probe": name, side: _num(ctx, f"analysis.stop.{side}", stop[side])}
-    if "control" in a:
-        out["control"] = _str(ctx, "analysis.control", a["control"])
-    out["retrace"] = _str(ctx, "analysis.retrace", a.get("retrace", "switch"), ("switch", "stop", "allow"))
-    out["predictor_tangent"] = _str(ctx, "analysis.predictor_tangent", a.get("predictor_tangent", "last"),
-                                    ("last", "converged"))
-    out["retrace_tolerance"] = _num(ctx, "analysis.retrace_tolerance", a.get("retrace_tolerance", 1e-3), lo=0.0,
-                                    lo_open=True)
-    if "max_plastic_increment" in a:
-        out["max_plastic_increment"] = _num(ctx, "analysis.max_plastic_increment", a["max_plastic_increment"],
-                                            lo=0.0)
-    if "max_dissipation_share" in a:
-        out["max_dissipation_share"] = _num(ctx, "analysis.max_dissipation_share", a["max_dissipation_share"],
-                                            lo=0.0, hi=1.0)
     return ArcLengthSettings(**out)
 
 
@@ -377,30 +368,13 @@ def _validate_analysis(ctx, a, probes=()):
     if atype == "arclength":
         return _validate_arclength(ctx, a, probes)
     if atype == "dynamic":
-        for k in ("dt", "t_end"):
-            if k not in a:
-                ctx.fail(f"analysis.{k}", "required for analysis.type = 'dynamic'")
-        out = {"type": "dynamic",
-               "dt": _num(ctx, "analysis.dt", a["dt"], lo=0.0, lo_open=True),
-               "t_end": _num(ctx, "analysis.t_end", a["t_end"], lo=0.0, lo_open=True),
-               "rho_inf": _num(ctx, "analysis.rho_inf", a.get("rho_inf", 0.8), lo=0.0, hi=1.0),
-               "integrator": _str(ctx, "analysis.integrator", a.get("integrator", "generalized-alpha"),
-                                  ("generalized-alpha", "alpha2")),
-               **_newton_keys(ctx, a, max_iterations=20, max_cutbacks=8),
-               "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "acceleration"),
-                                 ("acceleration", "constant", "extrapolate", "velocity", "none"))}
+        out = _declared_keys(ctx, a, "dynamic")
         if out["dt"] > out["t_end"]:
             ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
         return DynamicSettings(**out)
-    out = {"type": atype,
-           "steps": _num(ctx, "analysis.steps", a.get("steps", 10), lo=1, integer=True),
-           # statics: full Newton by default (a kept matrix's small corrections can pass SNES's
-           # step-size test -snes_stol before the residual has converged: README, "Newton policy")
-           **_newton_keys(ctx, a, max_iterations=25, max_cutbacks=12, newton="full"),
-           "min_increment": _num(ctx, "analysis.min_increment", a.get("min_increment", 1e-5), lo=0.0, hi=1.0,
-                                 lo_open=True),
-           "predictor": _str(ctx, "analysis.predictor", a.get("predictor", "secant"), ("secant", "none"))}
-    return StaticSettings(**out)
+    # statics: full Newton by default (a kept matrix's small corrections can pass SNES's
+    # step-size test -snes_stol before the residual has converged: README, "Newton policy")
+    return StaticSettings(**_declared_keys(ctx, a, "static"))
 
 
 def validate(raw, file="scene"):

@@ -1,12 +1,54 @@
 """The solvers' settings: frozen dataclasses that io/scene.py builds once from the
-validated `[analysis]` table (docs/scenes_contract.md; the README's key table gives the meaning of
-each).  The defaults here are the scene's; a test or a script may build them directly
+validated `[analysis]` table (docs/scenes_contract.md).
+
+Each field is one key of the table, declared once here with its default, what it means and
+what values it takes (`key(...)`: bounds, choices, required): the scene reader validates
+every key from these declarations (io/scene._validate_analysis), so the keys, their defaults
+and their checks cannot drift apart.  A test or a script may build settings directly
 (`ArcLengthSettings(tolerance=1e-10, arc_length=0.1)`) and derive variants with
 `dataclasses.replace`."""
-from dataclasses import dataclass, field
-from typing import Any, Optional, Protocol
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Any, Callable, Optional, Protocol
 
-__all__ = ["ArcLengthSettings", "DynamicSettings", "NewtonSettings", "StaticSettings"]
+__all__ = ["ArcLengthSettings", "DynamicSettings", "NewtonSettings", "StaticSettings", "KeySpec", "key",
+           "key_specs"]
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """What a key of [analysis] means and takes (the field's metadata; io/scene.py checks
+    values by it)."""
+    doc: str
+    kind: str = "number"                 # "number" | "string" | "bool" | "table" (checked by the reader)
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+    choices: Optional[tuple[str, ...]] = None
+    required: bool = False               # no default: the scene must give it
+
+
+def key(default: Any, doc: str, *, factory: Optional[Callable[[], Any]] = None, **spec: Any) -> Any:
+    """A settings field: its default (None: absent unless given) and its KeySpec."""
+    meta = {"key": KeySpec(doc, **spec)}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def key_specs(settings: type) -> list[tuple[str, Any, KeySpec]]:
+    """(name, default, spec) of each key of a settings class, in declaration order."""
+    return [(f.name, f.default_factory() if f.default_factory is not MISSING else f.default, f.metadata["key"])
+            for f in fields(settings)]
+
+
+NEWTON_POLICIES = ("modified", "full")
+_NEWTON = ("\"modified\": keep the factored iteration matrix while the iteration contracts (solvers/reuse.py); "
+           "\"full\": a new one at every iteration")
+_CONTRACTION = "modified Newton: rebuild the matrix when |r_k| / |r_k-1| exceeds it"
+_ITERATIONS = "Newton iterations of a step before it counts as failed"
+_CUTBACKS = "consecutive halvings of a failed step before the run stops"
 
 
 class NewtonSettings(Protocol):
@@ -25,54 +67,71 @@ class NewtonSettings(Protocol):
 
 @dataclass(frozen=True)
 class StaticSettings:
-    type: str = "static"
-    steps: int = 10                     # equal load-factor increments to 1
-    newton: str = "full"                           # "modified" (keep the factored matrix, solvers/reuse.py) | "full"
-    max_contraction: float = 0.25       # modified Newton: rebuild when |r_k|/|r_k-1| exceeds it
-    tolerance: float = 1e-6             # Newton: residual relative to the step's first
-    max_iterations: int = 25
-    min_increment: float = 1e-5
-    max_cutbacks: int = 12
-    predictor: str = "secant"           # "secant" | "none"
+    type: str = key("static", "the analysis", kind="string", choices=("static",))
+    steps: int = key(10, "equal load-factor increments from 0 to 1", lo=1, integer=True)
+    newton: str = key("full", _NEWTON, kind="string", choices=NEWTON_POLICIES)
+    max_contraction: float = key(0.25, _CONTRACTION, lo=0.0, hi=1.0, lo_open=True)
+    tolerance: float = key(1e-6, "Newton: the residual relative to the step's first", lo=0.0, hi=1.0, lo_open=True)
+    max_iterations: int = key(25, _ITERATIONS, lo=1, integer=True)
+    min_increment: float = key(1e-5, "the smallest load-factor increment a cut-back may reach", lo=0.0, hi=1.0,
+                               lo_open=True)
+    max_cutbacks: int = key(12, _CUTBACKS, lo=0, integer=True)
+    predictor: str = key("secant", "the start of a step: \"secant\" (extrapolate the last increment) | \"none\"",
+                         kind="string", choices=("secant", "none"))
 
 
 @dataclass(frozen=True)
 class ArcLengthSettings:
-    type: str = "arclength"
-    newton: str = "full"                           # "modified" (keep the factored matrix, solvers/reuse.py) | "full"
-    max_contraction: float = 0.25       # modified Newton: rebuild when |r_k|/|r_k-1| exceeds it
-    tolerance: float = 1e-6             # residual against the forces in equilibrium
-    max_iterations: int = 20
-    max_cutbacks: int = 10
-    max_steps: int = 500
-    desired_iterations: int = 5         # the arc length adapts towards this many iterations
-    driver: str = "crisfield"           # "crisfield" (ours) | "petsc" (SNESNEWTONAL)
-    reuse_factorization: bool = True
-    stop: dict[str, Any] = field(default_factory=lambda: {"probe": "load_factor", "above": 1.0})
-    arc_length: Optional[float] = None          # exactly one of arc_length and initial_load_factor
-    initial_load_factor: Optional[float] = None
-    max_arc_length: Optional[float] = None
-    control: Optional[str] = None               # a displacement probe: displacement control
-    retrace: str = "switch"             # the stop probe turning back while the load falls: "switch"
-                                        # (reject, go on by displacement control of it) | "stop" | "allow"
-    retrace_tolerance: float = 1e-3     # how far back (of its furthest progress) counts as turning back
-    max_plastic_increment: Optional[float] = None   # accuracy: largest effective plastic strain increment
-    max_dissipation_share: Optional[float] = None   # accuracy: largest plastic work of an increment
-                                                    # as a share of the external work done (None: off)
-    predictor_tangent: str = "last"     # the predictor's tangent: "last" (factored at the last increment's
-                                        # last iterate) | "converged" (a new one at the converged state)
+    type: str = key("arclength", "the analysis", kind="string", choices=("arclength",))
+    newton: str = key("full", _NEWTON, kind="string", choices=NEWTON_POLICIES)
+    max_contraction: float = key(0.25, _CONTRACTION, lo=0.0, hi=1.0, lo_open=True)
+    tolerance: float = key(1e-6, "the residual against the forces in equilibrium", lo=0.0, hi=1.0, lo_open=True)
+    max_iterations: int = key(20, _ITERATIONS, lo=1, integer=True)
+    max_cutbacks: int = key(10, _CUTBACKS, lo=0, integer=True)
+    max_steps: int = key(500, "increments at most", lo=1, integer=True)
+    desired_iterations: int = key(5, "the arc length adapts towards this many iterations an increment", lo=1,
+                                  integer=True)
+    driver: str = key("crisfield", "\"crisfield\" (ours) | \"petsc\" (SNESNEWTONAL)", kind="string",
+                      choices=("crisfield", "petsc"))
+    reuse_factorization: bool = key(True, "one factorisation for both right-hand sides of an iteration", kind="bool")
+    stop: dict[str, Any] = key(None, "{probe = NAME, above = V} or {probe = NAME, below = V}: the end of the path",
+                               factory=lambda: {"probe": "load_factor", "above": 1.0}, kind="table")
+    arc_length: Optional[float] = key(None, "the first increment's arc length (exactly one of arc_length and "
+                                            "initial_load_factor)", lo=0.0, lo_open=True)
+    initial_load_factor: Optional[float] = key(None, "the first increment's load factor, by the tangent "
+                                                     "predictor (not 0)")
+    max_arc_length: Optional[float] = key(None, "the arc length at most", lo=0.0, lo_open=True)
+    control: Optional[str] = key(None, "a displacement probe: displacement control of it", kind="string")
+    retrace: str = key("switch", "the stop probe turning back while the load falls: \"switch\" (reject, go on by "
+                                 "displacement control of it) | \"stop\" | \"allow\"", kind="string",
+                       choices=("switch", "stop", "allow"))
+    retrace_tolerance: float = key(1e-3, "how far back (of its furthest progress) counts as turning back", lo=0.0,
+                                   lo_open=True)
+    max_plastic_increment: Optional[float] = key(None, "accuracy: the largest effective plastic strain increment "
+                                                       "of an increment (0: off; default 0.3 of the yield strain)",
+                                                 lo=0.0)
+    max_dissipation_share: Optional[float] = key(None, "accuracy: the largest share of the work done that one "
+                                                       "increment dissipates (0: off; default 6e-3)", lo=0.0, hi=1.0)
+    predictor_tangent: str = key("last", "the predictor's tangent: \"last\" (factored at the last increment's last "
+                                         "iterate) | \"converged\" (a new one at the converged state)",
+                                 kind="string", choices=("last", "converged"))
+
+
+DYNAMIC_PREDICTORS = ("acceleration", "constant", "extrapolate", "velocity", "none")
 
 
 @dataclass(frozen=True)
 class DynamicSettings:
-    type: str = "dynamic"
-    dt: float = 1e-3
-    t_end: float = 1.0
-    rho_inf: float = 0.8
-    integrator: str = "generalized-alpha"       # "generalized-alpha" | "alpha2"
-    newton: str = "modified"            # "modified" (keep the factored matrix, solvers/reuse.py) | "full"
-    max_contraction: float = 0.25       # modified Newton: rebuild when |r_k|/|r_k-1| exceeds it
-    tolerance: float = 1e-6
-    max_iterations: int = 20
-    max_cutbacks: int = 8
-    predictor: str = "acceleration"             # "acceleration" | "velocity" | "none"
+    type: str = key("dynamic", "the analysis", kind="string", choices=("dynamic",))
+    dt: float = key(1e-3, "the time step", lo=0.0, lo_open=True, required=True)
+    t_end: float = key(1.0, "the end time", lo=0.0, lo_open=True, required=True)
+    rho_inf: float = key(0.8, "generalized-α's spectral radius at infinite frequency", lo=0.0, hi=1.0)
+    integrator: str = key("generalized-alpha", "\"generalized-alpha\" (ours) | \"alpha2\" (PETSc TSALPHA2)",
+                          kind="string", choices=("generalized-alpha", "alpha2"))
+    newton: str = key("modified", _NEWTON, kind="string", choices=NEWTON_POLICIES)
+    max_contraction: float = key(0.25, _CONTRACTION, lo=0.0, hi=1.0, lo_open=True)
+    tolerance: float = key(1e-6, "the residual against the forces in play", lo=0.0, hi=1.0, lo_open=True)
+    max_iterations: int = key(20, _ITERATIONS, lo=1, integer=True)
+    max_cutbacks: int = key(8, _CUTBACKS, lo=0, integer=True)
+    predictor: str = key("acceleration", "Newton's start: " + " | ".join(f'"{p}"' for p in DYNAMIC_PREDICTORS)
+                         + " (solvers/dynamic.GeneralizedAlpha.step)", kind="string", choices=DYNAMIC_PREDICTORS)
