@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness import ROOT, run, warm_up
+from ..harness import ROOT, Spread, Table, alternate, run, warm_up
 from ..histories import log_view_summary
 from ..registry import option, section
-from ..sweeps import DYN_HEADER, dyn_row, sweep
+from ..sweeps import DYN_HEADER, sweep
 
 __all__ = ["multibody", "multibody_mesh"]
 
@@ -17,7 +17,10 @@ __all__ = ["multibody", "multibody_mesh"]
          "output, -log_view stages, run time against error for dt, plastic against elastic cost",
          options=(option("--multibody-t-end", type=float, default=0.3,
                          help="multibody, multibody_mesh, integrators: simulated seconds of the §5.5 runs "
-                              "(constant moments: first yield at 0.19 s)"),), tiny={"multibody_t_end": 0.0005})
+                              "(constant moments: first yield at 0.19 s)"),
+                  option("--multibody-repeats", type=int, default=3,
+                         help="multibody: runs of each cost case, in turn")),
+         tiny={"multibody_t_end": 0.0005, "multibody_repeats": 1})
 def multibody(args):
     """§5.5: where the time goes and how it falls with ranks, dt and mesh.  The scene's ramped
     moments reach the first yield only at 1.15 s; the sweeps use constant moments (the roots
@@ -45,28 +48,42 @@ def multibody(args):
         log_file = tmp / "log_view.txt"
         # warm the Numba cache first: a first run would otherwise count its JIT compilation
         warm_up(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001", "output.every=1000"])
-        runs = {}
-        for label, scene, ranks, extra in (("plastic, 2 ranks", plastic, 2, []), ("plastic, 1 rank", plastic, 1, []),
-                                           ("elastic, 2 ranks", elastic, 2, [])):
-            opts = ["-log_view", f":{log_file}"] if label == "plastic, 2 ranks" else []
-            runs[label] = run(scene, tmp / label.replace(", ", "_").replace(" ", ""), base + extra, ranks, opts)
-        lines += [f"Cost per step, 20x4 arms, 5x5 in-plane points (plastic: 5 layers; elastic: closed-form "
-                  f"resultants), dt = 1e-4, constant moments, 0-{T} s:", ""]
-        lines += DYN_HEADER
-        for label, (h, info) in runs.items():
-            lines.append(dyn_row(label, h, info, f"first yield at {h['time'][np.argmax(h['eps_p'] > 0)]:.4f} s"
-                                  if (h["eps_p"] > 0).any() else "no yield"))
-        one, two = runs["plastic, 1 rank"][1], runs["plastic, 2 ranks"][1]
-        el = runs["elastic, 2 ranks"][1]
+        cases = (("plastic, 2 ranks", plastic, 2), ("plastic, 1 rank", plastic, 1), ("elastic, 2 ranks", elastic, 2))
+
+        def case(label, scene, ranks):
+            def one(r):
+                return run(scene, tmp / f"{label.replace(', ', '_').replace(' ', '')}_{r}", base, ranks)
+            return one
+        repeats = args.multibody_repeats
+        results = dict(zip([c[0] for c in cases], alternate([case(*c) for c in cases], repeats)))
         stepping = lambda info: info["wall_time_s"] - info["timings_s"]["setup"]
-        lines += ["", f"Time stepping (wall minus setup): plastic {stepping(one):.1f} s on 1 rank, "
-                  f"{stepping(two):.1f} s on 2 ranks, speed-up {stepping(one) / stepping(two):.2f}x "
-                  f"(assembly {one['timings_s']['assembly'] / two['timings_s']['assembly']:.2f}x, linear solve "
-                  f"{one['timings_s']['linear_solve'] / two['timings_s']['linear_solve']:.2f}x: the direct solve of "
-                  f"{one['coordinates']} unknowns, redundant on every rank, gains nothing from a second rank); plastic / elastic on 2 ranks: "
-                  f"{stepping(two) / stepping(el):.2f}x, {two['iterations'] / el['iterations']:.2f}x the Newton "
-                  "iterations.", "",
-                  "`-log_view` of the 2-rank plastic run (stages and the main events):", "", "```"]
+        lines += [f"Cost per step, 20x4 arms, 5x5 in-plane points (plastic: 5 layers; elastic: closed-form "
+                  f"resultants), dt = 1e-4, constant moments, 0-{T} s; the three cases in turn, {repeats} times: "
+                  "the run of median stepping time of each, and the spread of its stepping time (wall less setup):",
+                  ""]
+        table = Table("run", "steps", "iterations", "stepping [s]: median (least–largest)", "assembly / step [ms]",
+                      "linear solve / step [ms]", "output / step [ms]", "first yield")
+        for label, res in results.items():
+            h, info = sorted(res, key=lambda hr: stepping(hr[1]))[len(res) // 2]
+            t, n = info["timings_s"], max(info["steps"], 1)
+            yielded = f"{h['time'][np.argmax(h['eps_p'] > 0)]:.4f} s" if (h["eps_p"] > 0).any() else "no yield"
+            table.add(label, info["steps"], info["iterations"],
+                      Spread(tuple(stepping(i) for _, i in res)).format("{:.1f}"), f"{1e3 * t['assembly'] / n:.2f}",
+                      f"{1e3 * t['linear_solve'] / n:.2f}", f"{1e3 * t['output'] / n:.2f}", yielded)
+        lines += table.lines()
+        ratio = lambda a, b, f: Spread(tuple(f(x[1]) / f(y[1]) for x, y in zip(results[a], results[b])))
+        speedup = ratio("plastic, 1 rank", "plastic, 2 ranks", stepping)
+        assembly = ratio("plastic, 1 rank", "plastic, 2 ranks", lambda i: i["timings_s"]["assembly"])
+        solve = ratio("plastic, 1 rank", "plastic, 2 ranks", lambda i: i["timings_s"]["linear_solve"])
+        cost = ratio("plastic, 2 ranks", "elastic, 2 ranks", stepping)
+        two, el = results["plastic, 2 ranks"][0][1], results["elastic, 2 ranks"][0][1]
+        lines += ["", f"From the repetitions (the ratio within each, median and range): speed-up of the stepping from 1 "
+                  f"to 2 ranks {speedup.format()}× (assembly {assembly.format()}×, linear solve {solve.format()}×: the "
+                  f"direct solve of {two['coordinates']} unknowns, redundant on every rank, gains nothing from a "
+                  f"second rank); plastic / elastic on 2 ranks: {cost.format()}× the stepping time, "
+                  f"{two['iterations'] / el['iterations']:.2f}× the Newton iterations.", "",
+                  "`-log_view` of a 2-rank plastic run (one more, untimed: stages and the main events):", "", "```"]
+        run(plastic, tmp / "log_view", base, 2, ["-log_view", f":{log_file}"])
         lines += log_view_summary(log_file) + ["```", ""]
         lines += [f"Run time against error, plastic, 2 ranks, 0-{T} s, constant moments; error = max over time of "
                   "|u_z - u_z,ref| / max |u_z,ref| at the midpoint of the free edge; time steps on 20x4 against "
