@@ -9,19 +9,31 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness import (CYLINDER, PLATE, ROOT, cli_command, run, run_json, run_median, tiny, tiny_subset,
-                       warm_process_time)
+from ..harness import (CYLINDER, PLATE, ROOT, Spread, alternate, cli_command, median_run, run, run_json, tiny,
+                       tiny_subset, warm_process_time)
 from ..histories import CUBE_PROBES, PLATE_PROBES, max_rel_diff, path_rel_diff, per_step
 from ..registry import option, section
 
 __all__ = ["stepping"]
 
 
-def _stepping_row(label, policy, info, err):
+def _stepping_row(label, policy, info, err, spread=None):
+    """A row of the policy table; spread: the ms / step of every repetition (median and range shown)."""
     w = info["work"]
+    ms = spread.format() if spread is not None else f"{1e3 * per_step(info):.2f}"
     return (f"| {label} | {policy} | {info['steps']} | {w['newton_iterations']} | {w['residual_evaluations']} | "
-            f"{w['jacobian_evaluations']} | {w['factorizations']} | {1e3 * per_step(info):.2f} | "
+            f"{w['jacobian_evaluations']} | {w['factorizations']} | {ms} | "
             f"{info['wall_time_s']:.2f} | {err} |")
+
+
+def _policies(scene, out, sets, ranks, repeats):
+    """Full and modified Newton on the same case, in turn, `repeats` times each: {policy: the
+    run of median wall time}, {policy: Spread of ms / step}."""
+    policies = ("full", "modified")
+    runs = alternate([lambda r, p=p: run(scene, f"{out}{p}_{r}", list(sets) + [f'analysis.newton="{p}"'], ranks=ranks)
+                      for p in policies], repeats)
+    return ({p: median_run(rs) for p, rs in zip(policies, runs)},
+            {p: Spread(tuple(1e3 * per_step(i) for _, i in rs)) for p, rs in zip(policies, runs)})
 
 
 # The issue's figures before this work (issue "fast stepping", measured with the commands of the
@@ -107,7 +119,8 @@ def stepping(args):
              "run.json `work` (failed attempts included). Error: the largest difference of the histories relative "
              "to each probe's range over the run (dynamics, step by step), or of the load at the path's "
              "deflection stations (arc length: the two runs take different increments). The §5.4, §5.5 (0.2 s) "
-             "and Sze rows are the runs of median wall time of %d (Sze: %d) of each." % (args.stepping_repeats,
+             "and Sze rows are the runs of median wall time of %d (Sze: %d) of each, the two policies in turn; ms / step: "
+             "the median with the least and largest of those runs." % (args.stepping_repeats,
                                                                                    2 * args.stepping_repeats - 1),
              "",
              "| case | policy | steps | Newton its | residuals | Jacobians | factorisations | ms / step | run wall [s] | "
@@ -126,15 +139,11 @@ def stepping(args):
     extrapolated = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, scene, sets, ranks, probes in (cases[:1] if tiny() else cases):
-            res = {}
-            for policy in ("full", "modified"):
-                res[policy] = run_median(scene, Path(tmp) / f"{len(extrapolated)}{policy}",
-                                          sets + [f'analysis.newton="{policy}"'], ranks=ranks,
-                                          repeats=args.stepping_repeats)
+            res, spread = _policies(scene, Path(tmp) / f"{len(extrapolated)}", sets, ranks, args.stepping_repeats)
             (hf, inf_), (hm, inm) = res["full"], res["modified"]
             err = max_rel_diff(hf, hm, probes)
-            lines.append(_stepping_row(label, "full", inf_, "—"))
-            lines.append(_stepping_row(label, "modified", inm, f"{err:.1e}"))
+            lines.append(_stepping_row(label, "full", inf_, "—", spread["full"]))
+            lines.append(_stepping_row(label, "modified", inm, f"{err:.1e}", spread["modified"]))
             extrapolated[label] = (per_step(inf_), per_step(inm))
         cyl = CYLINDER
         res = {policy: run(cyl, Path(tmp) / f"cyl{policy}", [f'analysis.newton="{policy}"'], ranks=2)
@@ -146,12 +155,11 @@ def stepping(args):
         lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "modified", res["modified"][1],
                                    f"{err:.1e}"))
         sze = ROOT / "runs" / "sze_3_1_end_shear.toml"
-        res = {policy: run_median(sze, Path(tmp) / f"sze{policy}", [f'analysis.newton="{policy}"'], ranks=1,
-                                   repeats=2 * args.stepping_repeats - 1)
-               for policy in ("full", "modified")}
+        res, spread = _policies(sze, Path(tmp) / "sze", [], 1, 2 * args.stepping_repeats - 1)
         err = max_rel_diff(res["full"][0], res["modified"][0], ("u_tip", "w_tip", "support_z"))
-        lines.append(_stepping_row("Sze §3.1 16x1, 20 steps, 1 rank", "full", res["full"][1], "—"))
-        lines.append(_stepping_row("Sze §3.1 16x1, 20 steps, 1 rank", "modified", res["modified"][1], f"{err:.1e}"))
+        lines.append(_stepping_row("Sze §3.1 16x1, 20 steps, 1 rank", "full", res["full"][1], "—", spread["full"]))
+        lines.append(_stepping_row("Sze §3.1 16x1, 20 steps, 1 rank", "modified", res["modified"][1], f"{err:.1e}",
+                                   spread["modified"]))
         sze_solve = {p: res[p][1]["wall_time_s"] - res[p][1]["timings_s"]["setup"] for p in res}
     f55, m55 = extrapolated.get(cases[3][0], (math.nan, math.nan))
     lines += ["", f"§5.5 plastic, the paper's 7 s (70 000 steps) at these rates on 2 ranks: full Newton "
