@@ -17,6 +17,7 @@ coordinates first would strain the elements next to them far beyond the final st
 constrained coordinates it is the support reaction F_int - λ F_ext.
 """
 import math
+from typing import Any, Optional, Sequence
 
 import numpy as np
 from petsc4py import PETSc
@@ -35,7 +36,7 @@ class Assembler:
     """The discrete problem on a Layout: residual, tangent, mass and loads as PETSc objects
     (solvers/problem.py's Protocols), the material history committed on converged states."""
 
-    def __init__(self, model, comm=None):
+    def __init__(self, model: Any, comm: Optional[PETSc.Comm] = None) -> None:
         comm = comm or PETSc.COMM_WORLD
         self.layout = layout = Layout(model, comm)
         self.model = model
@@ -84,19 +85,19 @@ class Assembler:
         # displacement), or moments act on rigid bodies (follower terms)
         self.symmetric = (all(lb.section.symmetric for lb in self.blocks) and not model.moments
                           and (model.constrained.size == 0 or layout.symmetric_elimination))
-        self.J.setOption(PETSc.Mat.Option.SYMMETRIC, self.symmetric)
+        self.J.setOption(PETSc.Mat.Option.SYMMETRIC, self.symmetric)  # type: ignore[arg-type]  # (the stub's enum)
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
         self.con_scale = self._constraint_scale()
         self.mat_values[layout.diag_slice] = self.con_scale
         # the arc length's path measures and the probes' quantities (assembly/measures.py)
         self.measures = Measures(layout, self.blocks)
 
-    def coo_pattern(self):
+    def coo_pattern(self) -> tuple[Any, ...]:
         """(rows, cols, (local rows, global size)) of the tangent's COO pattern, whose
         value arrays the evaluations fill (the saddle-point system extends it)."""
         return self.layout.coo
 
-    def mass_values(self):
+    def mass_values(self) -> np.ndarray:
         """The constant consistent mass ∫ρh SᵀS dA (m ⊗ I3 per element) as values on the
         tangent's COO pattern (computed once per run); constrained rows are zero."""
         layout = self.layout
@@ -113,14 +114,14 @@ class Assembler:
         values[layout.diag_slice] = 0.0
         return values
 
-    def with_held_diagonal(self, values, diagonal):
+    def with_held_diagonal(self, values: np.ndarray, diagonal: float) -> np.ndarray:
         """A copy of COO `values` whose held coordinates' identity rows carry `diagonal`
         (e.g. the mass matrix made regular for the initial acceleration)."""
         out = values.copy()
         out[self.layout.diag_slice] = diagonal
         return out
 
-    def add_rigid_values(self, values, block):
+    def add_rigid_values(self, values: np.ndarray, block: Any) -> np.ndarray:
         """values += the rigid bodies' (nb, 12, 12) `block` on their slots of the pattern,
         held coordinates keeping their identity rows."""
         if self.rigid:
@@ -128,17 +129,18 @@ class Assembler:
             values[self.layout.masked] = 0.0
         return values
 
-    def matrix_from_values(self, values, drop_zeros=False):
+    def matrix_from_values(self, values: np.ndarray, drop_zeros: bool = False) -> PETSc.Mat:
         """A new PETSc matrix on the tangent's pattern holding `values`; drop_zeros: on
         the pattern of the nonzero values only (the mass m ⊗ I3 fills a third of the
         tangent's pattern: its products, one per residual in dynamics, cost a third)."""
         keep = np.flatnonzero(values) if drop_zeros else None
         M = self.layout.coo_matrix(keep)
-        M.setValuesCOO(values if keep is None else values[keep], PETSc.InsertMode.INSERT_VALUES)
+        kept = values if keep is None else values[keep]
+        M.setValuesCOO(kept, PETSc.InsertMode.INSERT_VALUES)  # type: ignore[arg-type]  # (an array)
         M.assemble()
         return M
 
-    def _constraint_scale(self):
+    def _constraint_scale(self) -> float:
         """Weight of the constraint rows: the mean |diagonal| of the reference tangent.
 
         Constraint rows read s (q - q̄) with Jacobian s I, so that their share of the
@@ -158,30 +160,31 @@ class Assembler:
         return total / count if count and total > 0 else 1.0
 
     # ------------------------------------------------------------------ gathering
-    def _gather_forces(self):
+    def _gather_forces(self) -> None:
         for lb, (sl, keep) in zip(self.blocks, self.layout.block_vec):
             if keep is not None:
                 self.vec_values[sl] = lb.Fe[:, keep].ravel()
 
-    def _gather_tangents(self):
+    def _gather_tangents(self) -> None:
         for lb, (sl, flat) in zip(self.blocks, self.layout.block_mat):
             if flat is not None:
                 self.mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
 
     # ------------------------------------------------------------------ evaluation
-    def _edge_moment_values(self, q, factor):
+    def _edge_moment_values(self, q: np.ndarray, factor: float) -> None:
         """The edge moments' forces at q, times factor, into their slots of vec_values."""
         for em, sl in zip(self.edge_moments, self.layout.edge_vec):
             fe, _ = em.evaluate(q, tangent=False)
             self.vec_values[sl] = factor * fe.ravel()
 
-    def set_moment_factors(self, factors):
+    def set_moment_factors(self, factors: Sequence[float]) -> None:
         """The time functions' values φ_k(t) of the rigid bodies' moments (dynamics)."""
         self.moment_factors[:] = factors
         if self.moments:
             self._body_moments = np.einsum("k,kbi->bi", self.moment_factors, self._moment_by_body)
 
-    def residual(self, x, f, load_factor, force=None, moduli=True):
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, force: Optional[PETSc.Vec] = None,
+                 moduli: bool = True) -> None:
         """f = F_int(x) - λ F_ext(x), constrained rows replaced by x - x̄.  force: the
         external force vector to use instead of λ F_ext (dynamics: F(t), with λ = 1
         for the prescribed rows).  moduli: also keep the section moduli at x for a
@@ -205,11 +208,12 @@ class Assembler:
         self.reaction.copy(f)
         fa = f.getArray()
         xa = x.getArray(readonly=True)
-        fa[self.con_local] = self.con_scale * (xa[self.con_local] - (self.layout.con_ref + load_factor * self.layout.con_disp))
+        held = self.layout.con_ref + load_factor * self.layout.con_disp
+        fa[self.con_local] = self.con_scale * (xa[self.con_local] - held)
         del fa
         self.event_assembly.end()
 
-    def tangent_values(self, x, load_factor):
+    def tangent_values(self, x: PETSc.Vec, load_factor: float) -> np.ndarray:
         """Evaluate the tangent at x into mat_values (COO order; constrained rows replaced)
         without assembling a matrix: the dynamic solvers combine it with the mass first."""
         self.event_assembly.begin()
@@ -227,20 +231,20 @@ class Assembler:
         self.event_assembly.end()
         return self.mat_values
 
-    def moment_forces(self, x, tangent=True):
+    def moment_forces(self, x: PETSc.Vec, tangent: bool = True) -> tuple[Any, ...]:
         """Generalised forces (nb, 12) of the moments on this rank's rigid bodies at x, scaled
         by their time functions, and their derivatives (nb, 12, 12; None unless tangent)
         (constraints/rigid.py)."""
         return rigid.moment_force(x.getArray(readonly=True)[self.rigid_local], self._body_moments, tangent)
 
-    def jacobian(self, x, J, load_factor):
+    def jacobian(self, x: PETSc.Vec, J: PETSc.Mat, load_factor: float) -> None:
         self.tangent_values(x, load_factor)
         self.event_assembly.begin()
-        J.setValuesCOO(self.mat_values, PETSc.InsertMode.INSERT_VALUES)
+        J.setValuesCOO(self.mat_values, PETSc.InsertMode.INSERT_VALUES)  # type: ignore[arg-type]  # (an array)
         J.assemble()
         self.event_assembly.end()
 
-    def load_vector(self, x, v):
+    def load_vector(self, x: PETSc.Vec, v: PETSc.Vec) -> None:
         """v = -∂R/∂λ at x: the external load at λ = 1 (edge moments at x) on free rows,
         s ū on prescribed rows (the tangent load of the arc-length method)."""
         self.event_assembly.begin()
@@ -254,7 +258,7 @@ class Assembler:
         del va
         self.event_assembly.end()
 
-    def force_scale(self, load_factor, force=None):
+    def force_scale(self, load_factor: float, force: Optional[PETSc.Vec] = None) -> float:
         """|λ F_ext| (or |force|) + |support reactions| after the last residual
         evaluation: the size of the forces in equilibrium, the yardstick of the arc-length
         convergence test (the constraint rows' weight would overstate it for displacement
@@ -268,23 +272,23 @@ class Assembler:
         scale = abs(load_factor) if force is None else 1.0
         return float(scale * np.sqrt(total[0]) + np.sqrt(total[1]))
 
-    def driving_reactions(self):
+    def driving_reactions(self) -> np.ndarray:
         """This rank's reactions (internal minus external force) on the rows of prescribed
         motion, after the last residual evaluation: the force that drives a displacement-
         controlled step, as λ F_ext drives a load-controlled one."""
         return self.reaction.getArray(readonly=True)[self.layout.driven].copy()
 
-    def free_rows_norm(self, f):
+    def free_rows_norm(self, f: PETSc.Vec) -> float:
         """|f| over the unconstrained rows (the residual forces; the constraint rows hold
         the weighted constraint violation instead)."""
         free = f.getArray(readonly=True)[self.layout.free_rows]
         return math.sqrt(self.global_sum(float(free @ free)))
 
-    def global_sum(self, local):
+    def global_sum(self, local: float) -> float:
         """Σ over ranks of a float (the one-rank case without MPI)."""
         return self.layout.global_sum(local)
 
-    def arclength_metric(self):
+    def arclength_metric(self) -> PETSc.Vec:
         """Diagonal weights of the arc-length norm: 1 on position coordinates, a² on r_u and
         b² on r_v (a, b the parameter sizes of the body's elements), so every term is a
         squared length (slope times element size); the load factor does not enter
@@ -298,10 +302,10 @@ class Assembler:
                 d = nodes[:, slots]
                 w[d[d >= 0]] = value
         m = self.x.duplicate()
-        m.setArray(w[self.owned[0]:self.owned[1]])
+        m.setArray(w[self.owned[0]:self.owned[1]])  # type: ignore[arg-type]  # (an array)
         return m
 
-    def commit(self, x):
+    def commit(self, x: PETSc.Vec) -> None:
         """A step converged at x: commit the plastic history of every section."""
         q = self.layout.localize(x)
         for lb in self.blocks:

@@ -13,13 +13,15 @@ One value built once per run from the model and the communicator (docs/architect
 It holds no values of the evaluation (the Assembler's) and knows nothing of elements beyond
 their global coordinate numbers.
 """
+from typing import Any, Optional
+
 import numpy as np
 from petsc4py import PETSc
 
 __all__ = ["Layout", "split"]
 
 
-def split(n, size, rank):
+def split(n: int, size: int, rank: int) -> tuple[int, int]:
     """Contiguous [start, stop) of n items for `rank` of `size` (remainder to the first)."""
     base, extra = divmod(n, size)
     start = rank * base + min(rank, extra)
@@ -27,7 +29,7 @@ def split(n, size, rank):
 
 
 class Layout:
-    def __init__(self, model, comm):
+    def __init__(self, model: Any, comm: PETSc.Comm) -> None:
         self.comm = comm
         self.mpi = comm.tompi4py()
         size, rank = comm.getSize(), comm.getRank()
@@ -59,7 +61,8 @@ class Layout:
         self.x = PETSc.Vec().createMPI((nloc, N), comm=comm)
         self.q_local = PETSc.Vec().createSeq(len(self.needed), comm=PETSc.COMM_SELF)
         self.f_local = self.q_local.duplicate()
-        is_needed = PETSc.IS().createGeneral(self.needed.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+        is_needed = PETSc.IS().createGeneral(self.needed.astype(PETSc.IntType),  # type: ignore[arg-type]  # (an array)
+                                             comm=PETSc.COMM_SELF)
         self.scatter = PETSc.Scatter().create(self.x, is_needed, self.q_local, None)
 
         # held coordinates: owned part, values at load factor 1
@@ -85,35 +88,37 @@ class Layout:
         (self.coo, self.diag_slice, self.masked, self.block_mat, self.edge_mat, self.rigid_slice,
          self.vec_local_index, self.vec_size, self.block_vec, self.edge_vec) = self._pattern(model, con[own], nloc, N)
 
-    def local_index(self, g):
+    def local_index(self, g: np.ndarray) -> np.ndarray:
         """Indices into the rank's local (ghosted) array of global coordinates g (-1: the zero slot)."""
         return np.where(g >= 0, np.searchsorted(self.needed, np.maximum(g, 0)), self.zero_slot)
 
-    def _pattern(self, model, diag, nloc, N):
+    def _pattern(self, model: Any, diag: np.ndarray, nloc: int, N: int) -> tuple[Any, ...]:
         """The COO pattern: element blocks, then edge moments, rigid bodies, held diagonals;
         the slices of each, the masked entries and the element-force slots (in __init__'s order)."""
         is_con = np.zeros(N, bool)
         is_con[model.constrained] = True
-        rows, cols, vrows = [], [], []
+        row_parts: list[np.ndarray] = []
+        col_parts: list[np.ndarray] = []
+        vrow_parts: list[np.ndarray] = []
         element_dofs = [b.dofs[slice(*r)] for b, r in zip(model.blocks, self.element_ranges)]
         edge_dofs = [em.dofs[slice(*r)] for em, r in zip(model.edge_moments, self.edge_ranges)]
         for g, keep in zip(element_dofs, self.keep):
             g = g if keep is None else g[:, keep]
             k = g.shape[1]
-            rows.append(np.repeat(g, k, axis=1).ravel())
-            cols.append(np.tile(g, (1, k)).ravel())
-            vrows.append(g.ravel())
+            row_parts.append(np.repeat(g, k, axis=1).ravel())
+            col_parts.append(np.tile(g, (1, k)).ravel())
+            vrow_parts.append(g.ravel())
         for g in edge_dofs:
-            rows.append(np.repeat(g, 36, axis=1).ravel())
-            cols.append(np.tile(g, (1, 36)).ravel())
-            vrows.append(g.ravel())
+            row_parts.append(np.repeat(g, 36, axis=1).ravel())
+            col_parts.append(np.tile(g, (1, 36)).ravel())
+            vrow_parts.append(g.ravel())
         for rb in self.rigid:             # 12 x 12 per rigid body: mass, moment tangents, Φ Hessian
-            rows.append(np.repeat(rb.dofs, 12))
-            cols.append(np.tile(rb.dofs, 12))
-        rows.append(diag)
-        cols.append(diag)
-        rows = np.concatenate(rows).astype(PETSc.IntType)
-        cols = np.concatenate(cols).astype(PETSc.IntType)
+            row_parts.append(np.repeat(rb.dofs, 12))
+            col_parts.append(np.tile(rb.dofs, 12))
+        row_parts.append(diag)
+        col_parts.append(diag)
+        rows = np.concatenate(row_parts).astype(PETSc.IntType)
+        cols = np.concatenate(col_parts).astype(PETSc.IntType)
         coo = (rows, cols, (nloc, N))
         diag_slice = slice(rows.size - diag.size, rows.size)
         held = is_con[rows] | is_con[cols] if self.symmetric_elimination else is_con[rows]
@@ -135,7 +140,7 @@ class Layout:
             off += len(g) * 1296
         rigid_slice = slice(off, off + 144 * len(self.rigid))
         # element forces: slots in the value array, summed into the local array by bincount
-        vrows = np.concatenate(vrows) if vrows else np.zeros(0, np.int64)
+        vrows = np.concatenate(vrow_parts) if vrow_parts else np.zeros(0, np.int64)
         vec_local_index = self.local_index(vrows)
         off = 0
         block_vec = []
@@ -150,7 +155,7 @@ class Layout:
         return (coo, diag_slice, masked, block_mat, edge_mat, rigid_slice, vec_local_index, vrows.size,
                 block_vec, edge_vec)
 
-    def coo_matrix(self, keep=None):
+    def coo_matrix(self, keep: Optional[np.ndarray] = None) -> PETSc.Mat:
         """A matrix preallocated on the COO pattern (on its entries `keep` only, if given)."""
         rows, cols, (nloc, N) = self.coo
         if keep is not None:
@@ -162,36 +167,37 @@ class Layout:
         A.setPreallocationCOO(rows.copy(), cols.copy())
         return A
 
-    def localize(self, x):
+    def localize(self, x: PETSc.Vec) -> np.ndarray:
         """The coordinates this rank's elements touch, plus the always-zero absent slot."""
         self.scatter.scatter(x, self.q_local, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
         self.q_ext[:-1] = self.q_local.getArray(readonly=True)
         return self.q_ext
 
-    def sum_into(self, values, target):
+    def sum_into(self, values: np.ndarray, target: PETSc.Vec) -> None:
         """target := element values (in the force slots) summed into the global vector: one
         bincount into the rank's ghosted array, then the reverse scatter adds the ranks'
         (petsc4py has no Vec COO interface)."""
-        self.f_local.setArray(np.bincount(self.vec_local_index, weights=values, minlength=len(self.needed)))
+        summed = np.bincount(self.vec_local_index, weights=values, minlength=len(self.needed))
+        self.f_local.setArray(summed)  # type: ignore[arg-type]  # (an array)
         target.zeroEntries()
         self.scatter.scatter(self.f_local, target, PETSc.InsertMode.ADD_VALUES, PETSc.ScatterMode.REVERSE)
 
-    def owned_slots_of(self, nodes, slot):
+    def owned_slots_of(self, nodes: Any, slot: int) -> np.ndarray:
         """Indices into the owned array of `slot` (0..8 of [r, r_u, r_v]) of the owned nodes
         among `nodes` that carry it."""
         d = self.model.node_dof[nodes, slot]
         d = d[(d >= self.owned[0]) & (d < self.owned[1])]
         return d - self.owned[0]
 
-    def mean_selector(self, nodes, slot):
+    def mean_selector(self, nodes: Any, slot: int) -> PETSc.Vec:
         """The vector c with cᵀq = mean of `slot` over `nodes` (displacement control)."""
         c = self.x.duplicate()
         c.zeroEntries()
         a = c.getArray()
         a[self.owned_slots_of(nodes, slot)] = 1.0 / len(nodes)
-        c.setArray(a)
+        c.setArray(a)  # type: ignore[arg-type]  # (an array)
         return c
 
-    def global_sum(self, local):
+    def global_sum(self, local: float) -> float:
         """Σ over ranks of a float (the one-rank case without MPI)."""
         return self.mpi.allreduce(local) if self.comm.getSize() > 1 else local

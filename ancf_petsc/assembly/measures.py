@@ -6,6 +6,8 @@ as this rank's shares (sums or maxima over its elements and rigid bodies; probes
 reduces all the shares of a step at once).  It reads the layout (layout.py) and this rank's
 element blocks, nothing else of the assembler.
 """
+from typing import Any, Collection, Optional
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -18,24 +20,24 @@ __all__ = ["Measures"]
 
 
 class Measures:
-    def __init__(self, layout, blocks):
+    def __init__(self, layout: Any, blocks: list[Any]) -> None:
         self.layout = layout
         self.blocks = blocks
         self.comm = layout.comm
         # what the angular momentum needs, built on its first use (dynamics probes only)
-        self._element_mass = None
-        self._v_local = None
-        self._qd_ext = None
-        self._rigid_mass = None
-        self._rigid_J = None
+        self._element_mass: Any = None
+        self._v_local: Any = None
+        self._qd_ext: Any = None
+        self._rigid_mass: Any = None
+        self._rigid_J: Any = None
 
-    def max_plastic_strain_share(self, bodies):
+    def max_plastic_strain_share(self, bodies: Collection[str]) -> float:
         return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
 
-    def max_plastic_strain(self, bodies):
+    def max_plastic_strain(self, bodies: Collection[str]) -> float:
         return self.comm.tompi4py().allreduce(self.max_plastic_strain_share(bodies), op=mpi_max())
 
-    def _momentum_arrays(self):
+    def _momentum_arrays(self) -> list[Any]:
         """The elements' mass matrices (built on the first call, with a velocity work
         vector and the rigid bodies' masses and J)."""
         layout = self.layout
@@ -49,7 +51,8 @@ class Measures:
             self._rigid_J = np.array([rb.J for rb in layout.rigid]).reshape(-1, 3, 3)
         return self._element_mass
 
-    def angular_momentum_share(self, x, v, bodies, q=None):
+    def angular_momentum_share(self, x: PETSc.Vec, v: PETSc.Vec, bodies: Collection[str],
+                               q: Optional[np.ndarray] = None) -> np.ndarray:
         """This rank's share of Σ ∫ρ r × ṙ about the origin over the named bodies: shells
         from the element mass (Σ_ab m_ab q_a × q̇_b per element), rigid bodies from their
         natural coordinates.  q: localize(x), if the caller has it."""
@@ -70,24 +73,25 @@ class Measures:
             L += rigid.angular_momentum(xa[idx], va[idx], self._rigid_mass[mine], self._rigid_J[mine]).sum(axis=0)
         return L
 
-    def dissipation(self, x):
+    def dissipation(self, x: PETSc.Vec) -> float:
         """Plastic work of the increment from the committed state to x, all bodies (the
         arc length's retrace watch: elastic unloading dissipates nothing)."""
         q = self.layout.localize(x)
         local = sum(lb.trial_plastic_work(q) for lb in self.blocks)
         return self.comm.tompi4py().allreduce(local)
 
-    def plastic_strain_increment(self, x):
+    def plastic_strain_increment(self, x: PETSc.Vec) -> float:
         """Largest effective plastic strain increment from the committed state to x over
         every layer point of every body (the arc length's accuracy bound)."""
         q = self.layout.localize(x)
         local = max([lb.trial_plastic_strain_increment(q) for lb in self.blocks] or [0.0])
         return self.comm.tompi4py().allreduce(local, op=mpi_max())
 
-    def plastic_work_share(self, bodies):
+    def plastic_work_share(self, bodies: Collection[str]) -> float:
         return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
 
-    def strain_energy_share(self, x, bodies=None, q=None):
+    def strain_energy_share(self, x: PETSc.Vec, bodies: Optional[Collection[str]] = None,
+                            q: Optional[np.ndarray] = None) -> float:
         """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
         q = self.layout.localize(x) if q is None else q
         return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)

@@ -1,9 +1,11 @@
 """MPI reductions of the assembly's quantities (mpi4py's operations, looked up when first
 used: after PETSc's own initialisation of MPI)."""
 
+from typing import Any
+
 __all__ = ["mpi_max"]
 
 
-def mpi_max():
+def mpi_max() -> Any:
     from mpi4py import MPI
     return MPI.MAX

@@ -207,7 +207,8 @@ class Alpha2:
                 # an exception cannot cross TSSolve cleanly: stop TS at this step, re-raise after
                 state.error = err
             if state.stopped or state.error is not None:
-                ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)  # type: ignore[arg-type]  # (an int: the stub asks its class)
+                reason = PETSc.TS.ConvergedReason.CONVERGED_USER
+                ts.setConvergedReason(reason)  # type: ignore[arg-type]  # (an int: the stub asks its class)
 
         self.ts.setPostStep(post_step)
         try:

@@ -92,7 +92,8 @@ from .settings import ArcLengthSettings
 # the stop probe watched for retracing: (its selector c, +1 or -1 (stop above or below), its name)
 Monitor = tuple[PETSc.Vec, float, str]
 
-__all__ = ["ArcLength", "ArcLengthFailure", "CrisfieldArcLength", "Monitor", "DISSIPATION_SHARE_DEFAULT", "MAX_REFINEMENTS", "MAX_SWITCHES",
+__all__ = ["ArcLength", "ArcLengthFailure", "CrisfieldArcLength", "Monitor", "DISSIPATION_SHARE_DEFAULT",
+           "MAX_REFINEMENTS", "MAX_SWITCHES",
            "PLASTIC_INCREMENT_OF_YIELD", "PLASTIC_OVERSHOOT", "PathHealth", "RetraceWatch",
            "SWITCH_BACK_PAST", "UNLOADING_DISSIPATION", "constraint_correction", "run_arclength"]
 
