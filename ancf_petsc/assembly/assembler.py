@@ -223,6 +223,7 @@ class Assembler:
         self._gather_tangents()
         for em, sl in zip(self.edge_moments, self.layout.edge_mat):
             _, ke = em.evaluate(q, tangent=True)
+            assert ke is not None                   # (asked for)
             self.mat_values[sl] = -load_factor * ke.ravel()
         if self.rigid:
             _, km = self.moment_forces(x)

@@ -5,7 +5,7 @@ quantities (computed once here) and the section state; `evaluate` returns elemen
 force vectors and optionally tangents that the assembler scatters through COO.
 """
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from numba import njit
@@ -17,7 +17,7 @@ __all__ = ["LocalBlock", "LocalEdgeMoment", "make_local_block"]
 
 
 @njit(cache=True)
-def _equal(a, b):
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
     """a == b elementwise, stopping at the first difference (iterates differ at once;
     np.array_equal compares all and allocates)."""
     for i in range(a.shape[0]):
@@ -36,7 +36,7 @@ class LocalBlock:
     ref_gb: np.ndarray
     W: np.ndarray
     dA: np.ndarray
-    section: object        # material.sections.ElasticSection | LayeredSection
+    section: Any           # material.sections.ElasticSection | LayeredSection
     eps: np.ndarray        # work arrays
     stress: np.ndarray
     Fe: np.ndarray
@@ -47,10 +47,10 @@ class LocalBlock:
     work_plastic: float = 0.0         # plastic work dissipated up to the last committed state
 
     @property
-    def num_elements(self):
+    def num_elements(self) -> int:
         return self.ldofs.shape[0]
 
-    def resultants(self, q, want_moduli=True):
+    def resultants(self, q: np.ndarray, want_moduli: bool = True) -> None:
         """Strains, then the section's resultants, trial history (and moduli) at q.
 
         SNES asks for the Jacobian at the point of its last residual: the residual
@@ -75,7 +75,7 @@ class LocalBlock:
             self._state_at[:] = q
         self._moduli_valid = want_moduli
 
-    def evaluate(self, q, tangent, want_moduli=True):
+    def evaluate(self, q: np.ndarray, tangent: bool, want_moduli: bool = True) -> None:
         """Element forces (and tangents) at q; want_moduli: keep the section moduli of a
         residual-only evaluation for a tangent at the same q (see resultants)."""
         self.resultants(q, want_moduli=want_moduli or tangent)
@@ -86,7 +86,7 @@ class LocalBlock:
             # the surface at q: resultants(q) just evaluated it (or skipped, q unchanged)
             sk.internal_force(self.surface, self.tables, self.scale, self.W, self.dA, self.stress, self.Fe)
 
-    def commit(self, q):
+    def commit(self, q: np.ndarray) -> None:
         """Accept the state q as converged: its trial history becomes the committed one.
 
         The moduli of that last evaluation stay cached for q: the next tangent at q (the
@@ -98,24 +98,24 @@ class LocalBlock:
         self.work_plastic += self.section.plastic_work_increment(self.dA)
         self.section.commit()
 
-    def trial_plastic_work(self, q):
+    def trial_plastic_work(self, q: np.ndarray) -> float:
         """Plastic work dissipated from the committed state to the trial state at q (the
         moduli are computed with it, so a commit at the same q does not evaluate again)."""
         self.resultants(q, want_moduli=False)      # a no-op where the last evaluation was at q
         return self.section.plastic_work_increment(self.dA)
 
-    def trial_plastic_strain_increment(self, q):
+    def trial_plastic_strain_increment(self, q: np.ndarray) -> float:
         """Largest effective plastic strain increment from the committed state to q."""
         self.resultants(q, want_moduli=False)      # a no-op where the last evaluation was at q
         return self.section.max_plastic_strain_increment()
 
-    def history_state(self):
+    def history_state(self) -> np.ndarray:
         """The committed plastic history of this rank's elements, flat in element order
         (empty for elastic sections): what a checkpoint stores."""
         committed = getattr(self.section, "committed", None)
         return np.zeros(0) if committed is None else committed.ravel().copy()
 
-    def restore_history(self, flat, work_plastic):
+    def restore_history(self, flat: np.ndarray, work_plastic: float) -> None:
         """Resume from a checkpoint: committed = trial = the stored history; the cached
         moduli belong to no state any more."""
         committed = getattr(self.section, "committed", None)
@@ -125,13 +125,14 @@ class LocalBlock:
         self.work_plastic = float(work_plastic)
         self._state_at = None
 
-    def strain_energy(self, q):
+    def strain_energy(self, q: np.ndarray) -> float:
         """Stored elastic energy at q (trial state from the committed history)."""
         self.resultants(q, want_moduli=False)
         return self.section.stored_energy(self.eps, self.stress, self.dA)
 
 
-def make_local_block(block, elements, glob_to_loc, X0_local):
+def make_local_block(block: Any, elements: np.ndarray, glob_to_loc: Callable[[np.ndarray], np.ndarray],
+                     X0_local: np.ndarray) -> "LocalBlock":
     """Reference quantities of `elements` (indices into block) on this rank."""
     gd = block.dofs[elements]
     ld = np.ascontiguousarray(glob_to_loc(gd))
@@ -164,7 +165,7 @@ class LocalEdgeMoment:
     magnitude: float
     basis: np.ndarray
 
-    def evaluate(self, q, tangent):
+    def evaluate(self, q: np.ndarray, tangent: bool) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """External generalised force (ne, 36) per unit load factor, and its derivative."""
         ne = self.ldofs.shape[0]
         X = q[self.ldofs].reshape(ne, 12, 3)
