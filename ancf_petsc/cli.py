@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import threading
+from typing import Any, Optional, Sequence
 
 __all__ = ["StartupInterrupt", "main", "split_petsc_args"]
 
@@ -35,7 +36,7 @@ if not any(_var in os.environ for _var in _LAUNCHED):
     os.environ.setdefault("OMPI_MCA_sharedfp", "^sm")
 
 
-def _parser():
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ancf-petsc",
         description="ANCF Kirchhoff-Love shells with layered plasticity on PETSc. "
@@ -78,7 +79,7 @@ def _parser():
     return p
 
 
-def split_petsc_args(argv):
+def split_petsc_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     """Separate PETSc options (single dash) and their values from our arguments."""
     ours, petsc = [], []
     i = 0
@@ -95,7 +96,7 @@ def split_petsc_args(argv):
     return ours, petsc
 
 
-def _is_number(s):
+def _is_number(s: str) -> bool:
     try:
         float(s)
         return True
@@ -108,7 +109,7 @@ _USED_AT_EXIT = ("log_view", "options_left", "memory_view", "malloc_dump", "obje
                  "info", "history", "help")
 
 
-def _warn_unused(petsc_args, rank):
+def _warn_unused(petsc_args: Sequence[str], rank: int) -> None:
     """Name command-line PETSc options that nothing queried (a typo, or the wrong prefix)."""
     from petsc4py import PETSc
     opts = PETSc.Options()
@@ -123,11 +124,11 @@ class StartupInterrupt(BaseException):
     """SIGINT or SIGTERM before the run's own handlers (io/interrupt.py) are in place."""
 
 
-def _interrupted_at_startup(signum, frame):
+def _interrupted_at_startup(signum: int, frame: Any) -> None:
     raise StartupInterrupt(signal.Signals(signum).name)
 
 
-def main(argv=None):
+def main(argv: Optional[Sequence[str]] = None) -> int:
     """The command line; exit status (run.json's on a run: 0 done, 2 bad input, 3 stopped
     early, 4 internal error; 128 + the signal's number for one that came before the run
     began: nothing recorded, nothing written)."""
@@ -146,7 +147,7 @@ def main(argv=None):
             signal.signal(s, h)
 
 
-def _main(argv):
+def _main(argv: Sequence[str]) -> int:
     ours, petsc_args = split_petsc_args(argv)
     parser = _parser()
     args = parser.parse_args(ours)

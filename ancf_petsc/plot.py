@@ -1,7 +1,7 @@
 """`ancf-petsc plot`: history.csv columns of result folders as one PNG (matplotlib, Agg)."""
 import csv
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 
@@ -18,7 +18,7 @@ def read_history(path: Union[str, Path]) -> dict[str, np.ndarray]:
     return {name: data[:, k] for k, name in enumerate(header)}
 
 
-def plot_histories(args):
+def plot_histories(args: Any) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

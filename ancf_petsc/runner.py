@@ -8,7 +8,7 @@ outcome to run.json on every exit path (io/run_record.py).
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Callable, Optional, Sequence, Union
 from types import SimpleNamespace
 
 from petsc4py import PETSc
@@ -36,7 +36,7 @@ INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverO
 STEP_FAILURES = (AnalysisFailure,)
 
 
-def _scene_names(scene_file):
+def _scene_names(scene_file: Any) -> tuple[str, str]:
     """(the name messages and the default results folder use, what run.json records) of a
     scene file's path or an api.Scene (anything with `raw` and `name`)."""
     if hasattr(scene_file, "raw"):
@@ -44,7 +44,7 @@ def _scene_names(scene_file):
     return Path(scene_file).name, str(scene_file)
 
 
-def prepare(scene_file, overrides=()):
+def prepare(scene_file: Any, overrides: Sequence[str] = ()) -> tuple[dict[str, Any], Any]:
     """Validate and build the model; nothing is written. scene_file: a path or an
     api.Scene. Returns (scene, model)."""
     name, _ = _scene_names(scene_file)
@@ -60,13 +60,13 @@ def prepare(scene_file, overrides=()):
     return scene, model
 
 
-def _warn(message):
+def _warn(message: str) -> None:
     """A warning the user must see, --quiet or not (a skipped checkpoint): stderr, rank 0."""
     if PETSc.COMM_WORLD.getRank() == 0:
         print(f"ancf-petsc: warning: {message}", file=sys.stderr, flush=True)
 
 
-def results_folder(scene_name, out_dir, restart):
+def results_folder(scene_name: str, out_dir: Optional[Union[str, Path]], restart: Optional[Union[str, Path]]) -> Path:
     """The folder a run writes: --restart's, else --out, else results/<scene stem>.  --out
     beside --restart must name the same folder (a restart continues in place)."""
     if restart is not None:
@@ -77,7 +77,8 @@ def results_folder(scene_name, out_dir, restart):
     return Path(out_dir or Path("results") / Path(scene_name).stem)
 
 
-def set_up(scene_file, out_dir, overrides, restart, scope, log):
+def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequence[str], restart: Optional[Union[str, Path]],
+           scope: Any, log: Callable[..., None]) -> SimpleNamespace:
     """Everything a solve needs; bad input raises before anything is written, anything
     else is an internal error recorded in out_dir.  The results folder is locked
     (io/lock.py) from here on: the caller releases r.lock."""
@@ -152,7 +153,8 @@ def run(scene_file: Any, out_dir: Optional[Union[str, Path]] = None, overrides: 
     return r.out_dir
 
 
-def solve(r, scene_file, stages, t_start, log, step_limit):
+def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log: Callable[..., None],
+          step_limit: Optional[int]) -> None:
     """The solve of a set-up run (set_up), inside its RunRecord."""
     comm = PETSc.COMM_WORLD
     t_setup = time.perf_counter() - t_start

@@ -8,7 +8,7 @@ states' times.  Serial post-processing: it reads files only.
 """
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Union
+from typing import Any, Iterator, Optional, Union
 
 import numpy as np
 
@@ -19,21 +19,21 @@ class ExportError(ValueError):
     """A folder or format that cannot be exported (bad input: exit 2)."""
 
 
-def _connectivity(domain, name, columns):
+def _connectivity(domain: Any, name: str, columns: int) -> Any:
     item = domain.find(f"DataItem[@Name='{name}']")
     if item is None:
         return None
     return np.array(item.text.split(), dtype=np.int64).reshape(-1, columns)
 
 
-def _domain(folder):
+def _domain(folder: Path) -> Any:
     xdmf, h5 = folder / "fields.xdmf", folder / "fields.h5"
     if not xdmf.exists() or not h5.exists():
         raise ExportError(f"{folder}: no fields.xdmf / fields.h5 (not a result folder, or a run without fields)")
     return ET.parse(xdmf).getroot().find("Domain")
 
 
-def _times(domain):
+def _times(domain: Any) -> list[float]:
     return [float(g.find("Time").get("Value")) for g in domain.find("Grid").findall("Grid")]
 
 
@@ -42,7 +42,7 @@ def state_times(result_dir: Union[str, Path]) -> list[float]:
     return _times(_domain(Path(result_dir)))
 
 
-def states(result_dir):
+def states(result_dir: Union[str, Path]) -> Iterator[tuple[int, float, Any]]:
     """Yield (index, time, meshio.Mesh) for each state of fields.h5 (0: the reference)."""
     import h5py
     import meshio
@@ -75,7 +75,7 @@ def states(result_dir):
             yield k, t, mesh
 
 
-def export(result_dir, fmt="vtu", out_dir=None):
+def export(result_dir: Union[str, Path], fmt: str = "vtu", out_dir: Optional[Union[str, Path]] = None) -> list[Path]:
     """Write every state as OUT/step{k:05d}.{fmt} (OUT: RESULT_DIR/export); VTK formats also
     get OUT/fields.pvd.  Returns the files written."""
     import meshio

@@ -15,6 +15,7 @@ Exit status: 0 whole, 1 damaged (each problem one line), 2 not a results folder.
 import csv
 import json
 from pathlib import Path
+from typing import Union
 
 from .lock import LOCK, holder_is_gone
 from .output import field_problems
@@ -26,7 +27,7 @@ class NotAResultsFolder(ValueError):
     pass
 
 
-def _history(path):
+def _history(path: Path) -> tuple[list[str], int]:
     problems = []
     with open(path, newline="", errors="replace") as f:
         rows = list(csv.reader(f))
@@ -47,7 +48,7 @@ def _history(path):
     return problems, len(rows) - 1
 
 
-def _fields(d):
+def _fields(d: Path) -> tuple[list[str], str]:
     xdmf, h5 = d / "fields.xdmf", d / "fields.h5"
     if not xdmf.exists() and not h5.exists():
         return [], "no fields"
@@ -61,7 +62,7 @@ def _fields(d):
     return problems, note
 
 
-def _checkpoints(d):
+def _checkpoints(d: Path) -> tuple[list[str], str]:
     from .restart import RestartError, checked_state, file_digest
     state_file = d / "restart" / "state.json"
     if not state_file.exists():
@@ -81,7 +82,7 @@ def _checkpoints(d):
                       f"{state['checkpoints'][0]['step'] if state['checkpoints'] else '-'}"
 
 
-def verify(result_dir):
+def verify(result_dir: Union[str, Path]) -> tuple[list[str], list[str]]:
     """(problems, notes) of a results folder; NotAResultsFolder when it is none."""
     d = Path(result_dir)
     if not d.is_dir() or not any((d / f).exists() for f in ("run.json", "history.csv", "fields.h5")):
