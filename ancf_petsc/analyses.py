@@ -11,24 +11,25 @@ the progress line, and `finished(stopped, criterion)` whether the run reached it
 """
 import time
 from dataclasses import replace
-from typing import Any, Callable
+from typing import Any, Callable, Optional, Sequence
 
 from .solvers.alpha2 import Alpha2
 from .solvers.arclength import DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, CrisfieldArcLength, PathHealth
 from .solvers.dynamic import DynamicProblem, GeneralizedAlphaSolver
 from .solvers.newtonal import NewtonAL
-from .solvers.problem import Solver
+from .solvers.problem import Checkpoint, Solver
+from .solvers.records import Observer, StepRecord
 from .solvers.reuse import Work
 from .solvers.static import StaticNewton
 
 __all__ = ["ANALYSES", "ArcLength", "Dynamic", "DynamicAlpha2", "Static", "analysis_for"]
 
 
-def _probes(values, names):
+def _probes(values: Sequence[float], names: Sequence[str]) -> str:
     return "  ".join(f"{n}={v:.6g}" for n, v in zip(names, values))
 
 
-def _eta(clock, fraction):
+def _eta(clock: Optional[float], fraction: float) -> float:
     """Seconds left if the rest goes as fast as the part done (fraction of the way)."""
     elapsed = time.perf_counter() - clock if clock is not None else 0.0
     return elapsed * (1.0 - fraction) / fraction if fraction > 0 else float("nan")
@@ -36,42 +37,43 @@ def _eta(clock, fraction):
 
 class Static:
     progress_every = 1
-    stop = None
+    stop: Any = None                 # the arc length's stop criterion (scene analysis.stop)
 
     def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
                  options: Any) -> None:
         self.settings, self.asm, self.log = scene["analysis"], assembler, log
         self.work = Work()             # what the solve spends (run.json "work")
-        self.clock = None
+        self.clock: Optional[float] = None
         self.solver: Solver = StaticNewton(assembler, self.settings, log=log, work=self.work)
 
-    def solve(self, observer, resume=None):
+    def solve(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
         self.clock = time.perf_counter()                   # for the ETA
         return self.solver.run(observer, resume)
 
-    def is_last(self, record):
+    def is_last(self, record: StepRecord) -> bool:
         return record.load_factor >= 1.0 - 1e-12
 
-    def progress(self, record, values, names):
+    def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
         return (f"step {record.step:4d}  load factor {record.load_factor:.5f}  iterations {record.iterations:2d}  "
                 f"ETA {_eta(self.clock, record.load_factor):7.1f} s  " + _probes(values, names))
 
-    def finished(self, stopped, criterion):
+    def finished(self, stopped: bool, criterion: Any) -> tuple[bool, str]:
         return not stopped, "reached the end of the analysis"
 
 
-def _probe(scene, name):
+def _probe(scene: dict[str, Any], name: str) -> Optional[dict[str, Any]]:
     """The [[probe]] table named `name`, or None (load_factor is no table)."""
     return next((p for p in scene["probe"] if p["name"] == name), None)
 
 
-def _selector(model, assembler, probe):
+def _selector(model: Any, assembler: Any, probe: dict[str, Any]) -> Any:
     """c with cᵀq = the mean of a u.*/r.* probe's component over its nodes."""
     return assembler.layout.mean_selector(model.node_sets[probe["name"]], "xyz".index(probe["quantity"][-1]))
 
 
 class ArcLength(Static):
-    def __init__(self, scene, model, assembler, log, options):
+    def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> None:
         super().__init__(scene, model, assembler, log, options)
         self.stop = self.settings.stop
         self.control, self.targets, self.monitor = None, [], None
@@ -103,6 +105,7 @@ class ArcLength(Static):
         control = self.settings.control
         if control and self.settings.driver != "petsc":
             probe = _probe(scene, control)
+            assert probe is not None          # (the scene reader checked analysis.control)
             self.control = _selector(model, assembler, probe)
             stages = scene["output"].get("stages")
             if stages and stages["probe"] == control:
@@ -116,10 +119,10 @@ class ArcLength(Static):
                                              targets=self.targets, monitor=self.monitor, health=self.health,
                                              measures=assembler.measures)
 
-    def is_last(self, record):
+    def is_last(self, record: StepRecord) -> bool:
         return False           # the stop criterion ends it (Fields writes that step too)
 
-    def stop_fraction(self, record, values, names):
+    def stop_fraction(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> float:
         """How far the stop probe is from its start to the stop value (0..1)."""
         name = self.stop["probe"]
         value = record.load_factor if name == "load_factor" else values[names.index(name)]
@@ -129,13 +132,13 @@ class ArcLength(Static):
         span = target - self.stop_start
         return min(max((value - self.stop_start) / span, 0.0), 1.0) if span else 1.0
 
-    def progress(self, record, values, names):
+    def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
         f = self.stop_fraction(record, values, names)
         return (f"increment {record.step:4d}  load factor {record.load_factor:.5f}  arc {record.time:.4g}  "
                 f"iterations {record.iterations:2d}  {self.stop['probe']} {100 * f:5.1f} % of the way  "
                 f"ETA {_eta(self.clock, f):7.1f} s  " + _probes(values, names))
 
-    def finished(self, stopped, criterion):
+    def finished(self, stopped: bool, criterion: Any) -> tuple[bool, str]:
         if criterion.reached:
             return True, f"reached the stop criterion {self.stop}"
         return False, f"max_steps = {self.settings.max_steps} increments without reaching the stop criterion " \
@@ -143,28 +146,30 @@ class ArcLength(Static):
 
 
 class Dynamic(Static):
-    def __init__(self, scene, model, assembler, log, options):
+    def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> None:
         super().__init__(scene, model, assembler, log, options)
         # the integrators' shared state (mass matrix, loads, joints, q, q̇, λ), built once
         self.problem = DynamicProblem(assembler, self.settings)
         self.progress_every = max(1, scene["output"]["every"])
-        self.clock, self.t0 = None, 0.0
+        self.t0 = 0.0
         self.solver = self.integrator()
 
-    def integrator(self):
+    def integrator(self) -> Solver:
         """The integrator of the run's DynamicProblem (built once, in __init__)."""
         return GeneralizedAlphaSolver(self.problem, self.settings, log=self.log, work=self.work,
                                       renew_every=self.progress_every)
 
-    def solve(self, observer, resume=None):
+    def solve(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
         self.clock, self.t0 = time.perf_counter(), resume.meta["time"] if resume else 0.0   # for the ETA
         return self.solver.run(observer, resume)
 
-    def is_last(self, record):
+    def is_last(self, record: StepRecord) -> bool:
         return record.time >= self.settings.t_end - 1e-12
 
-    def progress(self, record, values, names):
+    def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
         # step, time, iterations, estimated time left
+        assert self.clock is not None          # (set when solve starts)
         elapsed = time.perf_counter() - self.clock
         rate = (record.time - self.t0) / elapsed if elapsed > 0 else 0.0
         eta = (self.settings.t_end - record.time) / rate if rate > 0 else float("nan")
@@ -173,11 +178,12 @@ class Dynamic(Static):
 
 
 class DynamicAlpha2(Dynamic):
-    def __init__(self, scene, model, assembler, log, options):
+    def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> None:
         self.options = options
         super().__init__(scene, model, assembler, log, options)
 
-    def integrator(self):
+    def integrator(self) -> Solver:
         # TSALPHA2 takes its options now (the run's scope) and refuses a radius it cannot run
         return Alpha2(self.problem, self.settings, self.options, self.work, log=self.log)
 
@@ -185,7 +191,8 @@ class DynamicAlpha2(Dynamic):
 ANALYSES = {"static": Static, "arclength": ArcLength, "dynamic": Dynamic, "dynamic/alpha2": DynamicAlpha2}
 
 
-def analysis_for(scene, model, assembler, log, options):
+def analysis_for(scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> Static:
     """The analysis of the scene; options: the run's OptionsScope (solvers add their
     defaults to it)."""
     a = scene["analysis"]

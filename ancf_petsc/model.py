@@ -10,7 +10,7 @@ or -1 where the body does not carry it; element dof arrays hold those -1 too, an
 assembler lets the kernels read 0 there (the plane z = 0) and drops their rows.
 """
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import math
 
@@ -99,13 +99,14 @@ class Model:
     moments: list = field(default_factory=list)     # (rigid body index, moment (3,), time function)
 
     @property
-    def ndofs(self):
-        return self.X0.size
+    def ndofs(self) -> int:
+        return int(self.X0.size)
 
     @property
-    def dof_start(self):
+    def dof_start(self) -> np.ndarray:
         """(num_nodes + 1,) first global coordinate of each node (node-contiguous numbering)."""
-        counts = np.where(self.master == np.arange(self.num_nodes), (self.node_dof >= 0).sum(axis=1), 0)
+        assert self.master is not None and self.node_dof is not None      # (build_model sets both)
+        counts = np.where(np.asarray(self.master == np.arange(self.num_nodes)), (self.node_dof >= 0).sum(axis=1), 0)
         return np.concatenate([[0], np.cumsum(counts)])
 
 
@@ -150,7 +151,7 @@ def _edge_points(fixed, side, n):
 PER_BODY_BYTES = 1.5 * 2**20
 
 
-def estimated_memory(scene):
+def estimated_memory(scene: dict[str, Any]) -> float:
     """A rough upper estimate (bytes, all ranks together) of what a run of this scene holds.
 
     Per shell element: its 36 x 36 COO tangent entries (values, indices, PETSc's COO maps
@@ -175,7 +176,7 @@ def estimated_memory(scene):
     return total
 
 
-def available_memory():
+def available_memory() -> Optional[int]:
     """Bytes the system can still give (MemAvailable), or None where unknown."""
     try:
         with open("/proc/meminfo") as f:
@@ -187,7 +188,7 @@ def available_memory():
     return None
 
 
-def check_memory(scene, file="scene", available=None):
+def check_memory(scene: dict[str, Any], file: str = "scene", available: Optional[float] = None) -> None:
     """Refuse a scene whose estimated memory exceeds what the machine has free (a run
     would otherwise die in a MemoryError or be killed mid-way)."""
     available = available_memory() if available is None else available
@@ -211,7 +212,7 @@ LONGEST_RUN_S = 365 * 86400.0          # refused above: a year of stepping at th
 WARN_RUN_S = 86400.0
 
 
-def run_length(scene, model):
+def run_length(scene: dict[str, Any], model: "Model") -> tuple[int, str, float]:
     """(the analysis' step count at most, the key that sets it, the least time those steps
     take by the STEP_COST model, in seconds)."""
     a = scene["analysis"]
@@ -224,7 +225,8 @@ def run_length(scene, model):
     return steps, key, steps * (STEP_COST_FIXED + STEP_COST_PER_COORDINATE * model.ndofs)
 
 
-def check_run_length(scene, model, file="scene", warn=None):
+def check_run_length(scene: dict[str, Any], model: "Model", file: str = "scene",
+                     warn: Optional[Callable[[str], None]] = None) -> None:
     """Refuse an analysis whose steps could not finish (more than MAX_STEPS, or more than a
     year at the least modelled cost a step); warn (warn(message)) above a day."""
     steps, key, seconds = run_length(scene, model)
@@ -239,7 +241,7 @@ def check_run_length(scene, model, file="scene", warn=None):
         warn(f"{file}: {key}: {what}: at least {seconds / 86400:.3g} days of stepping at the least cost a step")
 
 
-def build_model(scene, file="scene"):
+def build_model(scene: dict[str, Any], file: str = "scene") -> "Model":
     """The Model of a validated scene (io/scene.py), by concern: meshes and numbering,
     element blocks, rigid bodies, constraints, loads, probe node sets.  Raises ModelError
     naming the file and the key."""
