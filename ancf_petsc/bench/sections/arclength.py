@@ -1,8 +1,10 @@
 """§5.2 run time against error over meshes (cylindrical and displacement control), the
 increment size as an error source, our Crisfield driver against SNESNEWTONAL, and the reuse of
 one factorisation for both right-hand sides."""
+import argparse
 import subprocess
 import tempfile
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +25,13 @@ __all__ = ["arclength"]
                   option("--increment-mesh", type=int, default=16,
                          help="arclength: the mesh of the increment-size table")),
          tiny={"meshes": [], "reference_mesh": 4, "increment_mesh": 4})
-def arclength(args):
+def arclength(args: argparse.Namespace) -> str:
     cyl = CYLINDER
     roof = ROOT / "runs" / "sze_3_8_hinged_roof.toml"
     lines = ["## Arc-length benchmark (`scripts/bench arclength`)", ""]
     with tempfile.TemporaryDirectory() as tmp:
-        runs, failed = {}, {}
+        runs: dict[int, Any] = {}
+        failed: dict[int, Any] = {}
         for n in list(args.meshes) + [args.reference_mesh]:
             r = try_run(cyl, Path(tmp) / f"cyl{n}", [f"body.cyl.divisions=[{n},{n}]"])
             (failed if isinstance(r, str) else runs)[n] = r
@@ -100,7 +103,7 @@ def arclength(args):
                   "fixed step from the same first increment, Euclidean norm), 1 rank:", "",
                   "| scene | driver | increments | iterations | wall [s] | first limit load | result at the end |",
                   "|---|---|---|---|---|---|---|"]
-        drivers = (("Sze §3.8 roof", roof, "W_C", []), ("§5.2 cylinder 8x8", cyl, "wA", ["body.cyl.divisions=[8,8]"]))
+        drivers: tuple[tuple[str, Path, str, list[str]], ...] = (("Sze §3.8 roof", roof, "W_C", []), ("§5.2 cylinder 8x8", cyl, "wA", ["body.cyl.divisions=[8,8]"]))
         for label, scene, probe, extra in (drivers[:1] if tiny() else drivers):
             for driver in ("crisfield", "petsc"):
                 try:

@@ -1,4 +1,5 @@
 """This tree against an earlier commit on the short targets, alternately: medians, ratios."""
+import argparse
 import statistics
 import subprocess
 import tempfile
@@ -17,7 +18,7 @@ __all__ = ["compare"]
                   option("--compare-repeats", type=int, default=3,
                          help="compare, saddle: timed runs per tree (solver) and case")),
          tiny={"compare_repeats": 1}, in_default=False)
-def compare(args):
+def compare(args: argparse.Namespace) -> str:
     """The targets' short cases of issue "fast stepping" run by this tree and by an earlier
     commit (--baseline, a git worktree of this repository with the same .venv), alternately,
     `--compare-repeats` times each: medians and their ratio.  This machine's speed moves by up
@@ -45,7 +46,7 @@ def compare(args):
                        capture_output=True)
         try:
             for label, scene, sets, ranks, measure in (cases[:1] if tiny() else cases):
-                values = {"base": [], "this": []}
+                values: dict[str, list[float]] = {"base": [], "this": []}
                 work = {}
                 first = 0 if tiny() else 1          # a warm-up run per tree (none when tiny)
                 for r in range(args.compare_repeats + first):

@@ -1,4 +1,5 @@
 """The §5.2 scene's own settings on larger meshes: the full path and what it costs."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -19,7 +20,7 @@ __all__ = ["cylinder"]
                   option("--cylinder-repeats", type=int, default=3,
                          help="cylinder: runs of each policy, in turn (the wall time's median and range)")),
          tiny={"cylinder_meshes": [4], "cylinder_repeats": 1})
-def cylinder(args):
+def cylinder(args: argparse.Namespace) -> str:
     """The §5.2 scene's own settings on larger meshes, 2 ranks: the full path to w = 299 and
     what it costs (issue 12: 48x48 in at most 5 minutes; before the plastic-increment bound
     and the fast-stepping work it took about 21)."""
@@ -53,7 +54,7 @@ def cylinder(args):
                     base = loads
                 diff = (f"; largest difference to the default: {np.abs(loads / base - 1).max():.1e}"
                         if policy != "default" and loads is not None and base is not None else "")
-                P = (", ".join(f"{v:.0f}" for v in loads) + diff) if reached else info.get("reason", "")[:160]
+                P = (", ".join(f"{v:.0f}" for v in loads) + diff) if loads is not None else info.get("reason", "")[:160]
                 w = info.get("work", {})
                 label = f"{n}x{n}" + ("" if policy == "default" else ', `analysis.newton = "modified"`')
                 lines.append(f"| {label} | {info.get('coordinates', 0)} | {'yes' if reached else 'no'} | "

@@ -1,5 +1,6 @@
 """§5.3 and §5.4: run time against error over mesh and dt sweeps, generalized-α against TS
 alpha2, the plastic model's cost against the elastic one."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -19,15 +20,15 @@ __all__ = ["dynamics"]
                   option("--dynamics-scenes", nargs="+", choices=["cantilever", "pendulum"],
                          default=["cantilever", "pendulum"], help="dynamics: the scenes (§5.3, §5.4)")),
          tiny={"dynamics_t_ends": [0.0005, 0.0005], "dynamics_kinds": ["plastic"], "dynamics_scenes": ["cantilever"]})
-def dynamics(args):
+def dynamics(args: argparse.Namespace) -> str:
     """§5.3 and §5.4: run time against error (mesh and dt sweeps against fine references),
     generalized-α against TS alpha2, and the plastic model's cost against the elastic one."""
     beam = {k: ROOT / "runs" / f"li2021_5_3_cantilever_{k}.toml" for k in ("elastic", "plastic")}
     plate = {k: ROOT / "runs" / f"li2021_5_4_pendulum_{k}.toml" for k in ("elastic", "plastic")}
     T_BEAM, T_PLATE = args.dynamics_t_ends
     lines = ["## Dynamics benchmark (`scripts/bench dynamics`)", ""]
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         # warm the Numba cache (in-plane, resultant and layered kernels) so that no row
         # counts JIT compilation
         for scene, sets in ((beam["plastic"], ["body.beam.divisions=[2,1]"]),

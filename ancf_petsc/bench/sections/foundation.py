@@ -1,6 +1,7 @@
 """Element kernel throughput; the Newton iteration split into assembly and linear solve for
 flat plates of ~1e3 .. 1e5 unknowns on 1 and 2 ranks; the whole process time of a warm 16x1
 scene and where a short run's start-up goes."""
+import argparse
 import os
 import statistics
 import subprocess
@@ -95,7 +96,7 @@ def startup_stages(repeats=5):
                   option("--foundation-repeats", type=int, default=5,
                          help="foundation: runs of the warm process and of each start-up stage (median)")),
          tiny={"divisions": [2], "kernel_divisions": 4, "foundation_repeats": 1})
-def foundation(args):
+def foundation(args: argparse.Namespace) -> str:
     lines = ["## Foundation benchmark (`scripts/bench foundation`)", ""]
     ne, thr = kernel_throughput(args.kernel_divisions)
     lines += [f"Element kernels, elastic resultant path, 3x3 Gauss points, {ne} elements, one core "

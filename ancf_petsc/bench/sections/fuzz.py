@@ -1,5 +1,6 @@
 """The scene reader under mutation: --fuzz-mutants mutants of the runs/ scenes, each run for its
 first step; outcomes and the distinct messages (the suite runs a few hundred)."""
+import argparse
 import shutil
 import tempfile
 import time
@@ -15,7 +16,7 @@ __all__ = ["fuzz"]
          options=(option("--fuzz-mutants", type=int, default=3000, help="fuzz: number of mutants"),
                   option("--fuzz-seed", type=int, default=20261215, help="fuzz: random seed")),
          tiny={"fuzz_mutants": 5})
-def fuzz(args):
+def fuzz(args: argparse.Namespace) -> str:
     """The long sweep of the scene fuzzer (the test suite runs 300 derandomized mutants):
     mutants drawn uniformly over (scene, key path, mutation kind) with a fixed seed, each
     run in-process for its first step; any outcome the promise does not allow stops the
@@ -26,7 +27,9 @@ def fuzz(args):
     bases = fz.base_scenes()
     paths = {name: fz.paths(raw) for name, raw in bases.items()}
     rng = random.Random(args.fuzz_seed)
-    outcomes, messages, kinds = Counter(), Counter(), Counter()
+    outcomes: Counter[str] = Counter()
+    messages: Counter[tuple[str, str]] = Counter()
+    kinds: Counter[tuple[str, str]] = Counter()
     t0 = time.perf_counter()
     tried = 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,5 +1,6 @@
 """Our index-3 generalized-α against PETSc TSALPHA2 on scenes with joints: accuracy against a
 fine reference, constraint drift, time."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -26,13 +27,13 @@ CONSTRAINT_PROBE = '\n[[probe]]\nname = "constraints"\nat = ["{body}"]\nquantity
                          default=["pendulum", "free-body", "multibody"],
                          help="integrators: the scenes (§5.4, the free rigid body, §5.5)")),
          tiny={"multibody_t_end": 0.0005, "integrators_t_ends": [0.0005, 0.005], "integrator_scenes": ["free-body"]})
-def integrators(args):
+def integrators(args: argparse.Namespace) -> str:
     """Our index-3 generalized-α (constraints at t_{n+1}) against PETSc TSALPHA2 with the
     multipliers as TS unknowns (Chung-Hulbert form: constraints at t_{n+α_f}) on scenes
     with joints: accuracy against a fine reference, constraint drift, time."""
     lines = ["## Integrators with constraints (`scripts/bench integrators`)", ""]
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         pend = tmp / "pendulum.toml"
         pend.write_text((ROOT / "runs" / "li2021_5_4_pendulum_plastic.toml").read_text()
                         + CONSTRAINT_PROBE.format(body="plate"))

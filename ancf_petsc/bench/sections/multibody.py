@@ -1,4 +1,5 @@
 """§5.5: where the time of a step goes and how it falls with ranks, dt and mesh."""
+import argparse
 import json
 import tempfile
 from pathlib import Path
@@ -21,7 +22,7 @@ __all__ = ["multibody", "multibody_mesh"]
                   option("--multibody-repeats", type=int, default=3,
                          help="multibody: runs of each cost case, in turn")),
          tiny={"multibody_t_end": 0.0005, "multibody_repeats": 1})
-def multibody(args):
+def multibody(args: argparse.Namespace) -> str:
     """§5.5: where the time goes and how it falls with ranks, dt and mesh.  The scene's ramped
     moments reach the first yield only at 1.15 s; the sweeps use constant moments (the roots
     yield at 0.19 s) over 0-T s so that they include plastic flow at a fraction of 7 s."""
@@ -31,8 +32,8 @@ def multibody(args):
     base = ['load.0.time_function="constant"', 'load.1.time_function="constant"', f"analysis.t_end={T}",
             "output.every=1000"]
     lines = ["## Multibody benchmark (`scripts/bench multibody`)", ""]
-    full = [(kind, ROOT / "results" / f"li2021_5_5_multibody_{kind}" / "run.json") for kind in ("plastic", "elastic")]
-    full = [(kind, json.loads(f.read_text())) for kind, f in full if f.exists()]
+    files = [(kind, ROOT / "results" / f"li2021_5_5_multibody_{kind}" / "run.json") for kind in ("plastic", "elastic")]
+    full = [(kind, json.loads(f.read_text())) for kind, f in files if f.exists()]
     if full:
         lines += ["The 7 s runs of `scripts/li2021_5_5` (run.json in results/; a run continued by `--restart` "
                   "reports its last part only, from the step it restarted at), 2 ranks:", "",
@@ -43,8 +44,8 @@ def multibody(args):
             lines.append(f"| {kind} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.0f} | "
                          f"{t['assembly']:.0f} | {t['linear_solve']:.0f} | {t['output']:.0f} | {info['reason']} |")
         lines.append("")
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         log_file = tmp / "log_view.txt"
         # warm the Numba cache first: a first run would otherwise count its JIT compilation
         warm_up(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001", "output.every=1000"])
@@ -101,7 +102,7 @@ def multibody(args):
                   option("--multibody-kinds", nargs="+", choices=["plastic", "elastic"], default=["plastic", "elastic"],
                          help="multibody_mesh: the material models")),
          tiny={"multibody_t_end": 0.0005, "multibody_kinds": ["plastic"]})
-def multibody_mesh(args):
+def multibody_mesh(args: argparse.Namespace) -> str:
     """§5.5 run time against error over the arms' mesh, elastic and elasto-plastic, constant
     moments, 0-T s, dt = 2e-4, against 40x8 (the probes sit at the free edge's midpoint,
     nearest(6, 0, 0), the same point on every mesh)."""
@@ -115,8 +116,8 @@ def multibody_mesh(args):
              f"§5.5, 2 ranks, 0-{T} s, constant moments, dt = 2e-4; error = max over time of |u_z - u_z,ref| / "
              "max |u_z,ref| at the midpoint of the +X arm's free edge, reference 40x8:", ""]
     lines += DYN_HEADER
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         warm_up(plastic, tmp / "warm", base[:2] + ["analysis.t_end=0.001"])
         for kind, scene in [(k, {"plastic": plastic, "elastic": elastic}[k]) for k in args.multibody_kinds]:
             lines += sweep(scene, tmp, f"mesh{kind}", [(f"{kind} {nu}x{nv}", mesh(nu, nv))

@@ -1,5 +1,6 @@
 """The §5.2 24x24 local buckle near w = 200: where its load peak lies against the plastic
 strain allowed per increment and the arc length."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -18,7 +19,7 @@ __all__ = ["onset"]
                   option("--onset-divisors", type=int, nargs="+", default=[1, 2, 4],
                          help="onset: the strain bound divided by each (1: the default bound alone)")),
          tiny={"onset_mesh": 4, "onset_divisors": [2]})
-def onset(args):
+def onset(args: argparse.Namespace) -> str:
     """With the strain bound alone, the sweep's cells over 3 % were 24x24 at arc lengths >= 8,
     at the station w = 200: there the path has a local buckle (a load peak, then a dip of
     ~3 %).  Its position with the default bounds, and with the strain bound alone against

@@ -1,5 +1,6 @@
 """The §5.2 path-following sweep: meshes x initial_load_factor x max_arc_length with the default
 driver against a fine-step reference per mesh; displacement control beside it."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -26,7 +27,7 @@ __all__ = ["paths"]
                   option("--paths-newton", choices=["full", "modified"], default=None,
                          help="paths: the cells' analysis.newton (default: the driver's own, full Newton)")),
          tiny={"path_meshes": [4], "path_initial_load_factors": [20.0], "path_arc_lengths": ["8"]})
-def paths(args):
+def paths(args: argparse.Namespace) -> str:
     """The §5.2 sweep of issue 13: every mesh x initial_load_factor x max_arc_length with the
     default driver (cylindrical constraint, retrace watch "switch"), against a fine-step
     reference of the same mesh (the default driver with Δl <= 1); the displacement-controlled

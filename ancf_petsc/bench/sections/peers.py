@@ -2,6 +2,7 @@
 octant's first 30 mm beside Kratos' MITC4 shell; the peers live in .venv-peers (not project
 dependencies), which this section installs on its first run (the tiny setting does not
 install them: it reports them absent)."""
+import argparse
 import json
 import os
 import re
@@ -195,7 +196,7 @@ def _cylinder(py, tmp, args):
                   option("--kratos-steps", type=int, default=10, help="peers: Kratos' load steps to w = 30 mm"),
                   option("--peers-repeats", type=int, default=3, help="peers: runs of each case, in turn")),
          tiny={"peers_t_end": 0.0005, "peers_full_t_end": 0.0003, "kratos_steps": 2, "peers_repeats": 1})
-def peers(args):
+def peers(args: argparse.Namespace) -> str:
     py = _peers_venv(install=not tiny())
     lines = ["## Peers (`scripts/bench peers`)", ""]
     if py is None:

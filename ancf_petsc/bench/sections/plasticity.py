@@ -1,5 +1,6 @@
 """Layered plasticity: the assembly cost of the layers against the elastic resultants, and the
 §5.1 strip's run time against error over meshes and thickness points."""
+import argparse
 import json
 import os
 import statistics
@@ -105,7 +106,7 @@ def strip_time_vs_error(meshes=((10, 1), (20, 1), (30, 1), (40, 2), (60, 2)), po
                   option("--strip-reference", default="120x4", help="plasticity: the reference mesh (9 points)")),
          tiny={"plasticity_divisions": [4, 2], "plasticity_repeats": 1, "strip_meshes": ["2x1"], "strip_points": [3],
                "strip_reference": "4x1"})
-def plasticity(args):
+def plasticity(args: argparse.Namespace) -> str:
     lines = ["## Layered plasticity benchmark (`scripts/bench plasticity`)", "",
              "Assembly of one Newton iteration (residual + Jacobian into PETSc, one rank) on the §5.1 strip, "
              f"{args.plasticity_divisions[0]}x{args.plasticity_divisions[1]} elements, bent to 5x the yield strain "

@@ -1,7 +1,9 @@
 """Dynamics' linear solver: PETSc's LU of the whole saddle-point matrix on every rank against
 MUMPS' pivoting LU, alternately, medians."""
+import argparse
 import re
 import tempfile
+from typing import Any
 from pathlib import Path
 
 from ..harness import ROOT, median_run, run, tiny_subset
@@ -16,7 +18,7 @@ __all__ = ["saddle"]
          options=(option("--compare-repeats", type=int, default=3,
                          help="compare, saddle: timed runs per tree (solver) and case"),),
          tiny={"compare_repeats": 1})
-def saddle(args):
+def saddle(args: argparse.Namespace) -> str:
     """Dynamics' linear solver (solvers/sequential_lu.py, the default up to
     SEQUENTIAL_LU_UNKNOWNS): PETSc's LU of the whole saddle-point matrix on every rank, the
     multipliers after their coordinates, against MUMPS' pivoting LU (-pc_type lu, the default
@@ -24,7 +26,10 @@ def saddle(args):
     # read, not imported: importing the package initialises MPI in this process, and Open MPI
     # then refuses the mpirun of the 2-rank cases (exit 1, no output)
     source = (ROOT / "ancf_petsc" / "solvers" / "sequential_lu.py").read_text()
-    SEQUENTIAL_LU_UNKNOWNS = int(re.search(r"^SEQUENTIAL_LU_UNKNOWNS = (\d+)", source, re.M).group(1))
+    found = re.search(r"^SEQUENTIAL_LU_UNKNOWNS = (\d+)", source, re.M)
+    if found is None:
+        raise RuntimeError("bench saddle: solvers/sequential_lu.py states no SEQUENTIAL_LU_UNKNOWNS")
+    SEQUENTIAL_LU_UNKNOWNS = int(found.group(1))
     own = ["-pc_type", "python", "-pc_python_type", "ancf_petsc.solvers.sequential_lu.SequentialLU"]
     mumps = ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]
     plate, cube = PLATE_PROBES, CUBE_PROBES
@@ -53,7 +58,7 @@ def saddle(args):
              "difference |", "|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for label, scene, sets, ranks, probes in tiny_subset(cases):
-            runs = {"own": [], "mumps": []}
+            runs: dict[str, list[Any]] = {"own": [], "mumps": []}
             for r in range(args.compare_repeats):
                 for key, opts in (("own", own), ("mumps", mumps)):
                     runs[key].append(run(ROOT / scene, Path(tmp) / f"{key}{r}", sets, ranks=ranks,

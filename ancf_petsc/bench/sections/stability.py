@@ -2,6 +2,7 @@
 the pinched hemisphere's membrane locking; a J2 strip to 50 % stretch against the stated law;
 the condition number of the iteration matrix with and without scaling; §5.4 and §5.5 over
 dt = 1e-4 .. 1e-2 with both integrators."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -57,7 +58,7 @@ def elastica_tip(k, n=2000):
          tiny={"thin_meshes": [2], "thin_thicknesses": [0.1], "hemisphere_thicknesses": [0.04],
                "hemisphere_meshes": [2, 4], "dt_t_end": 0.001, "time_steps": [1e-3],
                "time_step_cases": ["5.5-plastic"]})
-def stability(args):
+def stability(args: argparse.Namespace) -> str:
     """Stress tests of numerical stability (issue 13 item 5): thinness, large strain,
     conditioning, time step."""
     sze = ROOT / "runs" / "sze_3_1_end_shear.toml"
@@ -81,10 +82,10 @@ def stability(args):
                 if isinstance(hist, str):
                     lines.append(f"| {n}x1 | {h / 10:g} | {ratio:.3g} | no: {hist[:140]} | | | | |")
                     continue
-                hist, info = hist
-                u, w = -hist["u_tip"][-1] / 10.0, hist["w_tip"][-1] / 10.0
+                history, info = hist
+                u, w = -history["u_tip"][-1] / 10.0, history["w_tip"][-1] / 10.0
                 lines.append(f"| {n}x1 | {h / 10:g} | {ratio:.3g} | yes | {u / u_ex - 1:+.5f} | {w / w_ex - 1:+.5f} | "
-                             f"{info['work']['newton_iterations']} ({int(hist['iterations'].max())}) | "
+                             f"{info['work']['newton_iterations']} ({int(history['iterations'].max())}) | "
                              f"{info['wall_time_s']:.2f} |")
         hemisphere = _hemisphere_table(Path(tmp), args.hemisphere_thicknesses, args.hemisphere_meshes)
         large_strain = _large_strain_table(Path(tmp))

@@ -1,5 +1,6 @@
 """The modified-Newton policy against full Newton on the targets of issue "fast stepping";
 the linear solvers on the §5.2 octant on 1 and 2 ranks and by size."""
+import argparse
 import json
 import math
 import subprocess
@@ -110,7 +111,7 @@ def _stepping_targets(args, extrapolated, cases, res_cyl, sze_solve):
                               "the median's row; the small systems' least of as many")),
          tiny={"stepping_t_end": 0.0005, "stepping_plates": [], "small_plates": [], "stepping_t55": 0.0005,
                "stepping_repeats": 1})
-def stepping(args):
+def stepping(args: argparse.Namespace) -> str:
     """The modified-Newton policy against full Newton on the issue's targets, side by side."""
     lines = ["## Fast stepping (`scripts/bench stepping`)", "",
              "Each case run with `analysis.newton = \"full\"` (a new iteration matrix and factorisation at every "
@@ -136,7 +137,7 @@ def stepping(args):
         ("§5.5 plastic, 2 ranks, 0-%g s" % args.stepping_t55, ROOT / "runs" / "li2021_5_5_multibody_plastic.toml",
          [f"analysis.t_end={args.stepping_t55}"], 2, CUBE_PROBES),
     ]
-    extrapolated = {}
+    extrapolated: dict[str, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, scene, sets, ranks, probes in (cases[:1] if tiny() else cases):
             res, spread = _policies(scene, Path(tmp) / f"{len(extrapolated)}", sets, ranks, args.stepping_repeats)

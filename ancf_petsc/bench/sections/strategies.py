@@ -1,5 +1,6 @@
 """The path-following strategies of the §5.2 cells side by side, from the paper's plain method
 to the default, and displacement control beside them."""
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -30,7 +31,7 @@ PATH_STRATEGIES = [
                   option("--strategy-arc-lengths", nargs="+", default=["8", "none"],
                          help="strategies: the max_arc_length of the cells (none: 1e9)")),
          tiny={"strategy_meshes": [4], "strategy_arc_lengths": ["none"]})
-def strategies(args):
+def strategies(args: argparse.Namespace) -> str:
     """Issue 13, item 1: the path-following strategies against each other on the same §5.2
     cells (mesh x max_arc_length at the scene's initial load factor), each cell's outcome,
     path health, cost and error against the sweep's fine-step reference of its mesh; and
