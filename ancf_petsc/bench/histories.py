@@ -1,6 +1,7 @@
 """What the sections read off histories and run.json: crossings, errors against a reference,
 differences of two runs, time per step, the -log_view summary."""
 from pathlib import Path
+from typing import Any, Sequence, Union
 
 import numpy as np
 
@@ -14,7 +15,7 @@ PLATE_PROBES = ("tip_ux", "tip_uz", "joint_fz")
 CUBE_PROBES = ("uy", "omega_y", "omega_z", "Ly", "Lz", "kinetic", "strain", "work")
 
 
-def first_crossing(x, y, target):
+def first_crossing(x: Any, y: Any, target: float) -> float:
     """y where x first reaches target, linear between the samples (nan if it never does)."""
     hit = np.flatnonzero(np.asarray(x) >= target)
     if hit.size == 0:
@@ -25,7 +26,7 @@ def first_crossing(x, y, target):
     return y[k - 1] + (y[k] - y[k - 1]) * (target - x[k - 1]) / (x[k] - x[k - 1])
 
 
-def time_split(info):
+def time_split(info: dict[str, Any]) -> str:
     """run.json's timings_s as 'assembly / linear solve / other' seconds (the floor of a
     factorisation per correction is the linear solve's share)."""
     t = info.get("timings_s", {})
@@ -35,7 +36,7 @@ def time_split(info):
     return f"{t.get('assembly', 0.0):.0f} / {t.get('linear_solve', 0.0):.0f} / {other:.0f}"
 
 
-def first_yield(h):
+def first_yield(h: dict[str, Any]) -> str:
     """The first history time with a plastic strain probe > 0 ('-' if none yields, '' if
     the scene has no such probe)."""
     cols = [k for k in h if k.startswith("eps_p")]
@@ -45,13 +46,13 @@ def first_yield(h):
     return f"{h['time'][yielded[0]]:.4f}" if yielded.size else "-"
 
 
-def history_error(h, ref, probe):
+def history_error(h: dict[str, Any], ref: dict[str, Any], probe: str) -> float:
     """max over h's times of |probe - probe_ref| / max |probe_ref| (reference interpolated)."""
     r = np.interp(h["time"], ref["time"], ref[probe])
     return float(np.abs(h[probe] - r).max() / np.abs(ref[probe]).max())
 
 
-def log_view_summary(path):
+def log_view_summary(path: Union[str, Path]) -> list[str]:
     """The stage summary and our events from a -log_view file."""
     text = Path(path).read_text().splitlines()
     keep, on = [], False
@@ -70,12 +71,12 @@ def log_view_summary(path):
     return keep
 
 
-def per_step(info):
+def per_step(info: dict[str, Any]) -> float:
     """Seconds per step of the solve (wall time less setup)."""
     return (info["wall_time_s"] - info["timings_s"]["setup"]) / max(info["steps"], 1)
 
 
-def max_rel_diff(a, b, probes):
+def max_rel_diff(a: dict[str, Any], b: dict[str, Any], probes: Sequence[str]) -> float:
     """max over the probes of max_t |a - b| / max_t max(|a|, |b|) (the histories step by
     step); probes that are zero throughout both runs (no yield yet) are left out."""
     n = min(len(a["step"]), len(b["step"]))
@@ -87,7 +88,7 @@ def max_rel_diff(a, b, probes):
     return out
 
 
-def path_rel_diff(a, b, x, y, stations):
+def path_rel_diff(a: dict[str, Any], b: dict[str, Any], x: str, y: str, stations: Sequence[float]) -> float:
     """max over the stations of |y_b(x) - y_a(x)| / |y_a(x)| (paths with different increments)."""
     out = 0.0
     for xs in stations:

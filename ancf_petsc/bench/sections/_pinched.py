@@ -1,5 +1,7 @@
 """What the §5.2 pinched-cylinder sections share: the deflection stations, the fine-step
 reference's settings, the loads at the stations, a mesh row, the local-peak finder."""
+from typing import Any, Optional, Sequence
+
 import numpy as np
 
 from ..histories import first_crossing
@@ -13,12 +15,12 @@ STATIONS = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
 FINE_STEP = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000"]
 
 
-def loads_at(h, stations):
+def loads_at(h: dict[str, Any], stations: Sequence[float]) -> np.ndarray:
     """The pinched cylinder's load P at the first crossing of each deflection station."""
     return np.array([first_crossing(-h["wA"], h["load_factor"], t) for t in stations])
 
 
-def mesh_row(n, info, P, P_ref, note=""):
+def mesh_row(n: int, info: dict[str, Any], P: np.ndarray, P_ref: Optional[np.ndarray], note: str = "") -> str:
     t = info["timings_s"]
     err = np.abs(P / P_ref - 1).max() if P_ref is not None else float("nan")
     return (f"| {n}x{n} | {info['steps']} | {info['iterations']} | {info['wall_time_s']:.1f} | "
@@ -30,7 +32,8 @@ MESH_HEADER = ["| mesh | increments | iterations | wall [s] | assembly / increme
                "linear solve / increment [s] | error | P at w = 100, 200, 299 |", "|---|---|---|---|---|---|---|---|"]
 
 
-def local_peak(h, lo, hi, drop=0.01, span=3.0):
+def local_peak(h: dict[str, Any], lo: float, hi: float, drop: float = 0.01,
+               span: float = 3.0) -> Optional[tuple[float, float]]:
     """(w, P) of the first local maximum of P with lo <= w <= hi after which P falls by more
     than `drop` of it within `span` mm of w (a local buckle, not a wiggle); None if none."""
     w, P = -np.asarray(h["wA"]), np.asarray(h["load_factor"])
@@ -42,6 +45,6 @@ def local_peak(h, lo, hi, drop=0.01, span=3.0):
     return None
 
 
-def arc_length_cap(text):
+def arc_length_cap(text: str) -> Optional[float]:
     """A max_arc_length of a sweep's cells from the command line: a number, or 'none' (1e9)."""
     return None if text.lower() == "none" else float(text)

@@ -75,7 +75,8 @@ def paths(args: argparse.Namespace) -> str:
                                                     f"analysis.max_arc_length={dl or 1e9}", *policy])
                     path = info.get("path", {})
                     reached = h is not None and -h["wA"][-1] >= 299.0
-                    err = float(np.abs(loads_at(h, STATIONS) / P_ref - 1).max()) if reached and P_ref is not None \
+                    err = float(np.abs(loads_at(h, STATIONS) / P_ref - 1).max()) if reached and h is not None \
+                        and P_ref is not None \
                         else float("nan")
                     through += reached and (path.get("min_load_factor") or -1) > 0
                     within += err < 0.03

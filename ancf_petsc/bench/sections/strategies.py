@@ -68,7 +68,7 @@ def strategies(args: argparse.Namespace) -> str:
                 else:
                     outcome = "w = 299, P > 0" if positive else "**w = 299 after P < 0: a wrong path reported as reached**"
                 good = h is not None and w_end >= 299.0 and positive and P_ref is not None
-                err = f"{np.abs(loads_at(h, STATIONS) / P_ref - 1).max():.4f}" if good else ""
+                err = f"{np.abs(loads_at(h, STATIONS) / P_ref - 1).max():.4f}" if good and h is not None else ""
                 lines.append(f"| {n}x{n} | {dl or 'none'} | {label} | {outcome} | "
                              f"{path.get('min_load_factor', float('nan')):.0f} | "
                              f"{path.get('largest_retrace', float('nan')):.2f} | "
