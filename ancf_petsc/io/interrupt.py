@@ -24,6 +24,7 @@ an old one or none.
 import os
 import signal
 import threading
+from typing import Any
 
 from mpi4py import MPI
 
@@ -36,7 +37,7 @@ JOB_CONTROL = (signal.SIGCONT, signal.SIGTSTP)
 MPIRUN_ENDING = "SIGCONT from mpirun ending the job"
 
 
-def launched_by_open_mpi():
+def launched_by_open_mpi() -> bool:
     return "OMPI_COMM_WORLD_SIZE" in os.environ
 
 
@@ -50,14 +51,14 @@ class StepBoundaryInterrupt:
         self._job_stopped = False
         self._previous = {}
 
-    def install(self):
+    def install(self) -> "StepBoundaryInterrupt":
         # handlers can only be installed from the main thread (an embedding app may run us elsewhere)
         if threading.current_thread() is threading.main_thread():
             for s in SIGNALS + (JOB_CONTROL if self.watch_mpirun else ()):
                 self._previous[s] = signal.signal(s, self._handler)
         return self
 
-    def restore(self):
+    def restore(self) -> None:
         for s, h in self._previous.items():
             signal.signal(s, h)
         self._previous.clear()
@@ -90,7 +91,7 @@ class StepBoundaryInterrupt:
         if self.on_signal is not None and not self.closing:
             self.on_signal(name)
 
-    def requested(self, comm, write_failed=False):
+    def requested(self, comm: Any, write_failed: bool = False) -> bool:
         """True on every rank when any rank has received a signal (collective); with it,
         whether any rank could not write its results (write_failed, then self.write_failed)."""
         flags = comm.tompi4py().allreduce(int(self.signal_name is not None) | (2 if write_failed else 0), op=MPI.BOR)

@@ -18,6 +18,7 @@ import os
 import socket
 import time
 from pathlib import Path
+from typing import Any
 
 __all__ = ["FolderInUse", "LOCK", "ResultsLock", "STALE_TEMPORARIES", "holder_is_gone"]
 
@@ -55,7 +56,7 @@ def _alive(pid):
     return True
 
 
-def holder_is_gone(holder):
+def holder_is_gone(holder: dict[str, Any]) -> bool:
     """Whether the lock's holder (its recorded dict) is certainly not running."""
     if holder.get("host") != socket.gethostname():
         return False
@@ -129,7 +130,7 @@ class ResultsLock:
             self.log(f"ancf-petsc: removed the stale lock of pid {holder.get('pid')} in {self.dir}")
         return f"{self.dir}: the lock could not be taken (another run is starting there)"
 
-    def acquire(self):
+    def acquire(self) -> "ResultsLock":
         """Take the folder (collective); FolderInUse when another run holds it."""
         refusal = None
         if self.comm.getRank() == 0:
@@ -148,7 +149,7 @@ class ResultsLock:
                 if p.is_file() or p.is_symlink():
                     p.unlink(missing_ok=True)
 
-    def release(self, remove_empty_dir=False):
+    def release(self, remove_empty_dir: bool = False) -> None:
         """Give the folder back (rank 0 alone, after everything of its own is written: not
         collective, so that it also runs after an error on one rank); remove_empty_dir: a
         refused run also removes the folder it created, when nothing else is in it."""

@@ -5,6 +5,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, Optional, Sequence, Union
 
 from petsc4py import PETSc
 
@@ -46,7 +47,8 @@ class Outcome:
     reason: str
 
 
-def record_internal_error(out_dir, err, comm, info=None):
+def record_internal_error(out_dir: Union[str, Path], err: BaseException, comm: Any,
+                          info: Optional[dict[str, Any]] = None) -> "InternalError":
     """Write the traceback of `err` to OUT/error.log (rank r > 0: error.rank<r>.log) and,
     on rank 0, a run.json that says the run failed and why; returns the InternalError to
     raise."""
@@ -71,11 +73,11 @@ def record_internal_error(out_dir, err, comm, info=None):
     return InternalError(message, log)
 
 
-def timings(wall, setup, stages):
+def timings(wall: float, setup: float, stages: Sequence[Any]) -> dict[str, float]:
     """run.json's timings_s from our PETSc log stages: rank 0's own share (the ranks are
     balanced by construction); the factorisation (PCSetUp) is logged beside, not inside,
     KSPSolve."""
-    def event(name):
+    def event(name: str) -> float:
         e = PETSc.Log.Event(name)
         return sum(e.getPerfInfo(stage=s.id)["time"] for s in stages)
     t_asm, t_lin, t_out = event("ANCFAssembly"), event("KSPSolve") + event("PCSetUp"), event("ANCFOutput")
@@ -109,7 +111,7 @@ class RunRecord:
         self.interrupt.on_signal = self.signalled
         return self
 
-    def signalled(self, signal_name):
+    def signalled(self, signal_name: str) -> None:
         """At the first signal (from the signal handler, rank 0 writes): run.json says the
         run is stopping, so that a SIGKILL before the step in progress ends (mpirun's, a
         scheduler's) leaves a record of the interruption, never one of success or none."""
@@ -128,10 +130,10 @@ class RunRecord:
         return Outcome(False, False, EXIT_STEP, f"{err} (after step {steps}; history.csv, fields.h5 and the "
                                                 "checkpoints keep what was written before)")
 
-    def interrupted(self, signal_name):
+    def interrupted(self, signal_name: str) -> str:
         return f"interrupted after step {self.observer.steps} ({signal_name})"
 
-    def outcome_of(self, kind, stopped, criterion, signal, limit):
+    def outcome_of(self, kind: Any, stopped: bool, criterion: Any, signal: Any, limit: Any) -> "Outcome":
         """The outcome of a solve that returned: a step limit, an interrupt, or the
         analysis' own end (kind.finished: its stop criterion, its last step)."""
         if limit is not None and limit.reached:

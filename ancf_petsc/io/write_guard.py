@@ -18,6 +18,7 @@ import errno
 import os
 import shutil
 import sys
+from typing import Any, Callable, Optional, Union
 from pathlib import Path
 
 __all__ = ["CapturedStderr", "describe", "OutputError", "raise_if_any", "RESERVE", "Reserve",
@@ -31,7 +32,7 @@ class OutputError(RuntimeError):
     """Results could not be written (exit 3; run.json says which file and why)."""
 
 
-def raise_if_any(comm, failure, on_failure=None):
+def raise_if_any(comm: Any, failure: Optional[str], on_failure: Optional[Callable[[], None]] = None) -> None:
     """OutputError on every rank when a write failed on any (collective: a rank's `failure`
     is its message or None); on_failure() runs first on every rank (its cleanup)."""
     failures = comm.tompi4py().allgather(failure) if comm.getSize() > 1 else [failure]
@@ -42,7 +43,7 @@ def raise_if_any(comm, failure, on_failure=None):
         raise OutputError(first)
 
 
-def describe(out_dir, err, what):
+def describe(out_dir: Union[str, Path], err: BaseException, what: str) -> str:
     """One line for a failed write of `what` into out_dir: the disk full (with what is
     free), a file-size limit, or the system's words."""
     try:
@@ -75,14 +76,14 @@ class Reserve:
     def __init__(self, out_dir):
         self.path = Path(out_dir) / RESERVE
 
-    def keep(self):
+    def keep(self) -> None:
         try:
             with open(self.path, "wb") as f:
                 f.write(b"\0" * RESERVE_BYTES)
         except OSError:                  # a disk full from the start: the first write says so
             self.path.unlink(missing_ok=True)
 
-    def release(self):
+    def release(self) -> None:
         self.path.unlink(missing_ok=True)
 
 
@@ -118,13 +119,13 @@ class CapturedStderr:
             os.dup2(saved, 2)
             os.close(saved)
 
-    def text(self):
+    def text(self) -> str:
         try:
             return self.path.read_text(errors="replace")
         except OSError:
             return ""
 
-    def close(self, keep=False):
+    def close(self, keep: bool = False) -> None:
         """Close; remove the file unless keep (or unless it holds something)."""
         if self._fd is not None and self._fd >= 0:
             os.close(self._fd)
@@ -133,7 +134,7 @@ class CapturedStderr:
             self.path.unlink(missing_ok=True)
 
 
-def silence_hdf5_error_stack():
+def silence_hdf5_error_stack() -> None:
     """Turn off HDF5's automatic printing of its error stack (H5Eset_auto2(H5E_DEFAULT,
     NULL, NULL)) in the HDF5 library PETSc loaded: a failed write is then PETSc's error,
     reported by us in one line, not 30 lines of HDF5-DIAG at the failure and again when
