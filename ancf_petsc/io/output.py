@@ -17,6 +17,7 @@ import os
 import shutil
 import time
 from pathlib import Path
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 from petsc4py import PETSc
@@ -182,7 +183,7 @@ class Output:
             v.assemblyBegin()
             v.assemblyEnd()
 
-    def history_row(self, values):
+    def history_row(self, values: Sequence[float]) -> None:
         """One row (rank 0); a failed write is noted (write_failure) and the run stops after
         the step on every rank (observers.Interrupt asks)."""
         if self.rank == 0 and self.write_failure is None:
@@ -192,7 +193,7 @@ class Output:
             except OSError as err:
                 self.write_failure = describe(self.dir, err, "history.csv")
 
-    def fields(self, x, time, load_factor):
+    def fields(self, x: PETSc.Vec, time: float, load_factor: float) -> None:
         shells = self.asm.model.num_nodes > 0
         if not shells and not self.boxes:        # nothing to draw: history.csv holds the motion
             return
@@ -241,7 +242,7 @@ class Output:
             due = self.comm.tompi4py().bcast(due, root=0)
         return due
 
-    def flush(self):
+    def flush(self) -> None:
         """Publish every queued field step in fields.h5 and fields.xdmf (collective; a
         checkpoint and the run's end call it)."""
         if self._queued:
@@ -414,11 +415,11 @@ class Output:
             f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">'
             f'{self._slab("rigid_displacement", k, nsteps, 8 * nb)}</Attribute>')
 
-    def run_json(self, info):
+    def run_json(self, info: dict[str, Any]) -> None:
         if self.rank == 0:
             write_run_json(self.dir, info)
 
-    def close(self):
+    def close(self) -> None:
         """Close history.csv (the queued field steps are published by flush(), which the run
         record calls where every rank gets to it)."""
         if self.rank == 0 and not self._csv_file.closed:
@@ -427,7 +428,7 @@ class Output:
             except OSError as err:            # its last buffered row: a disk that filled
                 self.write_failure = self.write_failure or describe(self.dir, err, "history.csv")
 
-    def finish_record(self, failed):
+    def finish_record(self, failed: bool) -> None:
         """After run.json: the reserve goes; the C libraries' dumps of a failed write become
         error.log (rank r > 0: error.rank<r>.log), an empty capture is removed."""
         dump = self.capture.text()
@@ -444,7 +445,7 @@ class Output:
             self.reserve.release()
 
 
-def remove_checkpoints(out_dir):
+def remove_checkpoints(out_dir: Union[str, Path]) -> None:
     """Empty OUT/restart of the files our checkpoints consist of (restart.py's names only:
     a user's own files there are left, and so is the folder then)."""
     d = Path(out_dir) / "restart"
@@ -461,7 +462,7 @@ def remove_checkpoints(out_dir):
         pass
 
 
-def history_rows(path, columns, last_step):
+def history_rows(path: Union[str, Path], columns: Sequence[str], last_step: int) -> list[list[str]]:
     """The rows of a history.csv up to step last_step, checked: the header must be
     `columns`, every row up to last_step whole (as many numbers as columns, steps
     counting up).  Rows after last_step (written after the checkpoint, possibly torn by a
@@ -511,7 +512,7 @@ def _mixed_sum(values, first_index, dataset_number):
         return int(z.sum(dtype=np.uint64))
 
 
-def field_checksum_share(vecs):
+def field_checksum_share(vecs: Sequence[PETSc.Vec]) -> int:
     """This rank's share of one field step's checksum: its own part of each dataset (Vecs
     named as the datasets, in their global order)."""
     names = sorted(v.getName() for v in vecs)
@@ -522,14 +523,15 @@ def field_checksum_share(vecs):
     return total % 2**64
 
 
-def field_step_checksums(h5, steps):
+def field_step_checksums(h5: Any, steps: Sequence[int]) -> list[str]:
     """The checksum (16 hex digits) of each of the field steps `steps` of an open fields.h5
     (h5py), as field_checksum_share summed over the ranks made it."""
     names = sorted(h5)
     return [f"{sum(_mixed_sum(h5[name][k], 0, i) for i, name in enumerate(names)) % 2**64:016x}" for k in steps]
 
 
-def check_resumable(out_dir, meta, probe_names, comm):
+def check_resumable(out_dir: Union[str, Path], meta: dict[str, Any], probe_names: Sequence[str],
+                    comm: Any) -> None:
     """Before a restart writes anything: history.csv holds whole rows up to the checkpoint's
     step, and fields.h5 every field step the checkpoint lists, readable and, where
     fields.xdmf records their digests, unchanged.  RestartError (collective)."""
@@ -559,7 +561,7 @@ def _check_fields(d, n):
     return problems[0] if problems else None
 
 
-def field_problems(d, n, lister):
+def field_problems(d: Path, n: int, lister: str) -> tuple[list[str], int]:
     """What is wrong with fields.h5 of folder d for its first n field steps (listed by
     `lister`, for the messages): missing, unreadable, holding fewer steps, each step whose
     checksum is not the one fields.xdmf records.  Returns (problems, the steps checked
@@ -584,22 +586,22 @@ def field_problems(d, n, lister):
             for k in bad], len(steps)
 
 
-def recorded_checksums(xdmf):
+def recorded_checksums(xdmf: Union[str, Path]) -> dict[int, str]:
     """{field step: checksum} as fields.xdmf records them ({} for a file without them)."""
     import xml.etree.ElementTree as ET
     try:
         root = ET.parse(xdmf).getroot()
     except (OSError, ET.ParseError):
         return {}
-    out = {}
+    out: dict[int, str] = {}
     for grid in root.iter("Grid"):
         tag, name = grid.find("Time"), grid.get("Name", "")
         if tag is not None and tag.get("Checksum") and name.startswith("step") and name[4:].isdigit():
-            out[int(name[4:])] = tag.get("Checksum")
+            out[int(name[4:])] = str(tag.get("Checksum"))
     return out
 
 
-def write_run_json(out_dir, info, tmp_name="run.json.tmp"):
+def write_run_json(out_dir: Union[str, Path], info: dict[str, Any], tmp_name: str = "run.json.tmp") -> None:
     """run.json, replaced atomically (a reader never sees half of it)."""
     tmp = Path(out_dir) / tmp_name
     text = json.dumps(info, indent=2, default=_json_default) + "\n"

@@ -35,6 +35,7 @@ import os
 import re
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 from petsc4py import PETSc
@@ -69,7 +70,7 @@ def _may_change(key):
     return any(key == k or (k.endswith(".") and key.startswith(k)) for k in RESTART_MAY_CHANGE)
 
 
-def file_digest(path, chunk=1 << 20):
+def file_digest(path: Union[str, Path], chunk: int = 1 << 20) -> str:
     """SHA-256 of a file's bytes (hex)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -94,11 +95,11 @@ def _flatten(value, key, out):
         out[key] = value
 
 
-def scene_fingerprint(scene):
+def scene_fingerprint(scene: dict[str, Any]) -> dict[str, Any]:
     """The validated scene as {dotted key: value}, less the keys a restart may change; a
     grid surface's points file is represented by its content's digest (the file may move,
     its points may not change)."""
-    flat = {}
+    flat: dict[str, Any] = {}
     _flatten(scene, "", flat)
     for k, v in list(flat.items()):
         if k.startswith("body.") and k.endswith(".points") and isinstance(v, str):
@@ -109,7 +110,7 @@ def scene_fingerprint(scene):
     return {k: v for k, v in flat.items() if not _may_change(k)}
 
 
-def fingerprint_digest(fingerprint):
+def fingerprint_digest(fingerprint: Optional[dict[str, Any]]) -> str:
     return hashlib.sha256(json.dumps(fingerprint, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -128,7 +129,8 @@ def _vec(comm, local, name):
     return v
 
 
-def save(out_dir, comm, meta, chunks, fingerprint=None, capture=contextlib.nullcontext):
+def save(out_dir: Union[str, Path], comm: Any, meta: dict[str, Any], chunks: dict[str, Any],
+         fingerprint: Optional[dict[str, Any]] = None, capture: Callable[..., Any] = contextlib.nullcontext) -> None:
     """Write one checkpoint.  chunks: {name: this rank's part of the global array, in
     rank order} (a replicated array: the whole array on rank 0, an empty one elsewhere);
     fingerprint: scene_fingerprint of the run's scene (written once, to restart/scene.json,
@@ -216,7 +218,7 @@ ENTRY_KEYS = {"file": str, "step": int, "time": float, "next_dt": float, "iterat
               "steps_written": list, "integrator": str, "coordinates": int, "t_end": float}
 
 
-def checked_state(state, d):
+def checked_state(state: Any, d: Path) -> dict[str, Any]:
     """state.json as written by save(), or RestartError naming what is wrong with it: the
     file names must be bare checkpoint names inside restart/ (never a path)."""
     where = d / "state.json"
@@ -260,7 +262,7 @@ class Checkpoint:
         self.path, self.meta, self.comm = path, meta, comm
         self._viewer = PETSc.ViewerHDF5().create(str(path), mode=PETSc.Viewer.FileMode.READ, comm=comm)
 
-    def read_or(self, name, local_size, default):
+    def read_or(self, name: str, local_size: Optional[int], default: Any) -> Any:
         """read(name, local_size), or default where the checkpoint has no such dataset (one
         written by a version that did not store it)."""
         try:
@@ -268,12 +270,12 @@ class Checkpoint:
         except RestartError:
             return default
 
-    def read(self, name, local_size):
+    def read(self, name: str, local_size: Optional[int]) -> np.ndarray:
         comm = self.comm
         replicated = local_size is None
         v = PETSc.Vec().create(comm=comm)
         v.setName(name)
-        if not replicated:
+        if local_size is not None:                 # (not replicated)
             v.setSizes((int(local_size), PETSc.DECIDE))
             v.setUp()
         try:
@@ -290,7 +292,7 @@ class Checkpoint:
         v.destroy()
         return out
 
-    def close(self):
+    def close(self) -> None:
         self._viewer.destroy()
 
 
@@ -304,7 +306,7 @@ def _gather_to_zero(v):
     return out
 
 
-def load(out_dir, comm, log=print):
+def load(out_dir: Union[str, Path], comm: Any, log: Callable[..., None] = print) -> "Checkpoint":
     """The newest complete checkpoint of out_dir that can be read (a torn or unreadable
     newer one is reported through `log` and skipped)."""
     d = _dir(out_dir)
@@ -345,7 +347,7 @@ def load(out_dir, comm, log=print):
     raise RestartError(f"--restart {out_dir}: no complete checkpoint ({'; '.join(problems) or 'none listed'})")
 
 
-def check_scene(restart, fingerprint, meta):
+def check_scene(restart: Union[str, Path], fingerprint: Optional[dict[str, Any]], meta: dict[str, Any]) -> None:
     """RestartError naming the keys in which the scene differs from the checkpointed one."""
     recorded = meta.get("scene_sha256")
     if recorded is None or fingerprint_digest(fingerprint) == recorded:
@@ -366,7 +368,8 @@ def check_scene(restart, fingerprint, meta):
                        f"may change only {', '.join(k.rstrip('.') + ('.*' if k.endswith('.') else '') for k in RESTART_MAY_CHANGE)}")
 
 
-def load_for(restart, analysis, model, comm, log=print, fingerprint=None):
+def load_for(restart: Optional[Union[str, Path]], analysis: Any, model: Any, comm: Any,
+             log: Callable[..., None] = print, fingerprint: Optional[dict[str, Any]] = None) -> Optional["Checkpoint"]:
     """The checkpoint to continue from (--restart), checked against the scene (its
     scene_fingerprint) before anything is written."""
     if restart is None:
