@@ -11,7 +11,7 @@ Energies (all relative to the reference state at rest):
 In dynamics kinetic + potential + strain + plastic work - external work stays constant
 up to the integrator's (numerical) dissipation.
 """
-from typing import Any, Protocol
+from typing import Any, Optional, Protocol
 
 import numpy as np
 from petsc4py import PETSc
@@ -67,11 +67,11 @@ class Probes:
         self._track_work = any(q == "work_external" for _, q, *_ in self.items)
         self._wants_constraints = any(q == "constraint_residual" for _, q, *_ in self.items)
         self._work = 0.0
-        self._prev = None            # (q, f) of the last step, for work_external
+        self._prev: Optional[tuple[Any, Any]] = None     # (q, f) of the last step, for work_external
         self._fvec = layout.x.duplicate()
         self._reaction = layout.x.duplicate()
 
-    def checkpoint_chunks(self):
+    def checkpoint_chunks(self) -> dict[str, np.ndarray]:
         """The running work integral for a checkpoint (io/restart.py): the sum on rank 0,
         the last step's owned coordinates and forces in the global order."""
         first = self.layout.comm.getRank() == 0
@@ -80,14 +80,14 @@ class Probes:
             out["probe_prev_q"], out["probe_prev_f"] = self._prev
         return out
 
-    def restore(self, checkpoint):
+    def restore(self, checkpoint: Any) -> None:
         self._work = float(checkpoint.read("probe_work", None)[0])
         if self._track_work:
             n = self.x0.size
             self._prev = (checkpoint.read("probe_prev_q", n), checkpoint.read("probe_prev_f", n))
 
     @property
-    def names(self):
+    def names(self) -> list[str]:
         return [name for name, *_ in self.items]
 
     def _external_force(self, x, load_factor, dynamics, time):
@@ -122,7 +122,7 @@ class Probes:
         self._prev = (xa.copy(), f)
         return share
 
-    def reactions(self, dynamics):
+    def reactions(self, dynamics: Any) -> np.ndarray:
         """Support forces on the bodies: the eliminated rows' reactions at held coordinates,
         plus the joints' -Φ_qᵀλ in dynamics (zero elsewhere)."""
         r = self._reaction
@@ -149,7 +149,8 @@ class Probes:
             return va[idx[c]]
         return rigid.angular_velocity(xa[idx][None], va[idx][None])[0, c]     # omega
 
-    def values(self, x, load_factor, dynamics=None, time=None):
+    def values(self, x: PETSc.Vec, load_factor: float, dynamics: Any = None,
+               time: Optional[float] = None) -> np.ndarray:
         """Probe values after a converged step (call once per step: work_external accumulates).
 
         Every rank computes its shares (sums over its elements, bodies and rows; maxima for
@@ -213,7 +214,7 @@ class Probes:
                     shares[k] = dynamics.v.getArray(readonly=True)[idx].sum() / count
         if self._track_work:
             shares[4 * n] = self._work_share(x, load_factor, dynamics, time)
-        if m:
+        if m and joints is not None:
             shares[4 * n + 1:] = joints.residual_share(xa)
         if self.layout.comm.getSize() > 1:
             self.mpi.Allreduce(shares.copy(), shares)

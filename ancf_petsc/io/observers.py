@@ -16,6 +16,7 @@ its parts in order; each part may ask to stop the analysis after this step:
 - `Progress`      the progress line on rank 0 (`--quiet`: none).
 """
 import time
+from typing import Any, Callable, Optional
 
 from . import restart as restart_io
 from .write_guard import OutputError
@@ -162,7 +163,9 @@ class Progress:
         return False
 
 
-def for_run(scene, model, kind, output, probes, interrupt, out_dir, log, step_limit, resume, fingerprint=None):
+def for_run(scene: dict[str, Any], model: Any, kind: Any, output: Any, probes: Any, interrupt: Any, out_dir: Any,
+            log: Callable[..., None], step_limit: Optional[int], resume: Any,
+            fingerprint: Optional[dict[str, Any]] = None) -> tuple[Any, Any, Any, Any]:
     """The observer of a run (kind: its analysis, analyses.py; resume: the checkpoint it
     continues from, or None) and the parts whose state decides the outcome: (observer,
     stop criterion or None, Interrupt, StepLimit or None); fingerprint: the scene's
