@@ -1,5 +1,5 @@
 """Every benchmark section runs end to end at its tiny setting (`--tiny`: the section's
-smallest cases, every run stopped after two steps) and writes its stamped page: a check of
+smallest cases, every run stopped after its first step) and writes its stamped page: a check of
 the harness and the sections' code, not of their figures (those are scripts/bench's).
 
 The sections run two at a time (this machine's two cores), started when the first of these

@@ -17,7 +17,7 @@ from .registry import Option, Section, load_sections, option
 
 __all__ = ["main", "parser", "options_of", "all_options", "GLOBAL_OPTIONS"]
 
-TINY_STEP_LIMIT = 2
+TINY_STEP_LIMIT = 1
 
 
 GLOBAL_OPTIONS = (
