@@ -120,6 +120,22 @@ def _warn_unused(petsc_args: Sequence[str], rank: int) -> None:
               file=sys.stderr)
 
 
+def _refuse_a_bad_scene_early(args: argparse.Namespace) -> int | None:
+    """A lone process (no launcher) reads and validates its scene before PETSc, MPI and the
+    Numba kernels load: a refused scene answers in ~0.1 s, not ~1 s.  The same validation runs
+    again in runner.prepare (which every rank of a launched run reaches: there one rank prints
+    the refusal, after MPI_Init, as before).  Returns the exit status of a refusal, else None."""
+    if args.command not in ("run", "check") or any(_var in os.environ for _var in _LAUNCHED):
+        return None
+    from .io.scene import SceneError, load_scene
+    try:
+        load_scene(args.scene, args.set)
+    except SceneError as err:
+        print(f"ancf-petsc: error: {err}", file=sys.stderr)
+        return 2                  # io/run_record.EXIT_INPUT (a module that loads PETSc)
+    return None
+
+
 class StartupInterrupt(BaseException):
     """SIGINT or SIGTERM before the run's own handlers (io/interrupt.py) are in place."""
 
@@ -179,6 +195,9 @@ def _main(argv: Sequence[str]) -> int:
             return 2
         print(f"{len(files)} files in {files[0].parent}" if files else "nothing to export")
         return 0
+    refused = _refuse_a_bad_scene_early(args)
+    if refused is not None:
+        return refused
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc

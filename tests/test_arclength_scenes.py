@@ -138,6 +138,10 @@ PLAIN = ["--set", "analysis.max_plastic_increment=0",       # the paper's increm
 STRAIN_BOUND_ONLY = ["--set", "analysis.max_dissipation_share=0"]
 
 
+# the tests that read it run in one pytest worker (scripts/test: --dist loadgroup), which makes it once
+FINE_REFERENCE_GROUP = pytest.mark.xdist_group("li2021_5_2_8x8_fine_reference")
+
+
 @pytest.fixture(scope="module")
 def fine_reference(tmp_path_factory):
     """A fine displacement-controlled run of the 8x8 cylinder (Δw <= 1 mm), once for the
@@ -149,6 +153,7 @@ def fine_reference(tmp_path_factory):
     return read_history(fine)
 
 
+@FINE_REFERENCE_GROUP
 def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path, fine_reference):
     """8x8 with the scene's cylindrical constraint and plain increments (no plastic bound):
     at increment 82 (w = 136) the constraint takes the elastic unloading branch (w back, P
@@ -175,6 +180,7 @@ def test_pinched_cylinder_8x8_retrace_watch_keeps_the_loading_path(tmp_path, fin
     assert err < 0.03, err
 
 
+@FINE_REFERENCE_GROUP
 def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tmp_path, fine_reference):
     """Without a max_arc_length (one long increment after another), plain increments
     return whole local buckles in one step and are 10 % off the fine path at w = 100
@@ -202,6 +208,7 @@ def test_plastic_increment_bound_makes_the_path_independent_of_the_arc_length(tm
     assert errs["bounded"] < 0.03 and errs["plain"] > 0.05, errs
 
 
+@FINE_REFERENCE_GROUP
 def test_dissipation_share_bound_refines_the_early_plastic_range(tmp_path, fine_reference):
     """The default analysis.max_dissipation_share = 6e-3 (no increment dissipates more than
     0.6 % of the work done up to its end): every accepted increment within 1.5x the bound (the

@@ -36,6 +36,8 @@ def tiny_runs(request, tmp_path_factory):
         yield {name: (pool.submit(_run_section, name, root / name), root / name) for name in selected}
 
 
+# all in one pytest worker (scripts/test: --dist loadgroup): the fixture starts every section
+@pytest.mark.xdist_group("bench_sections")
 @pytest.mark.parametrize("name", SECTIONS)
 def test_section_runs_at_its_tiny_setting(name, tiny_runs):
     future, folder = tiny_runs[name]

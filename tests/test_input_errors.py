@@ -134,3 +134,26 @@ def test_missing_scene_file(tmp_path):
     proc = run_cli(["run", tmp_path / "nope.toml"], check=False)
     assert proc.returncode == 2 and "nope.toml: cannot read the scene file" in proc.stderr
 
+
+
+def test_a_lone_run_refuses_a_bad_scene_before_petsc_and_the_kernels_load(tmp_path):
+    """A scene error of a run without a launcher is found before petsc4py, MPI and Numba are
+    imported (cli._refuse_a_bad_scene_early: ~0.1 s instead of ~1 s), with the same message
+    and exit status as the full path (runner.prepare), which still checks every scene."""
+    import os
+    import subprocess
+    import sys
+    from conftest import MPI_ENV, ROOT
+    bad = tmp_path / "bad.toml"
+    bad.write_text(CASES["unknown_key"][0])
+    probe = ("import sys; from ancf_petsc.cli import main; rc = main(sys.argv[1:]); "
+             "print(rc, *(m in sys.modules for m in ('petsc4py', 'numba', 'mpi4py')))")
+    env = {k: v for k, v in {**os.environ, **MPI_ENV}.items() if k != "OMPI_COMM_WORLD_SIZE"}
+    proc = subprocess.run([sys.executable, "-c", probe, "run", str(bad), "--out", str(tmp_path / "out")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert proc.stdout.split() == ["2", "False", "False", "False"], (proc.stdout, proc.stderr)
+    assert re.search(CASES["unknown_key"][1], proc.stderr) and not (tmp_path / "out").exists()
+    # a scene that validates goes on to the full path (here the mesh: a ModelError, same exit)
+    bad.write_text(CASES["selector_matches_nothing"][0])
+    proc = run_cli(["run", bad, "--out", tmp_path / "out"], check=False)
+    assert proc.returncode == 2 and re.search(CASES["selector_matches_nothing"][1], proc.stderr), proc.stderr

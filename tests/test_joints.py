@@ -272,6 +272,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("case", ["generalized-alpha, SIGINT", "2 ranks, SIGINT to mpirun, slow finish",
                                   "alpha2, SIGTERM"])
 def test_interrupted_run_keeps_finished_steps(tmp_path, case):

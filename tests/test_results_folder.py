@@ -223,6 +223,7 @@ def test_verify_tells_a_whole_folder_from_a_damaged_one(tmp_path):
 LOCK = ".ancf-petsc.lock"
 
 
+@pytest.mark.serial
 def test_a_second_run_into_a_folder_in_use_is_refused_at_once(tmp_path):
     """Before: two runs into one --out both exited 0 and the folder mixed them (B's history,
     A's run.json, field steps and checkpoints of both).  Now B is refused (exit 2) while A
@@ -345,6 +346,7 @@ def _mpiruns():
     return runs
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("which, mpirun", _mpiruns(), ids=[r[0] for r in _mpiruns()])
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path, which, mpirun, sig):
@@ -389,6 +391,7 @@ def test_ranks_stop_after_the_step_in_progress_when_mpirun_is_signalled(tmp_path
     assert proc.returncode != 0            # mpirun reports the job it ended as failed
 
 
+@pytest.mark.serial
 def test_a_job_control_stop_does_not_end_the_run(tmp_path):
     """Ctrl-Z then fg (SIGTSTP, SIGCONT) under mpirun: the SIGCONT after a stop is the job
     going on, not mpirun ending it."""
@@ -556,6 +559,7 @@ def test_the_command_line_names_a_bad_option_in_one_line(tmp_path):
     assert "WARNING" not in proc.stdout and not out.exists()
 
 
+@pytest.mark.serial
 def test_a_signal_during_start_up_is_one_line(tmp_path):
     """Before: SIGINT in the first ~0.6 s (imports) gave a KeyboardInterrupt traceback."""
     import signal as sg

@@ -16,6 +16,10 @@ from hypothesis import strategies as st
 from ancf_petsc.bench import scene_fuzz as fz
 from test_joints import scene_text
 
+# one pytest worker for the module (scripts/test: --dist loadgroup): the count of outcomes below
+# reads what the mutants before it saw
+pytestmark = pytest.mark.xdist_group("scene_fuzz")
+
 BASES = fz.base_scenes()
 PATHS = {name: fz.paths(raw) for name, raw in BASES.items()}
 SEEN = Counter()
