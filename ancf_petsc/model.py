@@ -10,7 +10,7 @@ or -1 where the body does not carry it; element dof arrays hold those -1 too, an
 assembler lets the kernels read 0 there (the plane z = 0) and drops their rows.
 """
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import math
 
@@ -269,10 +269,10 @@ class _Where:
     """Lookups shared by the steps of build_model: rigid body by name, a body's dimension,
     the body of a node."""
 
-    def __init__(self, model, shells):
+    def __init__(self, model: "Model", shells: Sequence[dict[str, Any]]) -> None:
         self.rigid_index = {rb.name: k for k, rb in enumerate(model.rigid_bodies)}
         self.dims = {b["name"]: b["dimension"] for b in shells}
-        self.body_of_node = (np.concatenate([[name] * m.num_nodes for name, m in model.meshes.items()])
+        self.body_of_node: Any = (np.concatenate([[name] * m.num_nodes for name, m in model.meshes.items()])
                              if model.meshes else [])
 
 

@@ -89,19 +89,22 @@ def test_a_lone_process_starts_as_an_isolated_singleton_and_launched_ranks_keep_
 
 
 def test_nothing_cites_a_file_outside_the_repository():
-    """The code, scripts, tests and README cite in-repository files only (the first sketches
-    DESIGN.md and SCENES.md lived beside the repository; docs/scenes_contract.md is the copy)."""
+    """The code, scripts, tests, README, CHANGES and docs cite in-repository files only (the first
+    sketches DESIGN.md and SCENES.md lived beside the repository; docs/reference/scenes_contract.md
+    is the copy)."""
     shared = "../" + "shared"           # (spelt apart: test_trust checks that no file names it)
     outside = ("DESIGN.md", "SCENES.md", shared)
     found = []
-    files = [ROOT / "README.md", *sorted(PACKAGE.rglob("*.py")), *sorted((ROOT / "scripts").iterdir()),
-             *sorted((ROOT / "tests").glob("*.py"))]
+    files = [ROOT / "README.md", ROOT / "CHANGES.md", *sorted(PACKAGE.rglob("*.py")),
+             *sorted((ROOT / "scripts").iterdir()), *sorted((ROOT / "tests").glob("*.py")),
+             *sorted(p for p in (ROOT / "docs").rglob("*") if p.suffix in (".md", ".py")
+                     and "_build" not in p.parts and "_generated" not in p.parts)]
     for path in files:
         if path.is_file() and path.name not in ("test_architecture.py", "test_trust.py"):
             for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
-                # (the README may say that nothing reads the shared folder: its promise)
+                # (the promises page may say that nothing reads the shared folder: its promise)
                 found += [f"{path.relative_to(ROOT)}:{n}: {name}" for name in outside if name in line
-                          and not (path.name == "README.md" and name == shared)]
+                          and not (path.name == "promises.md" and name == shared)]
     assert not found, "\n".join(found)
 
 
@@ -276,3 +279,41 @@ def test_the_type_checker_holds_the_solvers_and_the_api_strictly():
     assert {"ancf_petsc.solvers.*", "ancf_petsc.api"} <= modules
     assert "ancf_petsc" in config["files"]
     assert "mypy" in (ROOT / "scripts" / "test").read_text()
+
+
+def _untyped_public_functions(path):
+    """Module-level functions and methods of module-level classes, public by name (no leading
+    underscore; dunders count), that lack an annotation on a parameter (self and cls aside)
+    or on the return (__init__ aside).  Functions nested in others are their function's business."""
+    tree = ast.parse(path.read_text())
+    found = []
+
+    def check(fn, owner):
+        if fn.name.startswith("_") and not (fn.name.startswith("__") and fn.name.endswith("__")):
+            return
+        a = fn.args
+        params = [*a.posonlyargs, *a.args, *a.kwonlyargs, *filter(None, (a.vararg, a.kwarg))]
+        if owner and params and params[0].arg in ("self", "cls") and not any(
+                isinstance(d, ast.Name) and d.id == "staticmethod" for d in fn.decorator_list):
+            params = params[1:]
+        # __init__ returns None by definition (mypy reads it so once a parameter is typed)
+        returns_typed = fn.returns is not None or (fn.name == "__init__" and params)
+        if not returns_typed or any(p.annotation is None for p in params):
+            found.append(f"{path.relative_to(ROOT)}:{fn.lineno} {owner + '.' if owner else ''}{fn.name}")
+
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            check(node, "")
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            for item in node.body:
+                if isinstance(item, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    check(item, node.name)
+    return found
+
+
+def test_every_public_function_is_typed():
+    """Issue 31: the public functions of the package carry their types (mypy then checks their
+    bodies and their callers); the solvers, the API and the assembly are held stricter by
+    mypy itself (pyproject)."""
+    untyped = [f for path in sorted((ROOT / "ancf_petsc").rglob("*.py")) for f in _untyped_public_functions(path)]
+    assert not untyped, "\n".join(untyped)

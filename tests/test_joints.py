@@ -309,7 +309,7 @@ def test_interrupted_run_keeps_finished_steps(tmp_path, case):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM if "SIGTERM" in case else signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    # README: a run that did not finish exits 3 (mpirun, having forwarded a signal itself,
+    # docs/guide/command_line.md: a run that did not finish exits 3 (mpirun, having forwarded a signal itself,
     # reports its own status 1 whatever the ranks returned)
     assert proc.returncode == (3 if ranks == 1 else 1), err
     import json

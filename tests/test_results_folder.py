@@ -1,8 +1,7 @@
 """Trust, round two (issue 30): a restart reads only what it wrote, checkpoints and field
 steps prove their bytes, one run per results folder, refusals leave the folder as it was.
 
-Each test reproduces an attack or a fault that broke the promise before (README "What we
-promise"): a path planted in restart/state.json, flipped bytes in a checkpoint or in
+Each test reproduces an attack or a fault that broke the promise before (docs/guide/promises.md): a path planted in restart/state.json, flipped bytes in a checkpoint or in
 fields.h5, a deleted or truncated fields.h5, two runs into one folder, a restart of
 another scene or with a smaller t_end."""
 import json

@@ -52,7 +52,7 @@ def test_mutated_scenes_run_or_name_the_key(data):
 
 def test_the_fuzz_saw_many_kinds_of_outcome():
     """After the mutants above (same file, run before this test): the sweep really spread
-    over the reader's checks, not one message repeated; prints the figures the README
+    over the reader's checks, not one message repeated; prints the figures docs/guide/promises.md
     quotes (`.venv/bin/python -m pytest -s tests/test_scene_fuzz.py`)."""
     import pytest
     if not SEEN:

@@ -1,4 +1,4 @@
-"""The promises of README "What we promise": a clone that tests green anywhere, run.json
+"""The promises of docs/guide/promises.md: a clone that tests green anywhere, run.json
 that tells the truth on every exit path, input holes closed, checkpoints that survive a
 change of rank count and a hard kill."""
 import json
@@ -197,7 +197,7 @@ from test_joints import RESTART_CASE, scene_text, whole_and_continued  # noqa: E
 # A run that SIGKILLs itself in the middle of a step: the residual evaluation number N
 # (counted from the first) kills the process, so the kill lands inside a Newton iteration
 # at a known point every time, never between a step's writes (a kill at a random moment
-# can land anywhere; see README for the one window this leaves).
+# can land anywhere; see docs/guide/promises.md for the one window this leaves).
 KILLER = """
 import os, signal, sys
 from ancf_petsc.assembly import assembler

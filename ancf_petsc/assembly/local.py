@@ -41,7 +41,7 @@ class LocalBlock:
     stress: np.ndarray
     Fe: np.ndarray
     Ke: np.ndarray
-    surface: Optional[np.ndarray] = None        # (ne, ngp, 19): the mid-surface at the last strains (shell_kernels)
+    surface: np.ndarray                         # (ne, ngp, 19): the mid-surface at the last strains (shell_kernels)
     _state_at: Optional[np.ndarray] = None      # q of the last evaluation (strains, resultants, trial history)
     _moduli_valid: bool = False       # whether that evaluation produced the section moduli too
     work_plastic: float = 0.0         # plastic work dissipated up to the last committed state

@@ -22,6 +22,7 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import Any
 
 import tomli_w
 
@@ -35,8 +36,11 @@ KINDS = ("drop", "misspell", "string", "number", "list", "table", "bool", "nan",
 TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "seam", "analysis", "petsc", "probe",
             "output"}
 
+Raw = dict[str, Any]                 # a scene as read from TOML, before validation
+KeyPath = tuple[Any, ...]            # keys and list indices from the top of a scene to a value
 
-def coarse(raw):
+
+def coarse(raw: Raw) -> Raw:
     """The scene with every shell's divisions capped at 6 x 4."""
     raw = copy.deepcopy(raw)
     for b in raw.get("body", []):
@@ -45,14 +49,14 @@ def coarse(raw):
     return raw
 
 
-def base_scenes():
+def base_scenes() -> dict[str, Raw]:
     """{file name: coarsened raw dict} of the scenes in runs/ (a grid surface's point file
     made absolute: the mutants are written elsewhere)."""
     from ancf_petsc.io.scene import read_raw
     return {p.name: coarse(read_raw(p)) for p in sorted(RUNS.glob("*.toml"))}
 
 
-def paths(node, prefix=()):
+def paths(node: Any, prefix: KeyPath = ()) -> list[KeyPath]:
     """Every key path (dict keys and list indices) below node."""
     out = []
     items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
@@ -62,7 +66,7 @@ def paths(node, prefix=()):
     return out
 
 
-def mutate(raw, path, kind):
+def mutate(raw: Raw, path: KeyPath, kind: str) -> Raw | None:
     """A copy of raw with the value at path changed by `kind`; None when the kind does not
     apply to that value (the caller draws again)."""
     raw = copy.deepcopy(raw)
@@ -101,11 +105,11 @@ def mutate(raw, path, kind):
     return raw
 
 
-def describe(name, path, kind):
+def describe(name: str, path: KeyPath, kind: str) -> str:
     return f"{name}: {kind} {'.'.join(map(str, path))}"
 
 
-def run_mutant(raw, name, work, step_limit=1):
+def run_mutant(raw: Raw, name: str, work: Path, step_limit: int = 1) -> tuple[str | None, str | None]:
     """Write and run one mutant; returns (outcome, message) with outcome one of 'ran',
     'input', 'step'; raises AssertionError for anything the promise does not allow."""
     from petsc4py import PETSc
@@ -135,7 +139,7 @@ def run_mutant(raw, name, work, step_limit=1):
     if outcome == "input":
         # "FILE: KEY: what is wrong", KEY a dotted path from a top-level key of the mutant
         # (a misspelt top-level key is named as it was written)
-        m = re.match(rf"^{re.escape(name)}: ([^:]+): \S", message)
+        m = re.match(rf"^{re.escape(name)}: ([^:]+): \S", message or "")
         first = re.split(r"[.\[ ]", m.group(1))[0] if m else None
         assert first in TOP_KEYS | set(raw), f"the message names no key: {message}"
         assert not out.exists(), f"an input error left a results folder: {message}"
@@ -150,7 +154,7 @@ def run_mutant(raw, name, work, step_limit=1):
     return outcome, message
 
 
-def normalised(message):
+def normalised(message: str | None) -> str:
     """A message with its numbers and quoted values removed: the kind of message."""
     m = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", message or "")
     m = re.sub(r"[-+]?\d+(\.\d*)?([eE][-+]?\d+)?|nan|inf", "#", m)
@@ -162,7 +166,7 @@ def normalised(message):
 TEXT_KINDS = ("latin-1", "nul", "bom", "truncate", "flip", "deep-list", "deep-table", "binary")
 
 
-def mutate_text(text, kind, where):
+def mutate_text(text: str, kind: str, where: float) -> bytes:
     """Bytes of a scene file mutated by `kind` at the relative position where (0..1)."""
     data = text.encode()
     at = int(where * max(len(data) - 1, 0))
@@ -185,7 +189,7 @@ def mutate_text(text, kind, where):
     return bytes(range(256)) * 4
 
 
-def run_text_mutant(data, name, work):
+def run_text_mutant(data: bytes, name: str, work: Path) -> tuple[str | None, str | None]:
     """Run a mutated file; 'input' needs a message starting with the file's name, and no
     results folder; anything but 'ran', 'input', 'step' raises."""
     work.mkdir(parents=True, exist_ok=True)
@@ -212,7 +216,7 @@ PETSC_OPTIONS = ("snes_type", "ksp_type", "pc_type", "snes_linesearch_type", "pc
 PETSC_VALUES = ("nosuch", "", "123", "nan", "inf", "-inf", "-1", "1e400", "abc", "0", "1e-300", "true", "2")
 
 
-def mutate_petsc(raw, option, value):
+def mutate_petsc(raw: Raw, option: str, value: Any) -> Raw:
     raw = copy.deepcopy(raw)
     raw.setdefault("petsc", {})[option] = value
     return raw
@@ -226,7 +230,7 @@ FOLDER_KINDS = ("absolute path", "parent path", "nested path", "symlink", "drop 
                 "another lock", "tmp leftovers")
 
 
-def mutate_folder(folder, kind, victim):
+def mutate_folder(folder: Path, kind: str, victim: Path) -> None:
     """Damage a finished dynamic run's folder (io/restart.py layout) by `kind`; victim: a
     file outside the folder that a path trick would aim at (it must survive)."""
     restart = folder / "restart"
@@ -278,12 +282,12 @@ def mutate_folder(folder, kind, victim):
         state_path.write_text(json.dumps(state))
 
 
-def snapshot(folder):
+def snapshot(folder: Path) -> dict[str, bytes | None]:
     return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
             for p in sorted(folder.rglob("*")) if p.is_file() or p.is_symlink()}
 
 
-def run_folder_mutant(scene, folder, victim, t_end):
+def run_folder_mutant(scene: Path, folder: Path, victim: Path, t_end: float) -> tuple[str | None, str | None]:
     """Restart a damaged folder in-process: 'ran' (the damage did not matter or a damaged
     checkpoint was skipped), or 'input' with a message naming --restart / the folder and
     the folder left as it was; the victim always survives."""

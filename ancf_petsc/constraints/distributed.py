@@ -87,6 +87,7 @@ class DistributedJoints:
         """f += factor Φ_qᵀ λ on the owned rows (x_owned: the state, for rigid bodies)."""
         np.add.at(f_owned, self._lin_rows, factor * self._lin_coefficient * lam[self._lin_equation])
         if len(self.rigid_local):
+            assert x_owned is not None, "rigid bodies' constraint forces depend on the state"
             rigid.add_constraint_force(f_owned, x_owned, self.rigid_local, self._rigid_eq, lam, factor,
                                        self._free_row)
 

@@ -12,9 +12,11 @@ the same data.  In dynamics the equations enter with Lagrange multipliers λ, th
 generalised constraint force being -Φ_qᵀλ; statics eliminates them as held coordinates.
 """
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
+from ..arrays import Array, FloatArray, IntArray
 from ..geometry.mesh import DOFS_PER_NODE
 
 __all__ = ["JOINT_COORDS", "JointEquations", "joint_equations"]
@@ -31,19 +33,29 @@ class JointEquations:
     held: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))       # shell coordinates tied
 
     @property
-    def count(self):
+    def count(self) -> int:
         return self.target.size
 
-    def held_coordinates(self):
+    def held_coordinates(self) -> IntArray:
         """The shell coordinates the joints tie (statics holds those of ground joints)."""
         return self.held
 
 
-def joint_equations(joints, X0, node_dof):
+def joint_equations(joints: Sequence[tuple[str, Array, Array | None]], X0: FloatArray, node_dof: IntArray) -> "JointEquations":
     """joints: [(type, nodes, body)] with body None (ground) or the 12 natural coordinates
     of a rigid body; returns JointEquations (a node of an in-plane body has no z slots:
     its spherical joint to the ground holds r.x and r.y)."""
-    eq, co, cf, tg, held = [], [], [], [], []
+    eq: list[int] = []
+    co: list[int] = []
+    cf: list[float] = []
+    tg: list[float] = []
+    held: list[int] = []
+
+    def _add(equation: int, coordinate: int, coefficient: float) -> None:
+        eq.append(equation)
+        co.append(coordinate)
+        cf.append(coefficient)
+
     m = 0
     out = JointEquations()
     for jtype, nodes, body in joints:
@@ -54,19 +66,19 @@ def joint_equations(joints, X0, node_dof):
                 if d < 0:
                     continue
                 held.append(d)
-                eq.append(m), co.append(d), cf.append(1.0)
+                _add(m, d, 1.0)
                 if body is None:
                     tg.append(X0[d])
                 else:
                     comp, vec = slot % 3, slot // 3          # vec 0: r, 1: r_u, 2: r_v
                     if vec == 0:                              # r - r_b - Σ x̄_k e_k
-                        eq.append(m), co.append(int(body[comp])), cf.append(-1.0)
+                        _add(m, int(body[comp]), -1.0)
                         xbar = X0[node_dof[n, 0:3]] - X0[body[0:3]]
                     else:                                     # r_α - Σ ā_k e_k
                         xbar = X0[node_dof[n, 3 * vec:3 * vec + 3]]
                     for kk in range(3):
                         if xbar[kk] != 0.0:
-                            eq.append(m), co.append(int(body[3 + 3 * kk + comp])), cf.append(-xbar[kk])
+                            _add(m, int(body[3 + 3 * kk + comp]), -xbar[kk])
                     tg.append(0.0)
                 m += 1
     if m:

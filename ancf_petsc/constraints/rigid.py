@@ -17,6 +17,8 @@ per-call overhead was ~0.1 ms a call, a sixth of a §5.5 residual (issue "fast s
 import numpy as np
 from numba import njit
 
+from ..arrays import Array, BoolArray, FloatArray, IntArray
+
 __all__ = ["EQUATIONS_PER_BODY", "PAIRS", "add_constraint_force", "angular_momentum", "angular_velocity",
            "hessian", "jacobian", "mass_matrix", "moment_force", "residual", "skew", "velocity_term"]
 
@@ -26,7 +28,7 @@ _PAIR_I = np.array([i for i, _ in PAIRS])
 _PAIR_J = np.array([j for _, j in PAIRS])
 
 
-def mass_matrix(mass, inertia):
+def mass_matrix(mass: float, inertia: Array) -> FloatArray:
     """(12, 12) constant mass matrix of one body."""
     inertia = np.asarray(inertia, float)
     J = 0.5 * np.trace(inertia) * np.eye(3) - inertia
@@ -54,13 +56,13 @@ def _pair_products(q, normality_factor, normality_shift, orthogonality_factor):
     return out
 
 
-def residual(q):
+def residual(q: FloatArray) -> FloatArray:
     """Φ (nb, 6)."""
     return _pair_products(np.ascontiguousarray(q, dtype=float), 0.5, 0.5, 1.0)
 
 
 @njit(cache=True)
-def jacobian(q):
+def jacobian(q: FloatArray) -> FloatArray:
     """∂Φ/∂(e1, e2, e3): (nb, 6, 9) (the r columns are zero)."""
     nb = q.shape[0]
     G = np.zeros((nb, EQUATIONS_PER_BODY, 9))
@@ -76,14 +78,15 @@ def jacobian(q):
     return G
 
 
-def velocity_term(v):
+def velocity_term(v: FloatArray) -> FloatArray:
     """Φ̈ - Φ_q q̈ = (Φ_q q̇)_q q̇ (nb, 6): ė_k·ė_k for the normality, 2 ė_i·ė_j for the
     orthogonality equations (the acceleration-level right-hand side is its negative)."""
     return _pair_products(np.ascontiguousarray(v, dtype=float), 1.0, 0.0, 2.0)
 
 
 @njit(cache=True)
-def add_constraint_force(f, x, bodies, equations, lam, factor, free_row):
+def add_constraint_force(f: FloatArray, x: FloatArray, bodies: IntArray, equations: IntArray, lam: FloatArray,
+                         factor: float, free_row: BoolArray) -> None:
     """f[bodies[b, 3:]] += factor Φ_q,bᵀ λ_b (rows free_row only): the rigid bodies' share of
     Φ_qᵀλ, with Φ_q = jacobian(x[bodies]); equations (nb, 6) index λ."""
     for b in range(bodies.shape[0]):
@@ -102,7 +105,7 @@ def add_constraint_force(f, x, bodies, equations, lam, factor, free_row):
                         f[rj] += lk * x[ri]
 
 
-def hessian(lam):
+def hessian(lam: FloatArray) -> FloatArray:
     """Σ_k λ_k ∂²Φ_k/∂e² : (nb, 9, 9) from the bodies' multipliers (nb, 6)."""
     H3 = np.zeros((lam.shape[0], 3, 3))
     for k, (i, j) in enumerate(PAIRS):
@@ -112,7 +115,7 @@ def hessian(lam):
     return np.einsum("bij,kl->bikjl", H3, np.eye(3)).reshape(-1, 9, 9)
 
 
-def skew(v):
+def skew(v: Array) -> FloatArray:
     x, y, z = v
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
@@ -133,7 +136,7 @@ def _moment_force(q, moment):
     return f
 
 
-def moment_force(q, moment, tangent=True):
+def moment_force(q: FloatArray, moment: FloatArray, tangent: bool = True) -> tuple[FloatArray, FloatArray | None]:
     """Generalised force (nb, 12) of moments (nb, 3) and its derivative (nb, 12, 12)
     (None unless tangent)."""
     f = _moment_force(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(moment, dtype=float))
@@ -179,12 +182,12 @@ def _angular_velocity(q, v):
     return out
 
 
-def angular_velocity(q, v):
+def angular_velocity(q: FloatArray, v: FloatArray) -> FloatArray:
     """ω = ½ Σ e_k × ė_k (nb, 3)."""
     return _angular_velocity(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float))
 
 
-def angular_momentum(q, v, mass, J):
+def angular_momentum(q: FloatArray, v: FloatArray, mass: FloatArray, J: FloatArray) -> FloatArray:
     """About the origin: m r × ṙ + Σ_ij J_ij e_i × ė_j, (nb, 3); J (nb, 3, 3)."""
     q, v = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float)
     spin = _cross_sum(q, v, np.ascontiguousarray(J, dtype=float))

@@ -8,6 +8,7 @@ Computed once per run.
 """
 import numpy as np
 from numba import njit
+from ..arrays import FloatArray, IntArray
 
 from . import shape
 from .shell_kernels import reference_quantities
@@ -17,7 +18,8 @@ __all__ = ["MASS_POINTS", "angular_momentum", "mass_and_weight"]
 MASS_POINTS = 4
 
 
-def mass_and_weight(X0, dofs, scale, density_times_thickness):
+def mass_and_weight(X0: FloatArray, dofs: IntArray, scale: FloatArray,
+                    density_times_thickness: FloatArray | float) -> tuple[FloatArray, FloatArray]:
     """(m (ne, 12, 12), w (ne, 12)): ∫ ρh S_t S_s dA and ∫ ρh S_t dA per element."""
     _, wts, tab = shape.gauss_tables(MASS_POINTS)
     ne = dofs.shape[0]
@@ -31,7 +33,7 @@ def mass_and_weight(X0, dofs, scale, density_times_thickness):
 
 
 @njit(cache=True)
-def angular_momentum(q, qd, dofs, m):
+def angular_momentum(q: FloatArray, qd: FloatArray, dofs: IntArray, m: FloatArray) -> FloatArray:
     """Σ_e Σ_ts m_ts X_t × Ẋ_s about the origin (3,): ∫ρh r × ṙ dA of the elements with
     coordinates q, velocities qd (local arrays) and element masses m (ne, 12, 12) (a
     kernel: the §5.5 probes ask for it at every step)."""

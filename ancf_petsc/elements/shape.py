@@ -12,6 +12,7 @@ Canonical form: element sides a = b = 1 in ξ, η ∈ [0, 1]; an element of para
 size (a, b) scales the functions of the slope coordinates by a resp. b.
 """
 import numpy as np
+from ..arrays import Array, FloatArray
 
 __all__ = ["COEFFICIENTS", "DERIVATIVES", "MONOMIALS", "NODES", "evaluate", "gauss_legendre_01",
            "gauss_tables", "slope_scales"]
@@ -51,12 +52,12 @@ def _coefficients():
 COEFFICIENTS = _coefficients()
 
 
-def evaluate(xi, eta):
+def evaluate(xi: Array | float, eta: Array | float) -> FloatArray:
     """Shape-function tables at one point: array (6, 12) in DERIVATIVES order."""
     return np.array([COEFFICIENTS @ _monomial_table(xi, eta, dx, dy) for (dx, dy) in DERIVATIVES])
 
 
-def slope_scales(a, b):
+def slope_scales(a: float, b: float) -> FloatArray:
     """Factors that turn canonical functions into those of an element of size (a, b).
 
     The element's slope coordinates are derivatives with respect to the patch
@@ -65,13 +66,13 @@ def slope_scales(a, b):
     return np.tile(np.array([1.0, a, b]), 4)
 
 
-def gauss_legendre_01(n):
+def gauss_legendre_01(n: int) -> tuple[FloatArray, FloatArray]:
     """Gauss-Legendre points and weights on [0, 1]."""
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-def gauss_tables(n):
+def gauss_tables(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """In-plane n x n rule: points (n², 2), weights (n²,), shape tables (n², 6, 12)."""
     x, w = gauss_legendre_01(n)
     pts = np.array([(xi, eta) for eta in x for xi in x])

@@ -21,6 +21,7 @@ element vector index 3*t + l.  S_t already carries the slope scale a or b.
 """
 import numpy as np
 from numba import njit
+from ..arrays import FloatArray, IntArray
 
 __all__ = ["NGP_DERIVS", "SURFACE_SIZE", "elastic_section", "internal_force", "internal_force_and_tangent",
            "reference_quantities", "strains"]
@@ -98,7 +99,8 @@ def _surface_at(tables, scale, e, g, X, S, R, n, gb):
 
 
 @njit(cache=True)
-def reference_quantities(X0_all, dofs, tables, weights, scale):
+def reference_quantities(X0_all: FloatArray, dofs: IntArray, tables: FloatArray, weights: FloatArray,
+                         scale: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Reference metric/curvature, transformation W and area weight per (element, gp).
 
     X0_all: reference coordinates (local numbering), dofs (ne, 36).
@@ -218,7 +220,8 @@ def _store_force(scale, e, F, Fe):
 
 
 @njit(cache=True)
-def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
+def strains(q: FloatArray, dofs: IntArray, tables: FloatArray, scale: FloatArray, ref_gb: FloatArray, W: FloatArray,
+            out: FloatArray, surface: FloatArray) -> None:
     """Generalised strains per (element, gp): out[..., 0:3] = ε_m, out[..., 3:6] = χ.
 
     surface (ne, ngp, SURFACE_SIZE) receives the mid-surface derivatives, the normal and
@@ -271,7 +274,8 @@ def strains(q, dofs, tables, scale, ref_gb, W, out, surface):
 
 
 @njit(cache=True)
-def internal_force(surface, tables, scale, W, dA, stress, Fe):
+def internal_force(surface: FloatArray, tables: FloatArray, scale: FloatArray, W: FloatArray, dA: FloatArray,
+                   stress: FloatArray, Fe: FloatArray) -> None:
     """Element internal forces Fe (ne, 36) from resultants stress (ne, ngp, 6) = (N, M),
     at the state whose mid-surface derivatives `strains` left in surface.
 
@@ -301,7 +305,9 @@ def internal_force(surface, tables, scale, W, dA, stress, Fe):
 
 
 @njit(cache=True)
-def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe, Ke, symmetric=True):
+def internal_force_and_tangent(q: FloatArray, dofs: IntArray, tables: FloatArray, scale: FloatArray, W: FloatArray,
+                               dA: FloatArray, stress: FloatArray, moduli: FloatArray, Fe: FloatArray, Ke: FloatArray,
+                               symmetric: bool = True) -> None:
     """Forces Fe (ne, 36) and analytic tangents Ke (ne, 36, 36).
 
     K = Σ_gp [Bᵀ D6 B + G_m(N) + G_b(M)] dA with the section moduli D6 = [[A, B], [B, D]]
@@ -489,7 +495,7 @@ def internal_force_and_tangent(q, dofs, tables, scale, W, dA, stress, moduli, Fe
 
 
 @njit(cache=True)
-def elastic_section(eps, moduli, stress):
+def elastic_section(eps: FloatArray, moduli: FloatArray, stress: FloatArray) -> None:
     """Linear resultants: stress = moduli @ eps per (element, gp) (Li et al. Eq. 40)."""
     ne, ngp = eps.shape[0], eps.shape[1]
     for e in range(ne):

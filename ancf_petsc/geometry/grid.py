@@ -15,8 +15,12 @@ those of a near arc-length parameterisation.  A cubic spline reproduces cubics
 exactly and interpolates a smooth surface with O(h⁴) position and O(h³) slope error
 (tests/test_grid_surface.py measures both).
 """
+from pathlib import Path
+from typing import Sequence
+
 import numpy as np
 
+from ..arrays import Array, FloatArray, IntArray
 from ..limits import MAX_MAGNITUDE
 
 from .errors import GeometryError
@@ -24,7 +28,7 @@ from .errors import GeometryError
 __all__ = ["GridSurface", "read_point_grid", "spline_slopes_matrix", "structured_from_quads"]
 
 
-def spline_slopes_matrix(n, h, periodic=False):
+def spline_slopes_matrix(n: int, h: float, periodic: bool = False) -> FloatArray:
     """D (n, n): the slopes m = D y of the cubic spline through n values y at spacing h.
 
     Interior rows: m_{i-1} + 4 m_i + m_{i+1} = 3 (y_{i+1} - y_{i-1}) / h (C² continuity).
@@ -74,7 +78,7 @@ def _hermite(s, h):
 class GridSurface:
     """The spline surface through points P (n_v, n_u, 3), u along the second index."""
 
-    def __init__(self, P, periodic=()):
+    def __init__(self, P: Array, periodic: Sequence[str] = ()) -> None:
         self.P = np.asarray(P, float)
         nv1, nu1, _ = self.P.shape
         du = np.linalg.norm(np.diff(self.P, axis=1), axis=2).sum(axis=1).mean()
@@ -89,7 +93,7 @@ class GridSurface:
         self.Pv = np.einsum("jk,kic->jic", Dv, self.P)        # ∂r/∂v
         self.Puv = np.einsum("jk,kic->jic", Dv, self.Pu)      # ∂²r/∂u∂v
 
-    def evaluate(self, u, v):
+    def evaluate(self, u: Array | float, v: Array | float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """r, r_u, r_v at parameters u, v (arrays of one shape), each (..., 3)."""
         u, v = np.asarray(u, float), np.asarray(v, float)
         shape = u.shape
@@ -112,7 +116,7 @@ class GridSurface:
         return r.reshape(*shape, 3), ru.reshape(*shape, 3), rv.reshape(*shape, 3)
 
 
-def structured_from_quads(quads):
+def structured_from_quads(quads: Array) -> IntArray:
     """(n_v, n_u) point indices of the structured grid whose cells are `quads` (nq, 4),
     u from the first corner quad's first to its second node, v from its first to its
     last (so r_u × r_v follows the quads' orientation).  ValueError if the quads are not
@@ -123,7 +127,7 @@ def structured_from_quads(quads):
     if corners.size != 4 or counts.max() > 4:
         raise ValueError(f"the quadrilaterals are not one structured grid: {corners.size} corner points "
                          f"(points in one quad; a grid has 4) and points in up to {counts.max()} quads")
-    edge_quads = {}
+    edge_quads: dict[frozenset[int], list[int]] = {}
     for q, cyc in enumerate(quads.tolist()):
         for k in range(4):
             edge_quads.setdefault(frozenset((cyc[k], cyc[(k + 1) % 4])), []).append(q)
@@ -176,7 +180,7 @@ def structured_from_quads(quads):
     return G
 
 
-def read_point_grid(path, grid_shape=None, where="body"):
+def read_point_grid(path: str | Path, grid_shape: Sequence[int] | None = None, where: str = "body") -> FloatArray:
     """Points (n_v, n_u, 3) of a structured grid file (meshio): the nodes of its 'quad'
     cells in grid order, or with grid_shape = (n_u, n_v) all its points, u fastest."""
     import meshio

@@ -8,9 +8,11 @@ edges of joined bodies) into one node's coordinates when the scene asks for it.
 """
 import re
 from dataclasses import dataclass
+from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..arrays import IntArray
 from .errors import GeometryError
 from .patches import Patch
 
@@ -30,15 +32,15 @@ class ShellMesh:
     element_size: tuple       # (a, b): parameter size of every element
 
     @property
-    def grid_shape(self):
+    def grid_shape(self) -> tuple[int, int]:
         return (self.divisions[0] + 1, self.divisions[1] + 1)
 
     @property
-    def num_nodes(self):
+    def num_nodes(self) -> int:
         return self.X0.shape[0]
 
 
-def build_shell_mesh(name, patch, divisions, node_offset=0):
+def build_shell_mesh(name: str, patch: Patch, divisions: Sequence[int], node_offset: int = 0) -> "ShellMesh":
     nu, nv = divisions
     if nu < 1 or nv < 1:
         raise GeometryError(f"body {name!r}: divisions must be >= 1, got {list(divisions)}")
@@ -53,8 +55,8 @@ def build_shell_mesh(name, patch, divisions, node_offset=0):
         raise GeometryError(f"body {name!r}: degenerate surface at node ({k % (nu + 1)}, {k // (nu + 1)}): "
                             "r_u x r_v = 0 (no normal)")
     X0 = np.hstack([r, ru, rv])
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv))
-    i, j = i.ravel(), j.ravel()
+    i_grid, j_grid = np.meshgrid(np.arange(nu), np.arange(nv))
+    i, j = i_grid.ravel(), j_grid.ravel()
     n = lambda ii, jj: node_offset + ii + (nu + 1) * jj
     elements = np.stack([n(i, j), n(i + 1, j), n(i + 1, j + 1), n(i, j + 1)], axis=1).astype(np.int64)
     a = (patch.u_range[1] - patch.u_range[0]) / nu
@@ -71,7 +73,7 @@ _NEAREST = re.compile(r"^nearest\(\s*([^,]+),([^,]+),([^,]+)\)$")
 _EDGE = re.compile(r"^([uv])\s*=\s*([01])$")
 
 
-def select_nodes(selector, meshes):
+def select_nodes(selector: str, meshes: Mapping[str, "ShellMesh"]) -> IntArray:
     """Global node indices of one selector 'BODY:spec' (docs/scenes_contract.md); raises SelectorError."""
     if ":" not in selector:
         raise SelectorError(f"selector {selector!r} must be 'BODY:spec'")
@@ -81,8 +83,8 @@ def select_nodes(selector, meshes):
         raise SelectorError(f"selector {selector!r}: no shell body named {body!r}")
     m = meshes[body]
     nu1, nv1 = m.grid_shape
-    I, J = np.meshgrid(np.arange(nu1), np.arange(nv1))
-    I, J = I.ravel(), J.ravel()
+    I_grid, J_grid = np.meshgrid(np.arange(nu1), np.arange(nv1))
+    I, J = I_grid.ravel(), J_grid.ravel()
     if spec == "all":
         mask = np.ones(I.size, bool)
     elif (g := _EDGE.match(spec)):
@@ -108,7 +110,7 @@ def select_nodes(selector, meshes):
     return m.node_offset + np.flatnonzero(mask)
 
 
-def edge_elements(selector, meshes):
+def edge_elements(selector: str, meshes: Mapping[str, "ShellMesh"]) -> tuple["ShellMesh", IntArray, tuple[int, float]]:
     """For an edge selector 'BODY:u=0' etc.: (body mesh, element indices local to the body,
     the edge as (fixed local coordinate index 0 for ξ / 1 for η, its value 0 or 1))."""
     body, _, spec = selector.partition(":")
@@ -118,8 +120,8 @@ def edge_elements(selector, meshes):
     m = meshes[body]
     nu, nv = m.divisions
     which, side = g.group(1), int(g.group(2))
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv))
-    i, j = i.ravel(), j.ravel()
+    i_grid, j_grid = np.meshgrid(np.arange(nu), np.arange(nv))
+    i, j = i_grid.ravel(), j_grid.ravel()
     if which == "u":
         sel = np.flatnonzero(i == side * (nu - 1))
         return m, sel, (0, float(side))

@@ -5,9 +5,11 @@ closed form, so the ANCF nodal slopes of a structured mesh are exact (docs/archi
 Angles are given in degrees in scenes and used in radians as parameters.
 """
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
+from ..arrays import Array, FloatArray
 from .errors import GeometryError
 from .grid import GridSurface, read_point_grid
 
@@ -17,11 +19,11 @@ __all__ = ["Patch", "SURFACES", "make_patch"]
 @dataclass(frozen=True)
 class Patch:
     kind: str
-    u_range: tuple
-    v_range: tuple
+    u_range: tuple[float, float]
+    v_range: tuple[float, float]
     params: dict
 
-    def evaluate(self, u, v):
+    def evaluate(self, u: Array | float, v: Array | float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """r, r_u, r_v at arrays u, v (same shape): three arrays (..., 3)."""
         return _EVALUATORS[self.kind](self.params, np.asarray(u, float), np.asarray(v, float))
 
@@ -78,7 +80,7 @@ _EVALUATORS = {"rectangle": _rectangle, "cylinder": _cylinder, "sphere": _sphere
 SURFACES = tuple(_EVALUATORS)
 
 
-def make_patch(body, where):
+def make_patch(body: Mapping[str, Any], where: str) -> "Patch":
     """Build a Patch from a validated [[body]] table; `where` names it in errors."""
     kind = body["surface"]
     if kind == "rectangle":

@@ -14,9 +14,12 @@ The result is `master` (num_nodes,): the node whose coordinates each node shares
 lowest index of its group, so that numbering the masters in node order keeps every
 node's coordinates contiguous and in order (model._numbering).
 """
+from typing import Mapping, Sequence
+
 import numpy as np
 
-from .mesh import SelectorError, select_nodes
+from ..arrays import FloatArray, IntArray
+from .mesh import SelectorError, ShellMesh, select_nodes
 from .errors import GeometryError
 
 __all__ = ["COINCIDENCE", "merge_nodes"]
@@ -60,7 +63,8 @@ def _union(master, a, b):
             master[max(p, q)] = min(p, q)
 
 
-def merge_nodes(meshes, X0_full, periodic, seams, file="scene"):
+def merge_nodes(meshes: Mapping[str, ShellMesh], X0_full: FloatArray, periodic: Mapping[str, Sequence[str]],
+                seams: Sequence[tuple[str, str]], file: str = "scene") -> IntArray:
     """master (num_nodes,) of the meshes (dict name -> ShellMesh) with X0_full (num_nodes, 9):
     `periodic` maps a body name to the directions ("u", "v") in which it closes;
     `seams` is a list of (edge selector, edge selector) pairs of bodies joined there."""

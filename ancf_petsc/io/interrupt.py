@@ -8,7 +8,7 @@ allreduce per step decides, since a signal reaches the ranks at different moment
 second signal, for a step that takes too long, interrupts at once (KeyboardInterrupt).
 
 Under Open MPI's mpirun the ranks never see the user's SIGINT or SIGTERM first (measured,
-README "What we promise"): mpirun answers either by ending the job, and sends the ranks
+docs/guide/promises.md): mpirun answers either by ending the job, and sends the ranks
 SIGCONT at once, SIGTERM later and SIGKILL after that — Open MPI 4 (ORTE) waits
 odls_base_sigkill_timeout seconds (1 by default, 3 in scripts/env.sh) before each of the
 two, Open MPI 5 (PRRTE) 0.25 s.  Ranks launched by Open MPI (OMPI_COMM_WORLD_SIZE set)
@@ -24,7 +24,7 @@ an old one or none.
 import os
 import signal
 import threading
-from typing import Any
+from typing import Any, Callable, Optional
 
 from mpi4py import MPI
 
@@ -42,14 +42,14 @@ def launched_by_open_mpi() -> bool:
 
 
 class StepBoundaryInterrupt:
-    def __init__(self, on_signal=None, watch_mpirun=None):
+    def __init__(self, on_signal: Optional[Callable[[str], None]] = None, watch_mpirun: Optional[bool] = None) -> None:
         self.signal_name = None
         self.on_signal = on_signal
         self.watch_mpirun = launched_by_open_mpi() if watch_mpirun is None else watch_mpirun
         self.closing = False             # the run is being recorded: only note a signal
         self.write_failed = False        # a rank could not write (requested(), io/write_guard.py)
         self._job_stopped = False
-        self._previous = {}
+        self._previous: dict[int, Any] = {}
 
     def install(self) -> "StepBoundaryInterrupt":
         # handlers can only be installed from the main thread (an embedding app may run us elsewhere)

@@ -1,4 +1,4 @@
-"""One run per results folder: OUT/.ancf-petsc.lock (README "What we promise").
+"""One run per results folder: OUT/.ancf-petsc.lock (docs/guide/promises.md).
 
 A run (fresh or `--restart`) takes the folder before it writes anything into it: rank 0
 creates the lock file exclusively (O_CREAT | O_EXCL, atomic on a local file system) with
@@ -18,7 +18,7 @@ import os
 import socket
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Union
 
 __all__ = ["FolderInUse", "LOCK", "ResultsLock", "STALE_TEMPORARIES", "holder_is_gone"]
 
@@ -72,7 +72,8 @@ def holder_is_gone(holder: dict[str, Any]) -> bool:
 class ResultsLock:
     """The lock of one results folder, held by rank 0 of a run (the ranks share it)."""
 
-    def __init__(self, out_dir, comm, command="", log=print):
+    def __init__(self, out_dir: Union[str, Path], comm: Any, command: str = "",
+                 log: Callable[..., None] = print) -> None:
         self.dir = Path(out_dir)
         self.path = self.dir / LOCK
         self.comm, self.command, self.log = comm, command, log

@@ -16,8 +16,9 @@ its parts in order; each part may ask to stop the analysis after this step:
 - `Progress`      the progress line on rank 0 (`--quiet`: none).
 """
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Mapping, Optional, Sequence
 
+from ..solvers.records import StepRecord
 from . import restart as restart_io
 from .write_guard import OutputError
 
@@ -25,13 +26,18 @@ __all__ = ["Checkpoint", "Fields", "History", "Interrupt", "Progress", "RunObser
            "StopCriterion", "for_run"]
 
 
+# what a part of the run's observer is: called after each step with its probe values,
+# True to stop the analysis after it
+Part = Callable[[StepRecord, Sequence[float]], bool]
+
+
 class RunObserver:
-    def __init__(self, probes, parts, steps=0, iterations=0):
+    def __init__(self, probes: Any, parts: Sequence["Part"], steps: int = 0, iterations: int = 0) -> None:
         self.probes = probes
         self.parts = parts
         self.steps, self.iterations = steps, iterations
 
-    def __call__(self, record):
+    def __call__(self, record: StepRecord) -> bool:
         self.steps = record.step
         self.iterations += record.iterations
         values = self.probes.values(record.state, record.load_factor, dynamics=record.dynamics, time=record.time)
@@ -42,10 +48,10 @@ class RunObserver:
 
 
 class History:
-    def __init__(self, output):
+    def __init__(self, output: Any) -> None:
         self.output = output
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         self.output.history_row([record.step, record.time, record.load_factor, record.iterations, *values])
         return False
 
@@ -53,19 +59,21 @@ class History:
 class StopCriterion:
     """analysis.stop = {probe, above | below}; `load_factor` is a probe too."""
 
-    def __init__(self, stop, probe_names):
+    def __init__(self, stop: Mapping[str, Any], probe_names: Sequence[str]) -> None:
         self.stop = stop
         self.index = None if stop["probe"] == "load_factor" else probe_names.index(stop["probe"])
         self.reached = False
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         value = record.load_factor if self.index is None else values[self.index]
         self.reached = value >= self.stop["above"] if "above" in self.stop else value <= self.stop["below"]
         return self.reached
 
 
 class Fields:
-    def __init__(self, output, every, is_last, stages=None, probe_names=(), criterion=None):
+    def __init__(self, output: Any, every: int, is_last: Callable[[StepRecord], bool],
+                 stages: Optional[Mapping[str, Any]] = None, probe_names: Sequence[str] = (),
+                 criterion: Optional[StopCriterion] = None) -> None:
         """is_last(record): the analysis' last step (always written); stages: the scene's
         output.stages (written where the probe first reaches each value); criterion: a
         StopCriterion whose final step is written too."""
@@ -89,7 +97,7 @@ class Fields:
             hit = True
         return hit
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         at_stage = self._reached_stage(values)
         self.written = (record.step % self.every == 0 or self.is_last(record) or at_stage
                         or (self.criterion is not None and self.criterion.reached))
@@ -102,11 +110,11 @@ class Interrupt:
     """Stops after the step in progress when any rank got a signal, and raises OutputError
     on every rank when rank 0 could not write history.csv (one collective a step)."""
 
-    def __init__(self, interrupt, comm, output=None):
+    def __init__(self, interrupt: Any, comm: Any, output: Any = None) -> None:
         self.interrupt, self.comm, self.output = interrupt, comm, output
         self.requested = False
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         failure = self.output.write_failure if self.output is not None else None
         self.requested = self.interrupt.requested(self.comm, write_failed=failure is not None)
         if self.interrupt.write_failed:
@@ -115,17 +123,19 @@ class Interrupt:
 
 
 class StepLimit:
-    def __init__(self, limit, first_step):
+    def __init__(self, limit: int, first_step: int) -> None:
         self.limit, self.first_step = limit, first_step
         self.reached = False
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         self.reached = record.step - self.first_step >= self.limit
         return self.reached
 
 
 class Checkpoint:
-    def __init__(self, out_dir, comm, interval, meta, fields, interrupt, counter, probes, is_last, fingerprint=None):
+    def __init__(self, out_dir: Any, comm: Any, interval: float, meta: Mapping[str, Any], fields: Fields, interrupt: Any,
+                 counter: RunObserver, probes: Any, is_last: Callable[[StepRecord], bool],
+                 fingerprint: Optional[dict[str, Any]] = None) -> None:
         """meta: what every checkpoint's state.json entry holds besides the step's own
         (integrator, t_end, coordinates); counter: the RunObserver (total iterations);
         fingerprint: the scene's (restart/scene.json, checked on --restart)."""
@@ -135,7 +145,7 @@ class Checkpoint:
             is_last
         self.clock = time.perf_counter()
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         last = self.is_last(record)
         # decided on rank 0: the ranks' clocks differ
         due = self.fields.written and self.comm.tompi4py().bcast(
@@ -153,11 +163,12 @@ class Checkpoint:
 
 
 class Progress:
-    def __init__(self, log, line, every=1):
+    def __init__(self, log: Callable[[str], None], line: Callable[[StepRecord, Sequence[float]], str],
+                 every: int = 1) -> None:
         """line(record, values) -> the progress text of a step; printed every `every` steps."""
         self.log, self.line, self.every = log, line, every
 
-    def __call__(self, record, values):
+    def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
         if record.step % self.every == 0:
             self.log(self.line(record, values))
         return False
@@ -177,7 +188,7 @@ def for_run(scene: dict[str, Any], model: Any, kind: Any, output: Any, probes: A
                     probes.names, criterion)
     signal = Interrupt(interrupt, comm, output)
     limit = StepLimit(step_limit, first) if step_limit is not None else None
-    parts = [History(output)] + ([criterion] if criterion else []) + [fields, signal] + ([limit] if limit else [])
+    parts: list[Part] = [History(output), *([criterion] if criterion else []), fields, signal, *([limit] if limit else [])]
     observer = RunObserver(probes, parts, steps=first, iterations=resume.meta["iterations"] if resume else 0)
     if a.type == "dynamic":
         meta = {"t_end": a.t_end, "integrator": a.integrator, "coordinates": model.ndofs}

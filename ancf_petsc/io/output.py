@@ -17,7 +17,7 @@ import os
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Sequence, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 from petsc4py import PETSc
@@ -33,7 +33,8 @@ HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)
 
 class Output:
-    def __init__(self, out_dir, assembler, probe_names, comm, resume=None, flush_interval=0.0):
+    def __init__(self, out_dir: Union[str, Path], assembler: Any, probe_names: Sequence[str], comm: Any,
+                 resume: Optional[dict[str, Any]] = None, flush_interval: float = 0.0) -> None:
         """resume: the state.json of a checkpoint (io/restart.py): keep the folder, cut
         history.csv back to the checkpoint's step and continue fields.h5 after its field
         steps (later ones, written before an interruption, are overwritten).
@@ -46,12 +47,12 @@ class Output:
         self.flush_interval = float(flush_interval)
         self.steps_written = []          # (index in fields.h5, time, load factor): published or queued
         self._published = 0              # how many of them fields.h5 holds
-        self._pending = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
+        self._pending: list[Any] = []               # (field step, saved Vecs) the shadow of fields.h5 lacks
         self._queued = 0                 # how many of those (the last ones) fields.h5 lacks too
         self._shadow_exists = self._fields_exist = False
         self._checksums = []             # rank 0: the checksum of each published field step (fields.xdmf)
-        self._local_sums = []            # this rank's share of each queued step's checksum
-        self.write_failure = None        # rank 0: why history.csv could not be written (io/write_guard.py)
+        self._local_sums: list[Any] = []            # this rank's share of each queued step's checksum
+        self.write_failure: Optional[str] = None        # rank 0: why history.csv could not be written (io/write_guard.py)
         self.capture = CapturedStderr(self.dir, self.rank)     # the C libraries' dumps of a failed write
         silence_hdf5_error_stack()
         self.reserve = Reserve(self.dir)                       # space for run.json after a disk fills
@@ -80,14 +81,14 @@ class Output:
             self._shadow_exists = self._fields_exist = comm.tompi4py().bcast(shadow, root=0)
         elif self.rank == 0:
             self.dir.mkdir(parents=True, exist_ok=True)
-            for f in ("history.csv", "fields.h5", "fields.xdmf", "run.json", self.SHADOW, self.PREVIOUS,
-                      "error.log"):
+            for name in ("history.csv", "fields.h5", "fields.xdmf", "run.json", self.SHADOW, self.PREVIOUS,
+                         "error.log"):
                 try:
-                    (self.dir / f).unlink()
+                    (self.dir / name).unlink()
                 except FileNotFoundError:
                     pass
-            for f in self.dir.glob("error.rank*.log"):
-                f.unlink(missing_ok=True)
+            for rank_log in self.dir.glob("error.rank*.log"):
+                rank_log.unlink(missing_ok=True)
             # an earlier run's checkpoints must never be taken for this run's (a torn newest
             # checkpoint falls back to the one before it)
             remove_checkpoints(self.dir)
@@ -109,7 +110,8 @@ class Output:
         wanted = np.unique(d[self._pos_present])
         self._pos_index = np.where(self._pos_present, np.searchsorted(wanted, np.maximum(d, 0)), 0)
         self._pos_local = PETSc.Vec().createSeq(wanted.size, comm=PETSc.COMM_SELF)
-        is_wanted = PETSc.IS().createGeneral(wanted.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+        # petsc4py's stubs type the indices as a Sequence; it takes (and here gets) a NumPy array
+        is_wanted = PETSc.IS().createGeneral(wanted.astype(PETSc.IntType), comm=PETSc.COMM_SELF)  # type: ignore[arg-type]
         self._pos_scatter = PETSc.Scatter().create(assembler.x, is_wanted, self._pos_local, None)
         self._pos_ref = self._gather_positions(assembler.X0)
         self.position = PETSc.Vec().createMPI((3 * n_own, 3 * N), bsize=3, comm=comm)

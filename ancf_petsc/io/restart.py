@@ -19,7 +19,7 @@ temporary, rename).  A kill at any point leaves state.json naming complete files
 load a checkpoint whose file cannot be read, lacks `complete` or whose sizes do not fit
 the scene is skipped with a message, and the previous one is used.
 
-Trust (README "What we promise"): restart/ is read, never followed.  Every file name in
+Trust (docs/guide/promises.md): restart/ is read, never followed.  Every file name in
 state.json must be a bare `checkpoint_<step>.h5` inside restart/ (anything else refuses
 the restart, and nothing is deleted by its name); each entry carries the SHA-256 of its
 file, verified before the file is opened (a damaged one is skipped like a torn one); and
@@ -258,9 +258,9 @@ class Checkpoint:
     the part of a stored global array that this rank's partition owns (local_size = None:
     a replicated array, the whole of it on every rank)."""
 
-    def __init__(self, path, meta, comm):
+    def __init__(self, path: Union[str, Path], meta: dict[str, Any], comm: Any) -> None:
         self.path, self.meta, self.comm = path, meta, comm
-        self._viewer = PETSc.ViewerHDF5().create(str(path), mode=PETSc.Viewer.FileMode.READ, comm=comm)
+        self._viewer = PETSc.ViewerHDF5().create(str(path), mode="r", comm=comm)
 
     def read_or(self, name: str, local_size: Optional[int], default: Any) -> Any:
         """read(name, local_size), or default where the checkpoint has no such dataset (one

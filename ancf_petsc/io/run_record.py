@@ -1,11 +1,10 @@
-"""run.json and error.log: what a run says about itself, on every exit path (README, "What
-we promise").  A run's outcome is recorded explicitly; nothing defaults to success."""
+"""run.json and error.log: what a run says about itself, on every exit path (docs/guide/promises.md).  A run's outcome is recorded explicitly; nothing defaults to success."""
 import contextlib
 import time
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Literal, Optional, Sequence, Union
 
 from petsc4py import PETSc
 
@@ -34,7 +33,7 @@ class InternalError(RuntimeError):
     """An unexpected error (a bug, a PETSc error): run.json says so, the traceback is in
     `log` (exit 4)."""
 
-    def __init__(self, message, log):
+    def __init__(self, message: str, log: Union[str, Path]) -> None:
         super().__init__(message)
         self.log = log
 
@@ -96,17 +95,19 @@ class RunRecord:
     writes run.json (or, for an unexpected error, error.log and run.json) and raises
     RunFailed / InternalError / the input error as the exit status asks."""
 
-    def __init__(self, out_dir, info, output, observer, interrupt, stages, t_start, t_setup,
-                 input_errors, step_failures, resume=None, work=None, path=None):
+    def __init__(self, out_dir: Path, info: dict[str, Any], output: Any, observer: Any, interrupt: Any,
+                 stages: Sequence[Any], t_start: float, t_setup: float, input_errors: tuple[type[BaseException], ...],
+                 step_failures: tuple[type[BaseException], ...], resume: Any = None,
+                 work: Any = None, path: Any = None) -> None:
         self.out_dir, self.info, self.output, self.observer = out_dir, info, output, observer
         self.interrupt, self.stages, self.t_start, self.t_setup = interrupt, stages, t_start, t_setup
         self.input_errors, self.step_failures, self.resume = input_errors, step_failures, resume
         self.work = work               # solvers/reuse.Work of the solve (run.json "work"), or None
         self.path = path               # solvers/arclength.PathHealth (run.json "path"), or None
-        self.outcome = None
+        self.outcome: Optional[Outcome] = None
         self._output_failure = False       # the outcome is a failed write (OutputStopped)
 
-    def __enter__(self):
+    def __enter__(self) -> "RunRecord":
         self.stages[1].push()                       # the solve stage
         self.interrupt.on_signal = self.signalled
         return self
@@ -149,7 +150,7 @@ class RunRecord:
                                                           "as it ended")
         return Outcome(finished, finished, EXIT_OK if finished else EXIT_STEP, reason)
 
-    def __exit__(self, kind, err, tb):
+    def __exit__(self, kind: Optional[type[BaseException]], err: Optional[BaseException], tb: Any) -> Literal[False]:
         self.interrupt.closing = True         # a signal from here on is only noted
         unexpected = None
         if err is None:
@@ -211,6 +212,6 @@ class RunRecord:
         if unexpected is not None:
             raise unexpected
         if self.outcome.exit_status != EXIT_OK:
-            failure = OutputStopped if self._output_failure else RunFailed
-            raise failure(self.outcome.reason) from err
+            stopped = OutputStopped if self._output_failure else RunFailed
+            raise stopped(self.outcome.reason) from err
         return False

@@ -9,7 +9,7 @@ import math
 import re
 import tomllib
 from pathlib import Path
-from typing import Any, Sequence, Union
+from typing import Any, NoReturn, Sequence, Union
 
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
@@ -28,10 +28,10 @@ class SceneError(ValueError):
 
 # --------------------------------------------------------------------------- helpers
 class _Ctx:
-    def __init__(self, file):
+    def __init__(self, file: str) -> None:
         self.file = file
 
-    def fail(self, key, msg):
+    def fail(self, key: str, msg: str) -> NoReturn:
         raise SceneError(f"{self.file}: {key}: {msg}")
 
 
@@ -149,9 +149,9 @@ IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
 
-def coordinate_offsets(ctx, key, coords):
+def coordinate_offsets(ctx: _Ctx, key: str, coords: Any) -> list[int]:
     """['r', 'r_u.z', ...] -> sorted node-dof offsets in 0..8."""
-    out = set()
+    out: set[int] = set()
     for c in _strlist(ctx, key, coords):
         base, _, comp = c.partition(".")
         if base not in COORDS or (comp and comp not in COMPONENTS):
@@ -337,7 +337,7 @@ def _declared_keys(ctx, a, atype):
 
 
 def _validate_arclength(ctx, a, probes):
-    # arc length: full Newton by default (near a snap-back a kept matrix stalls: README, "Newton policy")
+    # arc length: full Newton by default (near a snap-back a kept matrix stalls: docs/theory/newton_policy.md)
     out = _declared_keys(ctx, a, "arclength")
     if ("arc_length" in a) == ("initial_load_factor" in a):
         ctx.fail("analysis.arc_length", "give exactly one of arc_length and initial_load_factor")
@@ -373,11 +373,11 @@ def _validate_analysis(ctx, a, probes=()):
             ctx.fail("analysis.dt", f"must not exceed t_end = {out['t_end']}")
         return DynamicSettings(**out)
     # statics: full Newton by default (a kept matrix's small corrections can pass SNES's
-    # step-size test -snes_stol before the residual has converged: README, "Newton policy")
+    # step-size test -snes_stol before the residual has converged: docs/theory/newton_policy.md)
     return StaticSettings(**_declared_keys(ctx, a, "static"))
 
 
-def validate(raw, file="scene"):
+def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
     """Check a raw scene dict and return it normalised with defaults. Raises SceneError."""
     ctx = _Ctx(file)
     if not isinstance(raw, dict):
@@ -695,7 +695,7 @@ def scene_from_raw(raw: dict[str, Any], overrides: Sequence[str] = (),
     return validate(raw, file=file), raw
 
 
-def load_scene(path, overrides=()):
+def load_scene(path: Union[str, Path], overrides: Sequence[str] = ()) -> tuple[dict[str, Any], dict[str, Any]]:
     """Read, override and validate a scene file; returns (scene dict, raw dict)."""
     path = Path(path)
     return scene_from_raw(read_raw(path), overrides, file=path.name)

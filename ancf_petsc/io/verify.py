@@ -1,4 +1,4 @@
-"""`ancf-petsc verify RESULT_DIR`: whether a results folder is whole (README "What we promise").
+"""`ancf-petsc verify RESULT_DIR`: whether a results folder is whole (docs/guide/promises.md).
 
 Serial and read-only (h5py, no PETSc).  It checks what a run records about its own files:
 

@@ -1,4 +1,4 @@
-"""Writing results when the disk fills or the file system fails (README "What we promise").
+"""Writing results when the disk fills or the file system fails (docs/guide/promises.md).
 
 - `OutputError`: results could not be written (a full disk, a file-size limit, an I/O
   error).  The run stops (exit 3), run.json says which file and why, and everything
@@ -18,7 +18,7 @@ import errno
 import os
 import shutil
 import sys
-from typing import Any, Callable, Optional, Union
+from typing import Any, Callable, Iterator, Optional, Union
 from pathlib import Path
 
 __all__ = ["CapturedStderr", "describe", "OutputError", "raise_if_any", "RESERVE", "Reserve",
@@ -73,7 +73,7 @@ def _file_size_limit():
 class Reserve:
     """Space kept back for the run's own record (rank 0)."""
 
-    def __init__(self, out_dir):
+    def __init__(self, out_dir: Union[str, Path]) -> None:
         self.path = Path(out_dir) / RESERVE
 
     def keep(self) -> None:
@@ -91,7 +91,7 @@ class CapturedStderr:
     """File descriptor 2 of this rank redirected to OUT/.ancf-petsc.stderr.<rank> inside
     `with self:` blocks (the HDF5 writes)."""
 
-    def __init__(self, out_dir, rank):
+    def __init__(self, out_dir: Union[str, Path], rank: int) -> None:
         self.path = Path(out_dir) / f".ancf-petsc.stderr.{rank}"
         self._fd = None
 
@@ -104,7 +104,7 @@ class CapturedStderr:
         return self._fd
 
     @contextlib.contextmanager
-    def __call__(self):
+    def __call__(self) -> Iterator[None]:
         fd = self._open()
         if fd < 0:
             yield

@@ -18,6 +18,7 @@ History per layer point (7): ε^p (3), ε̄ᵖ, σ at the last converged state (
 """
 import numpy as np
 from numba import njit
+from ..arrays import FloatArray
 
 __all__ = ["EXACT", "GERSTMAYR", "HISTORY_SIZE", "SIXTH", "THIRD", "layered_plastic_work", "layered_section",
            "layered_stored_energy", "return_map_exact", "return_map_gerstmayr"]
@@ -133,7 +134,8 @@ def _exact_plastic(st0, st1, st2, ep_n, E, nu, sy0, K):
 
 
 @njit(cache=True)
-def return_map_exact(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
+def return_map_exact(eps: FloatArray, hist_n: FloatArray, E: float, nu: float, sy0: float, K: float,
+                     sig: FloatArray, Cep: FloatArray, hist: FloatArray) -> float:
     """One layer point. Writes sig (3), Cep (3,3), hist (7); returns Δγ (0 if elastic)."""
     C = np.empty((3, 3))
     _elastic_matrix(E, nu, C)
@@ -203,7 +205,8 @@ def _frozen_direction_root(st, d, C, R2):
 
 
 @njit(cache=True)
-def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
+def return_map_gerstmayr(eps: FloatArray, hist_n: FloatArray, E: float, nu: float, sy0: float, K: float,
+                         sig: FloatArray, Cep: FloatArray, hist: FloatArray) -> float:
     """Approximate return (Gerstmayr 2004; Li et al. Eqs. 72-75), see module doc.
 
     Flow direction d = σ_n (the converged stress) and yield radius R(ε̄ᵖ_n) frozen:
@@ -277,7 +280,9 @@ def return_map_gerstmayr(eps, hist_n, E, nu, sy0, K, sig, Cep, hist):
 
 
 @njit(cache=True)
-def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, hist, want_moduli=True):
+def layered_section(eps: FloatArray, hist_n: FloatArray, z: FloatArray, wz: FloatArray, E: float, nu: float,
+                    sy0: float, K: float, method: int, stress: FloatArray, moduli: FloatArray, hist: FloatArray,
+                    want_moduli: bool = True) -> None:
     """Through-thickness integration per (element, gp) at the resultant level.
 
     eps (ne, ngp, 6) = (ε_m, χ); layer k at height z[k] with weight wz[k] (Gauss-Legendre
@@ -378,7 +383,8 @@ def layered_section(eps, hist_n, z, wz, E, nu, sy0, K, method, stress, moduli, h
 
 
 @njit(cache=True)
-def layered_stored_energy(eps, hist, z, wz, dA, E, nu):
+def layered_stored_energy(eps: FloatArray, hist: FloatArray, z: FloatArray, wz: FloatArray, dA: FloatArray,
+                          E: float, nu: float) -> float:
     """Σ dA Σ_k w_k ½ (ε - εᵖ)ᵀ C (ε - εᵖ): the stored elastic energy of layered sections."""
     C = np.empty((3, 3))
     _elastic_matrix(E, nu, C)
@@ -401,7 +407,7 @@ def layered_stored_energy(eps, hist, z, wz, dA, E, nu):
 
 
 @njit(cache=True)
-def layered_plastic_work(hist_n, hist, wz, dA):
+def layered_plastic_work(hist_n: FloatArray, hist: FloatArray, wz: FloatArray, dA: FloatArray) -> float:
     """Σ dA Σ_k w_k ½(σ_n + σ)·(εᵖ - εᵖ_n) from the committed history hist_n to the
     trial one hist (sections.LayeredSection.plastic_work_increment; a kernel: it runs
     at every converged step)."""

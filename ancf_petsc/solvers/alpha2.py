@@ -23,7 +23,7 @@ state (refs/generalized_alpha.md §3).  The constraints are therefore enforced a
 q_{n+α_f}, not at q_{n+1} as in Arnold & Brüls: linear joints (to the ground, clamps)
 still hold at every step end (Φ(q_{n+α_f}) = 0 and Φ(q_n) = 0 give Φ(q_{n+1}) = 0), but
 the rigid bodies' quadratic normality constraints drift at q_{n+1}
-(`constraint_residual` shows it; README, Dynamics).  μ is integrated as a second-order
+(`constraint_residual` shows it; docs/theory/dynamics.md).  μ is integrated as a second-order
 unknown like q (its rates mean nothing and enter nothing), and TS's own start-up (two
 backward-Euler half steps) provides the initial acceleration and multipliers.
 Plastic history is committed at q_{n+1} after each converged step (post-step hook); a
@@ -159,7 +159,7 @@ class Alpha2:
         restart: a checkpoint (io/restart.Checkpoint) to continue from.  Returns (steps,
         iterations, stopped by the observer).  TS then starts afresh from (U, U̇) of the checkpoint: its start-up
         re-estimates the acceleration, so the continued run agrees with the uninterrupted
-        one to the method's accuracy, not bit for bit (README, What we promise)."""
+        one to the method's accuracy, not bit for bit (docs/guide/promises.md)."""
         U, V = self.system.rhs.duplicate(), self.system.rhs.duplicate()
         U.zeroEntries()
         V.zeroEntries()

@@ -8,7 +8,7 @@ yardstick as our driver, (2) on each converged increment commits the plastic his
 records the increment and (3) ends the run with SNES_DIVERGED_USER when the stop
 criterion is met (distinguished from a real failure here).
 
-Differences to ours (README): a fixed step size (-snes_newtonal_step_size, set from
+Differences to ours (docs/theory/arclength.md): a fixed step size (-snes_newtonal_step_size, set from
 `arc_length` or from `initial_load_factor` by the tangent predictor), the plain
 Euclidean norm of all coordinates (slopes unscaled; petsc4py exposes no diagonal
 scaling), no cut-back of a failed increment.  Any -snes_newtonal_* option overrides.

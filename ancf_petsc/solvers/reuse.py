@@ -1,5 +1,5 @@
 """Modified Newton: when an iteration matrix (and its factorisation) is kept, and when it
-is rebuilt (issue "fast stepping"; README, "Newton policy").
+is rebuilt (issue "fast stepping"; docs/theory/newton_policy.md).
 
 Defaults: "modified" in dynamics (generalized-α), "full" in statics and arc length
 (measured in bench/stepping.md: there the gain was small, and a kept matrix's small

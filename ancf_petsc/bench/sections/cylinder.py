@@ -29,7 +29,7 @@ def cylinder(args: argparse.Namespace) -> str:
              "runs/li2021_5_2_pinched_cylinder.toml as it is but the mesh, 2 ranks, to w = 299; work from run.json "
              "(failed attempts included). Goal (issue 12) for 48x48: ≤ 5 minutes; before: ~21 minutes "
              "(2026-12-13, 2 ranks, before the plastic-increment bound). Each mesh also with the modified Newton "
-             "policy (not the arc length's default, see the README's Newton policy); the two policies in turn, "
+             "policy (not the arc length's default, see docs/theory/newton_policy.md); the two policies in turn, "
              f"{args.cylinder_repeats} times each: wall time median (least–largest), the other columns from the run "
              "of median wall time.", "",
              "| mesh | unknowns | reached | increments | Newton its | factorisations | wall [s] | wall / factorisation [s] | "

@@ -7,6 +7,7 @@ import statistics
 import subprocess
 import tempfile
 import time
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from ..registry import option, section
 __all__ = ["foundation"]
 
 
-def kernel_throughput(n=100, repeats=7):
+def kernel_throughput(n: int = 100, repeats: int = 7) -> tuple[int, dict[str, float]]:
     """Median elements/s of the serial Numba kernels on an n x n flat plate, 3x3 points."""
     from ancf_petsc.assembly.local import make_local_block
     from ancf_petsc.io.scene import validate
@@ -40,7 +41,7 @@ def kernel_throughput(n=100, repeats=7):
     return lb.num_elements, out
 
 
-def newton_split(divisions, ranks_list=(1, 2)):
+def newton_split(divisions: Sequence[int], ranks_list: Sequence[int] = (1, 2)) -> list[tuple[Any, ...]]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in divisions:
@@ -67,7 +68,7 @@ STARTUP_STAGES = [  # label, code, the CLI's lone-process MPI settings (cli.py)
 ]
 
 
-def startup_stages(repeats=5):
+def startup_stages(repeats: int = 5) -> list[tuple[Any, ...]]:
     """Median wall time of a fresh process that does only each stage's imports (cumulative),
     from an environment without Open MPI's transport settings: where the time of a short
     run goes before any work."""

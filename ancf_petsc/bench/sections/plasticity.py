@@ -8,6 +8,7 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -33,7 +34,8 @@ def _bent_strip_state(model, curvature):
     return X.ravel()
 
 
-def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repeats=9):
+def layered_assembly_cost(points_list: Sequence[int] = (0, 3, 5, 7, 9), divisions: tuple[int, int] = (120, 12),
+                          repeats: int = 9) -> list[tuple[Any, ...]]:
     """Median seconds of one Newton iteration's assembly (residual + Jacobian into PETSc)
     on the §5.1 strip bent to 5x the yield strain at the surface.  The configurations
     are timed in interleaved rounds so that a change of machine load hits all alike."""
@@ -42,7 +44,7 @@ def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repe
     from petsc4py import PETSc
     from ...assembly.assembler import Assembler
     from ...runner import prepare
-    configs = []
+    configs: list[Any] = []
     for tp in points_list:
         scene_file = ROOT / "runs" / "li2021_5_1_strip_plastic.toml"
         sets = [f"body.strip.thickness_points={tp}", f"body.strip.divisions=[{divisions[0]},{divisions[1]}]"]
@@ -74,8 +76,9 @@ def layered_assembly_cost(points_list=(0, 3, 5, 7, 9), divisions=(120, 12), repe
     return rows
 
 
-def strip_time_vs_error(meshes=((10, 1), (20, 1), (30, 1), (40, 2), (60, 2)), points=(3, 5, 7, 9),
-                        reference=((120, 4), 9)):
+def strip_time_vs_error(meshes: Sequence[tuple[int, int]] = ((10, 1), (20, 1), (30, 1), (40, 2), (60, 2)),
+                        points: Sequence[int] = (3, 5, 7, 9), reference: tuple[tuple[int, int], int] = ((120, 4), 9)
+                        ) -> tuple[dict[tuple[tuple[int, int], int], tuple[float, float]], Any]:
     scene = ROOT / "runs" / "li2021_5_1_strip_plastic.toml"
     results = {}
     with tempfile.TemporaryDirectory() as tmp:

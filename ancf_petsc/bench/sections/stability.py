@@ -17,7 +17,7 @@ __all__ = ["stability", "elastica_tip", "TIME_STEP_CASES"]
 TIME_STEP_CASES = ("5.4-elastic", "5.4-plastic", "5.5-plastic")     # the dt study's scenes, in its order
 
 
-def elastica_tip(k, n=2000):
+def elastica_tip(k: float, n: int = 2000) -> tuple[float, float]:
     """Tip of the inextensible cantilever elastica under a dead end shear (Mattiasson 1981):
     θ'' = -k cos θ on s in [0, 1], θ(0) = 0, θ'(1) = 0, k = P L²/EI; shooting on θ'(0) with
     RK4.  Returns (shortening u/L, deflection w/L); k = 4: (0.32894, 0.66996)."""
