@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import RUNS, read_history, reference_table, run_cli
+from conftest import REFS, RUNS, read_history, reference_table, run_cli
 
 
 def first_crossing(x, y, target):
@@ -22,9 +22,10 @@ def test_hinged_roof_follows_sze_through_both_limit_points(tmp_path):
     ref = reference_table("sze2004_3_8_hinged_roof_h12p7_isotropic.csv")
     Pr, wr = ref[:, 0], ref[:, 1]
     assert w[-1] >= 30.0                                    # through the whole tabulated path
-    # limit loads: the maximum before the snap and the minimum after it, within 3 %
-    assert abs(P[w < 15].max() / Pr[wr < 15].max() - 1) < 0.03
-    assert abs(P[(w > 15) & (w < 25)].min() / Pr[(wr > 15) & (wr < 25)].min() - 1) < 0.03
+    # limit loads: the maximum before the snap and the minimum after it (measured 0.20 % and
+    # 0.85 % below S4R's; asserted at 3x: 0.6 % and 2.5 %)
+    assert abs(P[w < 15].max() / Pr[wr < 15].max() - 1) < 0.006
+    assert abs(P[(w > 15) & (w < 25)].min() / Pr[(wr > 15) & (wr < 25)].min() - 1) < 0.025
     # the descending branch is traced: the load falls between the two limit points
     k_max, k_min = np.argmax(np.where(w < 15, P, -1)), np.argmin(np.where((w > 15) & (w < 25), P, 9))
     assert k_max < k_min and np.all(np.diff(P[k_max:k_min + 1]) < 0)
@@ -32,13 +33,14 @@ def test_hinged_roof_follows_sze_through_both_limit_points(tmp_path):
     path = json.loads((tmp_path / "run.json").read_text())["path"]
     assert path["plastic_increment_bound"] is None and path["dissipation_share_bound"] is None
     assert path["refined_increments"] == 0
-    # rising branches: displacement at matched load within 3 % (8x8 mesh; S4R table)
+    # rising branches: displacement at matched load (8x8 mesh; S4R table): measured 1.1 % on
+    # the first, 0.49 % on the second; asserted 3 % and 1.5 %
     rising1 = (wr > 0) & (wr < 10.0)
     ours1 = np.interp(Pr[rising1], P[:k_max + 1], w[:k_max + 1])
     assert np.all(np.abs(ours1 / wr[rising1] - 1) < 0.03)
     rising2 = wr > 21.0
     ours2 = np.interp(Pr[rising2], P[k_min:], w[k_min:])
-    assert np.all(np.abs(ours2 / wr[rising2] - 1) < 0.03)
+    assert np.all(np.abs(ours2 / wr[rising2] - 1) < 0.015)
 
 
 ARCLENGTH = """
@@ -88,6 +90,21 @@ def test_roof_one_and_two_ranks_agree(tmp_path):
 
 
 def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
+    """The paper's §5.2 scene as it is (16x16, 2 ranks, the default accuracy bounds) reaches
+    w = 299 unattended and follows the fine-stepped path of the same mesh: the reference
+    table tests/data/refs/li2021_5_2_16x16_fine_path.csv, made by
+    scripts/ref_li2021_5_2_fine_path.py (every increment Δl <= 1 and both bounds off, so it
+    does not depend on them).  P / P_ref - 1 at w = 50, 100, ..., 299 (measured with
+    `scripts/ref_li2021_5_2_fine_path.py --check`):
+
+        default (both bounds)      -0.13 -0.26 -0.74 -0.57 -0.16 -0.17 %  mean |.| 0.33 %
+        dissipation-share bound off -0.48 -0.58 -1.02 -0.78 -0.17 -0.20 %  mean |.| 0.54 %
+        plastic-strain bound off    -0.13 -0.26 -0.87 -0.80 -0.24 -0.29 %  mean |.| 0.43 %
+        no bound (bench/strategies.md) largest 1.7 %
+
+    Asserted: the mean |error| over the stations below 0.38 % (between the default's 0.33 % and
+    the 0.43 % with either bound off: switching off either bound fails this test) and every
+    station within 1 % (no published table exists for the paper's Fig. 8)."""
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet"], ranks=2)
     h = read_history(tmp_path)
     w, P = -h["wA"], h["load_factor"]
@@ -95,11 +112,10 @@ def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
     # initial slope against the linear elastic solution (refs: w/P = 1.82488e-2 mm/N for
     # this geometry, full load): 16x16 is within 5 % of it in the first increment
     assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
-    # regression values (this code, 16x16, 5 points, the default bounds; P is the full
-    # pinching load, N; the strain bound alone gave 2088.8, 5286.6, 28279.7, no bound 2080,
-    # 5246, 28206: within 0.8 %)
-    values = [first_crossing(w, P, t) for t in (100.0, 200.0, 299.0)]
-    assert np.allclose(values, [2095.6, 5298.0, 28288.1], rtol=0.01), values
+    ref = np.loadtxt(REFS / "li2021_5_2_16x16_fine_path.csv", delimiter=",", skiprows=2)
+    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+    err = np.array([first_crossing(w, P, t) / first_crossing(ref[:, 0], ref[:, 1], t) - 1 for t in stations])
+    assert np.abs(err).mean() < 0.0038 and np.abs(err).max() < 0.01, err
 
 
 def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):

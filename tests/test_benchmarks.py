@@ -15,8 +15,11 @@ def test_sze_3_1_end_shear_all_load_levels(tmp_path):
     h = read_history(tmp_path)
     ref = reference_table("sze2004_3_1_cantilever_end_shear.csv")[1:]      # 20 levels 0.05 .. 1.00
     assert np.allclose(h["load_factor"], ref[:, 0], atol=1e-12)
-    ok_u = within_table(-h["u_tip"], ref[:, 1])
-    ok_w = within_table(h["w_tip"], ref[:, 2])
+    # ABAQUS S4R (Sze's table, three decimals): within 0.3 % of the value, or 0.001 (twice the
+    # table's rounding) where the value is below 1/3; measured: at most 0.24 % of -u above 0.5
+    # and 0.10 % of w at any level (docs/validation.md states these)
+    ok_u = within_table(-h["u_tip"], ref[:, 1], rel=0.003, abs_small=0.001, small=1 / 3)
+    ok_w = within_table(h["w_tip"], ref[:, 2], rel=0.003, abs_small=0.001, small=1 / 3)
     assert ok_u.all(), np.c_[ref[:, 1], -h["u_tip"]][~ok_u]
     assert ok_w.all(), np.c_[ref[:, 2], h["w_tip"]][~ok_w]
     # equilibrium: the support carries the whole end shear Pmax * λ = 4 λ
@@ -27,8 +30,7 @@ def test_sze_3_2_roll_up_against_analytic(tmp_path):
     """16x1 mesh, 20 equal moment steps to M = 2π EI/L (a full circle).
 
     Analytic inextensible Euler-Bernoulli roll-up: -u = L - (L/θ) sin θ, w = (L/θ)(1 - cos θ),
-    θ = M L/EI. Tolerance 1 % of the exact value, floored at 0.1 % of L where the exact
-    value is small (w passes through zero): the Kirchhoff-Love strip is not the
+    θ = M L/EI. Tolerance 0.4 % of L at every level (measured 0.13 %): the Kirchhoff-Love strip is not the
     inextensible beam; at full roll-up it curls across its width (χ22 ≈ 0.008 with
     ν = 0, a geometrically nonlinear shell effect) and its edge fibres shorten by
     ~4e-4, which moves the tip by up to 0.14 % of L whatever the mesh (checked with
@@ -40,8 +42,8 @@ def test_sze_3_2_roll_up_against_analytic(tmp_path):
     u_exact = L - L / theta * np.sin(theta)
     w_exact = L / theta * (1 - np.cos(theta))
     assert len(theta) == 20
-    assert within_table(-h["u_tip"], u_exact, abs_small=0.012, small=1.2).all()
-    assert within_table(h["w_tip"], w_exact, abs_small=0.012, small=1.2).all()
+    assert np.abs(-h["u_tip"] - u_exact).max() <= 0.004 * L, np.abs(-h["u_tip"] - u_exact).max() / L
+    assert np.abs(h["w_tip"] - w_exact).max() <= 0.004 * L, np.abs(h["w_tip"] - w_exact).max() / L
     # the circle closes: the tip returns to the clamp (x = 0) within 1 % of L
     assert abs(L + h["u_tip"][-1]) < 0.01 * L
 

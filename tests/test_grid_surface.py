@@ -110,21 +110,21 @@ def _limit_loads(res):
 def test_sze_roof_from_a_point_grid_matches_the_analytic_patch(tmp_path, petsc_options):
     """The roof's runs/ scene with its geometry as points: (a) the committed 9 x 9 point
     file of runs/sze_3_8_hinged_roof_grid.toml, as the mesh's own nodes; (b) a 5 x 5 grid
-    resampled to the 8 x 8 mesh through its spline surface.  Limit loads within 0.5 % of
-    the analytic cylinder's (the issue's bound; the spline's slope error is O(h³): (a) is
-    measured at 1.3e-7, (b) at 3.2e-6)."""
+    resampled to the 8 x 8 mesh through its spline surface.  Limit loads against the
+    analytic cylinder's (the issue asked for 0.5 %; the spline's slope error is O(h³): (a)
+    measured 1.3e-7, asserted 4e-7; (b) measured 3.2e-6, asserted 1e-5)."""
     import ancf_petsc as api
     P, quads = roof_points()
     committed = meshio.read(RUNS / "data" / "sze_3_8_roof_points_9x9.vtu")
     assert np.allclose(committed.points, P, rtol=1e-11, atol=0)           # the file is the roof's points
     analytic = _limit_loads(api.run(api.Scene.from_toml(RUNS / "sze_3_8_hinged_roof.toml"), out=tmp_path / "a"))
     from_file = _limit_loads(api.run(api.Scene.from_toml(RUNS / "sze_3_8_hinged_roof_grid.toml"), out=tmp_path / "g"))
-    assert np.all(np.abs(from_file / analytic - 1) < 5e-3), (from_file, analytic)
+    assert np.all(np.abs(from_file / analytic - 1) < 4e-7), (from_file, analytic)
     P5, q5 = roof_points(5, 5)
     meshio.write(tmp_path / "roof5.vtu", meshio.Mesh(P5, [("quad", q5)]))
     coarse = _roof_grid_scene(tmp_path, tmp_path / "roof5.vtu")
     resampled = _limit_loads(api.run(api.Scene.from_dict(coarse, name="roof5.toml"), out=tmp_path / "r"))
-    assert np.all(np.abs(resampled / analytic - 1) < 5e-3), (resampled, analytic)
+    assert np.all(np.abs(resampled / analytic - 1) < 1e-5), (resampled, analytic)
     # the mesh nodes of (a) are the file's points
     model = build_model(api.Scene.from_toml(RUNS / "sze_3_8_hinged_roof_grid.toml").validated)
     assert np.allclose(model.X0_full[:, :3], committed.points, rtol=0, atol=1e-9)

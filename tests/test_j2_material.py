@@ -142,3 +142,20 @@ def test_newton_on_the_multiplier_converges_for_huge_steps():
     assert np.all(np.isfinite(s)) and np.all(np.isfinite(C))
     Ps = np.array([(2 * s[0] - s[1]) / 3, (2 * s[1] - s[0]) / 3, 2 * s[2]])
     assert np.isclose(0.5 * s @ Ps, SY**2 / 3, rtol=1e-10)        # on the yield surface
+
+
+def test_the_test_vectors_are_what_their_generator_computes():
+    """scripts/ref_plane_stress_j2_vectors.py (a 3-D radial return with σ33 = 0 found by
+    Newton on ε33, independent of j2.py's closed form) reproduces the committed table to its
+    12 printed digits: the table can be regenerated, and it is not the code's own output."""
+    import importlib.util
+    from conftest import ROOT
+    spec = importlib.util.spec_from_file_location("ref_j2", ROOT / "scripts" / "ref_plane_stress_j2_vectors.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    table = reference_table("plane_stress_j2_testvectors_computed.csv")
+    assert len(table) == len(gen.STRAINS)
+    for row, strain in zip(table, gen.STRAINS):
+        stress, epbar, dgamma = gen.plane_stress_point(*strain)
+        assert np.allclose(row[:3], strain, rtol=0, atol=0)
+        assert np.allclose(row[3:8], [*stress, epbar, dgamma], rtol=1e-11, atol=1e-12), (row, stress, epbar, dgamma)

@@ -188,13 +188,13 @@ def test_second_order_with_multipliers(tmp_path, integrator):
 def test_energy_conserved_elastic_pendulum(tmp_path):
     """Elastic plate pendulum (spherical joint, the paper's plate on a 4x4 mesh) over
     0.5 s with ρ∞ = 1 (no numerical dissipation): kinetic + gravity potential + strain
-    energy stays at its initial 0 within 1e-3 of the largest kinetic energy (seen:
+    energy stays at its initial 0 within 5e-4 of the largest kinetic energy (measured
     1.7e-4; the trapezoidal rule conserves energy only approximately for the nonlinear
     shell, and the joint's multiplier does no work)."""
     h = run(tmp_path, "e", n=4, dt=2e-4, t_end=0.5, rho=1.0, tol=1e-8)
     total = h["ek"] + h["ep"] + h["es"]
     assert h["ek"].max() > 0.1            # it swings: the tip falls ~0.4 m
-    assert np.abs(total).max() < 1e-3 * h["ek"].max(), np.abs(total).max() / h["ek"].max()
+    assert np.abs(total).max() < 5e-4 * h["ek"].max(), np.abs(total).max() / h["ek"].max()
     assert np.all(h["wp"] == 0.0)
 
 
