@@ -2,6 +2,11 @@
 export OMPI_ALLOW_RUN_AS_ROOT=1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export OMPI_MCA_rmaps_base_oversubscribe=1
+# the same for Open MPI 5, whose launcher (PRRTE) ignores the name above and otherwise refuses
+# more ranks than cores ("not enough slots"); Open MPI 4 ignores this one.  (Open MPI 5 reads
+# the btl_vader_* names below as synonyms of its btl_sm_*; it has no singleton daemon to
+# isolate and no parameter for the kill delay after a forwarded signal, 0.25 s fixed)
+export PRTE_MCA_rmaps_default_mapping_policy=:oversubscribe
 export OMPI_MCA_btl_vader_single_copy_mechanism=none
 # one node: the ranks talk through shared memory (ob1 over vader), which Open MPI picks anyway after
 # probing ucx/ofi/psm at MPI_Init for 0.2 s per rank (mpirun -n 2: 0.26 -> 0.05 s); ancf-petsc alone

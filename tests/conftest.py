@@ -12,6 +12,8 @@ RUNS = ROOT / "runs"
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1",
+           # Open MPI 5 (PRRTE) reads oversubscription from here, and ignores the name above
+           "PRTE_MCA_rmaps_default_mapping_policy": ":oversubscribe",
            "OPENBLAS_NUM_THREADS": "1",    # as the CLI sets (cli.py): runs made here are the users' runs
            "OMPI_MCA_btl_vader_single_copy_mechanism": "none",
            "OMPI_MCA_pml": "ob1",           # as scripts/env.sh: one node, no transport probing

@@ -345,6 +345,18 @@ def _mpiruns():
     return runs
 
 
+@pytest.mark.parametrize("which, mpirun", _mpiruns(), ids=[r[0] for r in _mpiruns()])
+def test_more_ranks_than_cores_start_under_either_open_mpi(which, mpirun):
+    """Issue 32 (Debian 13 ships Open MPI 5): with the project's environment (scripts/env.sh,
+    MPI_ENV) both launchers start more ranks than the machine has cores; Open MPI 5 ignores
+    Open MPI 4's oversubscription setting and refused ("not enough slots") before its own was
+    set too."""
+    n = 2 * (os.cpu_count() or 1) + 1
+    env = {**os.environ, **MPI_ENV}
+    proc = subprocess.run([mpirun, "-n", str(n), "true"], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, (which, proc.stdout[-2000:], proc.stderr[-2000:])
+
+
 @pytest.mark.serial
 @pytest.mark.parametrize("which, mpirun", _mpiruns(), ids=[r[0] for r in _mpiruns()])
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])

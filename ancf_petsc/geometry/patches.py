@@ -13,7 +13,7 @@ from ..arrays import Array, FloatArray
 from .errors import GeometryError
 from .grid import GridSurface, read_point_grid
 
-__all__ = ["Patch", "SURFACES", "make_patch"]
+__all__ = ["Patch", "SURFACES", "SURFACE_DEFAULTS", "make_patch"]
 
 
 @dataclass(frozen=True)
@@ -80,12 +80,22 @@ _EVALUATORS = {"rectangle": _rectangle, "cylinder": _cylinder, "sphere": _sphere
 SURFACES = tuple(_EVALUATORS)
 
 
+# the optional geometry keys' defaults of each surface (io/scene_keys.py documents them from here)
+SURFACE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "rectangle": {"origin": [0.0, 0.0, 0.0]},
+    "cylinder": {"axis": "y", "angles": [0.0, 90.0]},          # axial: [0, length]
+    "sphere": {},
+    "annulus": {"angles": [0.0, 360.0]},
+    "grid": {},
+}
+
+
 def make_patch(body: Mapping[str, Any], where: str) -> "Patch":
     """Build a Patch from a validated [[body]] table; `where` names it in errors."""
     kind = body["surface"]
     if kind == "rectangle":
         Lx, Ly = body["lengths"]
-        origin = tuple(body.get("origin", (0.0, 0.0, 0.0)))
+        origin = tuple(body.get("origin", SURFACE_DEFAULTS["rectangle"]["origin"]))
         if Lx <= 0 or Ly <= 0:
             raise GeometryError(f"{where}.lengths: both lengths must be > 0, got {body['lengths']}")
         return Patch(kind, (0.0, Lx), (0.0, Ly), {"origin": origin})
@@ -93,11 +103,12 @@ def make_patch(body: Mapping[str, Any], where: str) -> "Patch":
         R = body["radius"]
         if R <= 0:
             raise GeometryError(f"{where}.radius must be > 0, got {R}")
-        a0, a1 = np.radians(body.get("angles", [0.0, 90.0]))
+        a0, a1 = np.radians(body.get("angles", SURFACE_DEFAULTS["cylinder"]["angles"]))
         s0, s1 = body.get("axial", [0.0, body["length"]])
         if not a1 > a0 or not s1 > s0:
             raise GeometryError(f"{where}: angles and axial ranges must increase")
-        return Patch(kind, (a0, a1), (s0, s1), {"radius": R, "axis": body.get("axis", "y")})
+        axis = body.get("axis", SURFACE_DEFAULTS["cylinder"]["axis"])
+        return Patch(kind, (a0, a1), (s0, s1), {"radius": R, "axis": axis})
     if kind == "sphere":
         R = body["radius"]
         p0, p1 = np.radians(body["polar"])
@@ -112,7 +123,7 @@ def make_patch(body: Mapping[str, Any], where: str) -> "Patch":
         return Patch(kind, (z0, z1), (p0, p1), {"radius": R})
     if kind == "annulus":
         ri, ro = body["inner_radius"], body["outer_radius"]
-        a0, a1 = np.radians(body.get("angles", [0.0, 360.0]))
+        a0, a1 = np.radians(body.get("angles", SURFACE_DEFAULTS["annulus"]["angles"]))
         if not (0.0 < ri < ro):
             raise GeometryError(f"{where}: need 0 < inner_radius < outer_radius (got {ri}, {ro}); "
                                 "at radius 0 the slope r_v vanishes")

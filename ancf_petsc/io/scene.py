@@ -14,6 +14,7 @@ from typing import Any, NoReturn, Sequence, Union
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
 from ..solvers.settings import ArcLengthSettings, DynamicSettings, KeySpec, StaticSettings, key_specs
+from .scene_keys import default, keys
 
 __all__ = ["ANALYSIS_KEYS", "ARCLENGTH_KEYS", "COMPONENTS", "COORDS", "DYNAMIC_KEYS", "IMPLEMENTED_ANALYSES",
            "IMPLEMENTED_MATERIALS", "LOAD_TYPES", "MATERIAL_KEYS", "MAX_NESTING", "NEWTON_KEYS",
@@ -113,13 +114,10 @@ def _tables(ctx, key, x, allowed):
 
 
 # --------------------------------------------------------------------------- schema
-TOP_KEYS = {"title", "body", "material", "fix", "prescribe", "load", "joint", "seam", "analysis", "petsc",
-            "probe", "output"}
-SHELL_KEYS = {"name", "type", "surface", "lengths", "origin", "radius", "length", "axis", "angles",
-              "axial", "polar", "azimuth", "inner_radius", "outer_radius", "divisions", "thickness",
-              "material", "thickness_points", "inplane_points", "dimension", "periodic", "points",
-              "grid_shape"}
-RIGID_KEYS = {"name", "type", "mass", "inertia", "position", "velocity", "angular_velocity", "size"}
+# the tables' keys and defaults: declared once in io/scene_keys.py (the docs are generated from it)
+TOP_KEYS = keys("top")
+SHELL_KEYS = keys("shell")
+RIGID_KEYS = keys("rigid")
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
     "annulus": {"inner_radius", "outer_radius"}, "grid": {"points"},
@@ -128,7 +126,7 @@ SURFACE_OPTIONAL = {
     "rectangle": {"origin"}, "cylinder": {"axis", "angles", "axial"}, "sphere": set(), "annulus": {"angles"},
     "grid": {"grid_shape"},
 }
-MATERIAL_KEYS = {"model", "E", "nu", "density", "yield_stress", "hardening", "return_mapping"}
+MATERIAL_KEYS = keys("material")
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
 TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse|smooth)\(\s*(\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)\s*\))$")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
@@ -162,7 +160,7 @@ def coordinate_offsets(ctx: _Ctx, key: str, coords: Any) -> list[int]:
 
 
 def _validate_body(ctx, key, b, materials):
-    btype = _str(ctx, f"{key}.type", b.get("type", "shell"), ("shell", "rigid"))
+    btype = _str(ctx, f"{key}.type", b.get("type", default("shell", "type")), ("shell", "rigid"))
     if btype == "rigid":
         _table(ctx, key, b, RIGID_KEYS)
         if "mass" not in b:
@@ -186,10 +184,8 @@ def _validate_body(ctx, key, b, materials):
             if min(size) <= 0:
                 ctx.fail(f"{key}.size", f"edge lengths of the box drawn in fields.xdmf must be > 0, got {size}")
         return {"name": b["name"], "type": "rigid", "mass": mass, "inertia": I, "size": size,
-                "position": _vec(ctx, f"{key}.position", b.get("position", [0.0, 0.0, 0.0]), 3),
-                "velocity": _vec(ctx, f"{key}.velocity", b.get("velocity", [0.0, 0.0, 0.0]), 3),
-                "angular_velocity": _vec(ctx, f"{key}.angular_velocity", b.get("angular_velocity", [0.0, 0.0, 0.0]),
-                                         3)}
+                **{k: _vec(ctx, f"{key}.{k}", b.get(k, default("rigid", k)), 3)
+                   for k in ("position", "velocity", "angular_velocity")}}
     _table(ctx, key, b, SHELL_KEYS)
     surface = _str(ctx, f"{key}.surface", b.get("surface"), tuple(SURFACE_KEYS))
     allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
@@ -243,17 +239,19 @@ def _validate_body(ctx, key, b, materials):
     if mat not in materials:
         ctx.fail(f"{key}.material", f"unknown material {mat!r} (defined: {', '.join(sorted(materials)) or 'none'})")
     out["material"] = mat
-    out["thickness_points"] = _num(ctx, f"{key}.thickness_points", b.get("thickness_points", 0), lo=0, hi=21,
+    out["thickness_points"] = _num(ctx, f"{key}.thickness_points",
+                                   b.get("thickness_points", default("shell", "thickness_points")), lo=0, hi=21,
                                    integer=True)
-    out["inplane_points"] = _num(ctx, f"{key}.inplane_points", b.get("inplane_points", 3), lo=2, hi=8, integer=True)
-    periodic = b.get("periodic", [])
+    out["inplane_points"] = _num(ctx, f"{key}.inplane_points",
+                                 b.get("inplane_points", default("shell", "inplane_points")), lo=2, hi=8, integer=True)
+    periodic = b.get("periodic", default("shell", "periodic"))
     periodic = [periodic] if isinstance(periodic, str) else periodic
     if not (isinstance(periodic, list) and all(d in ("u", "v") for d in periodic)
             and len(set(periodic)) == len(periodic)):
         ctx.fail(f"{key}.periodic", f"the directions in which the surface closes: \"u\", \"v\" or [\"u\", \"v\"], "
                                     f"got {b.get('periodic')!r}")
     out["periodic"] = list(periodic)
-    out["dimension"] = _num(ctx, f"{key}.dimension", b.get("dimension", 3), integer=True)
+    out["dimension"] = _num(ctx, f"{key}.dimension", b.get("dimension", default("shell", "dimension")), integer=True)
     if out["dimension"] not in (2, 3):
         ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
     if out["dimension"] == 2:
@@ -280,7 +278,7 @@ def _validate_body(ctx, key, b, materials):
 
 def _validate_material(ctx, key, m):
     _table(ctx, key, m, MATERIAL_KEYS)
-    model = _str(ctx, f"{key}.model", m.get("model", "elastic"), ("elastic", "j2"))
+    model = _str(ctx, f"{key}.model", m.get("model", default("material", "model")), ("elastic", "j2"))
     if model not in IMPLEMENTED_MATERIALS:
         ctx.fail(f"{key}.model", f"model {model!r} is not available in this version")
     for k in ("E", "nu"):
@@ -289,13 +287,14 @@ def _validate_material(ctx, key, m):
     out = {"model": model,
            "E": _num(ctx, f"{key}.E", m["E"], lo=0.0, lo_open=True),
            "nu": _num(ctx, f"{key}.nu", m["nu"], lo=-1.0, hi=0.5, lo_open=True, hi_open=True),
-           "density": _num(ctx, f"{key}.density", m.get("density", 0.0), lo=0.0)}
+           "density": _num(ctx, f"{key}.density", m.get("density", default("material", "density")), lo=0.0)}
     if model == "j2":
         if "yield_stress" not in m:
             ctx.fail(f"{key}.yield_stress", "required for model 'j2'")
         out["yield_stress"] = _num(ctx, f"{key}.yield_stress", m["yield_stress"], lo=0.0, lo_open=True)
-        out["hardening"] = _num(ctx, f"{key}.hardening", m.get("hardening", 0.0), lo=0.0)
-        out["return_mapping"] = _str(ctx, f"{key}.return_mapping", m.get("return_mapping", "exact"),
+        out["hardening"] = _num(ctx, f"{key}.hardening", m.get("hardening", default("material", "hardening")), lo=0.0)
+        out["return_mapping"] = _str(ctx, f"{key}.return_mapping",
+                                     m.get("return_mapping", default("material", "return_mapping")),
                                      ("exact", "gerstmayr"))
     else:
         for k in ("yield_stress", "hardening", "return_mapping"):
@@ -323,16 +322,16 @@ def _declared_keys(ctx, a, atype):
     default, checked; a key without a default (None) only when given; `required` ones must be;
     tables ("stop") are the analysis' own rule."""
     out = {"type": atype}
-    for name, default, spec in key_specs(SETTINGS[atype]):
+    for name, fallback, spec in key_specs(SETTINGS[atype]):
         if name == "type" or spec.kind == "table":
             continue
         path = f"analysis.{name}"
         if name not in a:
             if spec.required:
                 ctx.fail(path, f"required for analysis.type = {atype!r}")
-            if default is None:
+            if fallback is None:
                 continue
-        out[name] = _key_value(ctx, path, a.get(name, default), spec)
+        out[name] = _key_value(ctx, path, a.get(name, fallback), spec)
     return out
 
 
@@ -383,7 +382,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
     if not isinstance(raw, dict):
         ctx.fail("(top level)", "must be a table of keys")
     _table(ctx, "", raw, TOP_KEYS)
-    scene = {"title": _str(ctx, "title", raw.get("title", ""))}
+    scene = {"title": _str(ctx, "title", raw.get("title", default("top", "title")))}
     materials = {}
     for name, m in _open_table(ctx, "material", raw.get("material", {})).items():
         materials[name] = _validate_material(ctx, f"material.{name}", m)
@@ -406,12 +405,13 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
 
     rigid_names = [b["name"] for b in scene["body"] if b["type"] == "rigid"]
     scene["fix"] = []
-    for i, f in enumerate(_tables(ctx, "fix", raw.get("fix", []), {"at", "coords"})):
+    for i, f in enumerate(_tables(ctx, "fix", raw.get("fix", []), keys("fix"))):
         k = f"fix[{i}]"
+        coords = f.get("coords", default("fix", "coords"))
         scene["fix"].append({"at": _strlist(ctx, f"{k}.at", f.get("at")),
-                             "coords": coordinate_offsets(ctx, f"{k}.coords", f.get("coords", ["r"]))})
+                             "coords": coordinate_offsets(ctx, f"{k}.coords", coords)})
     scene["prescribe"] = []
-    for i, p in enumerate(_tables(ctx, "prescribe", raw.get("prescribe", []), {"at", "coords", "value"})):
+    for i, p in enumerate(_tables(ctx, "prescribe", raw.get("prescribe", []), keys("prescribe"))):
         k = f"prescribe[{i}]"
         if "value" not in p:
             ctx.fail(f"{k}.value", "required")
@@ -419,11 +419,10 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
                                    "coords": coordinate_offsets(ctx, f"{k}.coords", p.get("coords")),
                                    "value": _num(ctx, f"{k}.value", p["value"])})
     scene["load"] = []
-    for i, ld in enumerate(_tables(ctx, "load", raw.get("load", []), {"type", "at", "value", "time_function",
-                                                                       "body"})):
+    for i, ld in enumerate(_tables(ctx, "load", raw.get("load", []), keys("load"))):
         k = f"load[{i}]"
         ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
-        tf = ld.get("time_function", "constant")
+        tf = ld.get("time_function", default("load", "time_function"))
         if "time_function" in ld and _raw_analysis_type(raw) != "dynamic":
             ctx.fail(f"{k}.time_function", "only for analysis.type = 'dynamic'")
         m = TIME_FUNCTION.match(tf) if isinstance(tf, str) else None
@@ -456,10 +455,10 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
         scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
                               "value": _vec(ctx, f"{k}.value", ld.get("value"), 3), "time_function": tf})
     scene["joint"] = []
-    for i, j in enumerate(_tables(ctx, "joint", raw.get("joint", []), {"type", "at", "to"})):
+    for i, j in enumerate(_tables(ctx, "joint", raw.get("joint", []), keys("joint"))):
         k = f"joint[{i}]"
         jtype = _str(ctx, f"{k}.type", j.get("type"), ("spherical", "clamp"))
-        to = _str(ctx, f"{k}.to", j.get("to", "ground"))
+        to = _str(ctx, f"{k}.to", j.get("to", default("joint", "to")))
         if to != "ground" and to not in rigid_names:
             if to in names:
                 ctx.fail(f"{k}.to", f"{to!r} is a shell body: joints connect shell nodes to the ground or to a "
@@ -467,7 +466,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
             ctx.fail(f"{k}.to", f"must be 'ground' or a rigid body's name, got {to!r}")
         scene["joint"].append({"type": jtype, "at": _strlist(ctx, f"{k}.at", j.get("at")), "to": to})
     scene["seam"] = []
-    for i, sm in enumerate(_tables(ctx, "seam", raw.get("seam", []), {"edges"})):
+    for i, sm in enumerate(_tables(ctx, "seam", raw.get("seam", []), keys("seam"))):
         edges = _strlist(ctx, f"seam[{i}].edges", sm.get("edges"))
         if len(edges) != 2:
             ctx.fail(f"seam[{i}].edges", f"two edge selectors (the edges joined), got {edges}")
@@ -485,7 +484,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
     scene["petsc"] = dict(petsc)
     scene["probe"] = []
     seen = set()
-    for i, p in enumerate(_tables(ctx, "probe", raw.get("probe", []), {"name", "at", "quantity"})):
+    for i, p in enumerate(_tables(ctx, "probe", raw.get("probe", []), keys("probe"))):
         k = f"probe[{i}]"
         name = _str(ctx, f"{k}.name", p.get("name"))
         if name in seen or name in ("step", "time", "load_factor", "iterations") or "," in name:
@@ -528,18 +527,21 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
                                      "bodies (TSALPHA2 enforces their constraints at the alpha-intermediate "
                                      "state, which is unstable without numerical damping); or use "
                                      "'generalized-alpha'")
-    out = _table(ctx, "output", raw.get("output", {}), {"every", "stages", "checkpoint_interval", "flush_interval"})
-    scene["output"] = {"every": _num(ctx, "output.every", out.get("every", 1), lo=1, integer=True),
+    out = _table(ctx, "output", raw.get("output", {}), keys("output"))
+    scene["output"] = {"every": _num(ctx, "output.every", out.get("every", default("output", "every")), lo=1,
+                                     integer=True),
                        # seconds of wall time between two publications of fields.h5 (the
                        # field steps of the meantime wait in memory; a checkpoint, the run's
                        # end and a stopped or failed run publish them all); 0 = at every
                        # field output step (io/output.py)
-                       "flush_interval": _num(ctx, "output.flush_interval", out.get("flush_interval", 1.0), lo=0.0),
+                       "flush_interval": _num(ctx, "output.flush_interval",
+                                              out.get("flush_interval", default("output", "flush_interval")), lo=0.0),
                        # dynamics: seconds of wall time between two restart checkpoints (at
                        # field output steps; the last step and an interrupted step always
                        # get one); 0 = at every field output step
                        "checkpoint_interval": _num(ctx, "output.checkpoint_interval",
-                                                   out.get("checkpoint_interval", 2.0), lo=0.0)}
+                                                   out.get("checkpoint_interval",
+                                                           default("output", "checkpoint_interval")), lo=0.0)}
     if "stages" in out:
         # field output where a probe reaches given values (Li et al. Fig. 7: w = 52.2 ... 299)
         st = _table(ctx, "output.stages", out["stages"], {"probe", "values"})
