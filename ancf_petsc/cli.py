@@ -24,7 +24,14 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 # with nobody, so neither is needed (0.07 s).  Launched ranks keep Open MPI's choices
 # (on one node scripts/env.sh asks for OMPI_MCA_pml=ob1 too); explicit settings win.
 _LAUNCHED = ("OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "SLURM_STEP_ID")
-if not any(_var in os.environ for _var in _LAUNCHED):
+
+
+def _launched() -> bool:
+    """Whether a launcher (mpirun, srun) started this process."""
+    return any(var in os.environ for var in _LAUNCHED)
+
+
+if not _launched():
     os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
     os.environ.setdefault("OMPI_MCA_pml", "ob1")
     # every isolated singleton is job 0 and shares one session directory (/tmp/ompi.<host>.<uid>/
@@ -125,7 +132,7 @@ def _refuse_a_bad_scene_early(args: argparse.Namespace) -> int | None:
     Numba kernels load: a refused scene answers in ~0.1 s, not ~1 s.  The same validation runs
     again in runner.prepare (which every rank of a launched run reaches: there one rank prints
     the refusal, after MPI_Init, as before).  Returns the exit status of a refusal, else None."""
-    if args.command not in ("run", "check") or any(_var in os.environ for _var in _LAUNCHED):
+    if args.command not in ("run", "check") or _launched():
         return None
     from .io.scene import SceneError, load_scene
     try:

@@ -17,49 +17,23 @@ import argparse
 import datetime
 import os
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "runs" / "li2021_5_2_pinched_cylinder.toml"
+from ancf_petsc.bench.harness import CYLINDER, ROOT, run
+from ancf_petsc.bench.sections._pinched import FINE_STEP, STATIONS, loads_at
+
 TABLE = ROOT / "tests" / "data" / "refs" / "li2021_5_2_16x16_fine_path.csv"
-FINE = ["analysis.max_arc_length=1.0", "analysis.initial_load_factor=2.0", "analysis.max_steps=8000",
-        "analysis.max_plastic_increment=0", "analysis.max_dissipation_share=0"]
-STATIONS = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+# the sweep's fine step (bench/paths.md) with both accuracy bounds off
+FINE = [*FINE_STEP, "analysis.max_plastic_increment=0", "analysis.max_dissipation_share=0"]
 VARIANTS = {"default (both bounds)": [], "dissipation-share bound off": ["analysis.max_dissipation_share=0"],
             "plastic-strain bound off": ["analysis.max_plastic_increment=0"]}
 
 
-def run(out: Path, sets: list[str]) -> dict[str, np.ndarray]:
-    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "ancf_petsc.cli", "run", str(SCENE), "--out", str(out),
-           "--quiet"]
-    for s in sets:
-        cmd += ["--set", s]
-    subprocess.run(cmd, check=True, cwd=ROOT)
-    data = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
-    return {name: np.asarray(data[name]) for name in data.dtype.names}
-
-
-def first_crossing(x: np.ndarray, y: np.ndarray, target: float) -> float:
-    """y where x first reaches target (linear between the increments around it)."""
-    k = int(np.flatnonzero(x >= target)[0])
-    if k == 0:
-        return float(y[0] * target / x[0])
-    return float(y[k - 1] + (y[k] - y[k - 1]) * (target - x[k - 1]) / (x[k] - x[k - 1]))
-
-
-def station_errors(w: np.ndarray, P: np.ndarray, w_ref: np.ndarray, P_ref: np.ndarray) -> np.ndarray:
-    """P / P_ref - 1 at each deflection station (P at the first crossing of each)."""
-    ours = np.array([first_crossing(w, P, t) for t in STATIONS])
-    ref = np.array([first_crossing(w_ref, P_ref, t) for t in STATIONS])
-    return ours / ref - 1
-
-
 def write_reference(tmp: Path) -> None:
-    h = run(tmp / "fine", FINE)
+    h, _ = run(CYLINDER, tmp / "fine", FINE)
     w, P = -h["wA"], h["load_factor"]
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
@@ -74,10 +48,11 @@ def write_reference(tmp: Path) -> None:
 
 
 def check(tmp: Path) -> None:
-    ref = np.genfromtxt(TABLE, delimiter=",", skip_header=1, names=True)
+    table = np.loadtxt(TABLE, delimiter=",", skiprows=2)
+    P_ref = loads_at({"wA": -table[:, 0], "load_factor": table[:, 1]}, STATIONS)
     for label, sets in VARIANTS.items():
-        h = run(tmp / label.split()[0], sets)
-        e = station_errors(-h["wA"], h["load_factor"], ref["w_mm"], ref["P_N"])
+        h, _ = run(CYLINDER, tmp / label.split()[0], sets)
+        e = loads_at(h, STATIONS) / P_ref - 1
         print(f"{label}: {len(h['wA'])} increments; P / P_ref - 1 at w = {', '.join(f'{t:g}' for t in STATIONS)}: "
               f"{', '.join(f'{x:+.5f}' for x in e)}; largest {np.abs(e).max():.5f}")
 
