@@ -16,14 +16,16 @@ from typing import Any, Callable, Optional, Sequence
 from .solvers.alpha2 import Alpha2
 from .solvers.arclength import (DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, CrisfieldArcLength, PathHealth,
                                 StopTarget)
+from .assembly.eigen import EigenOperators
 from .solvers.dynamic import DynamicProblem, GeneralizedAlphaSolver
+from .solvers.eigen import BucklingSolver, ModalSolver
 from .solvers.newtonal import NewtonAL
 from .solvers.problem import Checkpoint, Solver
 from .solvers.records import Observer, StepRecord
 from .solvers.reuse import Work
 from .solvers.static import StaticNewton
 
-__all__ = ["ANALYSES", "ArcLength", "Dynamic", "DynamicAlpha2", "Static", "analysis_for"]
+__all__ = ["ANALYSES", "ArcLength", "Buckling", "Dynamic", "DynamicAlpha2", "Modal", "Static", "analysis_for"]
 
 
 def _probes(values: Sequence[float], names: Sequence[str]) -> str:
@@ -38,6 +40,7 @@ def _eta(clock: Optional[float], fraction: float) -> float:
 
 class Static:
     progress_every = 1
+    counted = ("steps", "Newton iterations")      # what the run's summary line counts
     stop: Any = None                 # the arc length's stop criterion (scene analysis.stop)
 
     def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
@@ -64,6 +67,15 @@ class Static:
 
     def doubt(self) -> Optional[str]:
         """Why a result whose every step converged is still not to be trusted (exit 3), or None."""
+        return None
+
+    def table(self) -> Optional[tuple[str, Sequence[str], list[list[float]]]]:
+        """(file name, columns, rows) of a table the analysis writes beside history.csv
+        (modes.csv, buckling.csv), or None."""
+        return None
+
+    def record(self) -> Optional[dict[str, Any]]:
+        """What the analysis adds to run.json under its type's name, or None."""
         return None
 
 
@@ -229,7 +241,78 @@ class DynamicAlpha2(Dynamic):
         return Alpha2(self.problem, self.settings, self.options, self.work, log=self.log)
 
 
-ANALYSES = {"static": Static, "arclength": ArcLength, "dynamic": Dynamic, "dynamic/alpha2": DynamicAlpha2}
+class Modal(Static):
+    """Natural modes about the reference state (solvers/eigen.py): each mode is a "step" of
+    history.csv and fields.h5 (step = mode number, time = frequency in Hz), the table of
+    frequencies, generalized masses and participation factors is modes.csv."""
+    table_name = "modes.csv"
+    counted = ("modes", "Krylov-Schur restarts")
+    columns: tuple[str, ...] = ("mode", "eigenvalue", "omega", "frequency_hz", "generalized_mass", "participation_x",
+               "participation_y", "participation_z", "effective_mass_x", "effective_mass_y", "effective_mass_z",
+               "zero_mode", "relative_error")
+
+    def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
+                 options: Any) -> None:
+        self.settings, self.asm, self.log = scene["analysis"], assembler, log
+        self.work = Work()
+        self.clock = None
+        self.operators = EigenOperators(assembler)
+        # a modal analysis about the reference state: the scene's loads do not enter (run.json
+        # and the log say so; a loaded state is a static analysis first, in a sequence)
+        self.notes: list[str] = []
+        if self.settings.type == "modal" and scene["load"]:
+            self.notes.append(f"the scene's {len(scene['load'])} load(s) do not enter a modal analysis about the "
+                              "reference state")
+            log(f"note: {self.notes[-1]}")
+        self.eigen = self.eigensolver()
+        self.solver: Solver = self.eigen
+
+    def eigensolver(self) -> Any:
+        return ModalSolver(self.operators, self.settings, self.log, self.work, self.asm.X0)
+
+    def is_last(self, record: StepRecord) -> bool:
+        return True              # every mode's shape is a field step
+
+    def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
+        row = self.eigen.report.rows[record.step - 1]
+        kind = "  (zero mode)" if row.get("zero_mode") else ""
+        return (f"mode {record.step:3d}  omega {row['omega']:.6g} rad/s  f {row['frequency_hz']:.6g} Hz  "
+                f"relative error {row['relative_error']:.1e}{kind}")
+
+    def finished(self, stopped: bool, criterion: Any) -> tuple[bool, str]:
+        return not stopped, f"{len(self.eigen.report.rows)} modes"
+
+    def table(self) -> Optional[tuple[str, Sequence[str], list[list[float]]]]:
+        rows = [[k] + [r[c] for c in self.columns[1:]] for k, r in enumerate(self.eigen.report.rows, start=1)]
+        return self.table_name, self.columns, rows
+
+    def record(self) -> Optional[dict[str, Any]]:
+        # run.json "modal" / "buckling": the solver, its convergence and each mode's residual
+        r = self.eigen.report
+        return {"solver": r.solver, "problem_type": r.problem_type, "restarts": r.iterations,
+                "converged": r.converged, "shift": r.target,
+                "relative_errors": [row["relative_error"] for row in r.rows], "notes": self.notes}
+
+
+class Buckling(Modal):
+    """Linearized buckling loads of the scene's loads about the reference state: each mode a
+    step (time = the load factor), buckling.csv their table."""
+    table_name = "buckling.csv"
+    columns = ("mode", "load_factor", "relative_error")
+
+    def eigensolver(self) -> Any:
+        return BucklingSolver(self.operators, self.settings, self.log, self.work, self.asm.X0)
+
+    def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
+        row = self.eigen.report.rows[record.step - 1]
+        return f"mode {record.step:3d}  load factor {row['load_factor']:.6g}  relative error {row['relative_error']:.1e}"
+
+    def finished(self, stopped: bool, criterion: Any) -> tuple[bool, str]:
+        return not stopped, f"{len(self.eigen.report.rows)} buckling modes"
+
+
+ANALYSES = {"static": Static, "arclength": ArcLength, "dynamic": Dynamic, "dynamic/alpha2": DynamicAlpha2,
+            "modal": Modal, "buckling": Buckling}
 
 
 def analysis_for(scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],

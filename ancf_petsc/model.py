@@ -238,6 +238,8 @@ def run_length(scene: dict[str, Any], model: "Model") -> tuple[int, str, float]:
         steps, key = math.ceil(a.t_end / a.dt - 1e-9), "analysis.dt"
     elif a.type == "arclength":
         steps, key = a.max_steps, "analysis.max_steps"
+    elif a.type in ("modal", "buckling"):            # (one eigenproblem: its modes are its "steps")
+        steps, key = a.modes, "analysis.modes"
     else:
         steps, key = a.steps, "analysis.steps"
     return steps, key, steps * (STEP_COST_FIXED + STEP_COST_PER_COORDINATE * model.ndofs)
@@ -486,7 +488,9 @@ def _constraints(scene, model, where, file):
             node, slot = np.argwhere(node_dof == c)[0]
             raise ModelError(f"{file}: joint: coordinate {slot} of node {node} is "
                              "both held by a joint and fixed or prescribed")
-    if scene["analysis"].type != "dynamic":       # (rigid bodies, hence body joints, are dynamic only)
+    # (rigid bodies, hence body joints, are in dynamic and modal analyses only: a modal
+    # analysis with rigid bodies keeps the joints as equations, the saddle point of assembly/eigen.py)
+    if scene["analysis"].type != "dynamic" and not rigid_bodies:
         for c in model.joints.held_coordinates():
             disp[int(c)] = 0.0
         model.joints = JointEquations()

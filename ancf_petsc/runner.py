@@ -21,7 +21,7 @@ from .io import observers as obs
 from .io import restart as restart_io
 from .io.interrupt import StepBoundaryInterrupt
 from .io.lock import FolderInUse, ResultsLock
-from .io.output import Output, check_resumable
+from .io.output import Output, check_resumable, write_table
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
 from .io.scene import SceneError, load_scene, scene_from_raw
 from .model import ModelError, build_model, check_memory, check_run_length
@@ -65,7 +65,7 @@ def _check_supports(scene: dict[str, Any], asm: Assembler, name: str) -> None:
     """A static model whose supports leave a rigid motion free is refused before its first
     step, naming the motion (assembly/mechanism.py): its stiffness is singular.  Dynamics
     moves a free body (its mass resists the acceleration): nothing to refuse there."""
-    if scene["analysis"].type == "dynamic":
+    if scene["analysis"].type in ("dynamic", "modal"):      # (modal: zero modes are reported as such)
         return
     free = free_rigid_motions(asm)
     if free:
@@ -184,7 +184,14 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
         if r.resume is None:
             r.output.fields(r.asm.X0, 0.0, 0.0)        # the reference state is field step 0
         _, _, stopped = r.kind.solve(observer, r.resume)
+        table = r.kind.table()
+        if table is not None:                          # modes.csv, buckling.csv
+            write_table(r.out_dir / table[0], table[1], table[2], comm)
+        extra = r.kind.record()
+        if extra is not None:
+            r.info[r.scene["analysis"].type] = extra
         record.outcome = record.outcome_of(r.kind, stopped, criterion, signal, limit)
     if comm.getRank() == 0:        # (--quiet too: the one line that says where the results are)
-        print(f"done: {observer.steps} steps, {observer.iterations} Newton iterations, "
+        steps, iterations = r.kind.counted
+        print(f"done: {observer.steps} {steps}, {observer.iterations} {iterations}, "
               f"{r.info['wall_time_s']:.2f} s; results in {r.out_dir}", flush=True)

@@ -8,7 +8,8 @@ from dataclasses import replace
 import pytest
 
 from ancf_petsc.io.scene import ANALYSIS_KEYS, SceneError, validate
-from ancf_petsc.solvers.settings import ArcLengthSettings, DynamicSettings, StaticSettings, key_specs
+from ancf_petsc.solvers.settings import (ArcLengthSettings, BucklingSettings, DynamicSettings, ModalSettings,
+                                         StaticSettings, key_specs)
 
 BODY = {"body": [{"name": "p", "surface": "rectangle", "lengths": [1.0, 1.0], "divisions": [2, 2],
                   "thickness": 0.01, "material": "m"}],
@@ -17,11 +18,15 @@ BODY = {"body": [{"name": "p", "surface": "rectangle", "lengths": [1.0, 1.0], "d
 # the keys each analysis needs (the rest from the declarations)
 GIVEN = {StaticSettings: {"type": "static"},
          ArcLengthSettings: {"type": "arclength", "arc_length": 0.1},
-         DynamicSettings: {"type": "dynamic", "dt": 1e-3, "t_end": 1e-2}}
+         DynamicSettings: {"type": "dynamic", "dt": 1e-3, "t_end": 1e-2},
+         ModalSettings: {"type": "modal"}, BucklingSettings: {"type": "buckling"}}
 
 
 def _settings(analysis):
-    return validate({**BODY, "analysis": analysis}, "t.toml")["analysis"]
+    # (a buckling analysis needs a load to buckle under)
+    load = {"load": [{"type": "force", "at": ["p:u=1"], "value": [-1.0, 0.0, 0.0]}]} \
+        if analysis.get("type") == "buckling" else {}
+    return validate({**BODY, **load, "analysis": analysis}, "t.toml")["analysis"]
 
 
 @pytest.mark.parametrize("cls", list(GIVEN), ids=lambda c: c.__name__)

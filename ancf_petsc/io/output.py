@@ -26,7 +26,7 @@ from .write_guard import CapturedStderr, Reserve, describe, raise_if_any, silenc
 
 __all__ = ["check_resumable", "field_checksum_share", "field_problems", "field_step_checksums",
            "HEX_CORNERS", "history_rows", "Output", "recorded_checksums", "remove_checkpoints",
-           "write_run_json"]
+           "write_run_json", "write_table", "ANALYSIS_TABLES"]
 
 # corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
 HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
@@ -82,7 +82,7 @@ class Output:
         elif self.rank == 0:
             self.dir.mkdir(parents=True, exist_ok=True)
             for name in ("history.csv", "fields.h5", "fields.xdmf", "run.json", self.SHADOW, self.PREVIOUS,
-                         "error.log"):
+                         "error.log", *ANALYSIS_TABLES):
                 try:
                     (self.dir / name).unlink()
                 except FileNotFoundError:
@@ -445,6 +445,23 @@ class Output:
             self.capture.path.unlink(missing_ok=True)
         if self.rank == 0:
             self.reserve.release()
+
+
+# the tables an analysis writes beside history.csv (analyses.py: modal, buckling)
+ANALYSIS_TABLES = ("modes.csv", "buckling.csv")
+
+
+def write_table(path: Union[str, Path], columns: Sequence[str], rows: Sequence[Sequence[float]], comm: Any) -> None:
+    """A CSV table (rank 0), through a renamed copy: a kill meanwhile leaves no torn file."""
+    if comm.getRank() == 0:
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(columns)
+            w.writerows([[_fmt(v) for v in row] for row in rows])
+        os.replace(tmp, path)
+    comm.barrier()
 
 
 def remove_checkpoints(out_dir: Union[str, Path]) -> None:

@@ -13,7 +13,8 @@ from typing import Any, NoReturn, Sequence, Union
 
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
-from ..solvers.settings import ArcLengthSettings, DynamicSettings, KeySpec, StaticSettings, key_specs
+from ..solvers.settings import (ArcLengthSettings, BucklingSettings, DynamicSettings, KeySpec, ModalSettings,
+                               StaticSettings, key_specs)
 from ..solvers.time_functions import table_spec
 from .scene_keys import default, keys
 
@@ -135,18 +136,21 @@ COMPONENTS = {"x": 0, "y": 1, "z": 2}
 LOAD_TYPES = ("force", "line_force", "edge_moment", "pressure", "gravity", "moment")
 # [analysis]'s keys: each analysis' settings fields (solvers/settings.py declares each key once,
 # with its default and its check)
-SETTINGS = {"static": StaticSettings, "arclength": ArcLengthSettings, "dynamic": DynamicSettings}
+SETTINGS = {"static": StaticSettings, "arclength": ArcLengthSettings, "dynamic": DynamicSettings,
+            "modal": ModalSettings, "buckling": BucklingSettings}
 STATIC_KEYS = {name for name, _, _ in key_specs(StaticSettings)}
 ARCLENGTH_KEYS = {name for name, _, _ in key_specs(ArcLengthSettings)}
 DYNAMIC_KEYS = {name for name, _, _ in key_specs(DynamicSettings)}
 NEWTON_KEYS = STATIC_KEYS & ARCLENGTH_KEYS & DYNAMIC_KEYS - {"type", "predictor"}
-ANALYSIS_KEYS = STATIC_KEYS | ARCLENGTH_KEYS | DYNAMIC_KEYS
+KEYS_OF = {atype: {name for name, _, _ in key_specs(settings)} for atype, settings in SETTINGS.items()}
+ANALYSIS_KEYS = set().union(*KEYS_OF.values())
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum", "momentum")
                      for c in "xyz"}
                     | {"load_factor"}
                     | {"energy_strain", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
                        "work_external", "constraint_residual"})
-IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic")
+IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic", "modal", "buckling")
+EIGEN_ANALYSES = ("modal", "buckling")
 IMPLEMENTED_MATERIALS = ("elastic", "j2")
 
 
@@ -490,10 +494,10 @@ def _validate_arclength(ctx, a, probes):
 
 def _validate_analysis(ctx, a, probes=()):
     _table(ctx, "analysis", a, ANALYSIS_KEYS)
-    atype = _str(ctx, "analysis.type", a.get("type", "static"), ("static", "arclength", "dynamic"))
+    atype = _str(ctx, "analysis.type", a.get("type", "static"), tuple(SETTINGS))
     if atype not in IMPLEMENTED_ANALYSES:
         ctx.fail("analysis.type", f"{atype!r} is not available in this version")
-    allowed = {"static": STATIC_KEYS, "arclength": ARCLENGTH_KEYS, "dynamic": DYNAMIC_KEYS}[atype]
+    allowed = KEYS_OF[atype]
     for k in a:
         if k not in allowed:
             ctx.fail(f"analysis.{k}", f"not a key of analysis.type = {atype!r}")
@@ -511,6 +515,10 @@ def _validate_analysis(ctx, a, probes=()):
                 ctx.fail("analysis.damping", "Rayleigh damping is a term of our integrator: integrator = "
                                              "'generalized-alpha'")
         return DynamicSettings(**out)
+    if atype == "modal":
+        return ModalSettings(**_declared_keys(ctx, a, "modal"))
+    if atype == "buckling":
+        return BucklingSettings(**_declared_keys(ctx, a, "buckling"))
     # statics: full Newton by default (a kept matrix's small corrections can pass SNES's
     # step-size test -snes_stol before the residual has converged: docs/theory/newton_policy.md)
     return StaticSettings(**_declared_keys(ctx, a, "static"))
@@ -574,6 +582,9 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
         if "time_function" in ld and _raw_analysis_type(raw) == "arclength":
             ctx.fail(f"{k}.time_function", "the arc length scales every load by its load factor (a path "
                                            "parameter, not a time): no time functions")
+        if "time_function" in ld and _raw_analysis_type(raw) == "buckling":
+            ctx.fail(f"{k}.time_function", "a buckling analysis scales the loads together by its load factor: "
+                                           "no time functions")
         tf = _time_function(ctx, f"{k}.time_function", tf)
         if ltype == "moment":
             body = _rigid_body(ctx, k, ld, rigid_names, "a moment acts on a rigid body",
@@ -674,9 +685,19 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
             if b["type"] == "shell" and scene["material"][b["material"]]["density"] <= 0:
                 ctx.fail(f"material.{b['material']}.density", f"must be > 0 for dynamics (body {b['name']!r})")
     else:
-        if rigid_names:
-            ctx.fail(f"body.{rigid_names[0]}.type", "rigid bodies need analysis.type = 'dynamic' (their "
+        if scene["analysis"].type == "modal":
+            for b in scene["body"]:
+                if b["type"] == "shell" and scene["material"][b["material"]]["density"] <= 0:
+                    ctx.fail(f"material.{b['material']}.density", f"must be > 0 for a modal analysis "
+                                                                  f"(body {b['name']!r})")
+            if scene["prescribe"]:
+                ctx.fail("prescribe", "a modal analysis holds coordinates, it does not move them: use [[fix]]")
+        if rigid_names and scene["analysis"].type != "modal":
+            ctx.fail(f"body.{rigid_names[0]}.type", "rigid bodies need analysis.type = 'dynamic' or 'modal' (their "
                                                     "normality constraints carry multipliers)")
+        if scene["analysis"].type == "buckling" and not scene["load"] and not scene["prescribe"]:
+            ctx.fail("load", "a buckling analysis needs loads (or prescribed displacements): the load factors "
+                             "it finds multiply them")
         for b in scene["body"]:
             moving = [k for k in MOTION_KEYS if k in b and b["type"] == "shell"]
             if moving:

@@ -10,7 +10,8 @@ and their checks cannot drift apart.  A test or a script may build settings dire
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, Callable, Optional, Protocol
 
-__all__ = ["ArcLengthSettings", "DynamicSettings", "NewtonSettings", "StaticSettings", "KeySpec", "key",
+__all__ = ["ArcLengthSettings", "BucklingSettings", "DynamicSettings", "ModalSettings", "NewtonSettings",
+           "StaticSettings", "KeySpec", "key",
            "key_specs"]
 
 
@@ -146,3 +147,23 @@ class DynamicSettings:
     damping: Optional[dict[str, float]] = key(None, "Rayleigh damping { alpha = a, beta = b }: the force (a M + b K0) q̇, "
                                                     "K0 the tangent at the reference state (generalized-alpha only)",
                                               kind="table")
+
+
+_EIGEN_TOLERANCE = "SLEPc's relative tolerance of each eigenpair (its residual |A x - λ B x| against |λ| |x|)"
+
+
+@dataclass(frozen=True)
+class ModalSettings:
+    type: str = key("modal", "the analysis", kind="string", choices=("modal",))
+    modes: int = key(10, "natural modes wanted: the lowest (or those nearest target_hz)", lo=1, integer=True)
+    target_hz: Optional[float] = key(None, "the modes nearest this frequency instead of the lowest (Hz)", lo=0.0)
+    tolerance: float = key(1e-8, _EIGEN_TOLERANCE, lo=0.0, hi=1.0, lo_open=True)
+    max_iterations: int = key(1000, "SLEPc's restarts at most", lo=1, integer=True)
+
+
+@dataclass(frozen=True)
+class BucklingSettings:
+    type: str = key("buckling", "the analysis", kind="string", choices=("buckling",))
+    modes: int = key(4, "buckling modes wanted: the lowest positive load factors", lo=1, integer=True)
+    tolerance: float = key(1e-8, _EIGEN_TOLERANCE, lo=0.0, hi=1.0, lo_open=True)
+    max_iterations: int = key(1000, "SLEPc's restarts at most", lo=1, integer=True)
