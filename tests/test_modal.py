@@ -121,3 +121,67 @@ def test_modes_on_one_and_two_ranks_agree(tmp_path):
     from conftest import read_history
     h1, h2 = read_history(tmp_path / "n1"), read_history(tmp_path / "n2")
     assert np.allclose(np.abs(h1["w_centre"]), np.abs(h2["w_centre"]), rtol=1e-6, atol=1e-9)
+
+
+def test_li_5_3_cantilever_first_frequency_is_the_period_its_dynamic_run_measures(tmp_path):
+    """§5.3's elastic cantilever (in-plane, 12 x 6): the tip load applied suddenly makes the
+    tip swing about its static deflection at the first in-plane bending mode's frequency.
+    The dynamic run's ω (the least-squares fit of c + a cos ωt + b sin ωt to the tip
+    displacement over its 0.1 s, 2.6 periods, ω by a grid search refined to 1e-4 rad/s)
+    against ω₁ of the modal analysis of the same mesh: within 1e-3 (measured 7e-5:
+    generalized-α's period error at ω dt = 0.016 is ~1e-5, the second mode, ~6 ω₁ and a few
+    percent of the amplitude, nearly averages out of the fit; the times between maxima would
+    not do: the second mode shifts each maximum by up to ~2 % of the period)."""
+    import tomllib
+
+    import tomli_w
+    from conftest import read_history
+    raw = tomllib.loads((RUNS / "li2021_5_3_cantilever_elastic.toml").read_text())
+    raw["body"][0]["divisions"] = [12, 6]
+    raw["output"] = {"every": 1000}
+    dynamic = tmp_path / "dynamic.toml"
+    dynamic.write_text(tomli_w.dumps(raw))
+    run_cli(["run", dynamic, "--out", tmp_path / "d", "--quiet"])
+    h = read_history(tmp_path / "d")
+    t, u = np.asarray(h["time"]), np.asarray(h["vA"])
+
+    def misfit(w):
+        A = np.stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)], axis=1)
+        return float(np.sum((A @ np.linalg.lstsq(A, u, rcond=None)[0] - u) ** 2))
+    grid = np.arange(50.0, 400.0, 0.05)
+    w0 = grid[int(np.argmin([misfit(w) for w in grid]))]
+    fine = np.arange(w0 - 0.05, w0 + 0.05, 1e-4)
+    measured = fine[int(np.argmin([misfit(w) for w in fine]))]
+    raw["analysis"] = {"type": "modal", "modes": 1}
+    raw["probe"] = [p for p in raw["probe"] if p["name"] == "vA"]
+    raw.pop("output")
+    modal = tmp_path / "modal.toml"
+    modal.write_text(tomli_w.dumps(raw))
+    run_cli(["run", modal, "--out", tmp_path / "m", "--quiet"])
+    omega = read_table(tmp_path / "m" / "modes.csv")["omega"][0]
+    assert abs(omega - measured) < 1e-3 * omega, (omega, measured)
+    run = json.loads((tmp_path / "m" / "run.json").read_text())
+    assert run["modal"]["notes"] and "load" in run["modal"]["notes"][0]     # (the tip load does not enter)
+
+
+def test_a_free_rigid_body_has_six_zero_modes(tmp_path):
+    """A rigid body alone (natural coordinates: 12 coordinates, 6 normality equations in the
+    saddle point): its 6 degrees of freedom are rigid motions, all zero modes; their
+    effective masses in translation sum to the body's mass along each axis."""
+    import tomllib
+
+    import tomli_w
+    from conftest import FREE_BODY
+    raw = tomllib.loads(FREE_BODY.read_text())
+    raw["analysis"] = {"type": "modal", "modes": 6}
+    raw.pop("output", None)
+    raw["probe"] = []
+    raw["body"][0].pop("angular_velocity", None)
+    scene = tmp_path / "body.toml"
+    scene.write_text(tomli_w.dumps(raw))
+    run_cli(["run", scene, "--out", tmp_path / "o", "--quiet"])
+    t = read_table(tmp_path / "o" / "modes.csv")
+    assert t["zero_mode"].all(), t["eigenvalue"]
+    mass = raw["body"][0]["mass"]
+    for axis in "xyz":
+        assert abs(t[f"effective_mass_{axis}"].sum() - mass) < 1e-8 * mass, axis

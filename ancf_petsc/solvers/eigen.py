@@ -113,6 +113,15 @@ def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float
     return eps
 
 
+def _solve(eps: SLEPc.EPS, matrix: str, likely: str) -> None:
+    """eps.solve(), a failed factorisation of its spectral transformation an EigenFailure."""
+    try:
+        eps.solve()
+    except (PETSc.Error, SystemError) as err:
+        raise EigenFailure(f"the factorisation of {matrix} failed ({str(err).splitlines()[0]}; see the PETSc "
+                           f"error above): the matrix is singular: {likely}") from err
+
+
 class _EigenSolver:
     """The common run of both analyses: solve, normalise, report each mode to the observer."""
     name = ""
@@ -186,16 +195,17 @@ class ModalSolver(_EigenSolver):
     def solve_pencil(self) -> tuple[SLEPc.EPS, PETSc.Mat]:
         K = self.ops.stiffness(self.x0)
         M = self.ops.mass()
-        ratio = _diagonal_ratio(K, M)
+        # (a model of rigid bodies only has no stiffness: every mode is a zero mode, any shift does)
+        ratio = _diagonal_ratio(K, M) or 1.0 / SHIFT_OF_DIAGONAL_RATIO
         target_hz = self.s.target_hz
         self.shift = (2 * math.pi * target_hz) ** 2 if target_hz is not None else -SHIFT_OF_DIAGONAL_RATIO * ratio
         self.report.target = self.shift
         eps = _eps(K, M, self.ops.symmetric, self.s.modes, self.s.tolerance, self.s.max_iterations,
                    SLEPc.EPS.Which.TARGET_MAGNITUDE, self.shift, True, K.getComm())
-        self.M = M
         self.log(f"modal analysis: {self.s.modes} modes, shift {self.shift:.4g} (rad/s)^2, "
                  f"{'GHEP' if self.ops.symmetric else 'GNHEP'}, Krylov-Schur + shift-and-invert (MUMPS)")
-        eps.solve()
+        _solve(eps, "K - sigma M", "a motion that neither the stiffness nor the mass resists (a massless "
+                                   "coordinate left free?)")
         return eps, M
 
     def eigenvalue(self, theta: float) -> float:
@@ -241,8 +251,7 @@ class BucklingSolver(_EigenSolver):
                  f"{'GHEP' if hermitian else 'GNHEP'}, Krylov-Schur (MUMPS factorisation of K_0)")
         eps = _eps(Ks, K0, hermitian, self.s.modes, self.s.tolerance, self.s.max_iterations,
                    SLEPc.EPS.Which.LARGEST_REAL, None, False, K0.getComm())
-        eps.solve()
-        self.K0 = K0
+        _solve(eps, "K_0", "the supports leave a mechanism, or the loaded state is past a limit point")
         return eps, K0
 
     def eigenvalue(self, theta: float) -> float:
