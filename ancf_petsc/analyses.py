@@ -41,6 +41,7 @@ def _eta(clock: Optional[float], fraction: float) -> float:
 class Static:
     progress_every = 1
     counted = ("steps", "Newton iterations")      # what the run's summary line counts
+    changes_state = True        # its last step is the state the next analysis of a sequence starts from
     stop: Any = None                 # the arc length's stop criterion (scene analysis.stop)
 
     def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
@@ -247,6 +248,7 @@ class Modal(Static):
     frequencies, generalized masses and participation factors is modes.csv."""
     table_name = "modes.csv"
     counted = ("modes", "Krylov-Schur restarts")
+    changes_state = False       # (its steps are mode shapes: the next analysis starts where it started)
     columns: tuple[str, ...] = ("mode", "eigenvalue", "omega", "frequency_hz", "generalized_mass", "participation_x",
                "participation_y", "participation_z", "effective_mass_x", "effective_mass_y", "effective_mass_z",
                "zero_mode", "relative_error")
@@ -260,15 +262,18 @@ class Modal(Static):
         # a modal analysis about the reference state: the scene's loads do not enter (run.json
         # and the log say so; a loaded state is a static analysis first, in a sequence)
         self.notes: list[str] = []
-        if self.settings.type == "modal" and scene["load"]:
-            self.notes.append(f"the scene's {len(scene['load'])} load(s) do not enter a modal analysis about the "
-                              "reference state")
+        # (loads left acting by an earlier analysis of a sequence come as held tables: they do,
+        # through the state they hold and their load stiffness)
+        own = [ld for ld in scene["load"] if ld["time_function"] == "constant"]
+        if self.settings.type == "modal" and own:
+            self.notes.append(f"the scene's {len(own)} load(s) do not enter a modal analysis (a loaded state "
+                              "is a static analysis before it, in a sequence)")
             log(f"note: {self.notes[-1]}")
         self.eigen = self.eigensolver()
         self.solver: Solver = self.eigen
 
     def eigensolver(self) -> Any:
-        return ModalSolver(self.operators, self.settings, self.log, self.work, self.asm.X0)
+        return ModalSolver(self.operators, self.settings, self.log, self.work, self.asm.start)
 
     def is_last(self, record: StepRecord) -> bool:
         return True              # every mode's shape is a field step
@@ -301,7 +306,7 @@ class Buckling(Modal):
     columns = ("mode", "load_factor", "relative_error")
 
     def eigensolver(self) -> Any:
-        return BucklingSolver(self.operators, self.settings, self.log, self.work, self.asm.X0)
+        return BucklingSolver(self.operators, self.settings, self.log, self.work, self.asm.start)
 
     def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
         row = self.eigen.report.rows[record.step - 1]

@@ -51,9 +51,14 @@ class Scene:
     give it; `name` names it in messages and is the default results folder's name."""
 
     def __init__(self, raw: Mapping[str, Any], name: str = "scene"):
+        from .io.sequence import AnalysisSequence, is_sequence
         self.raw = copy.deepcopy(dict(raw))
         self.name = str(name)
-        self.validated, _ = scene_from_raw(self.raw, file=self.name)
+        if is_sequence(self.raw):
+            # a sequence of analyses: each validated; `validated` is the first one's scene
+            self.validated = AnalysisSequence(self.raw, file=self.name).validate_all()[0]
+        else:
+            self.validated, _ = scene_from_raw(self.raw, file=self.name)
 
     @classmethod
     def from_toml(cls, path: Union[str, Path]) -> "Scene":
@@ -104,6 +109,20 @@ class Results:
         if not (self.path / "run.json").exists() and not (self.path / "history.csv").exists():
             raise FileNotFoundError(f"{self.path}: not a result folder (no run.json, no history.csv)")
         self._history: Optional[dict[str, np.ndarray]] = None
+
+    def analysis(self, name: str) -> "Results":
+        """The Results of the analysis `name` of a sequence (its subfolder)."""
+        return Results(self.path / name)
+
+    def table(self, file: str = "modes.csv") -> dict[str, np.ndarray]:
+        """A table an analysis writes beside history.csv (modes.csv, buckling.csv) as
+        {column: numpy array}."""
+        import csv
+        with open(self.path / file) as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            raise KeyError(f"{self.path / file}: no rows")
+        return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
     @property
     def info(self) -> dict[str, Any]:

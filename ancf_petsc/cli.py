@@ -134,9 +134,10 @@ def _refuse_a_bad_scene_early(args: argparse.Namespace) -> int | None:
     the refusal, after MPI_Init, as before).  Returns the exit status of a refusal, else None."""
     if args.command not in ("run", "check") or _launched():
         return None
-    from .io.scene import SceneError, load_scene
+    from .io.scene import SceneError
+    from .io.sequence import load_any
     try:
-        load_scene(args.scene, args.set)
+        load_any(args.scene, args.set)
     except SceneError as err:
         print(f"ancf-petsc: error: {err}", file=sys.stderr)
         return 2                  # io/run_record.EXIT_INPUT (a module that loads PETSc)
@@ -209,15 +210,16 @@ def _main(argv: Sequence[str]) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
     from .io.run_record import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, InternalError, OutputStopped, ResultInDoubt, RunFailed
-    from .runner import INPUT_ERRORS, prepare, run
+    from .runner import INPUT_ERRORS, check, run
     rank = PETSc.COMM_WORLD.getRank()
     try:
         if args.command == "check":
-            scene, model = prepare(args.scene, args.set)
+            model, analyses = check(args.scene, args.set)
             if rank == 0:
                 print(f"{args.scene}: ok ({model.ndofs} coordinates, "
                       f"{sum(len(b.dofs) for b in model.blocks)} elements, "
-                      f"{len(model.constrained)} constrained coordinates)")
+                      f"{len(model.constrained)} constrained coordinates"
+                      + (f", {analyses} analyses" if analyses > 1 else "") + ")")
             return 0
         run(args.scene, args.out, args.set, quiet=args.quiet, restart=args.restart, step_limit=args.max_steps)
         _warn_unused(petsc_args, rank)

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, Union
 from types import SimpleNamespace
 
+import numpy as np
 from petsc4py import PETSc
 
 from . import __version__
@@ -21,15 +22,17 @@ from .io import observers as obs
 from .io import restart as restart_io
 from .io.interrupt import StepBoundaryInterrupt
 from .io.lock import FolderInUse, ResultsLock
-from .io.output import Output, check_resumable, write_table
+from .io.output import Output, check_resumable, write_run_json, write_table
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
-from .io.scene import SceneError, load_scene, scene_from_raw
+from .io.scene import SceneError, apply_set, load_scene, read_raw, scene_from_raw
+from .io.sequence import AnalysisSequence, is_sequence
 from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
 from .solvers.records import AnalysisFailure
 
-__all__ = ["INPUT_ERRORS", "RunFailed", "STEP_FAILURES", "prepare", "results_folder", "run", "set_up", "solve"]
+__all__ = ["INPUT_ERRORS", "Carry", "RunFailed", "STEP_FAILURES", "check", "prepare", "results_folder", "run",
+           "run_sequence", "set_up", "solve"]
 
 # errors in what the user gave (scene, overrides, checkpoint, PETSc options): exit 2, nothing written
 INPUT_ERRORS = (SceneError, ModelError, restart_io.RestartError, options.SolverOptionError, FolderInUse)
@@ -92,10 +95,11 @@ def results_folder(scene_name: str, out_dir: Optional[Union[str, Path]], restart
 
 
 def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequence[str], restart: Optional[Union[str, Path]],
-           scope: Any, log: Callable[..., None]) -> SimpleNamespace:
+           scope: Any, log: Callable[..., None], carry: Optional["Carry"] = None) -> SimpleNamespace:
     """Everything a solve needs; bad input raises before anything is written, anything
     else is an internal error recorded in out_dir.  The results folder is locked
-    (io/lock.py) from here on: the caller releases r.lock."""
+    (io/lock.py) from here on: the caller releases r.lock.  carry: the state an analysis
+    before this one left (a sequence), which this one starts from."""
     scene, model = prepare(scene_file, overrides)
     comm = PETSc.COMM_WORLD
     name, label = _scene_names(scene_file)
@@ -114,6 +118,8 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
         fingerprint = restart_io.scene_fingerprint(scene) if scene["analysis"].type == "dynamic" else None
         resume = restart_io.load_for(restart, scene["analysis"], model, comm, _warn, fingerprint=fingerprint)
         asm = Assembler(model, comm)
+        if carry is not None:
+            carry.apply(asm)
         _check_supports(scene, asm, name)
         options.linear_solver_defaults(scope, asm.symmetric, unknowns=model.ndofs, ranks=comm.getSize(),
                                        saddle=scene["analysis"].type == "dynamic")
@@ -153,6 +159,9 @@ def run(scene_file: Any, out_dir: Optional[Union[str, Path]] = None, overrides: 
     error.log record it."""
     t_start, comm = time.perf_counter(), PETSc.COMM_WORLD
     log = (lambda *a: None) if quiet or comm.getRank() else (lambda *a: print(*a, flush=True))
+    raw = _raw_of(scene_file, overrides)
+    if is_sequence(raw):
+        return run_sequence(scene_file, raw, out_dir, log, restart, step_limit)
     PETSc.Log.begin()
     stages = PETSc.Log.Stage("ANCF setup"), PETSc.Log.Stage("ANCF solve")
     with options.OptionsScope() as scope:
@@ -182,8 +191,12 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
                    INPUT_ERRORS, STEP_FAILURES, r.resume, r.kind.work,
                    getattr(r.kind, "health", None)) as record:
         if r.resume is None:
-            r.output.fields(r.asm.X0, 0.0, 0.0)        # the reference state is field step 0
-        _, _, stopped = r.kind.solve(observer, r.resume)
+            r.output.fields(r.asm.start, 0.0, 0.0)     # the start (the reference state) is field step 0
+
+        def watched(record: Any) -> bool:
+            r.last_record = record                     # (a sequence carries the last state on)
+            return bool(observer(record))
+        _, _, stopped = r.kind.solve(watched, r.resume)
         table = r.kind.table()
         if table is not None:                          # modes.csv, buckling.csv
             write_table(r.out_dir / table[0], table[1], table[2], comm)
@@ -195,3 +208,156 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
         steps, iterations = r.kind.counted
         print(f"done: {observer.steps} {steps}, {observer.iterations} {iterations}, "
               f"{r.info['wall_time_s']:.2f} s; results in {r.out_dir}", flush=True)
+
+
+def check(scene_file: Any, overrides: Sequence[str] = ()) -> tuple[Any, int]:
+    """Validate a scene (each analysis of a sequence) and build its model (the first
+    analysis'): (model, the number of analyses); nothing is written."""
+    raw = _raw_of(scene_file, overrides)
+    if not is_sequence(raw):
+        return prepare(scene_file, overrides)[1], 1
+    name, _ = _scene_names(scene_file)
+    sequence = AnalysisSequence(raw, file=name)
+    scenes = sequence.validate_all()
+    _, model = prepare(_SequenceStep(sequence.raw_for(0), name, scenes[0]))
+    return model, len(scenes)
+
+
+def _raw_of(scene_file: Any, overrides: Sequence[str]) -> dict[str, Any]:
+    """The raw table of a scene file or api.Scene with the overrides applied (not validated)."""
+    import copy
+    name, _ = _scene_names(scene_file)
+    raw = copy.deepcopy(scene_file.raw) if hasattr(scene_file, "raw") else read_raw(scene_file)
+    for a in overrides:
+        apply_set(raw, a, file=name)
+    return raw
+
+
+class Carry:
+    """What an analysis of a sequence leaves the next: the coordinates, the committed
+    plastic history (and plastic work) of each element block, the velocities."""
+
+    def __init__(self, r: SimpleNamespace) -> None:
+        changes = r.kind.changes_state and getattr(r, "last_record", None) is not None
+        asm = r.asm
+        self.state: np.ndarray = (r.last_record.state.getArray(readonly=True).copy() if changes
+                                  else asm.start.getArray(readonly=True).copy())
+        self.histories = [lb.history_state().copy() for lb in asm.blocks]
+        self.work = [lb.work_plastic for lb in asm.blocks]
+        # the velocities: a dynamic analysis' last; a static one ends at rest; a modal or
+        # buckling analysis changes nothing
+        problem = getattr(r.kind, "problem", None)
+        self.velocity: np.ndarray = (problem.v.getArray(readonly=True).copy() if problem is not None
+                                     else asm.start_velocity.copy() if not r.kind.changes_state
+                                     else np.zeros_like(self.state))
+
+    def apply(self, asm: Assembler) -> None:
+        asm.start.setArray(self.state)  # type: ignore[arg-type]  # (an array)
+        asm.start_velocity = self.velocity.copy()
+        for lb, history, work in zip(asm.blocks, self.histories, self.work):
+            lb.restore_history(history, work)
+
+
+class _SequenceStep:
+    """One analysis of a sequence as the runner's scene (api.Scene's members)."""
+
+    def __init__(self, raw: dict[str, Any], name: str, validated: dict[str, Any]) -> None:
+        self.raw, self.name, self.validated = raw, name, validated
+
+
+def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[str, Path]], log: Callable[..., None],
+                 restart: Optional[Union[str, Path]], step_limit: Optional[int]) -> Path:
+    """Run a scene's [[analysis]] tables in order (io/sequence.py), each in a subfolder of
+    the results folder named after it, each from the state the one before left; the
+    folder's run.json lists their outcomes.  Every analysis is validated before the first
+    runs; a failed one ends the sequence (its RunFailed raised, the folder's run.json
+    written first).  Options -NAME_xxx reach the analysis NAME as -xxx."""
+    comm = PETSc.COMM_WORLD
+    name, label = _scene_names(scene_file)
+    if restart is not None:
+        raise restart_io.RestartError(f"--restart {restart}: a sequence of analyses is not continued from a "
+                                      "checkpoint yet (run it again)")
+    sequence = AnalysisSequence(raw, file=name)
+    scenes = sequence.validate_all()
+    # bad input anywhere is refused before anything runs: each analysis' model built once here
+    # (a mesh that cannot be built, a selector that matches nothing), the PETSc options checked
+    for k, scene in enumerate(scenes):
+        prepare(_SequenceStep(sequence.raw_for(k), name, scene))
+    options.check_database(scenes[0]["petsc"], name)
+    top = results_folder(name, out_dir, None)
+    lock = ResultsLock(top, comm, command=f"run {label}", log=_warn).acquire()
+    outcomes: list[dict[str, Any]] = []
+    carry: Optional[Carry] = None
+    failure: Optional[BaseException] = None
+    t0 = time.perf_counter()
+    try:
+        for k, aname in enumerate(sequence.names):
+            step = _SequenceStep(sequence.raw_for(k), name, sequence.validated(k))
+            log(f"analysis {k + 1} of {len(sequence.names)}: {aname} ({sequence.types[k]})")
+            PETSc.Log.begin()
+            stages = PETSc.Log.Stage(f"ANCF setup {aname}"), PETSc.Log.Stage(f"ANCF solve {aname}")
+            t_start = time.perf_counter()
+            with options.OptionsScope() as scope:
+                prefix = f"{aname}_"
+                scope.override({key[len(prefix):]: value for key, value in PETSc.Options().getAll().items()
+                                if key.startswith(prefix)})
+                stages[0].push()
+                try:
+                    r = set_up(step, top / aname, (), None, scope, log, carry=carry)
+                finally:
+                    stages[0].pop()
+                try:
+                    solve(r, step, stages, t_start, log, step_limit)
+                except (RunFailed, *INPUT_ERRORS) as err:
+                    failure = err
+                finally:
+                    r.lock.release()
+            outcomes.append(_outcome_of(top / aname, aname, sequence.types[k], comm))
+            if failure is not None:
+                break
+            last = getattr(r, "last_record", None)
+            sequence.end_of(k, r.scene, last.load_factor if last is not None else 0.0)
+            carry = Carry(r)
+    except INPUT_ERRORS:
+        if not outcomes:                   # the first analysis refused: nothing written
+            lock.release(remove_empty_dir=True)
+        raise
+    finally:
+        if outcomes or lock.held:
+            _sequence_record(top, label, raw, sequence, outcomes, t0, comm)
+            lock.release()
+    if failure is not None:
+        raise failure
+    return top
+
+
+def _sequence_record(top: Path, label: str, raw: dict[str, Any], sequence: AnalysisSequence,
+                     outcomes: list[dict[str, Any]], t0: float, comm: Any) -> None:
+    """The sequence folder's run.json: each analysis' outcome, the first failure's status."""
+    status = next((o["exit_status"] for o in outcomes if o["exit_status"]), 0 if outcomes else 4)
+    done = len(outcomes) == len(sequence.names) and all(o["finished"] for o in outcomes)
+    last = outcomes[-1] if outcomes else {"name": sequence.names[0], "reason": "the first analysis did not start"}
+    info = {"version": __version__, "scene": label, "title": raw.get("title", ""), "ranks": comm.getSize(),
+            "sequence": outcomes, "analyses": sequence.names, "exit_status": status,
+            "converged": bool(outcomes) and all(o["converged"] for o in outcomes), "finished": done,
+            "reason": (f"{len(outcomes)} of {len(sequence.names)} analyses; the last, {last['name']}: "
+                       f"{last['reason']}"),
+            "wall_time_s": time.perf_counter() - t0}
+    if comm.getRank() == 0:
+        write_run_json(top, info)
+
+
+def _outcome_of(folder: Path, name: str, atype: str, comm: Any) -> dict[str, Any]:
+    """An analysis' outcome from its run.json (rank 0 reads it, every rank gets it)."""
+    import json
+    out = None
+    if comm.getRank() == 0:
+        try:
+            rec = json.loads((folder / "run.json").read_text())
+            out = {"name": name, "type": atype, "folder": folder.name, "exit_status": rec.get("exit_status", 4),
+                   "converged": bool(rec.get("converged", False)), "finished": bool(rec.get("finished", False)),
+                   "reason": rec.get("reason", ""), "steps": rec.get("steps"), "wall_time_s": rec.get("wall_time_s")}
+        except (OSError, ValueError):
+            out = {"name": name, "type": atype, "folder": folder.name, "exit_status": 4, "converged": False,
+                   "finished": False, "reason": "no run.json (the analysis did not start)"}
+    return comm.tompi4py().bcast(out, root=0)

@@ -112,3 +112,14 @@ def test_example_pressure_strip_sweep(tmp_path):
     errors = [float(e) for e in re.findall(r"error ([-+0-9.e]+)", proc.stdout)]
     assert len(errors) == 3 and (tmp_path / "w_q.png").stat().st_size > 10000, proc.stdout
     assert max(map(abs, errors)) < 1e-3, proc.stdout
+
+
+def test_example_pretension_frequency_sweep(tmp_path):
+    """examples/pretension_frequency_sweep.py runs a sequence per tension and plots; ω₁
+    within 1e-3 of the pre-stressed beam from T = 0.1 to 10 Euler loads (measured 2.7e-5 at
+    T_E, the mesh's error; 4.1e-4 at 10 T_E, about half the stretch T/EA = 8e-4 that the
+    formula, on the reference length and mass, leaves out)."""
+    proc = run_python([ROOT / "examples" / "pretension_frequency_sweep.py", tmp_path, "--tensions", "0.1", "1", "10"])
+    errors = [float(e) for e in re.findall(r"error ([-+0-9.e]+)", proc.stdout)]
+    assert len(errors) == 3 and (tmp_path / "omega_T.png").stat().st_size > 10000, proc.stdout
+    assert max(map(abs, errors)) < 1e-3, proc.stdout

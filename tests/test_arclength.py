@@ -31,6 +31,7 @@ class SeriesModel:
         self.x = PETSc.Vec().createSeq(n, comm=PETSc.COMM_SELF)
         self.X0 = self.x.duplicate()
         self.X0.set(0.0)
+        self.start = self.X0                    # (the path starts at the reference)
         self.J = PETSc.Mat().createDense((n, n), comm=PETSc.COMM_SELF)
         self.J.setUp()
         self.commits = 0

@@ -76,6 +76,11 @@ class Assembler:
 
         self.X0 = self.x.duplicate()
         self.X0.setArray(model.X0[self.owned[0]:self.owned[1]])
+        # where the analysis starts: the reference at rest, or the state and velocities the
+        # analysis before left (a sequence, io/sequence.py; the runner sets them)
+        self.start = self.X0.copy()
+        self.start_velocity = (model.V0[self.owned[0]:self.owned[1]].copy() if model.V0 is not None
+                               else np.zeros(self.owned[1] - self.owned[0]))
         self.force_ref = self.x.duplicate()
         self.force_ref.setArray(model.force_ref[self.owned[0]:self.owned[1]])
         self.reaction = self.x.duplicate()

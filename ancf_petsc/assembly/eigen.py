@@ -74,6 +74,7 @@ class EigenOperators:
             extent.append(float(np.ptp(model.X0[g])) if g.size else 0.0)
             self._translation_rows.append(g[(g >= lo) & (g < hi)] - lo)
         self._positions = np.unique(np.concatenate(self._translation_rows))
+        self._work = asm.x.duplicate()        # (a residual's output, unused: it sets the loads' histories)
         # the model's size: its bounding box's diagonal (1 for a single rigid body)
         self.size = float(np.linalg.norm(extent)) or 1.0
 
@@ -105,8 +106,30 @@ class EigenOperators:
     def stiffness(self, x: PETSc.Vec, load_factor: float = 0.0) -> PETSc.Mat:
         """The tangent at (x, λ) with the joints' saddle point, held coordinates eliminated."""
         # (the rigid bodies' Σμ∂²Φ is zero: no multipliers act in the reference state)
-        values = self.asm.tangent_values(x, load_factor).copy()
+        values = self._tangent(x, load_factor).copy()
         return self.matrix(values, self.asm.con_scale, joints=True, x=x)
+
+    def _tangent(self, x: PETSc.Vec, load_factor: float) -> np.ndarray:
+        """The tangent's values at (x, λ), the loads' histories at λ (a residual there first
+        sets them: a sequence's earlier loads, held at their factors, io/sequence.py)."""
+        if not self.asm.proportional:
+            self.asm.residual(x, self._work, load_factor)
+        return self.asm.tangent_values(x, load_factor)
+
+    def load_pattern(self, x: PETSc.Vec) -> PETSc.Vec:
+        """dF/dλ at x: the loads that the load factor scales (not those held), prescribed
+        rows s ū (the static tangent load, assembler.load_vector)."""
+        F = self.asm.x.duplicate()
+        self.asm.load_vector(x, F)
+        if not self.asm.proportional:               # F(1) - F(0): the held loads cancel
+            G = F.duplicate()
+            self.asm.load_vector(x, F, 1.0)
+            self.asm.load_vector(x, G, 0.0)
+            F.axpy(-1.0, G)
+            fa = F.getArray()
+            fa[self.asm.con_local] = self.asm.con_scale * self.asm.layout.con_disp
+            del fa
+        return F
 
     def mass(self) -> PETSc.Mat:
         """The constant consistent mass, held coordinates and multipliers zero."""
@@ -115,10 +138,8 @@ class EigenOperators:
     def linear_response(self, x: PETSc.Vec, options_prefix: str = "buckling_linear_") -> PETSc.Vec:
         """u with K_t(x) u = F (the scene's loads at λ = 1, held coordinates at their
         prescribed values): the loads' linear response, solved by MUMPS (-buckling_linear_ksp_*)."""
-        A = self.matrix(self.asm.tangent_values(x, 0.0).copy(), self.asm.con_scale, joints=True, eliminate=False,
-                        x=x)
-        F = self.asm.x.duplicate()
-        self.asm.load_vector(x, F)
+        A = self.matrix(self._tangent(x, 0.0).copy(), self.asm.con_scale, joints=True, eliminate=False, x=x)
+        F = self.load_pattern(x)
         b = A.createVecRight()
         b.zeroEntries()
         b.getArray()[:self.nloc] = F.getArray(readonly=True)
@@ -154,10 +175,10 @@ class EigenOperators:
         xs = x.duplicate()
         x.copy(xs)
         xs.axpy(eps, u)
-        plus = self.asm.tangent_values(xs, load_factor + eps).copy()
+        plus = self._tangent(xs, load_factor + eps).copy()
         x.copy(xs)
         xs.axpy(-eps, u)
-        minus = self.asm.tangent_values(xs, load_factor - eps)
+        minus = self._tangent(xs, load_factor - eps)
         return self.matrix((plus - minus) / (2.0 * eps), 0.0)
 
     # ------------------------------------------------------------------ vectors

@@ -145,12 +145,16 @@ def run_mutant(raw: Raw, name: str, work: Path, step_limit: int = 1) -> tuple[st
         assert not out.exists(), f"an input error left a results folder: {message}"
         return outcome, message
     info = json.loads((out / "run.json").read_text())
+    # a sequence of analyses (io/sequence.py): each in its subfolder, the folder's run.json lists them
+    sequence = info.get("sequence")
+    first = out / sequence[0]["folder"] if sequence else out
+    reason = sequence[-1]["reason"] if sequence else info["reason"]
     if outcome == "ran":
         assert info["converged"] and info["exit_status"] == 0, info
-        rows = (out / "history.csv").read_text().splitlines()
+        rows = (first / "history.csv").read_text().splitlines()
         assert len(rows) >= 2 and all(math.isfinite(float(v)) for v in rows[1].split(",")[1:3]), rows[:2]
     else:
-        assert not info["converged"] and info["exit_status"] == 3 and info["reason"] == message, info
+        assert not info["converged"] and info["exit_status"] == 3 and reason == message, info
     return outcome, message
 
 

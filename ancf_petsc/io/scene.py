@@ -100,6 +100,14 @@ def _raw_analysis_type(raw):
     return a.get("type", "static") if isinstance(a, dict) else None
 
 
+def _held_table(tf):
+    """Whether a raw time function is a table of one value (a load held: a sequence's
+    earlier loads, io/sequence.py)."""
+    rows = tf.get("table") if isinstance(tf, dict) else None
+    return (isinstance(rows, list) and len(rows) >= 2 and all(isinstance(r, list) and len(r) == 2 for r in rows)
+            and len({repr(r[1]) for r in rows}) == 1)
+
+
 def _open_table(ctx, key, x):
     """A table whose keys are the user's names (materials, PETSc options)."""
     if not isinstance(x, dict):
@@ -525,10 +533,18 @@ def _validate_analysis(ctx, a, probes=()):
 
 
 def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
-    """Check a raw scene dict and return it normalised with defaults. Raises SceneError."""
+    """Check a raw scene dict and return it normalised with defaults. Raises SceneError.
+    A scene of [[analysis]] tables is validated analysis by analysis (io/sequence.py)."""
     ctx = _Ctx(file)
     if not isinstance(raw, dict):
         ctx.fail("(top level)", "must be a table of keys")
+    if isinstance(raw.get("analysis"), list):
+        ctx.fail("analysis", "[[analysis]] tables are a sequence of analyses: run the scene (ancf-petsc run, "
+                             "ancf_petsc.run), which validates and runs each in turn")
+    for i, ld in enumerate(raw.get("load", []) if isinstance(raw.get("load"), list) else []):
+        if isinstance(ld, dict) and "analysis" in ld:
+            ctx.fail(f"load[{i}].analysis", "names the analysis a load starts in: only in a scene of "
+                                            "[[analysis]] tables")
     _table(ctx, "", raw, TOP_KEYS)
     scene = {"title": _str(ctx, "title", raw.get("title", default("top", "title")))}
     materials = {}
@@ -582,9 +598,9 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
         if "time_function" in ld and _raw_analysis_type(raw) == "arclength":
             ctx.fail(f"{k}.time_function", "the arc length scales every load by its load factor (a path "
                                            "parameter, not a time): no time functions")
-        if "time_function" in ld and _raw_analysis_type(raw) == "buckling":
+        if "time_function" in ld and _raw_analysis_type(raw) == "buckling" and not _held_table(ld["time_function"]):
             ctx.fail(f"{k}.time_function", "a buckling analysis scales the loads together by its load factor: "
-                                           "no time functions")
+                                           "no time functions (but a table of one value: a preload held)")
         tf = _time_function(ctx, f"{k}.time_function", tf)
         if ltype == "moment":
             body = _rigid_body(ctx, k, ld, rigid_names, "a moment acts on a rigid body",

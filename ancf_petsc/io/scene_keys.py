@@ -136,6 +136,9 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
                                         '{ table = [[t, f], ...] } or { file = "amp.csv" }',
            "the load's history: of the time (dynamics) or of the load factor (statics; \"constant\": λ itself); "
            "not for the arc length"),
+        _k("analysis", ABSENT, "an [[analysis]] name", "a sequence of analyses: the one the load starts in (default "
+                                                     "the first); it acts there and is kept, at the value it reached, "
+                                                     "in every later analysis"),
     ),
     "joint": (
         _k("type", REQUIRED, '"spherical", "clamp", "hinge" or "revolute"',

@@ -167,8 +167,8 @@ class Alpha2:
         if restart is None:
             lo, hi = self.p.asm.owned
             ua, va = U.getArray(), V.getArray()
-            ua[:self.nloc] = self.p.asm.X0.getArray(readonly=True)
-            va[:self.nloc] = self.p.asm.model.V0[lo:hi]
+            ua[:self.nloc] = self.p.asm.start.getArray(readonly=True)
+            va[:self.nloc] = self.p.asm.start_velocity
             del ua, va
         else:
             U.setArray(restart.read("ts_U", U.getLocalSize()))  # type: ignore[arg-type]  # (an array)

@@ -566,7 +566,7 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     M = problem.arclength_metric()
     solver = ArcLength(problem, M, s, log=log, control=control, work=work)
     x_n = problem.x
-    problem.X0.copy(x_n)
+    problem.start.copy(x_n)
     selector, direction = (monitor[0], monitor[1]) if monitor else (None, 1.0)
     watch = RetraceWatch(selector, direction, s.retrace_tolerance)
     health.monitored = monitor[2] if monitor else None

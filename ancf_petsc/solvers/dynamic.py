@@ -265,9 +265,8 @@ class GeneralizedAlpha:
                 float(norms[7]), buf[8:].copy())
 
     def initialize(self) -> None:
-        self.p.asm.X0.copy(self.p.q)
-        lo, hi = self.p.asm.owned
-        self.p.v.setArray(self.p.asm.model.V0[lo:hi])
+        self.p.asm.start.copy(self.p.q)
+        self.p.v.setArray(self.p.asm.start_velocity)  # type: ignore[arg-type]  # (an array)
         self.accelerations_at(0.0, consistent_velocities=True)
 
     def restart_after_jump(self, t: float) -> None:

@@ -44,7 +44,7 @@ def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observe
     work = work if work is not None else Work()
     snes = PETSc.SNES().create(comm=problem.J.getComm())
     x = problem.x
-    problem.X0.copy(x)
+    problem.start.copy(x)
     f = x.duplicate()
 
     def lam() -> float:

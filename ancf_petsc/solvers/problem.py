@@ -34,6 +34,7 @@ __all__ = ["ArcLengthProblem", "PathMeasures", "NoPathMeasures", "NO_PATH_MEASUR
 class ArcLengthProblem(Protocol):
     x: PETSc.Vec              # a vector of the layout (work vector of the solvers)
     X0: PETSc.Vec             # the reference coordinates
+    start: PETSc.Vec          # the state the analysis starts from (X0, or where the one before ended)
     J: PETSc.Mat              # the Jacobian matrix (values set by jacobian)
 
     def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /) -> None:
@@ -80,6 +81,7 @@ NO_PATH_MEASURES = NoPathMeasures()
 class StaticProblem(Protocol):
     x: PETSc.Vec
     X0: PETSc.Vec
+    start: PETSc.Vec          # the state the analysis starts from
     J: PETSc.Mat
     comm: PETSc.Comm
     prescribes_motion: bool   # some held coordinate moves with λ (not only supports)
@@ -108,6 +110,8 @@ class StaticProblem(Protocol):
 class DynamicAssembly(Protocol):
     x: PETSc.Vec
     X0: PETSc.Vec
+    start: PETSc.Vec          # the state the analysis starts from
+    start_velocity: np.ndarray     # the owned velocities it starts with (the scene's initial motion)
     comm: PETSc.Comm
     owned: tuple[int, int]              # (first, last + 1) global coordinate owned by this rank
     con_local: np.ndarray     # held coordinates, owned-local indices

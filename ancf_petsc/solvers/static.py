@@ -200,7 +200,7 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
     stopped by the observer)."""
     newton = NewtonSolver(assembler, analysis, work)
     x = assembler.x
-    assembler.X0.copy(x)
+    assembler.start.copy(x)
     x_prev, x_old = x.copy(), x.copy()
     nominal = 1.0 / analysis.steps
     lam, size = 0.0, nominal                 # size: the increment Newton allows now

@@ -1,0 +1,145 @@
+"""Analyses in sequence: a scene's `[[analysis]]` tables, run in order (docs/guide/sequences.md).
+
+A scene may hold several analyses, each a table of `[[analysis]]` with a `name`; the single
+`[analysis]` table stays a sequence of one.  Each analysis is validated, built and run as a
+scene of its own (the scene with that one analysis), in a subfolder of the results folder
+named after it, and starts from the state the one before left: the coordinates, the plastic
+history and, between dynamic analyses, the velocities.
+
+Loads follow the convention of Abaqus' steps: a load acts from the analysis it names
+(`[[load]] analysis = "NAME"`; by default the first) and is kept, at the value it reached
+there, in every later one.  So each analysis' scene holds its own loads as the scene gives
+them and the earlier loads at their final factor, held constant (a load table of one value:
+for statics φ(λ) = f, for dynamics φ(t) = f).  A load's final factor is its time function
+at the end of its analysis: φ(1) in statics, the last load factor of an arc length, φ(t_end)
+in dynamics; the loads of a modal or buckling analysis do not act (they are a pattern) and
+are not kept.  Fixes, symmetry planes and joints hold in every analysis; prescribed
+displacements and an arc length after a loaded analysis are not (yet) available in a
+sequence of more than one analysis.
+"""
+import copy
+import re
+from typing import Any, Optional
+
+from ..solvers.time_functions import parse_time_function
+from pathlib import Path
+from typing import Sequence, Union
+
+from .scene import SceneError, apply_set, read_raw, validate
+
+__all__ = ["SEQUENCE_NAME", "AnalysisSequence", "is_sequence", "load_any"]
+
+SEQUENCE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+def is_sequence(raw: Any) -> bool:
+    """Whether a raw scene holds [[analysis]] tables (rather than one [analysis] table)."""
+    return isinstance(raw, dict) and isinstance(raw.get("analysis"), list)
+
+
+class AnalysisSequence:
+    """The analyses of a raw scene, each as the raw scene of its own (raw_for)."""
+
+    def __init__(self, raw: dict[str, Any], file: str = "scene") -> None:
+        self.file = file
+        tables = raw["analysis"]
+        if not tables or not all(isinstance(t, dict) for t in tables):
+            raise SceneError(f"{file}: analysis: [[analysis]] must be one or more tables")
+        self.names: list[str] = []
+        for i, t in enumerate(tables):
+            name = t.get("name")
+            if not isinstance(name, str) or not SEQUENCE_NAME.match(name):
+                raise SceneError(f"{file}: analysis[{i}].name: each [[analysis]] needs a name (a letter, then "
+                                 f"letters, digits or _; it names its results subfolder and options prefix), "
+                                 f"got {name!r}")
+            if name in self.names:
+                raise SceneError(f"{file}: analysis[{i}].name: duplicate analysis name {name!r}")
+            self.names.append(name)
+        self.tables = [{k: v for k, v in t.items() if k != "name"} for t in tables]
+        self.types = [t.get("type", "static") for t in self.tables]
+        loads = raw.get("load", [])
+        self.starts: list[int] = []               # the analysis each load starts in
+        for i, ld in enumerate(loads if isinstance(loads, list) else []):
+            start = ld.get("analysis", self.names[0]) if isinstance(ld, dict) else self.names[0]
+            if start not in self.names:
+                raise SceneError(f"{file}: load[{i}].analysis: no [[analysis]] named {start!r} (analyses: "
+                                 f"{', '.join(self.names)})")
+            self.starts.append(self.names.index(start))
+        self.raw = raw
+        if len(self.names) > 1 and raw.get("prescribe"):
+            raise SceneError(f"{file}: prescribe: prescribed displacements in a sequence of analyses are not "
+                             "available yet (each analysis would start them again from the reference)")
+        # the loads' factors when they are carried into a later analysis (end_of sets them)
+        self.factors: list[Optional[float]] = [None] * len(self.starts)
+        # per analysis: (index in the scene's loads, position in its own scene's loads) of its own loads
+        self._own: dict[int, list[tuple[int, int]]] = {}
+
+    def raw_for(self, k: int) -> dict[str, Any]:
+        """The raw scene of analysis k: its table as [analysis], its own loads as given, the
+        loads of earlier analyses held at their final factors."""
+        raw = copy.deepcopy({key: v for key, v in self.raw.items() if key not in ("analysis", "load")})
+        raw["analysis"] = copy.deepcopy(self.tables[k])
+        loads: list[dict[str, Any]] = []
+        self._own[k] = []
+        for i, ld in enumerate(self.raw.get("load", [])):
+            ld = {key: v for key, v in copy.deepcopy(ld).items() if key != "analysis"}
+            if self.starts[i] == k:
+                self._own[k].append((i, len(loads)))
+                loads.append(ld)
+            elif self.starts[i] < k:
+                f = self.factors[i]
+                if f is None:                    # (validation before the run: any factor will do)
+                    f = 1.0
+                if f == 0.0:
+                    continue
+                if self.types[k] == "arclength":
+                    raise SceneError(f"{self.file}: analysis.{self.names[k]}: an arc length after an analysis "
+                                     f"that leaves loads acting (load[{i}]) is not available yet (the arc "
+                                     "length scales every load of its scene)")
+                ld["time_function"] = {"table": [[0.0, f], [1.0, f]]}
+                loads.append(ld)
+        raw["load"] = loads
+        return raw
+
+    def validate_all(self) -> list[dict[str, Any]]:
+        """Every analysis' scene validated (bad input: SceneError naming the analysis)."""
+        return [self.validated(k) for k in range(len(self.names))]
+
+    def validated(self, k: int) -> dict[str, Any]:
+        try:
+            return validate(self.raw_for(k), self.file)
+        except SceneError as err:
+            text = str(err)
+            head = f"{self.file}: analysis."
+            if text.startswith(head):
+                text = f"{head}{self.names[k]}.{text[len(head):]}"
+            elif len(self.names) > 1:
+                text = f"{text} (in the analysis {self.names[k]!r})"
+            raise SceneError(text) from None
+
+    def end_of(self, k: int, scene: dict[str, Any], last_load_factor: float) -> None:
+        """Analysis k (its validated scene) ended at last_load_factor (an arc length's λ):
+        the factors at which its own loads are carried into the analyses after it."""
+        a = scene["analysis"]
+        for i, position in self._own[k]:
+            tf = parse_time_function(scene["load"][position]["time_function"])
+            if a.type in ("modal", "buckling"):
+                self.factors[i] = 0.0                  # a pattern, not applied
+            elif a.type == "arclength":
+                self.factors[i] = last_load_factor
+            elif a.type == "dynamic":
+                self.factors[i] = tf(a.t_end)
+            else:                                       # static: φ(λ = 1) ('constant': λ itself)
+                self.factors[i] = tf(1.0)
+
+
+def load_any(path: Union[str, Path], overrides: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Read, override and validate a scene file of one analysis or a sequence: the validated
+    scene of each analysis (SceneError naming the cause)."""
+    path = Path(path)
+    raw = read_raw(path)
+    for a in overrides:
+        apply_set(raw, a, file=path.name)
+    if is_sequence(raw):
+        return AnalysisSequence(raw, file=path.name).validate_all()
+    return [validate(raw, path.name)]
