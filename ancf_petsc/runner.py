@@ -192,11 +192,8 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
                    getattr(r.kind, "health", None)) as record:
         if r.resume is None:
             r.output.fields(r.asm.start, 0.0, 0.0)     # the start (the reference state) is field step 0
-
-        def watched(record: Any) -> bool:
-            r.last_record = record                     # (a sequence carries the last state on)
-            return bool(observer(record))
-        _, _, stopped = r.kind.solve(watched, r.resume)
+        r.observer = observer                          # (its last record: a sequence carries the state on)
+        _, _, stopped = r.kind.solve(observer, r.resume)
         table = r.kind.table()
         if table is not None:                          # modes.csv, buckling.csv
             write_table(r.out_dir / table[0], table[1], table[2], comm)
@@ -238,9 +235,10 @@ class Carry:
     plastic history (and plastic work) of each element block, the velocities."""
 
     def __init__(self, r: SimpleNamespace) -> None:
-        changes = r.kind.changes_state and getattr(r, "last_record", None) is not None
+        last = r.observer.last
+        changes = r.kind.changes_state and last is not None
         asm = r.asm
-        self.state: np.ndarray = (r.last_record.state.getArray(readonly=True).copy() if changes
+        self.state: np.ndarray = (last.state.getArray(readonly=True).copy() if changes
                                   else asm.start.getArray(readonly=True).copy())
         self.histories = [lb.history_state().copy() for lb in asm.blocks]
         self.work = [lb.work_plastic for lb in asm.blocks]
@@ -315,7 +313,7 @@ def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[s
             outcomes.append(_outcome_of(top / aname, aname, sequence.types[k], comm))
             if failure is not None:
                 break
-            last = getattr(r, "last_record", None)
+            last = r.observer.last
             sequence.end_of(k, r.scene, last.load_factor if last is not None else 0.0)
             carry = Carry(r)
     except INPUT_ERRORS:

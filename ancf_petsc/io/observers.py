@@ -37,8 +37,10 @@ class RunObserver:
         self.parts = parts
         self.steps, self.iterations = steps, iterations
         self.values: Sequence[float] = ()         # the probe values of the last step
+        self.last: Optional[StepRecord] = None    # the last step's record (a sequence carries its state on)
 
     def __call__(self, record: StepRecord) -> bool:
+        self.last = record
         self.steps = record.step
         self.iterations += record.iterations
         values = self.probes.values(record.state, record.load_factor, dynamics=record.dynamics, time=record.time)
