@@ -79,6 +79,10 @@ class Static:
         """What the analysis adds to run.json under its type's name, or None."""
         return None
 
+    def mode_vectors(self) -> Optional[tuple[list[Any], list[float]]]:
+        """(each mode's owned coordinates, its eigenvalue: ω² or λ) for modes.h5, or None."""
+        return None
+
 
 def _probe(scene: dict[str, Any], name: str) -> Optional[dict[str, Any]]:
     """The [[probe]] table named `name`, or None (load_factor is no table)."""
@@ -290,6 +294,10 @@ class Modal(Static):
     def table(self) -> Optional[tuple[str, Sequence[str], list[list[float]]]]:
         rows = [[k] + [r[c] for c in self.columns[1:]] for k, r in enumerate(self.eigen.report.rows, start=1)]
         return self.table_name, self.columns, rows
+
+    def mode_vectors(self) -> Optional[tuple[list[Any], list[float]]]:
+        key = "eigenvalue" if self.settings.type == "modal" else "load_factor"
+        return self.eigen.report.vectors, [row[key] for row in self.eigen.report.rows]
 
     def record(self) -> Optional[dict[str, Any]]:
         # run.json "modal" / "buckling": the solver, its convergence and each mode's residual

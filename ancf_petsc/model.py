@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -278,11 +279,44 @@ def build_model(scene: dict[str, Any], file: str = "scene") -> "Model":
     model.node_dof, model.X0_full, model.master = node_dof, X0_full, master
     model.rigid_bodies = rigid_bodies
     model.V0 = V0
+    _imperfections(scene, model, file)
     where = _Where(model, shells)
     _constraints(scene, model, where, file)
     _loads(scene, model, where, file)
     _probe_sets(scene, model, where, file)
     return model
+
+
+def _imperfections(scene: dict[str, Any], model: "Model", file: str) -> None:
+    """The reference geometry perturbed by modes ([[imperfection]]): X0 += a φ_k, φ_k the
+    k-th mode of a modal or buckling analysis' modes.h5 (its largest position component 1,
+    io/output.write_modes), a the amplitude; the perturbed geometry is the stress-free
+    reference of everything after (elements, loads, mass).  The shells' coordinates only:
+    a rigid body's natural coordinates stay orthonormal."""
+    import h5py
+    rigid = np.concatenate([rb.dofs for rb in model.rigid_bodies]) if model.rigid_bodies else np.zeros(0, np.int64)
+    for i, imp in enumerate(scene.get("imperfection", [])):
+        key = f"{file}: imperfection[{i}]"
+        path = Path(imp["from"]) / "modes.h5"
+        try:
+            with h5py.File(path, "r") as f:
+                modes = f["modes"]
+                if modes.shape[1] != model.ndofs:
+                    raise ModelError(f"{key}.from: the modes in {path} have {modes.shape[1]} coordinates, this "
+                                     f"model {model.ndofs} (another mesh or another scene?)")
+                if imp["mode"] > modes.shape[0]:
+                    raise ModelError(f"{key}.mode: {path} holds {modes.shape[0]} modes, mode {imp['mode']} asked for")
+                phi = np.array(modes[imp["mode"] - 1])
+        except (OSError, KeyError) as err:
+            raise ModelError(f"{key}.from: no modes in {path} ({type(err).__name__}: the folder of a modal or "
+                             "buckling analysis holds them)") from None
+        phi[rigid] = 0.0
+        model.X0 = model.X0 + imp["amplitude"] * phi
+    if scene.get("imperfection"):
+        assert model.node_dof is not None and model.X0_full is not None      # (build_model made them)
+        present = model.node_dof >= 0
+        model.X0_full = model.X0_full.copy()
+        model.X0_full[present] = model.X0[model.node_dof[present]]
 
 
 class _Where:

@@ -22,7 +22,7 @@ from .io import observers as obs
 from .io import restart as restart_io
 from .io.interrupt import StepBoundaryInterrupt
 from .io.lock import FolderInUse, ResultsLock
-from .io.output import Output, check_resumable, write_run_json, write_table
+from .io.output import Output, check_resumable, write_modes, write_run_json, write_table
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
 from .io.scene import SceneError, apply_set, load_scene, read_raw, scene_from_raw
 from .io.sequence import AnalysisSequence, is_sequence
@@ -197,6 +197,9 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
         table = r.kind.table()
         if table is not None:                          # modes.csv, buckling.csv
             write_table(r.out_dir / table[0], table[1], table[2], comm)
+        modes = r.kind.mode_vectors()
+        if modes is not None:                          # modes.h5: the shapes an imperfection reads
+            write_modes(r.out_dir / "modes.h5", modes[0], modes[1], r.scene["analysis"].type, r.model.ndofs, comm)
         extra = r.kind.record()
         if extra is not None:
             r.info[r.scene["analysis"].type] = extra
@@ -240,6 +243,7 @@ class Carry:
         asm = r.asm
         self.state: np.ndarray = (last.state.getArray(readonly=True).copy() if changes
                                   else asm.start.getArray(readonly=True).copy())
+        self.reference = asm.X0.getArray(readonly=True).copy()     # the geometry the state is on
         self.histories = [lb.history_state().copy() for lb in asm.blocks]
         self.work = [lb.work_plastic for lb in asm.blocks]
         # the velocities: a dynamic analysis' last; a static one ends at rest; a modal or
@@ -250,7 +254,9 @@ class Carry:
                                      else np.zeros_like(self.state))
 
     def apply(self, asm: Assembler) -> None:
-        asm.start.setArray(self.state)  # type: ignore[arg-type]  # (an array)
+        # (an imperfection from an analysis before: the state moves with the reference it is on)
+        shifted = self.state + (asm.X0.getArray(readonly=True) - self.reference)
+        asm.start.setArray(shifted)
         asm.start_velocity = self.velocity.copy()
         for lb, history, work in zip(asm.blocks, self.histories, self.work):
             lb.restore_history(history, work)
@@ -276,13 +282,16 @@ def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[s
         raise restart_io.RestartError(f"--restart {restart}: a sequence of analyses is not continued from a "
                                       "checkpoint yet (run it again)")
     sequence = AnalysisSequence(raw, file=name)
+    top = results_folder(name, out_dir, None)
+    sequence.results = top
     scenes = sequence.validate_all()
     # bad input anywhere is refused before anything runs: each analysis' model built once here
-    # (a mesh that cannot be built, a selector that matches nothing), the PETSc options checked
+    # (a mesh that cannot be built, a selector that matches nothing; not those whose geometry
+    # takes a mode an earlier analysis writes), the PETSc options checked
     for k, scene in enumerate(scenes):
-        prepare(_SequenceStep(sequence.raw_for(k), name, scene))
+        if not sequence.reads_results(k):
+            prepare(_SequenceStep(sequence.raw_for(k), name, scene))
     options.check_database(scenes[0]["petsc"], name)
-    top = results_folder(name, out_dir, None)
     lock = ResultsLock(top, comm, command=f"run {label}", log=_warn).acquire()
     outcomes: list[dict[str, Any]] = []
     carry: Optional[Carry] = None

@@ -203,6 +203,10 @@ class EigenOperators:
         pos = mpi.allreduce(float(a[self._positions].max(initial=0.0)), op=_mpi_max())
         return pos if pos > 0.0 else mpi.allreduce(float(a.max(initial=0.0)), op=_mpi_max())
 
+    def coordinates(self, phi: PETSc.Vec) -> np.ndarray:
+        """This rank's owned coordinates of an eigenvector (the multipliers dropped)."""
+        return phi.getArray(readonly=True)[:self.nloc].copy()
+
     def drawn_state(self, phi: PETSc.Vec, amplitude: float, base: Optional[PETSc.Vec] = None) -> PETSc.Vec:
         """base (the reference) + amplitude·φ, the coordinates' part: the state fields.h5 draws."""
         x = self.asm.x.duplicate()

@@ -26,7 +26,7 @@ from .write_guard import CapturedStderr, Reserve, describe, raise_if_any, silenc
 
 __all__ = ["check_resumable", "field_checksum_share", "field_problems", "field_step_checksums",
            "HEX_CORNERS", "history_rows", "Output", "recorded_checksums", "remove_checkpoints",
-           "write_run_json", "write_table", "ANALYSIS_TABLES"]
+           "write_modes", "write_run_json", "write_table", "ANALYSIS_TABLES"]
 
 # corners of a rigid body's box in VTK hexahedron order, in half edge lengths along e1, e2, e3
 HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
@@ -448,7 +448,29 @@ class Output:
 
 
 # the tables an analysis writes beside history.csv (analyses.py: modal, buckling)
-ANALYSIS_TABLES = ("modes.csv", "buckling.csv")
+ANALYSIS_TABLES = ("modes.csv", "buckling.csv", "modes.h5")
+
+
+def write_modes(path: Union[str, Path], vectors: Sequence[np.ndarray], values: Sequence[float], kind: str,
+                ndofs: int, comm: Any) -> None:
+    """modes.h5: dataset "modes" (modes x coordinates, the model's global order; each mode
+    scaled to a largest position component of 1), "values" (ω² or λ), attributes kind and
+    coordinates; gathered on rank 0 (the ranks own contiguous ranges), through a renamed
+    copy.  What [[imperfection]] reads (model.py)."""
+    import h5py
+    mpi = comm.tompi4py()
+    parts = mpi.gather([np.asarray(v) for v in vectors], root=0)
+    if comm.getRank() == 0:
+        modes = np.array([np.concatenate([p[k] for p in parts]) for k in range(len(vectors))]).reshape(-1, ndofs)
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        with h5py.File(tmp, "w") as f:
+            f.create_dataset("modes", data=modes)
+            f.create_dataset("values", data=np.asarray(values, float))
+            f.attrs["kind"] = kind
+            f.attrs["coordinates"] = ndofs
+        os.replace(tmp, path)
+    comm.barrier()
 
 
 def write_table(path: Union[str, Path], columns: Sequence[str], rows: Sequence[Sequence[float]], comm: Any) -> None:

@@ -653,6 +653,18 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
                     ctx.fail(f"{k}.at", f"{sel!r}: a hinge is an edge of a shell body ('BODY:u=0' ...): the edge is "
                                         "its axis")
         scene["joint"].append({"type": jtype, "at": at, "to": to})
+    scene["imperfection"] = []
+    for i, imp in enumerate(_tables(ctx, "imperfection", raw.get("imperfection", []), keys("imperfection"))):
+        k = f"imperfection[{i}]"
+        if "analysis" in imp:
+            ctx.fail(f"{k}.analysis", "names an analysis of the same scene: only in a scene of [[analysis]] tables "
+                                      "(else give from = RESULTS_FOLDER)")
+        if "from" not in imp:
+            ctx.fail(f"{k}.from", "required: the results folder of a modal or buckling analysis")
+        scene["imperfection"].append({"from": _str(ctx, f"{k}.from", imp["from"]),
+                                      "mode": _num(ctx, f"{k}.mode", imp.get("mode", default("imperfection", "mode")),
+                                                   lo=1, integer=True),
+                                      "amplitude": _num(ctx, f"{k}.amplitude", imp.get("amplitude"))})
     scene["seam"] = []
     for i, sm in enumerate(_tables(ctx, "seam", raw.get("seam", []), keys("seam"))):
         edges = _strlist(ctx, f"seam[{i}].edges", sm.get("edges"))
@@ -889,6 +901,9 @@ def read_raw(path: Union[str, Path]) -> dict[str, Any]:
     for b in raw.get("body", []) if isinstance(raw.get("body"), list) else []:
         if isinstance(b, dict) and isinstance(b.get("points"), str) and not Path(b["points"]).is_absolute():
             b["points"] = str(path.parent / b["points"])
+    for imp in raw.get("imperfection", []) if isinstance(raw.get("imperfection"), list) else []:
+        if isinstance(imp, dict) and isinstance(imp.get("from"), str) and not Path(imp["from"]).is_absolute():
+            imp["from"] = str(path.parent / imp["from"])
     for ld in raw.get("load", []) if isinstance(raw.get("load"), list) else []:
         tf = ld.get("time_function") if isinstance(ld, dict) else None
         if isinstance(tf, dict) and isinstance(tf.get("file"), str) and not Path(tf["file"]).is_absolute():

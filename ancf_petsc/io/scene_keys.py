@@ -46,7 +46,9 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
         _k("joint", [], "array of tables", "joints of shell nodes to the ground or a rigid body ([[joint]])"),
         _k("seam", [], "array of tables", "edges joined into one ([[seam]])"),
         _k("symmetry", [], "array of tables", "symmetry planes through edges ([[symmetry]])"),
-        _k("analysis", {}, "table", "the analysis ([analysis]; its keys are on their own page)"),
+        _k("imperfection", [], "array of tables", "the reference geometry perturbed by modes ([[imperfection]])"),
+        _k("analysis", {}, "table", "the analysis ([analysis]; its keys are on their own page), or several "
+                                    "([[analysis]] tables with names: a sequence)"),
         _k("petsc", {}, "table", "PETSc options without the dash; the command line overrides them"),
         _k("probe", [], "array of tables", "history.csv's columns ([[probe]])"),
         _k("output", {}, "table", "what is written when ([output])"),
@@ -159,6 +161,15 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
     ),
     "seam": (
         _k("edges", REQUIRED, "two edge selectors", "two edges (of two bodies or of one) joined: their nodes merged"),
+    ),
+    "imperfection": (
+        _k("from", ABSENT, "a results folder", "the folder of a modal or buckling analysis (its modes.h5), relative "
+                                              "to the scene file"),
+        _k("analysis", ABSENT, "an [[analysis]] name", "a sequence: the modal or buckling analysis of the same scene "
+                                                     "whose mode perturbs the analyses after it (instead of from)"),
+        _k("mode", 1, "integer >= 1", "which mode (1: the lowest)"),
+        _k("amplitude", REQUIRED, "a length", "the largest displacement of the shells' nodes in the perturbation "
+                                             "(the sign flips the mode)"),
     ),
     "probe": (
         _k("name", REQUIRED, "string", "the history.csv column"),

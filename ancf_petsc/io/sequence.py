@@ -66,6 +66,21 @@ class AnalysisSequence:
                                  f"{', '.join(self.names)})")
             self.starts.append(self.names.index(start))
         self.raw = raw
+        # imperfections from an analysis of this sequence: the index of that analysis (None: from a folder)
+        self.imperfection_sources: list[Optional[int]] = []
+        imperfections = raw.get("imperfection", [])
+        for i, imp in enumerate(imperfections if isinstance(imperfections, list) else []):
+            source = imp.get("analysis") if isinstance(imp, dict) else None
+            if source is None:
+                self.imperfection_sources.append(None)
+                continue
+            if source not in self.names or self.types[self.names.index(source)] not in ("modal", "buckling"):
+                raise SceneError(f"{file}: imperfection[{i}].analysis: no modal or buckling [[analysis]] named "
+                                 f"{source!r} (analyses: {', '.join(self.names)})")
+            if isinstance(imp, dict) and "from" in imp:
+                raise SceneError(f"{file}: imperfection[{i}].from: give one of from and analysis")
+            self.imperfection_sources.append(self.names.index(source))
+        self.results: Optional[Path] = None       # the sequence's results folder (the runner sets it)
         if len(self.names) > 1 and raw.get("prescribe"):
             raise SceneError(f"{file}: prescribe: prescribed displacements in a sequence of analyses are not "
                              "available yet (each analysis would start them again from the reference)")
@@ -77,8 +92,20 @@ class AnalysisSequence:
     def raw_for(self, k: int) -> dict[str, Any]:
         """The raw scene of analysis k: its table as [analysis], its own loads as given, the
         loads of earlier analyses held at their final factors."""
-        raw = copy.deepcopy({key: v for key, v in self.raw.items() if key not in ("analysis", "load")})
+        raw = copy.deepcopy({key: v for key, v in self.raw.items()
+                             if key not in ("analysis", "load", "imperfection")})
         raw["analysis"] = copy.deepcopy(self.tables[k])
+        imperfections = []
+        for imp, source in zip(self.raw.get("imperfection", []), self.imperfection_sources):
+            imp = copy.deepcopy(imp)
+            if source is not None:
+                if k <= source:                  # (the mode is not there yet: the geometry as given)
+                    continue
+                name = imp.pop("analysis")
+                imp["from"] = str((self.results or Path(".")) / name)
+            imperfections.append(imp)
+        if imperfections:
+            raw["imperfection"] = imperfections
         loads: list[dict[str, Any]] = []
         self._own[k] = []
         for i, ld in enumerate(self.raw.get("load", [])):
@@ -100,6 +127,11 @@ class AnalysisSequence:
                 loads.append(ld)
         raw["load"] = loads
         return raw
+
+    def reads_results(self, k: int) -> bool:
+        """Whether analysis k's model reads a mode that an earlier analysis of the sequence
+        writes (it cannot be built before that one has run)."""
+        return any(source is not None and source < k for source in self.imperfection_sources)
 
     def validate_all(self) -> list[dict[str, Any]]:
         """Every analysis' scene validated (bad input: SceneError naming the analysis)."""

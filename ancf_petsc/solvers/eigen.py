@@ -61,6 +61,7 @@ class EigenOperators(Protocol):
     def vector(self) -> PETSc.Vec: ...
     def translation(self, axis: int, /) -> PETSc.Vec: ...
     def position_max(self, phi: PETSc.Vec, /) -> float: ...
+    def coordinates(self, phi: PETSc.Vec, /) -> np.ndarray: ...
     def drawn_state(self, phi: PETSc.Vec, amplitude: float, base: Optional[PETSc.Vec] = None, /) -> PETSc.Vec: ...
 
 
@@ -72,6 +73,7 @@ DRAWN_AMPLITUDE = 0.1
 class EigenReport:
     """What an eigen analysis found (run.json "eigen" and modes.csv / buckling.csv)."""
     rows: list[dict[str, float]] = field(default_factory=list)
+    vectors: list[np.ndarray] = field(default_factory=list)     # each mode's owned coordinates (modes.h5)
     iterations: int = 0
     converged: int = 0
     problem_type: str = ""
@@ -167,6 +169,7 @@ class _EigenSolver:
             phi.scale(1.0 / scale if scale > 0 else 1.0)
             row = self.row(value, phi, B, error)
             self.report.rows.append(row)
+            self.report.vectors.append(self.ops.coordinates(phi))
             state = self.ops.drawn_state(phi, DRAWN_AMPLITUDE * self.ops.size, self.x0)
             # (the solve's restarts counted once, with the first mode)
             record = StepRecord(step=k, time=row[self.time_column], load_factor=row.get("load_factor", 0.0),

@@ -70,6 +70,7 @@ def analysis_keys_page() -> str:
 _TABLE_TITLES = {"top": "Top level", "shell": "`[[body]]`, a shell", "rigid": "`[[body]]`, `type = \"rigid\"`",
                  "material": "`[material.NAME]`", "fix": "`[[fix]]`", "prescribe": "`[[prescribe]]`",
                  "load": "`[[load]]`", "joint": "`[[joint]]`", "seam": "`[[seam]]`", "symmetry": "`[[symmetry]]`",
+                 "imperfection": "`[[imperfection]]`",
                  "probe": "`[[probe]]`",
                  "output": "`[output]`"}
 
