@@ -251,7 +251,7 @@ class Modal(Static):
     history.csv and fields.h5 (step = mode number, time = frequency in Hz), the table of
     frequencies, generalized masses and participation factors is modes.csv."""
     table_name = "modes.csv"
-    counted = ("modes", "Krylov-Schur restarts")
+    counted = ("modes", "SLEPc iterations")
     changes_state = False       # (its steps are mode shapes: the next analysis starts where it started)
     columns: tuple[str, ...] = ("mode", "eigenvalue", "omega", "frequency_hz", "generalized_mass", "participation_x",
                "participation_y", "participation_z", "effective_mass_x", "effective_mass_y", "effective_mass_z",

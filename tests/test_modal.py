@@ -29,29 +29,15 @@ def kirchhoff_ss(a, b, h, E, nu, rho, count):
     return np.array(w[:count])
 
 
-def test_simply_supported_plate_first_ten_frequencies_match_kirchhoff(tmp_path):
-    """32 x 32 elements: the first ten ω within 0.5 % of the closed form (the issue's bound;
-    measured 0.05-0.36 % below it, the error growing with the mode's wave number as the mesh resolves
-    it less well); the modes B-normalised tables: generalized mass > 0, no zero modes."""
-    out = tmp_path / "o"
-    run_cli(["run", PLATE, "--out", out, "--quiet"])
-    t = read_table(out / "modes.csv")
-    exact = kirchhoff_ss(1.0, 0.8, 0.01, 2.1e11, 0.3, 7800.0, 10)
-    err = np.abs(t["omega"] - exact) / exact
-    assert err.max() < 5e-3, (t["omega"], exact, err)
-    assert np.all(t["generalized_mass"] > 0) and not t["zero_mode"].any()
-    run = json.loads((out / "run.json").read_text())
-    assert run["exit_status"] == 0 and run["modal"]["converged"] >= 10
-    assert max(run["modal"]["relative_errors"]) < 1e-8
-
-
 def test_simply_supported_plate_frequencies_converge_at_second_order(tmp_path):
     """8, 16, 32 elements a side: the error of each of the first ten ω falls by 4 per halving
     (second order: the gradient-deficient element's bending, without the twist r_uv, is
     complete to the quadratic terms only): from 16 to 32 the measured orders are 1.88-1.99
     (mean 1.95; the higher modes, fewer elements a wave, still approaching 2); from 8 to 16 the
     6th/7th modes (ω 2334 and 2363 exactly, 1.2 % apart) come in swapped order on 8 x 8, so
-    that pair is not compared there.  At 32 x 32 the ten are within 0.36 % (the issue's 0.5 %)."""
+    that pair is not compared there.  At 32 x 32 (the scene's mesh) the ten are within 0.5 %
+    of the closed form (the issue's bound; measured 0.05-0.36 %, all below), the modes' tables
+    complete: generalized mass > 0, no zero modes, every residual below 1e-8."""
     exact = kirchhoff_ss(1.0, 0.8, 0.01, 2.1e11, 0.3, 7800.0, 10)
     errors = []
     for n in (8, 16, 32):
@@ -62,6 +48,11 @@ def test_simply_supported_plate_frequencies_converge_at_second_order(tmp_path):
     assert np.all((orders[1] > 1.8) & (orders[1] < 2.1)) and orders[1].mean() > 1.9, orders
     assert np.all(orders[0][:5] > 1.7), orders
     assert errors[2].max() < 5e-3, errors[2]
+    t = read_table(tmp_path / "n32" / "modes.csv")
+    assert np.all(t["generalized_mass"] > 0) and not t["zero_mode"].any()
+    run = json.loads((tmp_path / "n32" / "run.json").read_text())
+    assert run["exit_status"] == 0 and run["modal"]["converged"] >= 10
+    assert max(run["modal"]["relative_errors"]) < 1e-8
 
 
 def _square_plate(tmp_path, fix, modes, n=16, extra=""):
@@ -114,8 +105,9 @@ def test_free_plate_has_six_zero_modes_then_leissas(tmp_path):
 def test_modes_on_one_and_two_ranks_agree(tmp_path):
     """The same frequencies on 2 ranks to round-off (1e-10 relative) and the same shapes
     (the probe's value in each normalised mode, up to the sign of the mode)."""
-    run_cli(["run", PLATE, "--out", tmp_path / "n1", "--quiet"])
-    run_cli(["run", PLATE, "--out", tmp_path / "n2", "--quiet"], ranks=2)
+    mesh = ["--set", "body.plate.divisions=[16,16]"]
+    run_cli(["run", PLATE, "--out", tmp_path / "n1", "--quiet", *mesh])
+    run_cli(["run", PLATE, "--out", tmp_path / "n2", "--quiet", *mesh], ranks=2)
     t1, t2 = read_table(tmp_path / "n1" / "modes.csv"), read_table(tmp_path / "n2" / "modes.csv")
     assert np.allclose(t1["omega"], t2["omega"], rtol=1e-10, atol=0)
     from conftest import read_history

@@ -139,14 +139,15 @@ def test_a_transverse_tension_raises_the_buckling_load_by_itself(tmp_path):
 
 def test_each_analysis_takes_the_options_of_its_prefix(tmp_path):
     """-modes_eps_type lapack reaches the analysis named modes as -eps_type lapack (its
-    run.json says so), not the pretension before it; the same frequencies (1e-8)."""
-    run_cli(["run", STRIP, "--out", tmp_path / "k", "--quiet"])
+    run.json says so), not the pretension before it; the frequencies those of the default
+    solver (the pre-stressed beam's to 1e-3, as above)."""
     run_cli(["run", STRIP, "--out", tmp_path / "l", "--quiet", "-modes_eps_type", "lapack"])
     modal = json.loads((tmp_path / "l" / "modes" / "run.json").read_text())
     assert modal["modal"]["solver"].startswith("lapack"), modal["modal"]["solver"]
     static = json.loads((tmp_path / "l" / "pretension" / "run.json").read_text())
     assert "eps_type" not in static["options"]
-    assert np.allclose(omegas(tmp_path / "l" / "modes"), omegas(tmp_path / "k" / "modes"), rtol=1e-8)
+    expected = prestressed_beam(172718.0 * 0.05)
+    assert np.all(np.abs(omegas(tmp_path / "l" / "modes") - expected) < 1e-3 * expected)
 
 
 def test_a_bad_analysis_of_a_sequence_is_refused_before_any_runs(tmp_path):

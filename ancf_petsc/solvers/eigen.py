@@ -116,12 +116,19 @@ def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float
 
 
 def _solve(eps: SLEPc.EPS, matrix: str, likely: str) -> None:
-    """eps.solve(), a failed factorisation of its spectral transformation an EigenFailure."""
+    """eps.solve(); its failure an EigenFailure that says what failed (a factorisation of a
+    singular matrix: what makes it so, likely)."""
     try:
         eps.solve()
     except (PETSc.Error, SystemError) as err:
-        raise EigenFailure(f"the factorisation of {matrix} failed ({str(err).splitlines()[0]}; see the PETSc "
-                           f"error above): the matrix is singular: {likely}") from err
+        cause = err if isinstance(err, PETSc.Error) else (err.__cause__ or err.__context__ or err)
+        lines = [line.strip() for line in str(cause).splitlines() if line.strip()]
+        detail = lines[-1] if lines else repr(cause)        # (PETSc's message: its last line)
+        factorisation = any(word in detail for word in ("MUMPS", "pivot", "Factor", "INFOG"))
+        raise EigenFailure(f"SLEPc's solve failed ({detail})" + (f": the factorisation of {matrix}, singular: {likely}"
+                                                                   if factorisation else
+                                                                   ": see the PETSc error above; -eps_type, -st_type "
+                                                                   "and -eps_* options may not suit each other")) from err
 
 
 class _EigenSolver:

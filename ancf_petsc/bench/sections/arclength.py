@@ -117,11 +117,12 @@ def arclength(args: argparse.Namespace) -> str:
                 lines.append(f"| {label} | {driver} | {info['steps']} | {info['iterations']} | "
                              f"{info['wall_time_s']:.2f} | {first_limit:.4g} | w = {w[-1]:.1f}, P = {P[-1]:.4g} |")
         lines += ["", "Factorisation reuse (one MUMPS factorisation, two back-substitutions per iteration, "
-                  "against factoring again for the second right-hand side), §5.2 cylinder 16x16 to w = 100, "
+                  f"against factoring again for the second right-hand side), §5.2 cylinder {m}x{m} to w = 100, "
                   "1 rank:", "", "| reuse | linear solve [s] | wall [s] |", "|---|---|---|"]
         for reuse in ("true", "false"):
             h, info = run(cyl, Path(tmp) / f"reuse{reuse}", [f"analysis.reuse_factorization={reuse}",
-                                                              "analysis.stop={probe=\"wA\", below=-100.0}"],
+                                                              "analysis.stop={probe=\"wA\", below=-100.0}",
+                                                              f"body.cyl.divisions=[{m},{m}]"],
                            ranks=1)
             lines.append(f"| {reuse} | {info['timings_s']['linear_solve']:.2f} | {info['wall_time_s']:.2f} |")
     return "\n".join(lines) + "\n"
