@@ -30,13 +30,13 @@ def limit_loads(h):
 @pytest.mark.parametrize("n", [8, 12, 16])
 def test_no_step_settings_trace_the_roof_snap_on_three_meshes(tmp_path, n):
     """No arc_length, initial_load_factor or max_arc_length: the same scene on 8x8, 12x12 and
-    24x24 against a finely stepped run of the same mesh (increments <= 0.125 n/8 of the
-    coordinates' norm: 1 000-odd increments):
+    16x16 against a finely stepped run of the same mesh (increments <= 0.6 n/8 of the
+    coordinates' norm):
     - every increment lies on the fine path: the load factor at its W_C within 2e-4 of the
-      fine path's (linear between its increments; seen 1.5e-5; the fine path's own
-      interpolation error is O(1e-5));
-    - both limit loads within 0.3 % of the fine run's (seen 0.03 %: the increments bracket
-      each extreme; the sampled extreme of 30 increments is what limits it);
+      fine path's (linear between its increments; seen 4.4e-5 to 4.5e-5, most of it the fine
+      path's own interpolation error: 1.5e-5 against a path twice as finely stepped);
+    - both limit loads within 0.3 % of the fine run's (seen 0.002-0.08 %: the increments
+      bracket each extreme; the sampled extreme of 30 increments is what limits it);
     - the snap is passed, not stepped over: both limit points are in run.json;
     - the last increment ends on the stop value W_C = -30 (to 1e-9 of it);
     - the number of increments does not depend on the mesh (seen 32-33 on 8x8 to 24x24)."""
@@ -44,7 +44,7 @@ def test_no_step_settings_trace_the_roof_snap_on_three_meshes(tmp_path, n):
     mesh = ["--set", f"body.roof.divisions=[{n},{n}]"]
     run_cli(["run", scene, "--out", tmp_path / "auto", "--quiet", *mesh])
     run_cli(["run", scene, "--out", tmp_path / "fine", "--quiet", *mesh,
-             "--set", f"analysis.max_arc_length={0.3 * n / 8}", "--set", "analysis.max_steps=3000"])
+             "--set", f"analysis.max_arc_length={0.6 * n / 8}", "--set", "analysis.max_steps=3000"])
     h, hf = read_history(tmp_path / "auto"), read_history(tmp_path / "fine")
     info = json.loads((tmp_path / "auto" / "run.json").read_text())
     path = info["path"]

@@ -1,7 +1,7 @@
 """Natural frequencies (analysis.type = "modal", solvers/eigen.py) against closed forms and
 tables: the simply supported plate (Kirchhoff), the cantilever plate (Leissa 1969), the §5.3
 cantilever's in-plane bending against the period its dynamic run measures, a free-floating
-plate's six zero modes, a rigid body on a revolute joint; 1 and 2 ranks."""
+plate's six zero modes, a free rigid body (1 and 2 ranks: tests/test_sequences.py's modes)."""
 import csv
 import json
 import math
@@ -101,27 +101,14 @@ def test_free_plate_has_six_zero_modes_then_leissas(tmp_path):
         assert abs(t[f"effective_mass_{axis}"][:6].sum() - total) < 1e-6 * total, axis
 
 
-@pytest.mark.mpi
-def test_modes_on_one_and_two_ranks_agree(tmp_path):
-    """The same frequencies on 2 ranks to round-off (1e-10 relative) and the same shapes
-    (the probe's value in each normalised mode, up to the sign of the mode)."""
-    mesh = ["--set", "body.plate.divisions=[16,16]"]
-    run_cli(["run", PLATE, "--out", tmp_path / "n1", "--quiet", *mesh])
-    run_cli(["run", PLATE, "--out", tmp_path / "n2", "--quiet", *mesh], ranks=2)
-    t1, t2 = read_table(tmp_path / "n1" / "modes.csv"), read_table(tmp_path / "n2" / "modes.csv")
-    assert np.allclose(t1["omega"], t2["omega"], rtol=1e-10, atol=0)
-    from conftest import read_history
-    h1, h2 = read_history(tmp_path / "n1"), read_history(tmp_path / "n2")
-    assert np.allclose(np.abs(h1["w_centre"]), np.abs(h2["w_centre"]), rtol=1e-6, atol=1e-9)
-
-
 def test_li_5_3_cantilever_first_frequency_is_the_period_its_dynamic_run_measures(tmp_path):
     """§5.3's elastic cantilever (in-plane, 12 x 6): the tip load applied suddenly makes the
     tip swing about its static deflection at the first in-plane bending mode's frequency.
     The dynamic run's ω (the least-squares fit of c + a cos ωt + b sin ωt to the tip
     displacement over its 0.1 s, 2.6 periods, ω by a grid search refined to 1e-4 rad/s)
-    against ω₁ of the modal analysis of the same mesh: within 1e-3 (measured 7e-5:
-    generalized-α's period error at ω dt = 0.016 is ~1e-5, the second mode, ~6 ω₁ and a few
+    against ω₁ of the modal analysis of the same mesh: within 1e-3 (measured 2.2e-5 at dt = 2e-4,
+    7e-5 at the scene's 1e-4: generalized-α's period error at ω dt = 0.033 is ~1e-4, the second
+    mode, ~6 ω₁ and a few
     percent of the amplitude, nearly averages out of the fit; the times between maxima would
     not do: the second mode shifts each maximum by up to ~2 % of the period)."""
     import tomllib
@@ -130,6 +117,7 @@ def test_li_5_3_cantilever_first_frequency_is_the_period_its_dynamic_run_measure
     from conftest import read_history
     raw = tomllib.loads((RUNS / "li2021_5_3_cantilever_elastic.toml").read_text())
     raw["body"][0]["divisions"] = [12, 6]
+    raw["analysis"]["dt"] = 2e-4
     raw["output"] = {"every": 1000}
     dynamic = tmp_path / "dynamic.toml"
     dynamic.write_text(tomli_w.dumps(raw))

@@ -26,13 +26,15 @@ the defaults (the plain prefixes: one eigenproblem per analysis).
 """
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Optional, Protocol
 
 import numpy as np
 from petsc4py import PETSc
-from slepc4py import SLEPc
 
 from .records import AnalysisFailure, Observer, StepRecord
+
+if TYPE_CHECKING:          # (SLEPc is loaded by the eigen analyses only: a run of another kind need not)
+    from slepc4py import SLEPc
 from .reuse import Work
 from .settings import BucklingSettings, ModalSettings
 
@@ -91,9 +93,10 @@ def _diagonal_ratio(K: PETSc.Mat, M: PETSc.Mat) -> float:
 
 
 def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float, max_iterations: int,
-         which: Any, target: Optional[float], invert: bool, comm: Any) -> SLEPc.EPS:
+         which: str, target: Optional[float], invert: bool, comm: Any) -> "SLEPc.EPS":
     """A Krylov–Schur EPS on (A, B), its spectral transformation factored by MUMPS; the
-    -eps_* / -st_* options override these defaults."""
+    -eps_* / -st_* options override these defaults; which: the name of an EPS.Which."""
+    from slepc4py import SLEPc
     eps = SLEPc.EPS().create(comm=comm)
     eps.setOperators(A, B)
     eps.setProblemType(SLEPc.EPS.ProblemType.GHEP if hermitian else SLEPc.EPS.ProblemType.GNHEP)
@@ -105,7 +108,7 @@ def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float
         st.setType(SLEPc.ST.Type.SINVERT)
     if target is not None:
         eps.setTarget(target)
-    eps.setWhichEigenpairs(which)
+    eps.setWhichEigenpairs(getattr(SLEPc.EPS.Which, which))
     ksp = st.getKSP()
     ksp.setType(PETSc.KSP.Type.PREONLY)
     pc = ksp.getPC()
@@ -115,7 +118,7 @@ def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float
     return eps
 
 
-def _solve(eps: SLEPc.EPS, matrix: str, likely: str) -> None:
+def _solve(eps: "SLEPc.EPS", matrix: str, likely: str) -> None:
     """eps.solve(); its failure an EigenFailure that says what failed (a factorisation of a
     singular matrix: what makes it so, likely)."""
     try:
@@ -141,7 +144,7 @@ class _EigenSolver:
         self.x0 = x0
         self.report = EigenReport()
 
-    def solve_pencil(self) -> tuple[SLEPc.EPS, PETSc.Mat]:
+    def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         """The EPS, solved, and the matrix its modes are normalised against (M or K₀)."""
         raise NotImplementedError
 
@@ -167,7 +170,7 @@ class _EigenSolver:
         vr, vi = eps.getOperators()[0].createVecs()
         for i in range(nconv):
             theta = eps.getEigenpair(i, vr, vi)
-            error = float(eps.computeError(i, SLEPc.EPS.ErrorType.RELATIVE))
+            error = float(eps.computeError(i, eps.ErrorType.RELATIVE))
             found.append((self.eigenvalue(float(np.real(theta))), error, vr.copy()))
         found = self.order(found)[:self.s.modes]
         stopped = False
@@ -202,7 +205,7 @@ class ModalSolver(_EigenSolver):
         super().__init__(operators, settings, log, work, x0)
         self.shift = 0.0
 
-    def solve_pencil(self) -> tuple[SLEPc.EPS, PETSc.Mat]:
+    def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         K = self.ops.stiffness(self.x0)
         M = self.ops.mass()
         # (a model of rigid bodies only has no stiffness: every mode is a zero mode, any shift does)
@@ -211,7 +214,7 @@ class ModalSolver(_EigenSolver):
         self.shift = (2 * math.pi * target_hz) ** 2 if target_hz is not None else -SHIFT_OF_DIAGONAL_RATIO * ratio
         self.report.target = self.shift
         eps = _eps(K, M, self.ops.symmetric, self.s.modes, self.s.tolerance, self.s.max_iterations,
-                   SLEPc.EPS.Which.TARGET_MAGNITUDE, self.shift, True, K.getComm())
+                   "TARGET_MAGNITUDE", self.shift, True, K.getComm())
         self.log(f"modal analysis: {self.s.modes} modes, shift {self.shift:.4g} (rad/s)^2, "
                  f"{'GHEP' if self.ops.symmetric else 'GNHEP'}, Krylov-Schur + shift-and-invert (MUMPS)")
         _solve(eps, "K - sigma M", "a motion that neither the stiffness nor the mass resists (a massless "
@@ -251,7 +254,7 @@ class BucklingSolver(_EigenSolver):
                  x0: PETSc.Vec) -> None:
         super().__init__(operators, settings, log, work, x0)
 
-    def solve_pencil(self) -> tuple[SLEPc.EPS, PETSc.Mat]:
+    def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         K0 = self.ops.stiffness(self.x0)
         u = self.ops.linear_response(self.x0)
         Ks = self.ops.stress_stiffness(self.x0, u)
@@ -260,7 +263,7 @@ class BucklingSolver(_EigenSolver):
         self.log(f"buckling analysis: {self.s.modes} modes, the pencil (-K_sigma, K_0), "
                  f"{'GHEP' if hermitian else 'GNHEP'}, Krylov-Schur (MUMPS factorisation of K_0)")
         eps = _eps(Ks, K0, hermitian, self.s.modes, self.s.tolerance, self.s.max_iterations,
-                   SLEPc.EPS.Which.LARGEST_REAL, None, False, K0.getComm())
+                   "LARGEST_REAL", None, False, K0.getComm())
         _solve(eps, "K_0", "the supports leave a mechanism, or the loaded state is past a limit point")
         return eps, K0
 

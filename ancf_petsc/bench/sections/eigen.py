@@ -80,7 +80,7 @@ def eigen(args: argparse.Namespace) -> str:
     meshes = list(args.eigen_meshes)
     with tempfile.TemporaryDirectory() as tmp:
         for n in meshes:
-            for ranks in (1, 2):
+            for ranks in ((1,) if tiny() else (1, 2)):
                 out = Path(tmp) / f"p{n}_{ranks}"
                 runs = [run(PLATE, f"{out}_{r}", [f"body.plate.divisions=[{n},{n}]"], ranks=ranks)
                         for r in range(args.eigen_repeats)]

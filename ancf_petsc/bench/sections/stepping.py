@@ -147,14 +147,16 @@ def stepping(args: argparse.Namespace) -> str:
             lines.append(_stepping_row(label, "modified", inm, f"{err:.1e}", spread["modified"]))
             extrapolated[label] = (per_step(inf_), per_step(inm))
         cyl = CYLINDER
-        res = {policy: run(cyl, Path(tmp) / f"cyl{policy}", [f'analysis.newton="{policy}"'], ranks=2)
+        n_cyl = 4 if tiny() else 16             # (the tiny setting: a run of seconds, the section's shape only)
+        res = {policy: run(cyl, Path(tmp) / f"cyl{policy}", [f'analysis.newton="{policy}"',
+                                                             f"body.cyl.divisions=[{n_cyl},{n_cyl}]"], ranks=2)
                for policy in ("full", "modified")}
         err = path_rel_diff(res["full"][0], res["modified"][0], "wA", "load_factor", (-50, -100, -150, -200, -250,
                                                                                         -298))
         res_cyl = res
-        lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "full", res["full"][1], "—"))
-        lines.append(_stepping_row("§5.2 16x16 to w = 299, 2 ranks (per increment)", "modified", res["modified"][1],
-                                   f"{err:.1e}"))
+        cyl_label = f"§5.2 {n_cyl}x{n_cyl} to w = 299, 2 ranks (per increment)"
+        lines.append(_stepping_row(cyl_label, "full", res["full"][1], "—"))
+        lines.append(_stepping_row(cyl_label, "modified", res["modified"][1], f"{err:.1e}"))
         sze = ROOT / "runs" / "sze_3_1_end_shear.toml"
         res, spread = _policies(sze, Path(tmp) / "sze", [], 1, 2 * args.stepping_repeats - 1)
         err = max_rel_diff(res["full"][0], res["modified"][0], ("u_tip", "w_tip", "support_z"))
