@@ -7,7 +7,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 from conftest import RUNS, run_cli
 from helpers import rectangle_toml  # noqa: F401  (the shared scene writer)
