@@ -20,7 +20,7 @@ PLATE = ROOT / "runs" / "plate_modes_simply_supported.toml"
 # Krylov-Schur with shift-and-invert, the factorisation by MUMPS' LDLᵀ)
 SOLVERS: tuple[tuple[str, list[str]], ...] = (
     ("Krylov-Schur + shift-and-invert (default)", []),
-    ("Lanczos + shift-and-invert", ["-eps_type", "lanczos"]),
+    ("Lanczos (full reorthogonalisation) + shift-and-invert", ["-eps_type", "lanczos", "-eps_lanczos_reorthog", "full"]),
     ("generalized Davidson + Cholesky preconditioner", ["-eps_type", "gd", "-st_type", "precond",
                                                          "-st_ksp_type", "preonly", "-st_pc_type", "cholesky",
                                                          "-st_pc_factor_mat_solver_type", "mumps",
