@@ -31,6 +31,10 @@ SOLVERS: tuple[tuple[str, list[str]], ...] = (
 )
 
 
+# the solvers' table: at most this many iterations (restarts) each; one that needs more is marked failed
+SOLVER_ITERATIONS = 200
+
+
 def _kirchhoff(count: int = 10) -> np.ndarray:
     """The scene's closed-form ω_mn (runs/plate_modes_simply_supported.toml), the lowest `count`."""
     a, b, h, E, nu, rho = 1.0, 0.8, 0.01, 2.1e11, 0.3, 7800.0
@@ -74,7 +78,8 @@ def eigen(args: argparse.Namespace) -> str:
              "mesh's own error, second order). Medians of "
              f"{args.eigen_repeats} runs. The solvers' table: each of SLEPc's ways to the lowest modes on the "
              "finest meshes, one rank (the options it takes over the default are in the code, "
-             "`ancf_petsc/bench/sections/eigen.py`); a solver that fails or converges fewer than ten is marked so.",
+             "`ancf_petsc/bench/sections/eigen.py`), each at most "
+             f"{SOLVER_ITERATIONS} iterations; a solver that fails or converges fewer than ten in them is marked so.",
              "", "| mesh | coordinates | ranks | solver | wall [s] | setup [s] | restarts | residual | error |",
              "|---|---|---|---|---|---|---|---|---|"]
     meshes = list(args.eigen_meshes)
@@ -93,8 +98,9 @@ def eigen(args: argparse.Namespace) -> str:
             for label, opts in tiny_subset(SOLVERS) if tiny() else SOLVERS:
                 out = Path(tmp) / f"s{n}_{len(lines)}"
                 try:
-                    runs = [run(PLATE, f"{out}_{r}", [f"body.plate.divisions=[{n},{n}]"], ranks=1,
-                                petsc_options=opts) for r in range(args.eigen_repeats)]
+                    runs = [run(PLATE, f"{out}_{r}", [f"body.plate.divisions=[{n},{n}]",
+                                                      f"analysis.max_iterations={SOLVER_ITERATIONS}"],
+                                ranks=1, petsc_options=opts) for r in range(args.eigen_repeats)]
                 except Exception as err:          # noqa: BLE001  (a solver that fails is a row)
                     lines.append(f"| {n}x{n} | — | 1 | {label} | failed: {type(err).__name__} | | | | |")
                     continue
