@@ -16,7 +16,7 @@ from typing import Any, Callable, Optional, Sequence
 from .solvers.alpha2 import Alpha2
 from .solvers.arclength import (DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, CrisfieldArcLength, PathHealth,
                                 StopTarget)
-from .assembly.eigen import EigenOperators
+from .assembly.eigen import EigenOperators, element_frequency_bound
 from .solvers.dynamic import DynamicProblem, GeneralizedAlphaSolver
 from .solvers.eigen import BucklingSolver, ModalSolver
 from .solvers.newtonal import NewtonAL
@@ -209,6 +209,9 @@ class Dynamic(Static):
         super().__init__(scene, model, assembler, log, options)
         # the integrators' shared state (mass matrix, loads, joints, q, q̇, λ), built once
         self.problem = DynamicProblem(assembler, self.settings)
+        # the time step against the highest frequency (run.json dynamic.time_step): the
+        # elements' bound, computed once (assembly/eigen.element_frequency_bound)
+        self.omega_bound = element_frequency_bound(assembler)
         self.progress_every = max(1, scene["output"]["every"])
         self.t0 = 0.0
         self.solver = self.integrator()
@@ -224,6 +227,17 @@ class Dynamic(Static):
 
     def is_last(self, record: StepRecord) -> bool:
         return record.time >= self.settings.t_end - 1e-12
+
+    def record(self) -> Optional[dict[str, Any]]:
+        # run.json "dynamic": the time step against the model's frequencies.  20 steps a period
+        # keep generalized-α's period error below ~1 % ((ω dt)²/12 at ω dt = 2π/20); modes
+        # above resolved_frequency_hz are integrated but damped (ρ∞ < 1) or inaccurate
+        dt = self.settings.dt
+        return {"time_step": {"dt": dt, "omega_max_bound": self.omega_bound, "omega_max_dt": self.omega_bound * dt,
+                              "resolved_frequency_hz": 1.0 / (20.0 * dt),
+                              "note": "omega_max_bound: the largest element frequency, an upper bound of the "
+                                      "model's highest (Irons & Treharne); modes up to resolved_frequency_hz get "
+                                      "20 steps a period or more"}}
 
     def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:
         # step, time, iterations, estimated time left

@@ -7,6 +7,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from conftest import RUNS, run_cli
 from helpers import rectangle_toml  # noqa: F401  (the shared scene writer)
@@ -164,3 +165,25 @@ def test_a_free_rigid_body_has_six_zero_modes(tmp_path):
     mass = raw["body"][0]["mass"]
     for axis in "xyz":
         assert abs(t[f"effective_mass_{axis}"].sum() - mass) < 1e-8 * mass, axis
+
+
+def test_a_dynamic_run_notes_its_time_step_against_the_highest_frequency(tmp_path):
+    """run.json's dynamic.time_step: ω_max·dt from the element bound (Irons & Treharne:
+    ω_max ≤ max_e ω_e), against the highest frequency of a small model (a 4 x 1 cantilever
+    strip; its highest mode: the modal analysis' mode nearest target_hz = 1e9, above them
+    all): the bound is at or above it (an upper bound) and within a factor 2.5 of it
+    (measured 1.0007 times it), and the resolved
+    frequency is 1/(20 dt) (20 steps a period: generalized-α's period error below 1 %)."""
+    strip = ('title = "strip"\n' + rectangle_toml("strip", [1.0, 0.1], [4, 1], 0.01, 2.1e11, 0.3, 7800.0)
+             + '\n[[fix]]\nat = ["strip:u=0"]\ncoords = ["r", "r_u", "r_v"]\n')
+    dyn = tmp_path / "dyn.toml"
+    dyn.write_text(strip + '\n[analysis]\ntype = "dynamic"\ndt = 1e-5\nt_end = 1e-4\n')
+    run_cli(["run", dyn, "--out", tmp_path / "d", "--quiet"])
+    note = json.loads((tmp_path / "d" / "run.json").read_text())["dynamic"]["time_step"]
+    modal = tmp_path / "modal.toml"
+    modal.write_text(strip + '\n[analysis]\ntype = "modal"\nmodes = 1\ntarget_hz = 1e9\n')
+    run_cli(["run", modal, "--out", tmp_path / "m", "--quiet"])
+    omega_max = read_table(tmp_path / "m" / "modes.csv")["omega"].max()
+    assert omega_max <= note["omega_max_bound"] <= 2.5 * omega_max, (omega_max, note)
+    assert note["omega_max_dt"] == pytest.approx(note["omega_max_bound"] * 1e-5, rel=1e-12)
+    assert note["resolved_frequency_hz"] == pytest.approx(1 / (20 * 1e-5), rel=1e-12)

@@ -23,7 +23,7 @@ from petsc4py import PETSc
 
 from ..constraints.distributed import DistributedJoints
 
-__all__ = ["EigenOperators"]
+__all__ = ["EigenOperators", "element_frequency_bound"]
 
 # the linear response's largest displacement in the central differences of K_σ, of the model's size
 STRESS_STIFFNESS_STEP = 1e-5
@@ -215,6 +215,41 @@ class EigenOperators:
         xa += amplitude * phi.getArray(readonly=True)[:self.nloc]
         del xa
         return x
+
+
+# elements a chunk of the frequency bound (36 x 36 arrays: ~10 kB an element)
+BOUND_CHUNK = 2048
+
+
+def element_frequency_bound(assembler: Any) -> float:
+    """An upper bound of the model's highest natural frequency (rad/s): the largest of its
+    elements' own, ω_max ≤ max_e ω_max(K_e, M_e) (Irons & Treharne 1971, for consistent mass
+    matrices; K_e the elements' tangent at the reference state, M_e their consistent mass
+    m ⊗ I3), evaluated on whole arrays of elements (batched Cholesky and eigvalsh, no Python
+    per element); the maximum over the ranks.  0 where no element has mass.  What a dynamic
+    analysis' run.json notes of its time step (analyses.Dynamic)."""
+    from ..elements.mass import mass_and_weight
+    asm = assembler
+    X0_local = asm.layout.X0_local
+    best = 0.0
+    eye3 = np.eye(3)
+    for lb, block in zip(asm.blocks, asm.model.blocks):
+        rho_h = block.material["density"] * block.thickness
+        if lb.num_elements == 0 or rho_h <= 0:
+            continue
+        lb.evaluate(X0_local, tangent=True)
+        for lo in range(0, lb.num_elements, BOUND_CHUNK):
+            hi = min(lo + BOUND_CHUNK, lb.num_elements)
+            m, _ = mass_and_weight(X0_local, lb.ldofs[lo:hi], block.scale, rho_h)
+            # K̃ = L⁻¹ K L⁻ᵀ with M = L Lᵀ: the same eigenvalues, a symmetric standard problem
+            T = np.einsum("ets,lk->etlsk", np.linalg.inv(np.linalg.cholesky(m)), eye3).reshape(hi - lo, 36, 36)
+            K = lb.Ke[lo:hi]
+            K = 0.5 * (K + K.transpose(0, 2, 1))             # (an approximate return's unsymmetric tangent)
+            Kt = T @ K @ T.transpose(0, 2, 1)
+            best = max(best, float(np.linalg.eigvalsh(Kt)[:, -1].max()))
+    best = asm.comm.tompi4py().allreduce(best, op=_mpi_max())
+    return float(np.sqrt(max(best, 0.0)))
+
 
 
 def _mpi_max() -> Any:
