@@ -7,6 +7,7 @@ import math
 import tomllib
 
 import numpy as np
+import pytest
 import tomli_w
 
 from conftest import RUNS, read_history, run_cli
@@ -78,3 +79,23 @@ def test_an_imperfection_from_a_results_folder_equals_the_one_from_the_sequence(
                           ("body.strip.divisions=[24,1]", "imperfection[0].from")):
         proc = run_cli(["run", tmp_path / "compress.toml", "--out", tmp_path / "x", "--set", override], check=False)
         assert proc.returncode == 2 and f"compress.toml: {key}:" in proc.stderr, (override, proc.stderr)
+
+
+def test_buckling_then_an_arc_length_through_the_imperfect_path(tmp_path):
+    """The standard workflow in one scene: linear buckling, its first mode as the imperfection
+    (a = L/1000), then the arc length (no step settings) on the imperfect column up to
+    0.9 P_cr: every increment on the amplification curve w = a r/(1 - r) within 2e-3
+    (measured 1e-5 to 5.1e-4, the largest at 0.9 P_cr where w = 9a: the geometric
+    nonlinearity), the stop load factor landed on."""
+    raw = tomllib.loads(_column(tmp_path, 1e-3, 0.9).read_text())
+    raw["analysis"][1] = {"name": "compress", "type": "arclength"}
+    scene = tmp_path / "riks.toml"
+    scene.write_text(tomli_w.dumps(raw))
+    run_cli(["run", scene, "--out", tmp_path / "o", "--quiet"])
+    with open(tmp_path / "o" / "buckle" / "buckling.csv") as f:
+        lam = float(next(csv.DictReader(f))["load_factor"])
+    h = read_history(tmp_path / "o" / "compress")
+    r = 0.9 * np.asarray(h["load_factor"]) / lam
+    expected = 1e-3 * r / (1 - r)
+    assert np.all(np.abs(np.abs(np.asarray(h["w_mid"])) - expected) < 2e-3 * expected)
+    assert h["load_factor"][-1] == pytest.approx(1.0, abs=1e-9) and len(r) > 10

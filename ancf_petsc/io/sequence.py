@@ -84,8 +84,11 @@ class AnalysisSequence:
         if len(self.names) > 1 and raw.get("prescribe"):
             raise SceneError(f"{file}: prescribe: prescribed displacements in a sequence of analyses are not "
                              "available yet (each analysis would start them again from the reference)")
-        # the loads' factors when they are carried into a later analysis (end_of sets them)
-        self.factors: list[Optional[float]] = [None] * len(self.starts)
+        # the loads' factors when they are carried into a later analysis (end_of sets them; a
+        # modal or buckling analysis' loads are a pattern, never carried: 0 from the start, so
+        # that an arc length after a buckling analysis is valid before anything has run)
+        self.factors: list[Optional[float]] = [0.0 if self.types[s] in ("modal", "buckling") else None
+                                               for s in self.starts]
         # per analysis: (index in the scene's loads, position in its own scene's loads) of its own loads
         self._own: dict[int, list[tuple[int, int]]] = {}
 
@@ -96,7 +99,11 @@ class AnalysisSequence:
                              if key not in ("analysis", "load", "imperfection")})
         raw["analysis"] = copy.deepcopy(self.tables[k])
         imperfections = []
-        for imp, source in zip(self.raw.get("imperfection", []), self.imperfection_sources):
+        given = self.raw.get("imperfection", [])
+        if not isinstance(given, list):              # (malformed: the validator names it)
+            raw["imperfection"] = copy.deepcopy(given)
+            given = []
+        for imp, source in zip(given, self.imperfection_sources):
             imp = copy.deepcopy(imp)
             if source is not None:
                 if k <= source:                  # (the mode is not there yet: the geometry as given)
@@ -106,9 +113,16 @@ class AnalysisSequence:
             imperfections.append(imp)
         if imperfections:
             raw["imperfection"] = imperfections
-        loads: list[dict[str, Any]] = []
+        loads: list[Any] = []
         self._own[k] = []
-        for i, ld in enumerate(self.raw.get("load", [])):
+        given_loads = self.raw.get("load", [])
+        if not isinstance(given_loads, list):        # (malformed: the validator names it)
+            raw["load"] = copy.deepcopy(given_loads)
+            return raw
+        for i, ld in enumerate(given_loads):
+            if not isinstance(ld, dict):                # (malformed: the validator names it)
+                loads.append(copy.deepcopy(ld))
+                continue
             ld = {key: v for key, v in copy.deepcopy(ld).items() if key != "analysis"}
             if self.starts[i] == k:
                 self._own[k].append((i, len(loads)))
