@@ -123,3 +123,22 @@ def test_example_pretension_frequency_sweep(tmp_path):
     errors = [float(e) for e in re.findall(r"error ([-+0-9.e]+)", proc.stdout)]
     assert len(errors) == 3 and (tmp_path / "omega_T.png").stat().st_size > 10000, proc.stdout
     assert max(map(abs, errors)) < 1e-3, proc.stdout
+
+
+def test_example_roof_imperfection_sensitivity(tmp_path):
+    """examples/roof_imperfection_sensitivity.py: buckling, its mode as imperfection, then the
+    arc length, per amplitude.  With a = 0 the sequence's limit load is the perfect roof's,
+    which tests/test_arclength_scenes.py holds to ABAQUS S4R (0.6 %): 0.7408 here against the
+    plain scene's 0.7406 (its own given steps sample the flat maximum elsewhere: 3e-4; bound
+    3e-3); along the mode (a = -h/10) it falls (measured 0.638, -14 %), against it (+h/10) it
+    rises (0.857)."""
+    proc = run_python([ROOT / "examples" / "roof_imperfection_sensitivity.py", tmp_path, "--amplitudes",
+                       "-1.27", "0", "1.27"])
+    limits = [float(v) for v in re.findall(r"first limit load ([0-9.e+-]+)", proc.stdout)]
+    assert len(limits) == 3 and (tmp_path / "limit_a.png").stat().st_size > 5000, proc.stdout
+    assert limits[0] < limits[1] < limits[2], limits
+    run_cli(["run", ROOT / "runs" / "sze_3_8_hinged_roof.toml", "--out", tmp_path / "plain", "--quiet",
+             "--set", "analysis.stop={probe=\"W_C\", below=-15.0}", "--set", "analysis.initial_load_factor=0.05"])
+    import json
+    plain = json.loads((tmp_path / "plain" / "run.json").read_text())["path"]["limit_points"][0]["load_factor"]
+    assert abs(limits[1] - plain) < 3e-3 * plain, (limits[1], plain)
