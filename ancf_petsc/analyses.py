@@ -273,9 +273,7 @@ class Modal(Static):
 
     def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
                  options: Any) -> None:
-        self.settings, self.asm, self.log = scene["analysis"], assembler, log
-        self.work = Work()
-        self.clock = None
+        super().__init__(scene, model, assembler, log, options)
         self.operators = EigenOperators(assembler)
         # a modal analysis about the reference state: the scene's loads do not enter (run.json
         # and the log say so; a loaded state is a static analysis first, in a sequence)

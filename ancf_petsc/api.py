@@ -56,7 +56,7 @@ class Scene:
         self.name = str(name)
         if is_sequence(self.raw):
             # a sequence of analyses: each validated; `validated` is the first one's scene
-            self.validated = AnalysisSequence(self.raw, file=self.name).validate_all()[0]
+            self.validated = AnalysisSequence(self.raw, file=self.name).validate_all()[0][1]
         else:
             self.validated, _ = scene_from_raw(self.raw, file=self.name)
 

@@ -24,7 +24,7 @@ from .io.interrupt import StepBoundaryInterrupt
 from .io.lock import FolderInUse, ResultsLock
 from .io.output import Output, check_resumable, write_modes, write_run_json, write_table
 from .io.run_record import RunFailed, RunRecord, record_internal_error  # noqa: F401 (RunFailed: runner.RunFailed)
-from .io.scene import SceneError, apply_set, load_scene, read_raw, scene_from_raw
+from .io.scene import SceneError, load_scene, overridden, read_raw, scene_from_raw
 from .io.sequence import AnalysisSequence, is_sequence
 from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
@@ -217,20 +217,15 @@ def check(scene_file: Any, overrides: Sequence[str] = ()) -> tuple[Any, int]:
     if not is_sequence(raw):
         return prepare(scene_file, overrides)[1], 1
     name, _ = _scene_names(scene_file)
-    sequence = AnalysisSequence(raw, file=name)
-    scenes = sequence.validate_all()
-    _, model = prepare(_SequenceStep(sequence.raw_for(0), name, scenes[0]))
-    return model, len(scenes)
+    steps = AnalysisSequence(raw, file=name).validate_all()
+    _, model = prepare(_SequenceStep(*steps[0], name))
+    return model, len(steps)
 
 
 def _raw_of(scene_file: Any, overrides: Sequence[str]) -> dict[str, Any]:
     """The raw table of a scene file or api.Scene with the overrides applied (not validated)."""
-    import copy
     name, _ = _scene_names(scene_file)
-    raw = copy.deepcopy(scene_file.raw) if hasattr(scene_file, "raw") else read_raw(scene_file)
-    for a in overrides:
-        apply_set(raw, a, file=name)
-    return raw
+    return overridden(scene_file.raw if hasattr(scene_file, "raw") else read_raw(scene_file), overrides, name)
 
 
 class Carry:
@@ -265,8 +260,8 @@ class Carry:
 class _SequenceStep:
     """One analysis of a sequence as the runner's scene (api.Scene's members)."""
 
-    def __init__(self, raw: dict[str, Any], name: str, validated: dict[str, Any]) -> None:
-        self.raw, self.name, self.validated = raw, name, validated
+    def __init__(self, raw: dict[str, Any], validated: dict[str, Any], name: str) -> None:
+        self.raw, self.validated, self.name = raw, validated, name
 
 
 def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[str, Path]], log: Callable[..., None],
@@ -284,14 +279,14 @@ def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[s
     sequence = AnalysisSequence(raw, file=name)
     top = results_folder(name, out_dir, None)
     sequence.results = top
-    scenes = sequence.validate_all()
+    steps = sequence.validate_all()
     # bad input anywhere is refused before anything runs: each analysis' model built once here
     # (a mesh that cannot be built, a selector that matches nothing; not those whose geometry
     # takes a mode an earlier analysis writes), the PETSc options checked
-    for k, scene in enumerate(scenes):
+    for k, (raw_k, scene) in enumerate(steps):
         if not sequence.reads_results(k):
-            prepare(_SequenceStep(sequence.raw_for(k), name, scene))
-    options.check_database(scenes[0]["petsc"], name)
+            prepare(_SequenceStep(raw_k, scene, name))
+    options.check_database(steps[0][1]["petsc"], name)
     lock = ResultsLock(top, comm, command=f"run {label}", log=_warn).acquire()
     outcomes: list[dict[str, Any]] = []
     carry: Optional[Carry] = None
@@ -299,7 +294,7 @@ def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[s
     t0 = time.perf_counter()
     try:
         for k, aname in enumerate(sequence.names):
-            step = _SequenceStep(sequence.raw_for(k), name, sequence.validated(k))
+            step = _SequenceStep(*sequence.validated(k), name)     # (the carried loads' factors now known)
             log(f"analysis {k + 1} of {len(sequence.names)}: {aname} ({sequence.types[k]})")
             PETSc.Log.begin()
             stages = PETSc.Log.Stage(f"ANCF setup {aname}"), PETSc.Log.Stage(f"ANCF solve {aname}")

@@ -19,6 +19,7 @@ buckling load by the order of the critical strain (1e-4 or less).
 from typing import Any, Optional, cast
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from ..constraints.distributed import DistributedJoints
@@ -39,11 +40,10 @@ class EigenOperators:
         model, comm = asm.model, asm.comm
         self.comm = comm
         rows, cols, (nloc, N) = asm.coo_pattern()
-        self.N, self.nloc = N, nloc
+        self.nloc = nloc
         self.joints = DistributedJoints(model.joints, asm.owned, comm, asm.rigid_local, asm.con_local)
         self.m = self.joints.count
         last = comm.getRank() == comm.getSize() - 1
-        self._last = last
         nloc_aug = nloc + (self.m if last else 0)
         is_held = np.zeros(N, bool)
         is_held[model.constrained] = True
@@ -164,11 +164,7 @@ class EigenOperators:
     def stress_stiffness(self, x: PETSc.Vec, u: PETSc.Vec, load_factor: float = 0.0) -> PETSc.Mat:
         """K_σ, the derivative of the tangent along (u, 1) at (x, λ), by central differences
         (module docstring); held coordinates and joints zero."""
-        umax = self.comm.tompi4py().allreduce(float(np.abs(u.getArray(readonly=True)[self._positions]).max(initial=0.0)),
-                                              op=_mpi_max())
-        if umax == 0.0:
-            umax = self.comm.tompi4py().allreduce(float(np.abs(u.getArray(readonly=True)).max(initial=0.0)),
-                                                  op=_mpi_max())
+        umax = self.position_max(u)
         if umax == 0.0:
             raise ValueError("the loads' linear response is zero: no load to buckle under")
         eps = STRESS_STIFFNESS_STEP * self.size / umax
@@ -200,8 +196,8 @@ class EigenOperators:
         """The largest |component| of phi on the position coordinates (or on all, if none)."""
         a = np.abs(phi.getArray(readonly=True)[:self.nloc])
         mpi = self.comm.tompi4py()
-        pos = mpi.allreduce(float(a[self._positions].max(initial=0.0)), op=_mpi_max())
-        return pos if pos > 0.0 else mpi.allreduce(float(a.max(initial=0.0)), op=_mpi_max())
+        pos = mpi.allreduce(float(a[self._positions].max(initial=0.0)), op=MPI.MAX)
+        return pos if pos > 0.0 else mpi.allreduce(float(a.max(initial=0.0)), op=MPI.MAX)
 
     def coordinates(self, phi: PETSc.Vec) -> np.ndarray:
         """This rank's owned coordinates of an eigenvector (the multipliers dropped)."""
@@ -247,11 +243,7 @@ def element_frequency_bound(assembler: Any) -> float:
             K = 0.5 * (K + K.transpose(0, 2, 1))             # (an approximate return's unsymmetric tangent)
             Kt = T @ K @ T.transpose(0, 2, 1)
             best = max(best, float(np.linalg.eigvalsh(Kt)[:, -1].max()))
-    best = asm.comm.tompi4py().allreduce(best, op=_mpi_max())
+    best = asm.comm.tompi4py().allreduce(best, op=MPI.MAX)
     return float(np.sqrt(max(best, 0.0)))
 
 
-
-def _mpi_max() -> Any:
-    from mpi4py import MPI
-    return MPI.MAX

@@ -22,7 +22,7 @@ __all__ = ["ANALYSIS_KEYS", "ARCLENGTH_KEYS", "COMPONENTS", "COORDS", "DYNAMIC_K
            "IMPLEMENTED_MATERIALS", "LOAD_TYPES", "MATERIAL_KEYS", "MAX_NESTING", "NEWTON_KEYS",
            "PROBE_QUANTITIES", "RIGID_KEYS", "SETTINGS", "SHELL_KEYS", "STATIC_KEYS", "SURFACE_KEYS", "SURFACE_OPTIONAL",
            "SceneError", "TIME_FUNCTION", "TOP_KEYS", "apply_set", "coordinate_offsets", "load_scene",
-           "read_raw", "scene_from_raw", "validate"]
+           "overridden", "read_raw", "scene_from_raw", "validate"]
 
 
 class SceneError(ValueError):
@@ -911,13 +911,19 @@ def read_raw(path: Union[str, Path]) -> dict[str, Any]:
     return raw
 
 
+def overridden(raw: dict[str, Any], overrides: Sequence[str] = (), file: str = "scene") -> dict[str, Any]:
+    """A copy of a raw table with `--set` overrides applied (not validated)."""
+    raw = copy.deepcopy(raw)
+    for a in overrides:
+        apply_set(raw, a, file=file)
+    return raw
+
+
 def scene_from_raw(raw: dict[str, Any], overrides: Sequence[str] = (),
                    file: str = "scene") -> tuple[dict[str, Any], dict[str, Any]]:
     """Apply `--set` overrides to a copy of a raw table and validate it; returns (scene
     dict, the overridden raw dict)."""
-    raw = copy.deepcopy(raw)
-    for a in overrides:
-        apply_set(raw, a, file=file)
+    raw = overridden(raw, overrides, file)
     return validate(raw, file=file), raw
 
 

@@ -25,7 +25,7 @@ from ..solvers.time_functions import parse_time_function
 from pathlib import Path
 from typing import Sequence, Union
 
-from .scene import SceneError, apply_set, read_raw, validate
+from .scene import SceneError, overridden, read_raw, validate
 
 __all__ = ["SEQUENCE_NAME", "AnalysisSequence", "is_sequence", "load_any"]
 
@@ -147,13 +147,15 @@ class AnalysisSequence:
         writes (it cannot be built before that one has run)."""
         return any(source is not None and source < k for source in self.imperfection_sources)
 
-    def validate_all(self) -> list[dict[str, Any]]:
-        """Every analysis' scene validated (bad input: SceneError naming the analysis)."""
+    def validate_all(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+        """(raw, validated scene) of every analysis (bad input: SceneError naming the analysis)."""
         return [self.validated(k) for k in range(len(self.names))]
 
-    def validated(self, k: int) -> dict[str, Any]:
+    def validated(self, k: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(raw_for(k), that raw validated), the loads carried at the factors known now."""
+        raw = self.raw_for(k)
         try:
-            return validate(self.raw_for(k), self.file)
+            return raw, validate(raw, self.file)
         except SceneError as err:
             text = str(err)
             head = f"{self.file}: analysis."
@@ -183,9 +185,7 @@ def load_any(path: Union[str, Path], overrides: Sequence[str] = ()) -> list[dict
     """Read, override and validate a scene file of one analysis or a sequence: the validated
     scene of each analysis (SceneError naming the cause)."""
     path = Path(path)
-    raw = read_raw(path)
-    for a in overrides:
-        apply_set(raw, a, file=path.name)
+    raw = overridden(read_raw(path), overrides, path.name)
     if is_sequence(raw):
-        return AnalysisSequence(raw, file=path.name).validate_all()
+        return [scene for _, scene in AnalysisSequence(raw, file=path.name).validate_all()]
     return [validate(raw, path.name)]

@@ -36,7 +36,7 @@ from .records import AnalysisFailure, Observer, StepRecord
 if TYPE_CHECKING:          # (SLEPc is loaded by the eigen analyses only: a run of another kind need not)
     from slepc4py import SLEPc
 from .reuse import Work
-from .settings import BucklingSettings, ModalSettings
+from .settings import ModalSettings
 
 __all__ = ["BucklingSolver", "EigenFailure", "EigenOperators", "ModalSolver", "ZERO_MODE_OF_SHIFT"]
 
@@ -118,6 +118,12 @@ def _eps(A: PETSc.Mat, B: PETSc.Mat, hermitian: bool, nev: int, tolerance: float
     return eps
 
 
+def _solver_name(eps: "SLEPc.EPS", problem_type: bool = True) -> str:
+    """What solves, as the -eps_* / -st_* options left it: 'krylovschur + sinvert (GHEP)'."""
+    name = f"{eps.getType()} + {eps.getST().getType()}"
+    return f"{name} ({'GHEP' if eps.isHermitian() else 'GNHEP'})" if problem_type else name
+
+
 def _solve(eps: "SLEPc.EPS", matrix: str, likely: str) -> None:
     """eps.solve(); its failure an EigenFailure that says what failed (a factorisation of a
     singular matrix: what makes it so, likely)."""
@@ -162,7 +168,7 @@ class _EigenSolver:
         its = eps.getIterationNumber()
         self.report.iterations, self.report.converged = its, nconv
         self.report.problem_type = "GHEP" if eps.isHermitian() else "GNHEP"
-        self.report.solver = f"{eps.getType()} + {eps.getST().getType()}"
+        self.report.solver = _solver_name(eps, problem_type=False)
         if nconv < self.s.modes:
             raise EigenFailure(f"{self.name}: SLEPc converged {nconv} of the {self.s.modes} eigenpairs asked for "
                                f"in {its} restarts (raise analysis.max_iterations, or -eps_ncv)")
@@ -204,6 +210,7 @@ class ModalSolver(_EigenSolver):
                  x0: PETSc.Vec) -> None:
         super().__init__(operators, settings, log, work, x0)
         self.shift = 0.0
+        self.translations = [operators.translation(k) for k in range(3)]     # (the participations' t_x, t_y, t_z)
 
     def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         K = self.ops.stiffness(self.x0)
@@ -215,8 +222,7 @@ class ModalSolver(_EigenSolver):
         self.report.target = self.shift
         eps = _eps(K, M, self.ops.symmetric, self.s.modes, self.s.tolerance, self.s.max_iterations,
                    "TARGET_MAGNITUDE", self.shift, True, K.getComm())
-        self.log(f"modal analysis: {self.s.modes} modes, shift {self.shift:.4g} (rad/s)^2, "
-                 f"{'GHEP' if self.ops.symmetric else 'GNHEP'}, Krylov-Schur + shift-and-invert (MUMPS)")
+        self.log(f"modal analysis: {self.s.modes} modes, shift {self.shift:.4g} (rad/s)^2, {_solver_name(eps)}")
         _solve(eps, "K - sigma M", "a motion that neither the stiffness nor the mass resists (a massless "
                                    "coordinate left free?)")
         return eps, M
@@ -236,8 +242,8 @@ class ModalSolver(_EigenSolver):
         omega = 0.0 if zero else math.copysign(math.sqrt(abs(value)), value)
         row = {"eigenvalue": value, "omega": omega, "frequency_hz": omega / (2 * math.pi),
                "generalized_mass": mass}
-        for k, axis in enumerate("xyz"):
-            gamma = float(np.real(self.ops.translation(k).dot(Mphi))) / mass if mass > 0 else 0.0
+        for t, axis in zip(self.translations, "xyz"):
+            gamma = float(np.real(t.dot(Mphi))) / mass if mass > 0 else 0.0
             row[f"participation_{axis}"] = gamma
         for axis in "xyz":
             row[f"effective_mass_{axis}"] = row[f"participation_{axis}"] ** 2 * mass
@@ -250,20 +256,15 @@ class BucklingSolver(_EigenSolver):
     name = "buckling analysis"
     time_column = "load_factor"
 
-    def __init__(self, operators: EigenOperators, settings: BucklingSettings, log: Callable[..., None], work: Work,
-                 x0: PETSc.Vec) -> None:
-        super().__init__(operators, settings, log, work, x0)
-
     def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         K0 = self.ops.stiffness(self.x0)
         u = self.ops.linear_response(self.x0)
         Ks = self.ops.stress_stiffness(self.x0, u)
         Ks.scale(-1.0)
         hermitian = self.ops.symmetric and self.ops.m == 0
-        self.log(f"buckling analysis: {self.s.modes} modes, the pencil (-K_sigma, K_0), "
-                 f"{'GHEP' if hermitian else 'GNHEP'}, Krylov-Schur (MUMPS factorisation of K_0)")
         eps = _eps(Ks, K0, hermitian, self.s.modes, self.s.tolerance, self.s.max_iterations,
                    "LARGEST_REAL", None, False, K0.getComm())
+        self.log(f"buckling analysis: {self.s.modes} modes, the pencil (-K_sigma, K_0), {_solver_name(eps)}")
         _solve(eps, "K_0", "the supports leave a mechanism, or the loaded state is past a limit point")
         return eps, K0
 
