@@ -1,16 +1,19 @@
 """Linearized buckling (analysis.type = "buckling", solvers/eigen.py, the stress stiffness of
 assembly/eigen.py) against closed forms: the simply supported square plate under uniaxial
-compression (k = 4, 6.25, 11.11), with its mesh convergence; 1 and 2 ranks."""
+compression (k = 4, 6.25, 11.11), with its mesh convergence; a cylinder under axial
+compression against the classical load; 1 and 2 ranks."""
 import csv
 import json
 import math
 
+import h5py
 import numpy as np
 import pytest
 
 from conftest import RUNS, run_cli
 
 PLATE = RUNS / "plate_buckling_uniaxial.toml"
+CYLINDER = RUNS / "cylinder_buckling_axial.toml"
 
 
 def load_factors(out):
@@ -44,10 +47,44 @@ def test_simply_supported_plate_buckles_at_k_4_then_6_25_and_11_1(tmp_path):
     assert run["exit_status"] == 0 and run["buckling"]["converged"] >= 3
 
 
+def classical_cylinder_strain(E=2.1e11, h=0.01, R=1.0, nu=0.3):
+    """σ_cl / E = h / (R √(3(1 − ν²))): the classical load of axial compression as a strain."""
+    return h / (R * math.sqrt(3.0 * (1.0 - nu ** 2)))
+
+
+def test_cylinder_under_axial_compression_buckles_at_the_classical_load(tmp_path):
+    """The quarter cylinder of the scene (R/h = 100, one axisymmetric half-wave long, ends as
+    loading plates, the end shortening 1e-3 L per unit load factor): the first load factor
+    against σ_cl / (E · 1e-3), and the cluster of Koiter's circle above it.  Bound 1 %:
+    Donnell's theory, which puts the minimum at σ_cl, is itself accurate to O(1/(αR)²) = 0.3 %
+    for these waves, plus the mesh's share (measured +0.14 %; the converged mesh +0.23 %).  The
+    four lowest modes are n = 2, 4, 0 and 6 circumferential waves (Donnell: +0.03, +0.5, 0,
+    +2.4 % above σ_cl): the first three within 1 %, the fourth above them, and one of the first
+    three axisymmetric (its radial displacement the same all round, to 1e-6 of its largest)."""
+    out = tmp_path / "cyl"
+    run_cli(["run", CYLINDER, "--out", out, "--quiet"])
+    exact = classical_cylinder_strain() / 1e-3
+    lam = load_factors(out)
+    assert abs(lam[0] - exact) / exact < 1e-2, (lam, exact)
+    assert np.all(np.abs(lam[:3] - exact) / exact < 1e-2) and lam[3] > lam[2], (lam, exact)
+    with h5py.File(out / "fields.h5", "r") as f:     # field state k: mode k
+        X = f["position"][0]
+        theta = np.arctan2(X[:, 1], X[:, 0])
+        spreads = []
+        for k in range(1, 4):
+            d = f["displacement"][k]
+            w = (d[:, 0] * np.cos(theta) + d[:, 1] * np.sin(theta)).reshape(9, 33)   # rows along z
+            spreads.append(np.ptp(w, axis=1).max() / np.abs(w).max())
+    assert min(spreads) < 1e-6, spreads
+
+
 @pytest.mark.mpi
 def test_buckling_loads_on_one_and_two_ranks_agree(tmp_path):
     """The same load factors on 2 ranks (1e-9 relative: the central differences of K_σ are
-    the same sums in another order, their round-off amplified by 1/ε ~ 1e5)."""
-    run_cli(["run", PLATE, "--out", tmp_path / "n1", "--quiet"])
-    run_cli(["run", PLATE, "--out", tmp_path / "n2", "--quiet"], ranks=2)
-    assert np.allclose(load_factors(tmp_path / "n1"), load_factors(tmp_path / "n2"), rtol=1e-9, atol=0)
+    the same sums in another order, their round-off amplified by 1/ε ~ 1e5); the cylinder's
+    prescribed end shortening and symmetry planes too."""
+    for scene in (PLATE, CYLINDER):
+        run_cli(["run", scene, "--out", tmp_path / scene.stem / "n1", "--quiet"])
+        run_cli(["run", scene, "--out", tmp_path / scene.stem / "n2", "--quiet"], ranks=2)
+        assert np.allclose(load_factors(tmp_path / scene.stem / "n1"), load_factors(tmp_path / scene.stem / "n2"),
+                           rtol=1e-9, atol=0), scene
