@@ -58,7 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--restart", metavar="DIR",
                    help="continue the dynamic run whose results are in DIR from its last checkpoint (written "
-                        "with every field output step); same scene (t_end may grow), any number of ranks")
+                        "with every field output step); same scene (t_end may grow), any number of ranks; "
+                        "a sequence of analyses continues after the last analysis that finished")
     r.add_argument("--max-steps", type=int, metavar="N",
                    help="stop after N steps (a preview; exit 0, run.json says finished = false)")
     c = sub.add_parser("check", help="validate a scene and build its mesh without solving")

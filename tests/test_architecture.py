@@ -250,8 +250,9 @@ def test_every_solver_failure_registers_by_deriving_from_analysis_failure():
                      and c.__module__ == module.__name__]
     failures = [c for c in failures if c is not AnalysisFailure]
     assert len(failures) >= 3 and all(issubclass(c, AnalysisFailure) for c in failures), failures
-    runner = (PACKAGE / "runner.py").read_text()
-    assert not any(c.__name__ in runner for c in failures)
+    for module in ("runner.py", "single_run.py", "sequence_runner.py"):
+        text = (PACKAGE / module).read_text()
+        assert not any(c.__name__ in text for c in failures), module
 
 
 def test_every_module_declares_what_it_exports():

@@ -1,4 +1,4 @@
-"""Analyses in sequence ([[analysis]] tables, io/sequence.py, runner.run_sequence): each
+"""Analyses in sequence ([[analysis]] tables, io/sequence.py, sequence_runner.py): each
 from the state the one before left, loads kept at the value they reached; against closed
 forms (the pre-stressed beam, a plate's buckling under a transverse tension), against the
 same loads in one analysis, and on 1 and 2 ranks."""

@@ -44,7 +44,7 @@ from .write_guard import describe, raise_if_any
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "ENTRY_KEYS", "FORMAT", "KEEP", "RESTART_MAY_CHANGE",
            "RestartError", "SCENE_FILE", "check_scene", "checked_state", "file_digest", "fingerprint_digest",
-           "load", "load_for", "save", "scene_fingerprint"]
+           "load", "load_for", "save", "scene_fingerprint", "write_temporary", "write_vectors"]
 
 FORMAT = 2          # 1: per-rank npz files (same rank count only), before 2026-12-15
 KEEP = 2            # complete checkpoints kept (the newest and its predecessor)
@@ -66,8 +66,8 @@ RESTART_MAY_CHANGE = ("title", "analysis.t_end", "analysis.tolerance", "analysis
                       "analysis.predictor", "output.", "petsc.")
 
 
-def _may_change(key):
-    return any(key == k or (k.endswith(".") and key.startswith(k)) for k in RESTART_MAY_CHANGE)
+def _may_change(key, keys=RESTART_MAY_CHANGE):
+    return any(key == k or (k.endswith(".") and key.startswith(k)) for k in keys)
 
 
 def file_digest(path: Union[str, Path], chunk: int = 1 << 20) -> str:
@@ -95,10 +95,10 @@ def _flatten(value, key, out):
         out[key] = value
 
 
-def scene_fingerprint(scene: dict[str, Any]) -> dict[str, Any]:
-    """The validated scene as {dotted key: value}, less the keys a restart may change; a
-    grid surface's points file is represented by its content's digest (the file may move,
-    its points may not change)."""
+def scene_fingerprint(scene: dict[str, Any], may_change: tuple[str, ...] = RESTART_MAY_CHANGE) -> dict[str, Any]:
+    """The validated scene as {dotted key: value}, less the keys a restart may change
+    (dotted keys or prefixes ending in "."); a grid surface's points file is represented by
+    its content's digest (the file may move, its points may not change)."""
     flat: dict[str, Any] = {}
     _flatten(scene, "", flat)
     for k, v in list(flat.items()):
@@ -107,7 +107,7 @@ def scene_fingerprint(scene: dict[str, Any]) -> dict[str, Any]:
                 flat[k] = "sha256:" + file_digest(v)
             except OSError:
                 flat[k] = "unreadable:" + v
-    return {k: v for k, v in flat.items() if not _may_change(k)}
+    return {k: v for k, v in flat.items() if not _may_change(k, may_change)}
 
 
 def fingerprint_digest(fingerprint: Optional[dict[str, Any]]) -> str:
@@ -147,15 +147,8 @@ def save(out_dir: Union[str, Path], comm: Any, meta: dict[str, Any], chunks: dic
     step = meta["step"]
     name = f"checkpoint_{step}.h5"
     tmp = d / (name + ".tmp")
+    write_temporary(tmp, comm, chunks, step, out_dir, f"the checkpoint {name}", capture)
     failure = None
-    with capture():
-        try:
-            _write_checkpoint(tmp, comm, chunks, step)
-        except (PETSc.Error, OSError) as err:
-            failure = describe(out_dir, err, f"the checkpoint {name}")
-        # (the failed viewer is freed with the exception, here: PETSc's words go to the capture)
-    # a torn temporary is removed; state.json still names the complete checkpoints before
-    raise_if_any(comm, failure, lambda: tmp.unlink(missing_ok=True) if rank == 0 else None)
     if rank == 0:
         try:
             _publish_checkpoint(d, tmp, name, meta, comm, fingerprint)
@@ -166,8 +159,24 @@ def save(out_dir: Union[str, Path], comm: Any, meta: dict[str, Any], chunks: dic
     raise_if_any(comm, failure)
 
 
-def _write_checkpoint(tmp, comm, chunks, step):
-    viewer = PETSc.ViewerHDF5().create(str(tmp), mode=PETSc.Viewer.FileMode.WRITE, comm=comm)
+def write_temporary(tmp: Path, comm: Any, chunks: dict[str, Any], step: int, out_dir: Union[str, Path], what: str,
+                    capture: Callable[..., Any]) -> None:
+    """write_vectors into the temporary tmp, the C libraries' messages to capture; a failed
+    write removes the torn temporary and raises OutputError (naming `what`) on every rank."""
+    failure = None
+    with capture():
+        try:
+            write_vectors(tmp, comm, chunks, step)
+        except (PETSc.Error, OSError) as err:
+            failure = describe(out_dir, err, what)
+        # (the failed viewer is freed with the exception, here: PETSc's words go to the capture)
+    raise_if_any(comm, failure, lambda: tmp.unlink(missing_ok=True) if comm.getRank() == 0 else None)
+
+
+def write_vectors(tmp: Union[str, Path], comm: Any, chunks: dict[str, Any], step: int) -> None:
+    """chunks as global vectors into a new HDF5 file (PETSc's parallel viewer), then the
+    dataset `complete` holding step: a file that has it is whole."""
+    viewer = PETSc.ViewerHDF5().create(str(tmp), mode="w", comm=comm)
     vecs = []
     for key, local in chunks.items():
         v = _vec(comm, np.ascontiguousarray(local, dtype=float).ravel(), key)
