@@ -1,5 +1,6 @@
 """Natural frequencies on SLEPc: the first ten modes of the simply supported plate from 16x16
-to 96x96 on 1 and 2 ranks, and SLEPc's solvers and spectral transformations side by side."""
+to 96x96 on 1 and 2 ranks, beside OpenSees' `eigen` on its thin shell ShellDKGQ, and SLEPc's
+solvers and spectral transformations side by side."""
 import argparse
 import csv
 import math
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..harness import ROOT, median_run, run, tiny, tiny_subset
 from ..registry import option, section
+from .peers import OPENSEES_VERSION, peer_script, peers_venv
 
 __all__ = ["eigen"]
 
@@ -49,9 +51,38 @@ def _omegas(out: Path) -> np.ndarray:
         return np.array([float(r["omega"]) for r in csv.DictReader(f)])
 
 
-def _row(label: str, n: int, ranks: int, info: dict[str, Any], omega: Optional[np.ndarray]) -> str:
+def _error(omega: Optional[np.ndarray]) -> float:
+    """The largest |ω − ω_Kirchhoff| of the ten, of the tenth ω (nan where fewer came)."""
     exact = _kirchhoff()
-    err = np.abs(omega - exact).max() / exact.max() if omega is not None and omega.size == exact.size else math.nan
+    return float(np.abs(omega - exact).max() / exact.max()) if omega is not None and omega.size == exact.size \
+        else math.nan
+
+
+def _opensees_rows(meshes: list[int], repeats: int) -> list[str]:
+    """OpenSees' ShellDKGQ plate on each mesh: medians of `repeats` runs of
+    scripts/peer_opensees_plate_modes.py (one thread), or one line saying it is absent."""
+    py = peers_venv(install=not tiny())
+    if py is None:
+        return ["", f"(OpenSees {OPENSEES_VERSION}: the peers' venv is not installed; `scripts/bench eigen` without "
+                "--tiny installs it)"]
+    lines = ["", f"Beside a peer: OpenSees {OPENSEES_VERSION} (openseespy), `eigen -genBandArpack` (ARPACK on its banded "
+             "factorisation, its default) on the same plate of ShellDKGQ, the discrete-Kirchhoff thin shell "
+             "(scripts/peer_opensees_plate_modes.py, one thread; six dofs per node, lumped mass): the time of the "
+             "model's set-up and of `eigen` in the process (the import apart, as our wall time leaves out the "
+             "interpreter's start), and the error as above. Medians of "
+             f"{repeats} runs.", "",
+             "| mesh | dofs | peer | set-up + eigen [s] | eigen [s] | error |", "|---|---|---|---|---|---|"]
+    for n in meshes:
+        runs = [peer_script(py, "peer_opensees_plate_modes.py", n)[0] for _ in range(repeats)]
+        runs.sort(key=lambda d: d["model_s"] + d["eigen_s"])
+        d = runs[len(runs) // 2]
+        lines.append(f"| {n}x{n} | {d['dofs']} | OpenSees ShellDKGQ | {d['model_s'] + d['eigen_s']:.2f} | "
+                     f"{d['eigen_s']:.2f} | {_error(np.array(d['omega'])):.2e} |")
+    return lines
+
+
+def _row(label: str, n: int, ranks: int, info: dict[str, Any], omega: Optional[np.ndarray]) -> str:
+    err = _error(omega)
     t = info["timings_s"]
     modal = info.get("modal", {})
     return (f"| {n}x{n} | {info['coordinates']} | {ranks} | {label} | {info['wall_time_s']:.2f} | "
@@ -59,15 +90,18 @@ def _row(label: str, n: int, ranks: int, info: dict[str, Any], omega: Optional[n
             f"{err:.2e} |")
 
 
-@section("eigen", "natural frequencies: the first ten modes of plates 16x16 to 96x96 on 1 and 2 ranks, and SLEPc's "
+@section("eigen", "natural frequencies: the first ten modes of plates 16x16 to 96x96 on 1 and 2 ranks, beside OpenSees, and SLEPc's "
          "solvers side by side, medians",
          options=(option("--eigen-repeats", type=int, default=3, help="eigen: timed runs per case (median)"),
                   option("--eigen-meshes", type=int, nargs="+", default=[16, 32, 64, 96],
-                         help="eigen: elements per side of the plates")),
-         tiny={"eigen_repeats": 1, "eigen_meshes": [8]})
+                         help="eigen: elements per side of the plates"),
+                  option("--eigen-peer-meshes", type=int, nargs="+", default=[16, 32, 64],
+                         help="eigen: elements per side of OpenSees' plates (its banded solver: 40 s at 64x64)")),
+         tiny={"eigen_repeats": 1, "eigen_meshes": [8], "eigen_peer_meshes": [8]})
 def eigen(args: argparse.Namespace) -> str:
     """The simply supported plate's first ten modes (runs/plate_modes_simply_supported.toml)
-    on every mesh of --eigen-meshes, 1 and 2 ranks, by the default; then each of SOLVERS on
+    on every mesh of --eigen-meshes, 1 and 2 ranks, by the default; OpenSees' on those of
+    --eigen-peer-meshes (scripts/peer_opensees_plate_modes.py); then each of SOLVERS on
     the two finest meshes, one rank; medians of --eigen-repeats runs (wall time of the run,
     setup included); error: the largest |ω - ω_Kirchhoff| over the ten, of the tenth ω."""
     lines = ["## Natural frequencies (`scripts/bench eigen`)", "",
@@ -92,6 +126,7 @@ def eigen(args: argparse.Namespace) -> str:
                 _, info = median_run(runs)
                 best = min(range(len(runs)), key=lambda r: abs(runs[r][1]["wall_time_s"] - info["wall_time_s"]))
                 lines.append(_row(SOLVERS[0][0], n, ranks, info, _omegas(Path(f"{out}_{best}"))))
+        lines += _opensees_rows(list(args.eigen_peer_meshes), args.eigen_repeats)
         lines += ["", "| mesh | coordinates | ranks | solver | wall [s] | setup [s] | restarts | residual | error |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for n in (meshes[-2:] if len(meshes) > 1 and not tiny() else meshes[-1:]):

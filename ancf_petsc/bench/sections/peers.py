@@ -11,6 +11,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, Optional
 
 import numpy as np
 
@@ -18,16 +19,16 @@ from ..harness import CYLINDER, PY, ROOT, Spread, Table, alternate, run, tiny
 from ..histories import first_crossing
 from ..registry import option, section
 
-__all__ = ["peers", "KRATOS_PACKAGES"]
+__all__ = ["KRATOS_PACKAGES", "OPENSEES_VERSION", "peer_script", "peers", "peers_venv"]
 
 
-def _peers_venv(install=True):
+def peers_venv(install: bool = True) -> Optional[Path]:
     """A venv of its own for the peers (not project dependencies): .venv-peers (None where it is
     missing and install is false)."""
     venv = ROOT / ".venv-peers"
     py = venv / "bin" / "python"
     if not install:
-        ready = py.exists() and subprocess.run([str(py), "-c", "import exudyn, KratosMultiphysics"],
+        ready = py.exists() and subprocess.run([str(py), "-c", "import exudyn, KratosMultiphysics, openseespy.opensees"],
                                                capture_output=True).returncode == 0
         return py if ready else None
     if not py.exists():
@@ -38,9 +39,12 @@ def _peers_venv(install=True):
                       capture_output=True).returncode != 0:
         subprocess.run([str(py), "-m", "pip", "install", "-q", *(f"{app}==10.4.4" for app in KRATOS_PACKAGES)],
                        check=True)
+    if subprocess.run([str(py), "-c", "import openseespy.opensees"], capture_output=True).returncode != 0:
+        subprocess.run([str(py), "-m", "pip", "install", "-q", f"openseespy=={OPENSEES_VERSION}"], check=True)
     return py
 
 
+OPENSEES_VERSION = "3.7.1.2"
 KRATOS_PACKAGES = ("KratosMultiphysics", "KratosStructuralMechanicsApplication", "KratosLinearSolversApplication")
 
 
@@ -49,7 +53,7 @@ EXUDYN = "Exudyn 1.13.6 ObjectANCFThinPlate"
 KRATOS = "Kratos 10.4.4 MITC4 (ShellThickElementCorotational3D4N), elastic"
 
 
-def _peer(py, script, *argv):
+def peer_script(py: Path, script: str, *argv: Any) -> tuple[dict[str, Any], str, float]:
     """Run a peer script in the peers' venv, one thread: (its JSON line, its whole stdout,
     the process's wall time)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
@@ -75,7 +79,7 @@ def _ours(tmp, scene, tag, sets, petsc_options=()):
 
 def _exudyn(py, t_end, newton, solver):
     def case(r):
-        d, _, wall = _peer(py, "peer_exudyn_pendulum.py", t_end, newton, solver)
+        d, _, wall = peer_script(py, "peer_exudyn_pendulum.py", t_end, newton, solver)
         return {"loop_s": d["wall_s"], "setup_s": d["setup_s"], "process_s": wall, "steps": int(d["steps"]),
                 "its": d["newton_iterations"], "jacobians": d["jacobians"], "factorizations": d["jacobians"],
                 "trace": d}
@@ -84,7 +88,7 @@ def _exudyn(py, t_end, newton, solver):
 
 def _kratos(py, p_end, steps, solver):
     def case(r):
-        d, out, wall = _peer(py, "peer_kratos_cylinder.py", p_end, steps, solver)
+        d, out, wall = peer_script(py, "peer_kratos_cylinder.py", p_end, steps, solver)
         solves = [float(s) for s in re.findall(r"System solve time: ([0-9.eE+-]+)", out)]
         return {"loop_s": d["wall_s"], "setup_s": d["setup_s"], "process_s": wall, "steps": d["steps"],
                 "its": d["newton_iterations"], "factorizations": len(solves), "linear_solve_s": sum(solves),
@@ -197,7 +201,7 @@ def _cylinder(py, tmp, args):
                   option("--peers-repeats", type=int, default=3, help="peers: runs of each case, in turn")),
          tiny={"peers_t_end": 0.0005, "peers_full_t_end": 0.0003, "kratos_steps": 2, "peers_repeats": 1})
 def peers(args: argparse.Namespace) -> str:
-    py = _peers_venv(install=not tiny())
+    py = peers_venv(install=not tiny())
     lines = ["## Peers (`scripts/bench peers`)", ""]
     if py is None:
         return "\n".join(lines + ["The peers are not installed in .venv-peers (the tiny setting does not install "
