@@ -88,3 +88,13 @@ def test_buckling_loads_on_one_and_two_ranks_agree(tmp_path):
         run_cli(["run", scene, "--out", tmp_path / scene.stem / "n2", "--quiet"], ranks=2)
         assert np.allclose(load_factors(tmp_path / scene.stem / "n1"), load_factors(tmp_path / scene.stem / "n2"),
                            rtol=1e-9, atol=0), scene
+
+
+def test_loads_of_zero_value_end_as_a_failed_analysis_that_says_so(tmp_path):
+    """Every load of value 0: the linear response is zero, there is nothing to buckle under:
+    exit 3 (an analysis that could not be done), run.json and the message saying why."""
+    proc = run_cli(["run", PLATE, "--out", tmp_path / "o", "--set", "load.0.value=[0.0, 0.0, 0.0]"], check=False)
+    assert proc.returncode == 3, (proc.returncode, proc.stderr)
+    assert "no load to buckle under" in proc.stderr, proc.stderr
+    run = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run["exit_status"] == 3 and "no load to buckle under" in run["reason"]

@@ -151,7 +151,8 @@ def test_each_analysis_takes_the_options_of_its_prefix(tmp_path):
 
 
 def test_a_bad_analysis_of_a_sequence_is_refused_before_any_runs(tmp_path):
-    """The second analysis' bad key: exit 2 naming it by the analysis' name, nothing written."""
+    """The second analysis' bad key, a load naming no analysis, a buckling analysis without a
+    load pattern of its own: exit 2 naming the key, nothing written."""
     proc = run_cli(["run", STRIP, "--out", tmp_path / "o", "--set", "analysis.modes.modes=0"], check=False)
     assert proc.returncode == 2, proc.stderr
     assert "strip_pretension_modes.toml: analysis.modes.modes:" in proc.stderr, proc.stderr
@@ -160,6 +161,14 @@ def test_a_bad_analysis_of_a_sequence_is_refused_before_any_runs(tmp_path):
     bad.write_text(STRIP.read_text().replace('analysis = "pretension"', 'analysis = "nosuch"'))
     proc = run_cli(["run", bad, "--out", tmp_path / "o"], check=False)
     assert proc.returncode == 2 and "bad.toml: load[0].analysis: no [[analysis]] named 'nosuch'" in proc.stderr
+    # a buckling analysis after a preload with no loads of its own: no pattern to scale
+    raw = tomllib.loads(STRIP.read_text())
+    raw["analysis"][1] = {"name": "buckle", "type": "buckling"}
+    (tmp_path / "nopattern.toml").write_text(tomli_w.dumps(raw))
+    proc = run_cli(["run", tmp_path / "nopattern.toml", "--out", tmp_path / "o"], check=False)
+    assert proc.returncode == 2 and "analysis.buckle: a buckling analysis needs loads of its own" in proc.stderr, \
+        proc.stderr
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.mpi

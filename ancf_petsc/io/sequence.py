@@ -154,6 +154,10 @@ class AnalysisSequence:
     def validated(self, k: int) -> tuple[dict[str, Any], dict[str, Any]]:
         """(raw_for(k), that raw validated), the loads carried at the factors known now."""
         raw = self.raw_for(k)
+        if self.types[k] == "buckling" and not self._own[k] and not self.raw.get("prescribe") and k > 0:
+            raise SceneError(f"{self.file}: analysis.{self.names[k]}: a buckling analysis needs loads of its own "
+                             f"(`[[load]] analysis = \"{self.names[k]}\"`): they are the pattern whose load factors "
+                             "it finds; the loads of the analyses before it are its preload")
         try:
             return raw, validate(raw, self.file)
         except SceneError as err:

@@ -259,7 +259,10 @@ class BucklingSolver(_EigenSolver):
     def solve_pencil(self) -> tuple["SLEPc.EPS", PETSc.Mat]:
         K0 = self.ops.stiffness(self.x0)
         u = self.ops.linear_response(self.x0)
-        Ks = self.ops.stress_stiffness(self.x0, u)
+        try:
+            Ks = self.ops.stress_stiffness(self.x0, u)
+        except ValueError as err:       # (the loads' linear response is zero: every load's value 0)
+            raise EigenFailure(f"{self.name}: {err} (the loads' values are all zero?)") from None
         Ks.scale(-1.0)
         hermitian = self.ops.symmetric and self.ops.m == 0
         eps = _eps(Ks, K0, hermitian, self.s.modes, self.s.tolerance, self.s.max_iterations,
