@@ -34,24 +34,44 @@ DONE_MAY_CHANGE = ("title", "output.", "petsc.")
 
 
 class Carry:
-    """What an analysis of a sequence leaves the next: the coordinates, the committed
-    plastic history (and plastic work) of each element block, the velocities."""
+    """What an analysis of a sequence leaves the next: the coordinates (and the reference
+    geometry they are on), the velocities, the committed plastic history and plastic work of
+    each element block; this rank's parts."""
 
-    def __init__(self, r: Any) -> None:
+    def __init__(self, state: np.ndarray, reference: np.ndarray, velocity: np.ndarray, histories: list[np.ndarray],
+                 work: list[float]) -> None:
+        self.state, self.reference, self.velocity, self.histories, self.work = \
+            state, reference, velocity, histories, work
+
+    @classmethod
+    def left_by(cls, r: Any) -> "Carry":
+        """What the set-up and solved run r (single_run.set_up) leaves."""
         last = r.observer.last
         changes = r.kind.changes_state and last is not None
         asm = r.asm
-        self.state: np.ndarray = (last.state.getArray(readonly=True).copy() if changes
-                                  else asm.start.getArray(readonly=True).copy())
-        self.reference = asm.X0.getArray(readonly=True).copy()     # the geometry the state is on
-        self.histories = [lb.history_state().copy() for lb in asm.blocks]
-        self.work = [lb.work_plastic for lb in asm.blocks]
+        state = (last.state if changes else asm.start).getArray(readonly=True).copy()
         # the velocities: a dynamic analysis' last; a static one ends at rest; a modal or
         # buckling analysis changes nothing
         problem = getattr(r.kind, "problem", None)
-        self.velocity: np.ndarray = (problem.v.getArray(readonly=True).copy() if problem is not None
-                                     else asm.start_velocity.copy() if not r.kind.changes_state
-                                     else np.zeros_like(self.state))
+        velocity = (problem.v.getArray(readonly=True).copy() if problem is not None
+                    else asm.start_velocity.copy() if not r.kind.changes_state else np.zeros_like(state))
+        return cls(state, asm.X0.getArray(readonly=True).copy(), velocity,
+                   [lb.history_state().copy() for lb in asm.blocks], [lb.work_plastic for lb in asm.blocks])
+
+    @classmethod
+    def read(cls, stored: boundary.Boundary, asm: Assembler) -> "Carry":
+        """A Carry from a boundary checkpoint (written on any rank count), in the parts of
+        asm's partition; the plastic work, a sum over elements, whole on rank 0."""
+        cp = stored.checkpoint
+        n = asm.start.getLocalSize()
+        work = cp.read("work_plastic", None)
+        if work.size != len(asm.blocks):
+            raise restart_io.RestartError(f"the boundary checkpoint holds {work.size} element blocks, the scene "
+                                          f"{len(asm.blocks)}")
+        first = asm.comm.getRank() == 0
+        return cls(cp.read("state", n), cp.read("reference", n), cp.read("velocity", n),
+                   [cp.read(f"history_{i}", lb.history_state().size) for i, lb in enumerate(asm.blocks)],
+                   [float(w) if first else 0.0 for w in work])
 
     def apply(self, asm: Assembler) -> None:
         # (an imperfection from an analysis before: the state moves with the reference it is on)
@@ -74,24 +94,14 @@ class Carry:
 
 
 class StoredCarry:
-    """A Carry read back from a boundary checkpoint (any rank count): apply(asm) as Carry's."""
+    """A boundary checkpoint as the state the next analysis starts from: apply(asm) reads it
+    in asm's partition (Carry.read) and applies it as a Carry."""
 
     def __init__(self, stored: boundary.Boundary) -> None:
         self.stored = stored
 
     def apply(self, asm: Assembler) -> None:
-        cp = self.stored.checkpoint
-        n = asm.start.getLocalSize()
-        state, reference = cp.read("state", n), cp.read("reference", n)
-        asm.start.setArray(state + (asm.X0.getArray(readonly=True) - reference))
-        asm.start_velocity = cp.read("velocity", n)
-        work = cp.read("work_plastic", None)
-        if work.size != len(asm.blocks):
-            raise restart_io.RestartError(f"the boundary checkpoint holds {work.size} element blocks, the scene "
-                                          f"{len(asm.blocks)}")
-        first = asm.comm.getRank() == 0
-        for i, lb in enumerate(asm.blocks):      # (the plastic work is a sum over elements: on rank 0)
-            lb.restore_history(cp.read(f"history_{i}", lb.history_state().size), work[i] if first else 0.0)
+        Carry.read(self.stored, asm).apply(asm)
 
 
 class SequenceStep:
@@ -146,13 +156,11 @@ def _resume_of(top: Path, sequence: AnalysisSequence, comm: Any) -> tuple[Option
                                           f"checkpoint ({top / boundary.FOLDER} has none): run it again from the "
                                           "start")
         return None, 0
-    started = [i for i, s in enumerate(sequence.starts) if s <= stored.after]
-    if len(started) != len(stored.factors):
+    if not sequence.restore_factors(stored.after, stored.factors):
         stored.close()
         raise restart_io.RestartError(f"--restart {top}: the analyses up to {stored.name!r} had "
-                                      f"{len(stored.factors)} loads, the scene gives them {len(started)}")
-    for i, f in zip(started, stored.factors):
-        sequence.factors[i] = f
+                                      f"{len(stored.factors)} loads, the scene gives them "
+                                      f"{len(sequence.factors_through(stored.after))}")
     if stored.after == len(sequence.names) - 1:
         stored.close()
         raise restart_io.RestartError(f"--restart {top}: the sequence finished (its last analysis, "
@@ -236,9 +244,8 @@ def run_sequence(scene_file: Any, raw: dict[str, Any], out_dir: Optional[Union[s
                 break
             last = r.observer.last
             sequence.end_of(k, r.scene, last.load_factor if last is not None else 0.0)
-            carry = Carry(r)
-            started = [i for i, s in enumerate(sequence.starts) if s <= k]
-            boundary.save(top, comm, k, aname, carry.chunks(comm), [sequence.factors[i] for i in started],
+            carry = Carry.left_by(r)
+            boundary.save(top, comm, k, aname, carry.chunks(comm), sequence.factors_through(k),
                           fingerprints[:k + 1], r.output.capture)
     except INPUT_ERRORS:
         if not outcomes:                   # the first analysis refused: nothing written

@@ -35,7 +35,8 @@ def three_analyses(path, **more):
 
 def test_a_failed_analysis_runs_again_from_the_boundary_before_it(tmp_path):
     """The second analysis fails (one Newton iteration, no cut-back: exit 3); the restart,
-    its settings mended, leaves the pretension's results as they were and ends with the
+    its settings mended, leaves the pretension's results as they were (a torn temporary of a
+    boundary write is removed when it takes the folder) and ends with the
     frequencies of the uninterrupted run to round-off (1e-12: the same state, stored and read
     back bit for bit, the same arithmetic after it)."""
     scene = three_analyses(tmp_path / "three.toml")
@@ -47,7 +48,10 @@ def test_a_failed_analysis_runs_again_from_the_boundary_before_it(tmp_path):
     assert top["exit_status"] == 3 and not top["finished"] and len(top["sequence"]) == 2
     kept = (tmp_path / "cut" / "pretension" / "history.csv").read_bytes()
     stamp = os.stat(tmp_path / "cut" / "pretension" / "run.json").st_mtime_ns
+    torn = tmp_path / "cut" / "boundary-checkpoints" / "after_1.h5.tmp"      # (a kill while it was written)
+    torn.write_bytes(b"torn")
     run(scene, quiet=True, restart=tmp_path / "cut")
+    assert not torn.exists()
     assert (tmp_path / "cut" / "pretension" / "history.csv").read_bytes() == kept
     assert os.stat(tmp_path / "cut" / "pretension" / "run.json").st_mtime_ns == stamp
     whole, cut = modes_of(tmp_path / "whole" / "modes"), modes_of(tmp_path / "cut" / "modes")

@@ -60,12 +60,12 @@ def _folder(top: Union[str, Path]) -> Path:
 
 def clear(top: Union[str, Path], comm: Any) -> None:
     """A fresh run of a sequence: the boundaries of an earlier run removed (files of the
-    names this module writes only)."""
+    names this module writes only; their temporaries went when the run took the folder,
+    io/lock.STALE_TEMPORARIES)."""
     d = _folder(top)
     if comm.getRank() == 0 and d.is_dir() and not d.is_symlink():
         for f in d.iterdir():
-            if f.is_file() and (BOUNDARY_NAME.fullmatch(f.name) or f.name in (STATE, STATE + ".tmp")
-                                or (f.name.endswith(".tmp") and BOUNDARY_NAME.fullmatch(f.name[:-4]))):
+            if f.is_file() and (BOUNDARY_NAME.fullmatch(f.name) or f.name == STATE):
                 f.unlink(missing_ok=True)
     comm.barrier()
 

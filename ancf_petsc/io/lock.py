@@ -11,7 +11,8 @@ taken over: the message says how to remove it.
 
 Taking the folder also removes what an interrupted run of ours can leave behind: the
 `.tmp` files of the atomic replacements (run.json, history.csv, fields.xdmf,
-restart/state.json, checkpoints being written).
+restart/state.json, checkpoints being written, an eigen analysis' tables, a sequence's boundary
+checkpoints).
 """
 import json
 import os
@@ -28,6 +29,9 @@ LOCK = ".ancf-petsc.lock"
 # io/run_record.OutputStopped)
 STALE_TEMPORARIES = ("run.json.tmp", "run.json.signal.tmp", "history.csv.tmp", "fields.xdmf.tmp",
                      "restart/state.json.tmp", "restart/scene.json.tmp", "restart/checkpoint_*.h5.tmp",
+                     "modes.csv.tmp", "buckling.csv.tmp", "modes.h5.tmp",
+                     "boundary-checkpoints/state.json.tmp", "boundary-checkpoints/after_*.h5.tmp",
+                     "boundary-checkpoints/after_*.h5*.lock",
                      ".ancf-petsc.reserve", ".ancf-petsc.stderr.*",
                      ".fields.shadow.h5-*.lock", "fields.h5-*.lock", "restart/checkpoint_*.h5*.lock")
 

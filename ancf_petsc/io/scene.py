@@ -146,11 +146,9 @@ LOAD_TYPES = ("force", "line_force", "edge_moment", "pressure", "gravity", "mome
 # with its default and its check)
 SETTINGS = {"static": StaticSettings, "arclength": ArcLengthSettings, "dynamic": DynamicSettings,
             "modal": ModalSettings, "buckling": BucklingSettings}
-STATIC_KEYS = {name for name, _, _ in key_specs(StaticSettings)}
-ARCLENGTH_KEYS = {name for name, _, _ in key_specs(ArcLengthSettings)}
-DYNAMIC_KEYS = {name for name, _, _ in key_specs(DynamicSettings)}
-NEWTON_KEYS = STATIC_KEYS & ARCLENGTH_KEYS & DYNAMIC_KEYS - {"type", "predictor"}
 KEYS_OF = {atype: {name for name, _, _ in key_specs(settings)} for atype, settings in SETTINGS.items()}
+STATIC_KEYS, ARCLENGTH_KEYS, DYNAMIC_KEYS = KEYS_OF["static"], KEYS_OF["arclength"], KEYS_OF["dynamic"]
+NEWTON_KEYS = STATIC_KEYS & ARCLENGTH_KEYS & DYNAMIC_KEYS - {"type", "predictor"}
 ANALYSIS_KEYS = set().union(*KEYS_OF.values())
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum", "momentum")
                      for c in "xyz"}

@@ -169,6 +169,21 @@ class AnalysisSequence:
                 text = f"{text} (in the analysis {self.names[k]!r})"
             raise SceneError(text) from None
 
+    def factors_through(self, k: int) -> list[Optional[float]]:
+        """The carried factors of the loads that start in analyses 0..k, in the scene's order
+        (what a boundary checkpoint stores)."""
+        return [self.factors[i] for i, s in enumerate(self.starts) if s <= k]
+
+    def restore_factors(self, k: int, factors: list[Optional[float]]) -> bool:
+        """Set the factors of the loads that start in analyses 0..k (factors_through(k) of an
+        earlier run); False where the scene gives those analyses another number of loads."""
+        started = [i for i, s in enumerate(self.starts) if s <= k]
+        if len(started) != len(factors):
+            return False
+        for i, f in zip(started, factors):
+            self.factors[i] = f
+        return True
+
     def end_of(self, k: int, scene: dict[str, Any], last_load_factor: float) -> None:
         """Analysis k (its validated scene) ended at last_load_factor (an arc length's λ):
         the factors at which its own loads are carried into the analyses after it."""
