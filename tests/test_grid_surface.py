@@ -151,7 +151,7 @@ def test_grid_errors_name_the_key(tmp_path):
     with pytest.raises(ModelError, match=r"body\.roof\.points: no file '.*none\.vtu'"):
         build_model(validate(raw, "t"), "t")
     raw["body"][0]["grid_shape"] = [5]
-    with pytest.raises(SceneError, match=r"body\.roof\.grid_shape: the points along u and along v"):
+    with pytest.raises(SceneError, match=r"body\.roof\.grid_shape: must be a list of 2 integers .*the points along u and v"):
         validate(raw, "t")
     del raw["body"][0]["points"]
     raw["body"][0]["grid_shape"] = [5, 5]

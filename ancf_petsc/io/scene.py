@@ -16,7 +16,7 @@ from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
 from ..solvers.settings import (ArcLengthSettings, BucklingSettings, DynamicSettings, KeySpec, ModalSettings,
                                StaticSettings, key_specs)
 from ..solvers.time_functions import table_spec
-from .scene_keys import default, keys
+from .scene_keys import TABLES, check, default, keys
 
 __all__ = ["ANALYSIS_KEYS", "ARCLENGTH_KEYS", "COMPONENTS", "COORDS", "DYNAMIC_KEYS", "IMPLEMENTED_ANALYSES",
            "IMPLEMENTED_MATERIALS", "LOAD_TYPES", "MATERIAL_KEYS", "MAX_NESTING", "NEWTON_KEYS",
@@ -75,6 +75,31 @@ def _str(ctx, key, x, choices=None):
     if choices is not None and x not in choices:
         ctx.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {x!r}")
     return x
+
+
+def _declared(ctx, table, key, path, value):
+    """A value checked as io/scene_keys declares the key `key` of `table` (path: where it is,
+    for the message)."""
+    c = check(table, key)
+    what = next(k for k in TABLES[table] if k.name == key)
+    if c.kind == "number":
+        return _num(ctx, path, value, lo=c.lo, hi=c.hi, lo_open=c.lo_open, hi_open=c.hi_open, integer=c.integer)
+    if c.kind == "string":
+        return _str(ctx, path, value, c.choices or None)
+    if c.kind == "bool":
+        if not isinstance(value, bool):
+            ctx.fail(path, f"must be true or false, got {value!r}")
+        return value
+    if c.integer:
+        if not (isinstance(value, list) and len(value) == c.length
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+            ctx.fail(path, f"must be a list of {c.length} integers ({what.takes}: {what.doc}), got {value!r}")
+        out = list(value)
+    else:
+        out = _vec(ctx, path, value, c.length)
+    if c.lo is not None and any(v < c.lo or (c.lo_open and v == c.lo) for v in out):
+        ctx.fail(path, f"each must be {'>' if c.lo_open else '>='} {c.lo:g} ({what.takes}: {what.doc}), got {value!r}")
+    return out
 
 
 def _strlist(ctx, key, x):
@@ -141,7 +166,7 @@ MATERIAL_KEYS = keys("material")
 COORDS = {"r": 0, "r_u": 3, "r_v": 6}
 TIME_FUNCTION = re.compile(r"^(constant|(ramp|pulse|smooth|smoothstep|sin)\(\s*(-?\d+(\.\d*)?([eE][-+]?\d+)?|-?\.\d+([eE][-+]?\d+)?)\s*\))$")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
-LOAD_TYPES = ("force", "line_force", "edge_moment", "pressure", "gravity", "moment")
+LOAD_TYPES = check("load", "type").choices
 # [analysis]'s keys: each analysis' settings fields (solvers/settings.py declares each key once,
 # with its default and its check)
 SETTINGS = {"static": StaticSettings, "arclength": ArcLengthSettings, "dynamic": DynamicSettings,
@@ -248,8 +273,8 @@ def _validate_revolute(ctx, k, j, rigid_names):
     if to != "ground":
         ctx.fail(f"{k}.to", "a revolute joint to the ground only, so far (between two rigid bodies the axes' "
                             "alignment is a bilinear equation, not yet among the joint equations)")
-    point = _vec(ctx, f"{k}.point", j.get("point"), 3)
-    axis = _vec(ctx, f"{k}.axis", j.get("axis"), 3)
+    point = _declared(ctx, "joint", "point", f"{k}.point", j.get("point"))
+    axis = _declared(ctx, "joint", "axis", f"{k}.axis", j.get("axis"))
     if not any(axis):
         ctx.fail(f"{k}.axis", "must not be zero")
     return {"type": "revolute", "at": [], "to": "ground", "body": body, "point": point, "axis": axis}
@@ -282,8 +307,8 @@ def _validate_symmetry(ctx, key, sy, rigid_names):
         return {"axis": "xyz".index(m.group(1)), "offset": offset, "at": at}
     if "point" not in sy or "normal" not in sy:
         ctx.fail(f"{key}.plane", "give plane = 'x=0' (or y=, z=) or point = [x, y, z] and normal = [nx, ny, nz]")
-    point = _vec(ctx, f"{key}.point", sy["point"], 3)
-    normal = _vec(ctx, f"{key}.normal", sy["normal"], 3)
+    point = _declared(ctx, "symmetry", "point", f"{key}.point", sy["point"])
+    normal = _declared(ctx, "symmetry", "normal", f"{key}.normal", sy["normal"])
     size = math.sqrt(sum(c * c for c in normal))
     axes = [k for k in range(3) if abs(normal[k]) > 1e-12 * size]
     if size == 0.0 or len(axes) != 1:
@@ -294,12 +319,12 @@ def _validate_symmetry(ctx, key, sy, rigid_names):
 
 
 def _validate_body(ctx, key, b, materials):
-    btype = _str(ctx, f"{key}.type", b.get("type", default("shell", "type")), ("shell", "rigid"))
+    btype = _declared(ctx, "shell", "type", f"{key}.type", b.get("type", default("shell", "type")))
     if btype == "rigid":
         _table(ctx, key, b, RIGID_KEYS)
         if "mass" not in b:
             ctx.fail(f"{key}.mass", "required for a rigid body")
-        mass = _num(ctx, f"{key}.mass", b["mass"], lo=0.0, lo_open=True)
+        mass = _declared(ctx, "rigid", "mass", f"{key}.mass", b["mass"])
         inertia = b.get("inertia")
         if not (isinstance(inertia, list) and len(inertia) == 3 and all(isinstance(r, list) for r in inertia)):
             ctx.fail(f"{key}.inertia", "required: a 3x3 table of numbers [[Ixx, Ixy, Ixz], [...], [...]]")
@@ -314,14 +339,12 @@ def _validate_body(ctx, key, b, materials):
                                        "each at most the sum of the other two)")
         size = None
         if "size" in b:
-            size = _vec(ctx, f"{key}.size", b["size"], 3)
-            if min(size) <= 0:
-                ctx.fail(f"{key}.size", f"edge lengths of the box drawn in fields.xdmf must be > 0, got {size}")
+            size = _declared(ctx, "rigid", "size", f"{key}.size", b["size"])
         return {"name": b["name"], "type": "rigid", "mass": mass, "inertia": I, "size": size,
-                **{k: _vec(ctx, f"{key}.{k}", b.get(k, default("rigid", k)), 3)
+                **{k: _declared(ctx, "rigid", k, f"{key}.{k}", b.get(k, default("rigid", k)))
                    for k in ("position", "velocity", "angular_velocity")}}
     _table(ctx, key, b, SHELL_KEYS)
-    surface = _str(ctx, f"{key}.surface", b.get("surface"), tuple(SURFACE_KEYS))
+    surface = _declared(ctx, "shell", "surface", f"{key}.surface", b.get("surface"))
     allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
     for k in SHELL_KEYS - {"name", "type", "surface", "divisions", "thickness", "material",
                            "thickness_points", "inplane_points", "dimension", "periodic", *MOTION_KEYS}:
@@ -331,53 +354,31 @@ def _validate_body(ctx, key, b, materials):
         if k not in b:
             ctx.fail(f"{key}.{k}", f"required for surface {surface!r}")
     out = {"name": b["name"], "type": "shell", "surface": surface}
-    if "lengths" in b:
-        out["lengths"] = _vec(ctx, f"{key}.lengths", b["lengths"], 2)
-        for v in out["lengths"]:
-            if v <= 0:
-                ctx.fail(f"{key}.lengths", f"must be > 0, got {b['lengths']}")
-    if "origin" in b:
-        out["origin"] = _vec(ctx, f"{key}.origin", b["origin"], 3)
-    for k in ("radius", "length", "inner_radius", "outer_radius"):
+    for k in ("lengths", "origin", "radius", "length", "inner_radius", "outer_radius", "axis", "points",
+              "grid_shape"):
         if k in b:
-            out[k] = _num(ctx, f"{key}.{k}", b[k], lo=0.0, lo_open=True)
+            out[k] = _declared(ctx, "shell", k, f"{key}.{k}", b[k])
     for k in ("angles", "axial", "polar", "azimuth"):
         if k in b:
-            out[k] = _vec(ctx, f"{key}.{k}", b[k], 2)
+            out[k] = _declared(ctx, "shell", k, f"{key}.{k}", b[k])
             if not out[k][1] > out[k][0]:
                 ctx.fail(f"{key}.{k}", f"must increase, got {b[k]}")
             if k != "axial" and out[k][1] - out[k][0] > 360.0:
                 ctx.fail(f"{key}.{k}", f"spans more than 360 degrees: {b[k]}")
     if "polar" in out and not (0.0 <= out["polar"][0] and out["polar"][1] <= 180.0):
         ctx.fail(f"{key}.polar", f"polar angles lie in [0, 180] degrees, got {b['polar']}")
-    if "axis" in b:
-        out["axis"] = _str(ctx, f"{key}.axis", b["axis"], ("x", "y", "z"))
-    if "points" in b:
-        out["points"] = _str(ctx, f"{key}.points", b["points"])
-    if "grid_shape" in b:
-        g = b["grid_shape"]
-        if not (isinstance(g, list) and len(g) == 2 and all(isinstance(n, int) and not isinstance(n, bool) and n >= 2
-                                                           for n in g)):
-            ctx.fail(f"{key}.grid_shape", f"the points along u and along v, two integers >= 2, got {g!r}")
-        out["grid_shape"] = list(g)
-    div = b.get("divisions")
-    if not (isinstance(div, list) and len(div) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in div)):
-        ctx.fail(f"{key}.divisions", f"must be a list of two integers, got {div!r}")
-    if min(div) < 1:
-        ctx.fail(f"{key}.divisions", f"must be >= 1, got {div}")
-    out["divisions"] = list(div)
+    if "divisions" not in b:
+        ctx.fail(f"{key}.divisions", "required: the elements along u and v, [nu, nv]")
+    out["divisions"] = _declared(ctx, "shell", "divisions", f"{key}.divisions", b["divisions"])
     if "thickness" not in b:
         ctx.fail(f"{key}.thickness", "required")
-    out["thickness"] = _num(ctx, f"{key}.thickness", b["thickness"], lo=0.0, lo_open=True)
+    out["thickness"] = _declared(ctx, "shell", "thickness", f"{key}.thickness", b["thickness"])
     mat = _str(ctx, f"{key}.material", b.get("material"))
     if mat not in materials:
         ctx.fail(f"{key}.material", f"unknown material {mat!r} (defined: {', '.join(sorted(materials)) or 'none'})")
     out["material"] = mat
-    out["thickness_points"] = _num(ctx, f"{key}.thickness_points",
-                                   b.get("thickness_points", default("shell", "thickness_points")), lo=0, hi=21,
-                                   integer=True)
-    out["inplane_points"] = _num(ctx, f"{key}.inplane_points",
-                                 b.get("inplane_points", default("shell", "inplane_points")), lo=2, hi=8, integer=True)
+    for k in ("thickness_points", "inplane_points", "dimension"):
+        out[k] = _declared(ctx, "shell", k, f"{key}.{k}", b.get(k, default("shell", k)))
     periodic = b.get("periodic", default("shell", "periodic"))
     periodic = [periodic] if isinstance(periodic, str) else periodic
     if not (isinstance(periodic, list) and all(d in ("u", "v") for d in periodic)
@@ -388,10 +389,7 @@ def _validate_body(ctx, key, b, materials):
     # an initial rigid motion (dynamics: the reader of [analysis] refuses it in statics)
     for k in MOTION_KEYS:
         if k in b:
-            out[k] = _vec(ctx, f"{key}.{k}", b[k], 3)
-    out["dimension"] = _num(ctx, f"{key}.dimension", b.get("dimension", default("shell", "dimension")), integer=True)
-    if out["dimension"] not in (2, 3):
-        ctx.fail(f"{key}.dimension", f"must be 2 or 3, got {out['dimension']}")
+            out[k] = _declared(ctx, "shell", k, f"{key}.{k}", b[k])
     if out["dimension"] == 2:
         # Li et al. §5.3: an in-plane (plane-stress membrane) problem, "zero Gauss points
         # through the thickness": the stress is uniform through the thickness
@@ -416,24 +414,22 @@ def _validate_body(ctx, key, b, materials):
 
 def _validate_material(ctx, key, m):
     _table(ctx, key, m, MATERIAL_KEYS)
-    model = _str(ctx, f"{key}.model", m.get("model", default("material", "model")), ("elastic", "j2"))
+    model = _declared(ctx, "material", "model", f"{key}.model", m.get("model", default("material", "model")))
     if model not in IMPLEMENTED_MATERIALS:
         ctx.fail(f"{key}.model", f"model {model!r} is not available in this version")
     for k in ("E", "nu"):
         if k not in m:
             ctx.fail(f"{key}.{k}", "required")
     out = {"model": model,
-           "E": _num(ctx, f"{key}.E", m["E"], lo=0.0, lo_open=True),
-           "nu": _num(ctx, f"{key}.nu", m["nu"], lo=-1.0, hi=0.5, lo_open=True, hi_open=True),
-           "density": _num(ctx, f"{key}.density", m.get("density", default("material", "density")), lo=0.0)}
+           **{k: _declared(ctx, "material", k, f"{key}.{k}", m[k]) for k in ("E", "nu")},
+           "density": _declared(ctx, "material", "density", f"{key}.density",
+                                m.get("density", default("material", "density")))}
     if model == "j2":
         if "yield_stress" not in m:
             ctx.fail(f"{key}.yield_stress", "required for model 'j2'")
-        out["yield_stress"] = _num(ctx, f"{key}.yield_stress", m["yield_stress"], lo=0.0, lo_open=True)
-        out["hardening"] = _num(ctx, f"{key}.hardening", m.get("hardening", default("material", "hardening")), lo=0.0)
-        out["return_mapping"] = _str(ctx, f"{key}.return_mapping",
-                                     m.get("return_mapping", default("material", "return_mapping")),
-                                     ("exact", "gerstmayr"))
+        out["yield_stress"] = _declared(ctx, "material", "yield_stress", f"{key}.yield_stress", m["yield_stress"])
+        for k in ("hardening", "return_mapping"):
+            out[k] = _declared(ctx, "material", k, f"{key}.{k}", m.get(k, default("material", k)))
     else:
         for k in ("yield_stress", "hardening", "return_mapping"):
             if k in m:
@@ -587,11 +583,11 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
             ctx.fail(f"{k}.value", "required")
         scene["prescribe"].append({"at": _strlist(ctx, f"{k}.at", p.get("at")),
                                    "coords": coordinate_offsets(ctx, f"{k}.coords", p.get("coords")),
-                                   "value": _num(ctx, f"{k}.value", p["value"])})
+                                   "value": _declared(ctx, "prescribe", "value", f"{k}.value", p["value"])})
     scene["load"] = []
     for i, ld in enumerate(_tables(ctx, "load", raw.get("load", []), keys("load"))):
         k = f"load[{i}]"
-        ltype = _str(ctx, f"{k}.type", ld.get("type"), LOAD_TYPES)
+        ltype = _declared(ctx, "load", "type", f"{k}.type", ld.get("type"))
         tf = ld.get("time_function", default("load", "time_function"))
         if "time_function" in ld and _raw_analysis_type(raw) == "arclength":
             ctx.fail(f"{k}.time_function", "the arc length scales every load by its load factor (a path "
@@ -619,9 +615,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
         if "follower" in ld and ltype != "pressure":
             ctx.fail(f"{k}.follower", "only for load type 'pressure'")
         if ltype == "pressure":
-            follower = ld.get("follower", default("load", "follower"))
-            if not isinstance(follower, bool):
-                ctx.fail(f"{k}.follower", f"must be true or false, got {follower!r}")
+            follower = _declared(ctx, "load", "follower", f"{k}.follower", ld.get("follower", default("load", "follower")))
             scene["load"].append({"type": ltype, "at": _strlist(ctx, f"{k}.at", ld.get("at")),
                                   "value": _num(ctx, f"{k}.value", ld.get("value")), "follower": follower,
                                   "time_function": tf})
@@ -631,7 +625,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
     scene["joint"] = []
     for i, j in enumerate(_tables(ctx, "joint", raw.get("joint", []), keys("joint"))):
         k = f"joint[{i}]"
-        jtype = _str(ctx, f"{k}.type", j.get("type"), ("spherical", "clamp", "hinge", "revolute"))
+        jtype = _declared(ctx, "joint", "type", f"{k}.type", j.get("type"))
         if jtype == "revolute":
             scene["joint"].append(_validate_revolute(ctx, k, j, rigid_names))
             continue
@@ -660,9 +654,10 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
         if "from" not in imp:
             ctx.fail(f"{k}.from", "required: the results folder of a modal or buckling analysis")
         scene["imperfection"].append({"from": _str(ctx, f"{k}.from", imp["from"]),
-                                      "mode": _num(ctx, f"{k}.mode", imp.get("mode", default("imperfection", "mode")),
-                                                   lo=1, integer=True),
-                                      "amplitude": _num(ctx, f"{k}.amplitude", imp.get("amplitude"))})
+                                      "mode": _declared(ctx, "imperfection", "mode", f"{k}.mode",
+                                                        imp.get("mode", default("imperfection", "mode"))),
+                                      "amplitude": _declared(ctx, "imperfection", "amplitude", f"{k}.amplitude",
+                                                             imp.get("amplitude"))})
     scene["seam"] = []
     for i, sm in enumerate(_tables(ctx, "seam", raw.get("seam", []), keys("seam"))):
         edges = _strlist(ctx, f"seam[{i}].edges", sm.get("edges"))

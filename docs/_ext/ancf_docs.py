@@ -79,7 +79,7 @@ def scene_keys_page() -> str:
     """Every key of every table outside [analysis], from io/scene_keys.py."""
     from ancf_petsc.io.scene_keys import REQUIRED, TABLES
     lines = ["# Scene keys, table by table", "",
-             "Generated from the declarations the scene reader takes its keys and defaults from "
+             "Generated from the declarations the scene reader takes its keys, defaults and checks from "
              "(`ancf_petsc/io/scene_keys.py`); the `[analysis]` keys are on "
              "[their own page](../reference/analysis_keys.md), "
              "and [the scene reference](../reference/scene.md) explains the selectors, the probes' quantities and the loads at "
@@ -88,7 +88,7 @@ def scene_keys_page() -> str:
         lines += [f"## {_TABLE_TITLES[name]}", "", "| key | default | takes | meaning |", "|---|---|---|---|"]
         for k in table:
             shown = "required" if k.default is REQUIRED else ("—" if k.default is None else _value(k.default))
-            cells = [c.replace("|", "\\|") for c in (k.takes, k.doc)]
+            cells = [c.replace("|", "\\|") for c in (k.described(), k.doc)]
             lines.append(f"| `{k.name}` | {shown} | {cells[0]} | {cells[1]} |")
         lines.append("")
     return "\n".join(lines)
