@@ -25,7 +25,8 @@ from .solvers.records import Observer, StepRecord
 from .solvers.reuse import Work
 from .solvers.static import StaticNewton
 
-__all__ = ["ANALYSES", "ArcLength", "Buckling", "Dynamic", "DynamicAlpha2", "Modal", "Static", "analysis_for"]
+__all__ = ["ANALYSES", "ArcLength", "Buckling", "Dynamic", "DynamicAlpha2", "Modal", "Static", "analysis_for",
+           "undamped_constraints_note"]
 
 
 def _probes(values: Sequence[float], names: Sequence[str]) -> str:
@@ -82,6 +83,18 @@ class Static:
     def mode_vectors(self) -> Optional[tuple[list[Any], list[float]]]:
         """(each mode's owned coordinates, its eigenvalue: ω² or λ) for modes.h5, or None."""
         return None
+
+
+def undamped_constraints_note(rho_inf: float, rigid_bodies: bool) -> Optional[str]:
+    """What to say of generalized-α at ρ∞ = 1 on rigid bodies' index-3 constraints, or None.
+    The trapezoidal limit damps nothing, and on the index-3 equations (normality, joints) it
+    is weakly unstable (Cardona & Géradin 1989): measured on a slider-crank, the energy held
+    to 2e-5 for about 2000 steps and then grew without bound (tests/test_body_joints.py;
+    docs/theory/multibody.md)."""
+    if rigid_bodies and rho_inf >= 1.0:
+        return ("rho_inf = 1 leaves the rigid bodies' constraint modes undamped (index 3: weakly unstable, "
+                "Cardona & Géradin 1989); the energy may grow after some thousand steps: rho_inf <= 0.95 damps them")
+    return None
 
 
 def _probe(scene: dict[str, Any], name: str) -> Optional[dict[str, Any]]:
@@ -227,6 +240,11 @@ class Dynamic(Static):
 
     def is_last(self, record: StepRecord) -> bool:
         return record.time >= self.settings.t_end - 1e-12
+
+    def finished(self, stopped: bool, criterion: Any) -> tuple[bool, str]:
+        done, reason = super().finished(stopped, criterion)
+        note = undamped_constraints_note(self.settings.rho_inf, bool(self.asm.model.rigid_bodies))
+        return done, reason + (f"; warning: {note}" if note else "")
 
     def record(self) -> Optional[dict[str, Any]]:
         # run.json "dynamic": the time step against the model's frequencies.  20 steps a period

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .constraints import rigid
-from .constraints.joints import JOINT_COORDS, JointEquations, joint_equations
+from .constraints.joints import BODY_JOINT_TYPES, JOINT_COORDS, BodyJoint, JointEquations, joint_equations
 from .elements import shape
 from .elements.mass import mass_and_weight
 from .elements.pressure import pressure_force, pressure_rule
@@ -484,16 +484,19 @@ def _constraints(scene, model, where, file):
     # joints to the ground: statics holds their coordinates (the same solution, reactions
     # from the eliminated rows); dynamics keeps them as equations with multipliers
     joints = []
-    revolutes = []                                    # (the body's natural coordinates, point, axis)
+    body_joints = []                                  # the rigid bodies' joints (revolute, prismatic, distance)
     hinged: dict[str, dict[int, set[int]]] = {}      # to -> node -> slots held by hinges
     for i, j in enumerate(scene["joint"]):
         nodes = _nodes(model, j["at"], f"{file}: joint[{i}].at") if j["at"] else np.zeros(0, np.int64)
         body = None if j["to"] == "ground" else rigid_bodies[rigid_index[j["to"]]].dofs
         if body is not None and any(dims[body_of_node[n]] == 2 for n in nodes):
             raise ModelError(f"{file}: joint[{i}].to: a dimension = 2 body cannot be joined to a rigid body")
-        if j["type"] == "revolute":
-            rb = rigid_bodies[rigid_index[j["body"]]]
-            revolutes.append((rb.dofs, np.asarray(j["point"], float), np.asarray(j["axis"], float)))
+        if j["type"] in BODY_JOINT_TYPES:
+            body_joints.append(BodyJoint(j["type"], rigid_index[j["body"]],
+                                         None if j["to"] == "ground" else rigid_index[j["to"]],
+                                         np.asarray(j["point"], float),
+                                         None if "axis" not in j else np.asarray(j["axis"], float),
+                                         None if "to_point" not in j else np.asarray(j["to_point"], float)))
             continue
         if j["type"] != "hinge":
             joints.append((j["type"], nodes, body))
@@ -510,7 +513,8 @@ def _constraints(scene, model, where, file):
             groups.setdefault(tuple(sorted(slots)), []).append(n)
         for slots, nodes in groups.items():
             joints.append((slots, np.array(nodes), body))
-    model.joints = joint_equations(joints, X0, node_dof, revolutes=revolutes)
+    model.joints = joint_equations(joints, X0, node_dof, body_joints,
+                                   np.array([rb.dofs for rb in rigid_bodies], np.int64).reshape(-1, 12))
     _shell_velocities(scene, model, joints, held=set(disp))
     held, counts = np.unique(model.joints.held, return_counts=True)
     if np.any(counts > 1):

@@ -83,3 +83,13 @@ def rectangle_toml(name, lengths, divisions, thickness, E, nu, density=None, bod
     return (f'\n[[body]]\nname = "{name}"\ntype = "shell"\nsurface = "rectangle"\nlengths = {list(lengths)!r}\n'
             f'divisions = {list(divisions)!r}\nthickness = {thickness!r}\nmaterial = "{name}_material"\n{body_extra}'
             f'\n[material.{name}_material]\nmodel = "elastic"\nE = {E!r}\nnu = {nu!r}\n{rho}')
+
+
+def elliptic_k(k):
+    """The complete elliptic integral of the first kind K(k) = π / (2 AGM(1, √(1 − k²))), to
+    round-off (the period of a pendulum from the amplitude 2 arcsin k is 4 √(l/g) K(k))."""
+    import math
+    a, b = 1.0, math.sqrt(1.0 - k * k)
+    while abs(a - b) > 1e-15 * a:
+        a, b = 0.5 * (a + b), math.sqrt(a * b)
+    return math.pi / (2 * a)

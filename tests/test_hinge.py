@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, read_history, run_cli
-from helpers import rectangle_toml
+from helpers import elliptic_k, rectangle_toml
 
 PLATE = rectangle_toml("plate", [1.0, 1.0], ["{n}", "{n}"], 0.01, 1.0e7, 0.3).replace("'", "") + """
 {supports}
@@ -94,11 +94,6 @@ quantity = "constraint_residual"
 """
 
 
-def _agm(a, b):
-    while abs(a - b) > 1e-15 * a:
-        a, b = 0.5 * (a + b), math.sqrt(a * b)
-    return a
-
 
 def test_a_flap_on_its_hinge_swings_with_the_pendulums_period(tmp_path):
     """A stiff flap (its first bending frequency 100 times the swing's) hinged at x = 0, released
@@ -111,7 +106,7 @@ def test_a_flap_on_its_hinge_swings_with_the_pendulums_period(tmp_path):
     run_cli(["run", tmp_path / "flap.toml", "--out", tmp_path / "o", "--quiet"])
     h = read_history(tmp_path / "o")
     L, g = 1.0, 9.81
-    K = math.pi / (2 * _agm(1.0, math.sqrt(0.5)))
+    K = elliptic_k(math.sqrt(0.5))
     quarter = math.sqrt((L ** 2 / 3) / (g * L / 2)) * K
     t, x = h["time"], h["tip_x"]
     k = int(np.argmax(x <= 0.0))

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from helpers import elliptic_k
 from conftest import read_history, run_cli
 
 # a 2 kg bar 1 x 0.1 x 0.1 whose centre is 0.5 from the pivot at the origin, the axis along y,
@@ -63,11 +64,6 @@ M, A, B = 2.0, 1.0, 0.1
 I_C = {"Ixx": M * (B * B + B * B) / 12, "Iyy": M * (A * A + B * B) / 12, "Izz": M * (A * A + B * B) / 12}
 
 
-def _agm(a, b):
-    while abs(a - b) > 1e-15 * a:
-        a, b = 0.5 * (a + b), math.sqrt(a * b)
-    return a
-
 
 def test_a_compound_pendulum_from_90_degrees_keeps_the_exact_period(tmp_path):
     """Released horizontal: the quarter period √(I_p/(m g d)) K(sin 45°) (I_p = I_yy + m d²,
@@ -81,7 +77,7 @@ def test_a_compound_pendulum_from_90_degrees_keeps_the_exact_period(tmp_path):
     modes are undamped there): rigid bodies want ρ∞ < 1."""
     d = 0.5
     Ip = I_C["Iyy"] + M * d * d
-    quarter = math.sqrt(Ip / (M * 9.81 * d)) * math.pi / (2 * _agm(1.0, math.sqrt(0.5)))
+    quarter = math.sqrt(Ip / (M * 9.81 * d)) * elliptic_k(math.sqrt(0.5))
     (tmp_path / "p.toml").write_text(PENDULUM.format(dt=1e-3, t_end=10.0, **I_C))
     run_cli(["run", tmp_path / "p.toml", "--out", tmp_path / "o", "--quiet", "--set", "output.every=1000"])
     h = read_history(tmp_path / "o")
@@ -99,4 +95,4 @@ def test_a_revolute_joint_names_its_body(tmp_path):
     text = PENDULUM.format(dt=1e-3, t_end=0.01, **I_C).replace('body = "bar"\npoint', 'body = "rod"\npoint')
     (tmp_path / "bad.toml").write_text(text)
     proc = run_cli(["check", tmp_path / "bad.toml"], check=False)
-    assert proc.returncode == 2 and "joint[0].body: a revolute joint turns a rigid body: one of bar" in proc.stderr
+    assert proc.returncode == 2 and "joint[0].body: a revolute joint joins a rigid body: one of bar" in proc.stderr

@@ -140,11 +140,14 @@ class Assembler:
         out[self.layout.diag_slice] = diagonal
         return out
 
-    def add_rigid_values(self, values: np.ndarray, block: Any) -> np.ndarray:
-        """values += the rigid bodies' (nb, 12, 12) `block` on their slots of the pattern,
-        held coordinates keeping their identity rows."""
+    def add_rigid_values(self, values: np.ndarray, block: Any, pair_block: Any = None) -> np.ndarray:
+        """values += the rigid bodies' (nb, 12, 12) `block` on their slots of the pattern (and
+        the coupled pairs' (npairs, 2, 12, 12) cross blocks, layout.rigid_pairs' order), held
+        coordinates keeping their identity rows."""
         if self.rigid:
             values[self.layout.rigid_slice] += np.asarray(block).ravel()
+            if pair_block is not None and self.layout.rigid_pairs:
+                values[self.layout.pair_slice] += np.asarray(pair_block).ravel()
             values[self.layout.masked] = 0.0
         return values
 

@@ -42,6 +42,8 @@ class Layout:
         self.node_range = (n0, n1)
         self.rigid = model.rigid_bodies if last else []
         self.rigid_local = (np.array([rb.dofs for rb in self.rigid], np.int64).reshape(-1, 12) - self.owned[0])
+        # pairs of rigid bodies a joint's quadratic equation couples: their Hessian's cross blocks
+        self.rigid_pairs = model.joints.body_pairs() if last else []
         nloc = self.owned[1] - self.owned[0]
 
         # this rank's elements of each block and of each follower load (edge moments, follower pressures)
@@ -85,7 +87,7 @@ class Layout:
         # tangent predictor K_fc Δq̄).  The results are those of the row elimination to round-off.
         self.symmetric_elimination = not np.any(model.prescribed) and not (
             model.V0 is not None and np.any(model.V0[con]))     # (a held coordinate that starts moving)
-        (self.coo, self.diag_slice, self.masked, self.block_mat, self.edge_mat, self.rigid_slice,
+        (self.coo, self.diag_slice, self.masked, self.block_mat, self.edge_mat, self.rigid_slice, self.pair_slice,
          self.vec_local_index, self.vec_size, self.block_vec, self.edge_vec) = self._pattern(model, con[own], nloc, N)
 
     def local_index(self, g: np.ndarray) -> np.ndarray:
@@ -115,6 +117,10 @@ class Layout:
         for rb in self.rigid:             # 12 x 12 per rigid body: mass, moment tangents, Φ Hessian
             row_parts.append(np.repeat(rb.dofs, 12))
             col_parts.append(np.tile(rb.dofs, 12))
+        for a, b in self.rigid_pairs:      # 12 x 12 twice per coupled pair: rows a, columns b; rows b, columns a
+            da, db = self.rigid[a].dofs, self.rigid[b].dofs
+            row_parts += [np.repeat(da, 12), np.repeat(db, 12)]
+            col_parts += [np.tile(db, 12), np.tile(da, 12)]
         row_parts.append(diag)
         col_parts.append(diag)
         rows = np.concatenate(row_parts).astype(PETSc.IntType)
@@ -139,6 +145,7 @@ class Layout:
             edge_mat.append(slice(off, off + len(g) * 1296))
             off += len(g) * 1296
         rigid_slice = slice(off, off + 144 * len(self.rigid))
+        pair_slice = slice(rigid_slice.stop, rigid_slice.stop + 288 * len(self.rigid_pairs))
         # element forces: slots in the value array, summed into the local array by bincount
         vrows = np.concatenate(vrow_parts) if vrow_parts else np.zeros(0, np.int64)
         vec_local_index = self.local_index(vrows)
@@ -152,7 +159,7 @@ class Layout:
         for g in edge_dofs:
             edge_vec.append(slice(off, off + len(g) * 36))
             off += len(g) * 36
-        return (coo, diag_slice, masked, block_mat, edge_mat, rigid_slice, vec_local_index, vrows.size,
+        return (coo, diag_slice, masked, block_mat, edge_mat, rigid_slice, pair_slice, vec_local_index, vrows.size,
                 block_vec, edge_vec)
 
     def coo_matrix(self, keep: Optional[np.ndarray] = None) -> PETSc.Mat:

@@ -3,8 +3,10 @@
 Linear joint equations (joints.py) come as triplets; each rank holds those whose
 coordinate it owns, and Φ is completed by one allreduce (a few equations per joint).
 After them come the six normality/orthogonality equations of each rigid body
-(rigid.py), evaluated by the last rank, which owns the bodies' natural coordinates; their
-Jacobian changes with q and their Hessian Σλ∂²Φ enters the structural block.  The
+(rigid.py), then the quadratic equations of the bodies' joints (joints.py: ½zᵀQz + bᵀz + c),
+all evaluated by the last rank, which owns the bodies' natural coordinates; their
+Jacobian changes with q and their Hessian Σλ∂²Φ enters the structural block (the quadratic
+ones' cross blocks between two bodies on the pattern's pair slots).  The
 multipliers λ are replicated on every rank; in the saddle-point matrix they are the last
 m unknowns, owned by the last rank.
 """
@@ -22,6 +24,7 @@ class DistributedJoints:
                  held_local: Union[np.ndarray, Sequence[int]] = ()) -> None:
         self.mpi = comm.tompi4py()
         lo, hi = owned
+        self._lo = lo
         self.linear_count = equations.count
         rigid_all = np.zeros((0, 12), np.int64) if rigid_local is None else rigid_local
         # a rigid body held in place ([[fix]] at = ["BODY"]) satisfies its six equations
@@ -32,7 +35,17 @@ class DistributedJoints:
         self._n_rigid_all = len(rigid_all)
         self.rigid_local = rigid_all[self._rigid_active]
         self.nb = self.mpi.allreduce(len(self.rigid_local))
-        self.count = self.linear_count + rigid.EQUATIONS_PER_BODY * self.nb
+        self.quadratic_count = equations.quadratic_count
+        self.count = self.linear_count + rigid.EQUATIONS_PER_BODY * self.nb + self.quadratic_count
+        # the quadratic equations: on the rank of the rigid bodies (their coordinates, local)
+        here = len(rigid_all) > 0 and self.quadratic_count > 0
+        bodies = equations.quad_bodies
+        self._quad_local = (np.concatenate([rigid_all[bodies[:, 0]], rigid_all[bodies[:, 1]]], axis=1) if here
+                            else np.zeros((0, 24), np.int64))
+        self._quad_Q, self._quad_b, self._quad_c = equations.quad_Q, equations.quad_b, equations.quad_c
+        self._quad_bodies = bodies
+        self._quad_eq = self.linear_count + rigid.EQUATIONS_PER_BODY * self.nb + np.arange(self.quadratic_count)
+        self.pairs = equations.body_pairs() if here else []
         mine = (equations.coordinate >= lo) & (equations.coordinate < hi)
         self.equation = equations.equation[mine]
         self.coordinate = equations.coordinate[mine]           # global
@@ -66,7 +79,16 @@ class DistributedJoints:
         np.add.at(phi, self.equation, self.coefficient * x_owned[self.local])
         if len(self.rigid_local):
             phi[self._rigid_eq.ravel()] += rigid.residual(x_owned[self.rigid_local]).ravel()
+        if len(self._quad_local):
+            z = x_owned[self._quad_local]
+            phi[self._quad_eq] += (0.5 * np.einsum("ei,eij,ej->e", z, self._quad_Q, z)
+                                   + np.einsum("ei,ei->e", self._quad_b, z) + self._quad_c)
         return phi
+
+    def _quadratic_gradient(self, x_owned: np.ndarray) -> np.ndarray:
+        """Qz + b of each quadratic equation (nq, 24)."""
+        z = x_owned[self._quad_local]
+        return np.einsum("eij,ej->ei", self._quad_Q, z) + self._quad_b
 
     def residual(self, x_owned: np.ndarray) -> np.ndarray:
         """Φ(q) (m,), the same on every rank."""
@@ -80,6 +102,9 @@ class DistributedJoints:
         out = np.zeros(self.count)
         if len(self.rigid_local):
             out[self._rigid_eq.ravel()] = rigid.velocity_term(v_owned[self.rigid_local]).ravel()
+        if len(self._quad_local):
+            zd = v_owned[self._quad_local]
+            out[self._quad_eq] = np.einsum("ei,eij,ej->e", zd, self._quad_Q, zd)
         return np.array(self.mpi.allreduce(out)) if self.mpi.Get_size() > 1 else out
 
     def add_force(self, f_owned: np.ndarray, lam: np.ndarray, factor: float = 1.0,
@@ -90,6 +115,11 @@ class DistributedJoints:
             assert x_owned is not None, "rigid bodies' constraint forces depend on the state"
             rigid.add_constraint_force(f_owned, x_owned, self.rigid_local, self._rigid_eq, lam, factor,
                                        self._free_row)
+        if len(self._quad_local):
+            assert x_owned is not None
+            g = factor * lam[self._quad_eq][:, None] * self._quadratic_gradient(x_owned)
+            free = self._free_row[self._quad_local]
+            np.add.at(f_owned, self._quad_local[free], g[free])
 
     def coo_entries(self, first_multiplier: int) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of Φ_q (rows first_multiplier + equation) then of Φ_qᵀ."""
@@ -100,6 +130,9 @@ class DistributedJoints:
             c = np.tile(self._rigid_e, (1, rigid.EQUATIONS_PER_BODY)).ravel()
             rows.append(r)
             cols.append(c)
+        if len(self._quad_local):
+            rows.append(np.repeat(first_multiplier + self._quad_eq, 24))
+            cols.append((self._quad_local + self._lo).ravel())
         r_all, c_all = np.concatenate(rows), np.concatenate(cols)
         return np.concatenate([r_all, c_all]), np.concatenate([c_all, r_all])
 
@@ -111,6 +144,10 @@ class DistributedJoints:
             assert x_owned is not None          # (rigid bodies' Jacobians depend on the state)
             v.append(scale * rigid.jacobian(x_owned[self.rigid_local]).ravel())
             free.append(np.tile(self._free_row[self.rigid_local[:, 3:]], (1, rigid.EQUATIONS_PER_BODY)).ravel())
+        if len(self._quad_local):
+            assert x_owned is not None
+            v.append(scale * self._quadratic_gradient(x_owned).ravel())
+            free.append(self._free_row[self._quad_local].ravel())
         values = np.concatenate(v)
         return np.concatenate([values, values * np.concatenate(free)])
 
@@ -119,4 +156,27 @@ class DistributedJoints:
         H = np.zeros((self._n_rigid_all, 12, 12))
         if len(self.rigid_local):
             H[self._rigid_active, 3:, 3:] = rigid.hessian(lam[self._rigid_eq])
+        if len(self._quad_local):
+            HQ = lam[self._quad_eq][:, None, None] * self._quad_Q            # (nq, 24, 24)
+            for (a, b), h in zip(self._quad_bodies, HQ):                     # joints: a handful
+                H[a] += h[:12, :12]
+                H[b] += h[12:, 12:]
+                if a == b:                                                   # to the ground: z_to repeats z
+                    H[a] += h[:12, 12:] + h[12:, :12]
+        return H
+
+    def pair_hessian_values(self, lam: np.ndarray) -> np.ndarray:
+        """The quadratic equations' Σ λ ∂²Φ blocks between two bodies, (npairs, 2, 12, 12):
+        rows of the first, columns of the second, then the transpose (self.pairs' order, the
+        layout's rigid_pairs)."""
+        H = np.zeros((len(self.pairs), 2, 12, 12))
+        if len(self._quad_local):
+            where = {pair: i for i, pair in enumerate(self.pairs)}
+            for (a, b), lam_e, Q in zip(self._quad_bodies, lam[self._quad_eq], self._quad_Q):
+                if a == b:
+                    continue
+                i = where[(min(a, b), max(a, b))]
+                ab, ba = lam_e * Q[:12, 12:], lam_e * Q[12:, :12]
+                H[i, 0] += ab if a < b else ba
+                H[i, 1] += ba if a < b else ab
         return H

@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, NoReturn, Sequence, Union
 
+from ..constraints.joints import BODY_JOINT_TYPES
 from ..limits import MAX_MAGNITUDE
 from ..solvers.limits import ALPHA2_RIGID_MAX_RHO
 from ..solvers.settings import (ArcLengthSettings, BucklingSettings, DynamicSettings, KeySpec, ModalSettings,
@@ -265,19 +266,35 @@ def _rigid_body(ctx, k, table, rigid_names, what, no_at):
     return body
 
 
-def _validate_revolute(ctx, k, j, rigid_names):
-    """[[joint]] type = "revolute": a rigid body turning about a fixed axis through a point."""
-    body = _rigid_body(ctx, k, j, rigid_names, "a revolute joint turns a rigid body",
-                       "a revolute joint names its rigid body with 'body', its axis with 'point' and 'axis'")
-    to = j.get("to", default("joint", "to"))
-    if to != "ground":
-        ctx.fail(f"{k}.to", "a revolute joint to the ground only, so far (between two rigid bodies the axes' "
-                            "alignment is a bilinear equation, not yet among the joint equations)")
+def _validate_body_joint(ctx, k, j, rigid_names):
+    """[[joint]] type = "revolute", "prismatic" or "distance": a rigid body's joint to the
+    ground or to another rigid body (constraints/joints.py, BodyJoint)."""
+    jtype = j["type"]
+    body = _rigid_body(ctx, k, j, rigid_names, f"a {jtype} joint joins a rigid body",
+                       f"a {jtype} joint names its rigid body with 'body' (shell nodes: spherical, clamp, hinge)")
+    to = _str(ctx, f"{k}.to", j.get("to", default("joint", "to")))
+    if to != "ground" and to not in rigid_names:
+        ctx.fail(f"{k}.to", f"must be 'ground' or a rigid body's name (one of {', '.join(rigid_names) or 'none'}), "
+                            f"got {to!r}")
+    if to == body:
+        ctx.fail(f"{k}.to", f"{body!r} joined to itself")
     point = _declared(ctx, "joint", "point", f"{k}.point", j.get("point"))
+    out = {"type": jtype, "at": [], "to": to, "body": body, "point": point}
+    if jtype == "distance":
+        if "axis" in j:
+            ctx.fail(f"{k}.axis", "a distance joint (a rod between two points) has no axis")
+        out["to_point"] = _declared(ctx, "joint", "to_point", f"{k}.to_point", j.get("to_point"))
+        if math.dist(point, out["to_point"]) <= 1e-12 * max(1.0, *map(abs, point)):
+            ctx.fail(f"{k}.to_point", "the rod's ends coincide: a distance joint needs a length (> 0) in the "
+                                      "reference configuration")
+        return out
+    if "to_point" in j:
+        ctx.fail(f"{k}.to_point", "only for type = 'distance'")
     axis = _declared(ctx, "joint", "axis", f"{k}.axis", j.get("axis"))
     if not any(axis):
         ctx.fail(f"{k}.axis", "must not be zero")
-    return {"type": "revolute", "at": [], "to": "ground", "body": body, "point": point, "axis": axis}
+    out["axis"] = axis
+    return out
 
 
 SYMMETRY_PLANE = re.compile(r"^\s*([xyz])\s*=\s*(\S+)\s*$")
@@ -626,12 +643,12 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
     for i, j in enumerate(_tables(ctx, "joint", raw.get("joint", []), keys("joint"))):
         k = f"joint[{i}]"
         jtype = _declared(ctx, "joint", "type", f"{k}.type", j.get("type"))
-        if jtype == "revolute":
-            scene["joint"].append(_validate_revolute(ctx, k, j, rigid_names))
+        if jtype in BODY_JOINT_TYPES:
+            scene["joint"].append(_validate_body_joint(ctx, k, j, rigid_names))
             continue
-        for extra in ("body", "point", "axis"):
+        for extra in ("body", "point", "axis", "to_point"):
             if extra in j:
-                ctx.fail(f"{k}.{extra}", "only for type = 'revolute'")
+                ctx.fail(f"{k}.{extra}", f"only for the rigid bodies' joints ({', '.join(BODY_JOINT_TYPES)})")
         to = _str(ctx, f"{k}.to", j.get("to", default("joint", "to")))
         if to != "ground" and to not in rigid_names:
             if to in names:

@@ -104,7 +104,8 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
         _k("fix", [], "array of tables", "held coordinates ([[fix]])"),
         _k("prescribe", [], "array of tables", "coordinates moved with the load factor ([[prescribe]], statics)"),
         _k("load", [], "array of tables", "loads ([[load]])"),
-        _k("joint", [], "array of tables", "joints of shell nodes to the ground or a rigid body ([[joint]])"),
+        _k("joint", [], "array of tables", "joints of shell nodes to the ground or a rigid body, and of rigid bodies "
+                                           "([[joint]])"),
         _k("seam", [], "array of tables", "edges joined into one ([[seam]])"),
         _k("symmetry", [], "array of tables", "symmetry planes through edges ([[symmetry]])"),
         _k("imperfection", [], "array of tables", "the reference geometry perturbed by modes ([[imperfection]])"),
@@ -207,12 +208,18 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
         _k("type", REQUIRED, "",
            "positions tied; positions and slopes; (hinge, an edge) positions and the slopes along the edge, the "
            "edge free to turn about itself; (revolute, a rigid body) a point of the body held, the body turning "
-           "about an axis through it", _choice("spherical", "clamp", "hinge", "revolute")),
+           "about an axis through it; (prismatic, a rigid body) the body sliding along an axis without turning; "
+           "(distance, a rigid body) a massless rod between a point of the body and one of `to`",
+           _choice("spherical", "clamp", "hinge", "revolute", "prismatic", "distance")),
         _k("at", ABSENT, "selectors", "the shell nodes (not for revolute)"),
         _k("to", "ground", '"ground" or a rigid body\'s name', "what they are tied to"),
-        _k("body", ABSENT, "a rigid body's name", "revolute: the body"),
-        _k("point", ABSENT, "[x, y, z]", "revolute: the point of the body on the axis (reference configuration)", _POINT),
-        _k("axis", ABSENT, "[ax, ay, az]", "revolute: the axis' direction (global axes)", _POINT),
+        _k("body", ABSENT, "a rigid body's name", "revolute, prismatic, distance: the body"),
+        _k("point", ABSENT, "[x, y, z]", "revolute, prismatic: a point of the body on the axis; distance: the rod's "
+                                       "end on the body (reference configuration)", _POINT),
+        _k("axis", ABSENT, "[ax, ay, az]", "revolute, prismatic: the axis' direction (global axes)", _POINT),
+        _k("to_point", ABSENT, "[x, y, z]", "distance: the rod's other end, on `to` (a rigid body, or a fixed point "
+                                          "of the ground); the rod's length is the distance in the reference "
+                                          "configuration", _POINT),
     ),
     "symmetry": (
         _k("at", REQUIRED, "edge selectors", "the edges on the plane (BODY:u=0 ...)"),

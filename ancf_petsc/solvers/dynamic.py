@@ -165,7 +165,8 @@ class DynamicProblem:
         if self.damping_values is not None:
             values += damping_factor * self.damping_values
         if self.asm.rigid:                   # (Φ_qᵀλ)_q of the rigid bodies' constraints
-            self.asm.add_rigid_values(values, self.joints.hessian_values(lam))
+            self.asm.add_rigid_values(values, self.joints.hessian_values(lam),
+                                      self.joints.pair_hessian_values(lam))
         return values
 
     def load_factor(self, t: float) -> float:

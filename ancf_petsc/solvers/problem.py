@@ -148,8 +148,9 @@ class DynamicAssembly(Protocol):
     def with_held_diagonal(self, values: np.ndarray, diagonal: float, /) -> np.ndarray:
         """A copy of `values` whose held rows carry `diagonal`."""
 
-    def add_rigid_values(self, values: np.ndarray, block: Any, /) -> np.ndarray:
-        """values += the rigid bodies' (nb, 12, 12) block, held rows kept."""
+    def add_rigid_values(self, values: np.ndarray, block: Any, pair_block: Any = None, /) -> np.ndarray:
+        """values += the rigid bodies' (nb, 12, 12) block (and the (npairs, 2, 12, 12) cross
+        blocks of bodies a joint couples), held rows kept."""
 
     def moment_forces(self, x: PETSc.Vec, /, tangent: bool = True) -> tuple[Any, ...]:
         """The rigid bodies' moment forces (nb, 12) at x and their derivatives (or None)."""
