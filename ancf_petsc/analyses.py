@@ -43,6 +43,7 @@ class Static:
     progress_every = 1
     counted = ("steps", "Newton iterations")      # what the run's summary line counts
     changes_state = True        # its last step is the state the next analysis of a sequence starts from
+    reports_start = True        # its solver reports the start as step 0 (history.csv's row 0, field step 0)
     stop: Any = None                 # the arc length's stop criterion (scene analysis.stop)
 
     def __init__(self, scene: dict[str, Any], model: Any, assembler: Any, log: Callable[..., None],
@@ -285,6 +286,7 @@ class Modal(Static):
     table_name = "modes.csv"
     counted = ("modes", "SLEPc iterations")
     changes_state = False       # (its steps are mode shapes: the next analysis starts where it started)
+    reports_start = False       # (the reference state is its field step 0; no history row)
     columns: tuple[str, ...] = ("mode", "eigenvalue", "omega", "frequency_hz", "generalized_mass", "participation_x",
                "participation_y", "participation_z", "effective_mass_x", "effective_mass_y", "effective_mass_z",
                "zero_mode", "relative_error")

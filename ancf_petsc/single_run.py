@@ -129,7 +129,8 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
             check_resumable(out_dir, resume.meta, probes.names, comm)
             probes.restore(resume)
         output = Output(out_dir, asm, probes.names, comm, resume=resume.meta if resume else None,
-                        flush_interval=scene["output"]["flush_interval"])
+                        flush_interval=scene["output"]["flush_interval"],
+                        velocities=scene["analysis"].type == "dynamic")
     except INPUT_ERRORS:
         if resume is not None:
             resume.close()
@@ -159,7 +160,7 @@ def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log:
     with RunRecord(r.out_dir, r.info, r.output, observer, interrupt, stages, t_start, t_setup,
                    INPUT_ERRORS, STEP_FAILURES, r.resume, r.kind.work,
                    getattr(r.kind, "health", None)) as record:
-        if r.resume is None:
+        if r.resume is None and not r.kind.reports_start:
             r.output.fields(r.asm.start, 0.0, 0.0)     # the start (the reference state) is field step 0
         r.observer = observer                          # (its last record: a sequence carries the state on)
         _, _, stopped = r.kind.solve(observer, r.resume)

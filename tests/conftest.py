@@ -37,9 +37,14 @@ def run_python(args, ranks=1, check=True, timeout=600):
     return proc
 
 
-def read_history(out_dir):
+def read_history(out_dir, start=False):
+    """history.csv as {column: array}; start: with row 0 (the state before the first step,
+    which every run writes: tests/test_outputs.py holds it), else from step 1."""
     from ancf_petsc.plot import read_history as rh
-    return rh(out_dir)
+    h = rh(out_dir)
+    if start or "step" not in h or not len(h["step"]) or h["step"][0] != 0:
+        return h
+    return {k: v[1:] for k, v in h.items()}
 
 
 FREE_BODY = ROOT / "tests" / "data" / "scenes" / "free_rigid_body.toml"

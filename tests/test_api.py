@@ -22,10 +22,10 @@ def test_api_run_equals_the_command_line(tmp_path, api, petsc_options):
     res = api.run(scene, out=tmp_path / "api")
     run_cli(["run", STRIP, "--out", tmp_path / "cli", "--quiet", "--set", "analysis.steps=10",
              "--set", "body.strip.thickness_points=5"])
-    cli = read_history(tmp_path / "cli")
+    cli = read_history(tmp_path / "cli", start=True)
     for name in ("step", "load_factor", "wA", "F", "eps_p_max"):
         assert np.array_equal(res.history[name], cli[name]), name
-    assert list(res.steps) == list(range(1, 11)) and res.info["converged"] and res.info["scene"] == STRIP.name
+    assert list(res.steps) == list(range(0, 11)) and res.info["converged"] and res.info["scene"] == STRIP.name
     # fields: the reference state and every step (output.every = 1 here), nodes x 3
     assert list(res.field_steps()) == list(range(11))
     u = res.field("displacement", step=10)

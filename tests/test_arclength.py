@@ -232,7 +232,8 @@ def test_failed_first_increment_halves_the_initial_load_factor(petsc_options):
     pts = []
 
     def on_step(rec):
-        pts.append((rec.state.getArray(readonly=True)[0], rec.load_factor))
+        if rec.step:                       # (step 0: the start)
+            pts.append((rec.state.getArray(readonly=True)[0], rec.load_factor))
         return True
 
     run_arclength(settings, Ending(), on_step, log=lambda *a: None)

@@ -133,3 +133,32 @@ def test_an_initial_motion_is_refused_in_statics(tmp_path):
     assert proc.returncode == 2 and "body.plate.velocity: an initial motion is for analysis.type = 'dynamic'" \
         in proc.stderr, proc.stderr
     assert math.isfinite(I_BLADE)
+
+
+def test_history_row_0_and_field_step_0_are_the_start_with_its_velocity_field(tmp_path):
+    """history.csv's row 0 is the start: step 0, time 0, no iterations, the kinetic energy
+    of the given rigid motion (exact for the consistent mass: 1e-12) and its momentum m v;
+    fields.h5 has the nodes' velocities ṙ beside the positions (fields.xdmf names them):
+    at field step 0 v + ω × (r − c) at every node (1e-12), and step to step the integrator's
+    own: at ρ∞ = 1 generalized-α is Newmark's average acceleration (γ = ½, β = ¼), for which
+    x_{k+1} − x_k = dt (ẋ_k + ẋ_{k+1})/2 holds exactly (1e-9 of |ẋ|: round-off over dt; a
+    central difference would not do, the plate's unresolved stretching rings step to step)."""
+    import h5py
+    (tmp_path / "free.toml").write_text(FREE)
+    run_cli(["run", tmp_path / "free.toml", "--out", tmp_path / "o", "--quiet"])
+    h = read_history(tmp_path / "o", start=True)
+    m = 1000.0 * 0.01 * 0.5
+    inertia = m * (1.0 + 0.25) / 12
+    assert (h["step"][0], h["time"][0], h["iterations"][0]) == (0, 0.0, 0)
+    assert abs(h["kinetic"][0] / (0.5 * m * 1.0 + 0.5 * inertia * 4.0) - 1) < 1e-12
+    assert abs(h["px"][0] / m - 1) < 1e-12 and list(h["step"]) == list(range(51))
+    with h5py.File(tmp_path / "o" / "fields.h5", "r") as f:
+        position, velocity = f["position"][()], f["velocity"][()]
+    assert position.shape == velocity.shape and position.shape[0] == 51
+    r0 = position[0]
+    rigid = np.array([1.0, 0.0, 0.0]) + np.cross([0.0, 0.0, 2.0], r0)
+    assert np.abs(velocity[0] - rigid).max() < 1e-12
+    dt = 1e-3
+    newmark = (position[1:] - position[:-1]) / dt - 0.5 * (velocity[1:] + velocity[:-1])
+    assert np.abs(newmark).max() < 1e-9 * np.abs(velocity).max()
+    assert 'Attribute Name="velocity"' in (tmp_path / "o" / "fields.xdmf").read_text()

@@ -65,10 +65,13 @@ CASES["nearest_off_the_body"] = (
 
 PENDULUM = (RUNS / "li2021_5_4_pendulum_plastic.toml").read_text()
 JOINT_CASES = {
-    "joint_type": (PENDULUM.replace('type = "clamp"', 'type = "prismatic"'),
-                   r"joint\[0\]\.type: must be one of 'spherical', 'clamp', 'hinge', 'revolute'"),
+    "joint_type": (PENDULUM.replace('type = "clamp"', 'type = "universal"'),
+                   r"joint\[0\]\.type: must be one of 'spherical', 'clamp', 'hinge', 'revolute', 'prismatic', "
+                   r"'distance'"),
     "revolute_without_a_body": (PENDULUM.replace('type = "clamp"', 'type = "revolute"'),
-                                r"joint\[0\]\.body: a revolute joint turns a rigid body: one of none"),
+                                r"joint\[0\]\.body: a revolute joint joins a rigid body: one of none"),
+    "prismatic_on_shell_nodes": (PENDULUM.replace('type = "clamp"', 'type = "prismatic"'),
+                                 r"joint\[0\]\.body: a prismatic joint joins a rigid body: one of none"),
     "joint_to_shell": (PENDULUM.replace('to = "ground"', 'to = "plate"'),
                        r"joint\[0\]\.to: 'plate' is a shell body"),
     "joint_to_unknown": (PENDULUM.replace('to = "ground"', 'to = "cube"'),

@@ -350,7 +350,7 @@ def whole_and_continued(tmp_path, ranks=(1, 1), **kw):
     run_cli(["run", part, "--out", tmp_path / "part", "--quiet"], ranks=ranks[0])
     run_cli(["run", part, "--restart", tmp_path / "part", "--set", "analysis.t_end=0.02", "--quiet"],
             ranks=ranks[1])
-    return read_history(tmp_path / "whole"), read_history(tmp_path / "part")
+    return read_history(tmp_path / "whole", start=True), read_history(tmp_path / "part", start=True)
 
 
 @pytest.mark.parametrize("predictor", ["acceleration", "extrapolate"])
@@ -361,7 +361,8 @@ def test_restart_equals_the_uninterrupted_run(tmp_path, predictor):
     work and the work integral all come back from the checkpoint; with "extrapolate" also
     the predictor's q̈_{n-1} and its step), and fields.xdmf lists the steps of both parts."""
     a, b = whole_and_continued(tmp_path, predictor=predictor)
-    assert len(a["step"]) == len(b["step"]) == 100
+    # row 0 (the start) once, then the 100 steps: the continued run does not repeat it
+    assert list(a["step"]) == list(b["step"]) == list(range(101))
     assert a["wp"][-1] > 0
     for k in a:
         assert np.abs(a[k] - b[k]).max() <= 1e-12 * max(np.abs(a[k]).max(), 1e-300), k

@@ -26,10 +26,13 @@ def test_fields_and_xdmf_agree_with_history(tmp_path):
     # --quiet: no progress lines, only the one that says where the results went
     assert proc.stdout.splitlines() == [f"done: 4 steps, {proc.stdout.split()[3]} Newton iterations, "
                                         f"{proc.stdout.split()[6]} s; results in {tmp_path}"], proc.stdout
-    h = read_history(tmp_path)
+    h = read_history(tmp_path, start=True)
+    # row 0 is the start (the reference state at load factor 0): the curves start at the origin
+    assert list(h["step"]) == [0, 1, 2, 3, 4] and h["load_factor"][0] == 0.0 and h["iterations"][0] == 0
+    assert h["w_tip"][0] == 0.0
     root = ET.parse(tmp_path / "fields.xdmf").getroot()
     grids = root.find("Domain").find("Grid").findall("Grid")
-    assert len(grids) == 5                                       # reference + 4 steps
+    assert len(grids) == 5                                       # reference (row 0) + 4 steps
     conn = root.find("Domain").find("DataItem")
     assert conn.get("Name") == "connectivity"
     quads = np.array(conn.text.split(), int).reshape(-1, 4)
@@ -43,7 +46,7 @@ def test_fields_and_xdmf_agree_with_history(tmp_path):
     for k, grid in enumerate(grids):
         geo = resolve_hyperslab(grid.find("Geometry").find("DataItem"), tmp_path)
         assert np.array_equal(geo, pos[k])
-        assert float(grid.find("Time").get("Value")) == (0.0 if k == 0 else h["load_factor"][k - 1])
+        assert float(grid.find("Time").get("Value")) == h["load_factor"][k]
     # tip probes (mean over the tip edge nodes 16 and 33) equal the stored field
     assert np.isclose(disp[-1, [16, 33], 2].mean(), h["w_tip"][-1], rtol=1e-12)
     info = json.loads((tmp_path / "run.json").read_text())
@@ -174,7 +177,7 @@ def _killed_static_run(out, at_residual, sets):
     rows history.csv kept."""
     from test_trust import _killed_run
     _killed_run(RUNS / "sze_3_1_end_shear.toml", out, at_residual, sets)
-    return len((out / "history.csv").read_text().splitlines()) - 1
+    return len((out / "history.csv").read_text().splitlines()) - 1      # (row 0, the start, included)
 
 
 def test_field_steps_wait_for_their_publication_and_a_kill_keeps_the_published_ones(tmp_path):
@@ -189,7 +192,7 @@ def test_field_steps_wait_for_their_publication_and_a_kill_keeps_the_published_o
     assert rows >= 5
     with h5py.File(every / "fields.h5", "r") as f:
         pos = f["position"][()]
-    assert pos.shape[0] == rows + 1 and np.isfinite(pos).all()
+    assert pos.shape[0] == rows and np.isfinite(pos).all()         # field step 0 is row 0 (the start)
     listed = (every / "fields.xdmf").read_text().count("<Time ")
     assert listed in (pos.shape[0], pos.shape[0] - 1)
     h = read_history(every)

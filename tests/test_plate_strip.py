@@ -20,7 +20,7 @@ def test_cantilever_plate_strip_tip_deflection(tmp_path, n):
     q = 1e-6 * 3 * D / L**3 * L         # tip deflection 1e-5 L: geometric nonlinearity ~ (w/L)^2 = 1e-10
     run_cli(["run", SCENE, "--out", tmp_path / "out", "--quiet", *strip_sets(L, n, h, E, nu),
              "--set", f"load.0.value=[0.0,0.0,{q}]"])
-    w = np.loadtxt(tmp_path / "out" / "history.csv", delimiter=",", skiprows=1)[3 + 1 - 1 + 1]
+    w = np.loadtxt(tmp_path / "out" / "history.csv", delimiter=",", skiprows=1)[-1][4]     # the last row's probe
     w_theory = q * L**3 / (3 * D)        # per unit width
     # the cubic ANCF interpolation contains the exact cubic deflection, so the only
     # differences are the nonlinear terms (~1e-10) and the solver tolerance
@@ -39,7 +39,7 @@ def test_cantilever_plate_strip_under_gravity(tmp_path):
     scene.write_text(text)
     run_cli(["run", scene, "--out", tmp_path / "out", "--quiet", *strip_sets(L, 16, h, E, nu),
              "--set", f"material.m.density={rho}"])
-    row = np.loadtxt(tmp_path / "out" / "history.csv", delimiter=",", skiprows=1)
+    row = np.loadtxt(tmp_path / "out" / "history.csv", delimiter=",", skiprows=1)[-1]   # the last step's
     w, reaction = row[4], row[5]
     q = rho * h * g
     assert abs(w / (q * L**4 / (8 * D)) - 1) < 1e-4

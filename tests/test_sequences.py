@@ -219,6 +219,10 @@ def test_dynamics_in_two_analyses_continues_the_motion(tmp_path):
     run_cli(["run", tmp_path / "two.toml", "--out", tmp_path / "b", "--quiet"])
     a = read_history(tmp_path / "a")
     b1, b2 = read_history(tmp_path / "b" / "first"), read_history(tmp_path / "b" / "second")
+    # the second analysis' row 0 is the state the first left: its last row's values exactly
+    start = read_history(tmp_path / "b" / "second", start=True)
+    assert start["step"][0] == 0 and start["iterations"][0] == 0
+    assert start["vA"][0] == b1["vA"][-1] and start["velA"][0] == b1["velA"][-1]
     joined = np.concatenate([b1["vA"], b2["vA"]])
     swing = np.ptp(a["vA"])
     assert len(joined) == len(a["vA"])

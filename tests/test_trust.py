@@ -270,7 +270,7 @@ def test_a_checkpoint_continues_on_another_number_of_ranks(tmp_path, ranks):
     the other equals the run to 0.02 s in one go on the first count to what 1 and 2 ranks
     agree to anyway (test_joints: the sums over elements change order with the partition)."""
     a, b = whole_and_continued(tmp_path, ranks)
-    assert len(a["step"]) == len(b["step"]) == 100 and a["wp"][-1] > 0
+    assert len(a["step"]) == len(b["step"]) == 101 and a["wp"][-1] > 0          # row 0 and 100 steps
     assert np.array_equal(a["time"], b["time"])
     # the columns and tolerances of test_joints' 1-vs-2-rank comparison (the held pin's
     # columns are round-off, ~1e-29, and iteration counts at the round-off floor vary)
@@ -285,7 +285,7 @@ def test_alpha2_continues_from_its_checkpoint(tmp_path):
     acceleration), so the agreement is the method's accuracy at this dt, not round-off:
     the tip within 1 % of its range (the dt = 2e-4 run against a 5e-5 one differs by ~2 %)."""
     a, b = whole_and_continued(tmp_path, integrator="alpha2")
-    assert len(a["step"]) == len(b["step"]) == 100
+    assert len(a["step"]) == len(b["step"]) == 101                              # row 0 and 100 steps
     assert np.array_equal(a["time"], b["time"])
     assert np.abs(a["tip_z"] - b["tip_z"]).max() <= 0.01 * np.abs(a["tip_z"]).max()
 

@@ -124,9 +124,9 @@ def structured_from_quads(quads: Array) -> IntArray:
     quads = np.asarray(quads, np.int64)
     nodes, counts = np.unique(quads, return_counts=True)
     corners = nodes[counts == 1]
-    if corners.size != 4 or counts.max() > 4:
+    if corners.size != 4 or int(np.max(counts)) > 4:
         raise ValueError(f"the quadrilaterals are not one structured grid: {corners.size} corner points "
-                         f"(points in one quad; a grid has 4) and points in up to {counts.max()} quads")
+                         f"(points in one quad; a grid has 4) and points in up to {int(np.max(counts))} quads")
     edge_quads: dict[frozenset[int], list[int]] = {}
     for q, cyc in enumerate(quads.tolist()):
         for k in range(4):

@@ -3,7 +3,8 @@
 `RunObserver` evaluates the probes once per step and hands the record and the values to
 its parts in order; each part may ask to stop the analysis after this step:
 
-- `History`       one history.csv row per step;
+- `History`       one history.csv row per step, and row 0 for the start (the solvers
+                  report it as step 0 before the first step; a continued run does not);
 - `StopCriterion` arc length: the scene's `stop` probe value reached (a successful end);
 - `Fields`        fields.h5/.xdmf every `output.every` steps, at the analysis' last step,
                   at the `output.stages` probe values and where the stop criterion is met
@@ -73,6 +74,8 @@ class StopCriterion:
         self.reached = False
 
     def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
+        if record.step == 0:                  # the start is no result of the analysis
+            return False
         value = record.load_factor if self.index is None else values[self.index]
         target = self.stop.get("above", self.stop.get("below"))
         # an increment landed on the target (solvers/arclength.StopTarget) counts, round-off and all
@@ -113,7 +116,8 @@ class Fields:
         self.written = (record.step % self.every == 0 or self.is_last(record) or at_stage
                         or (self.criterion is not None and self.criterion.reached))
         if self.written:
-            self.output.fields(record.state, record.time, record.load_factor)
+            self.output.fields(record.state, record.time, record.load_factor,
+                               velocity=record.dynamics.v if record.dynamics is not None else None)
         return False
 
 
@@ -139,7 +143,7 @@ class StepLimit:
         self.reached = False
 
     def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
-        self.reached = record.step - self.first_step >= self.limit
+        self.reached = record.step > 0 and record.step - self.first_step >= self.limit
         return self.reached
 
 
@@ -157,6 +161,8 @@ class Checkpoint:
         self.clock = time.perf_counter()
 
     def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
+        if record.step == 0:                  # the start: a run from it starts afresh
+            return False
         last = self.is_last(record)
         # decided on rank 0: the ranks' clocks differ
         due = self.fields.written and self.comm.tompi4py().bcast(
@@ -180,7 +186,7 @@ class Progress:
         self.log, self.line, self.every = log, line, every
 
     def __call__(self, record: StepRecord, values: Sequence[float]) -> bool:
-        if record.step % self.every == 0:
+        if record.step and record.step % self.every == 0:
             self.log(self.line(record, values))
         return False
 

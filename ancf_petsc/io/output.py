@@ -34,12 +34,14 @@ HEX_CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
 
 class Output:
     def __init__(self, out_dir: Union[str, Path], assembler: Any, probe_names: Sequence[str], comm: Any,
-                 resume: Optional[dict[str, Any]] = None, flush_interval: float = 0.0) -> None:
+                 resume: Optional[dict[str, Any]] = None, flush_interval: float = 0.0,
+                 velocities: bool = False) -> None:
         """resume: the state.json of a checkpoint (io/restart.py): keep the folder, cut
         history.csv back to the checkpoint's step and continue fields.h5 after its field
         steps (later ones, written before an interruption, are overwritten).
         flush_interval: seconds of wall time between two publications of fields.h5 (0:
-        at every field step)."""
+        at every field step); velocities: the shells' nodal velocities ṙ are a field too
+        (dynamics: fields(..., velocity=q̇))."""
         self.dir = Path(out_dir)
         self.asm = assembler
         self.comm = comm
@@ -118,6 +120,10 @@ class Output:
         self.position.setName("position")
         self.displacement = self.position.duplicate()
         self.displacement.setName("displacement")
+        self.velocity: Optional[PETSc.Vec] = None
+        if velocities:
+            self.velocity = self.position.duplicate()
+            self.velocity.setName("velocity")
         self.event = PETSc.Log.Event("ANCFOutput")
         self._setup_cell_fields()
         self._setup_boxes()
@@ -195,7 +201,9 @@ class Output:
             except OSError as err:
                 self.write_failure = describe(self.dir, err, "history.csv")
 
-    def fields(self, x: PETSc.Vec, time: float, load_factor: float) -> None:
+    def fields(self, x: PETSc.Vec, time: float, load_factor: float, velocity: Optional[PETSc.Vec] = None) -> None:
+        """Queue field step k: positions, displacements (and velocities ṙ where the run writes
+        them: from `velocity`, the coordinates' rates, else zero), plastic strains."""
         shells = self.asm.model.num_nodes > 0
         if not shells and not self.boxes:        # nothing to draw: history.csv holds the motion
             return
@@ -208,6 +216,11 @@ class Output:
             self.position.setArray(pos.ravel())
             self.displacement.setArray((pos - self._pos_ref).ravel())
             vecs += [self.position, self.displacement]
+            if self.velocity is not None:
+                rates = (self._gather_positions(velocity) if velocity is not None
+                         else np.zeros(self.velocity.getLocalSize()))
+                self.velocity.setArray(rates.ravel())  # type: ignore[arg-type]  # (an array)
+                vecs.append(self.velocity)
         if self.boxes:
             if self.box_position.getLocalSize():
                 corners = self._box_corners(xa)
@@ -388,6 +401,9 @@ class Output:
     def _shell_grid(self, k, nsteps, ne):
         nn = self.asm.model.num_nodes
         cells = ""
+        velocity = "" if self.velocity is None else (
+            f'<Attribute Name="velocity" AttributeType="Vector" Center="Node">'
+            f'{self._slab("velocity", k, nsteps, nn)}</Attribute>')
         if self.layers:
             def cslab(name, first, count, dims):
                 return (f'<DataItem ItemType="HyperSlab" Dimensions="{ne}" Type="HyperSlab">'
@@ -406,7 +422,7 @@ class Output:
             f'<DataItem Reference="XML">/Xdmf/Domain/DataItem[@Name="connectivity"]</DataItem></Topology>'
             f'<Geometry GeometryType="XYZ">{self._slab("position", k, nsteps, nn)}</Geometry>'
             f'<Attribute Name="displacement" AttributeType="Vector" Center="Node">'
-            f'{self._slab("displacement", k, nsteps, nn)}</Attribute>{cells}')
+            f'{self._slab("displacement", k, nsteps, nn)}</Attribute>{velocity}{cells}')
 
     def _box_grid(self, k, nsteps):
         nb = len(self.boxes)

@@ -170,6 +170,11 @@ class Alpha2:
             ua[:self.nloc] = self.p.asm.start.getArray(readonly=True)
             va[:self.nloc] = self.p.asm.start_velocity
             del ua, va
+            self.p.q.setArray(self.p.asm.start.getArray(readonly=True))  # type: ignore[arg-type]  # (an array)
+            self.p.v.setArray(self.p.asm.start_velocity)  # type: ignore[arg-type]
+            # the start: history.csv's row 0, field step 0
+            observer(StepRecord(0, 0.0, self.p.load_factor(0.0), 0, self.p.q, dynamics=self.p, next_dt=self.s.dt,
+                                solver=self))
         else:
             U.setArray(restart.read("ts_U", U.getLocalSize()))  # type: ignore[arg-type]  # (an array)
             V.setArray(restart.read("ts_V", V.getLocalSize()))  # type: ignore[arg-type]

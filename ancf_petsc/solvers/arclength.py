@@ -567,6 +567,7 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     solver = ArcLength(problem, M, s, log=log, control=control, work=work)
     x_n = problem.x
     problem.start.copy(x_n)
+    observer(StepRecord(0, 0.0, 0.0, 0, x_n, solver=solver))    # the start: history.csv's row 0
     selector, direction = (monitor[0], monitor[1]) if monitor else (None, 1.0)
     watch = RetraceWatch(selector, direction, s.retrace_tolerance)
     health.monitored = monitor[2] if monitor else None

@@ -520,6 +520,8 @@ def run_dynamic(analysis: DynamicSettings, problem: "DynamicProblem", observer: 
     k, total, cutbacks = 0, 0, 0
     if restart is None:
         ga.initialize()
+        # the start (velocities consistent with the joints): history.csv's row 0, field step 0
+        observer(StepRecord(0, 0.0, problem.load_factor(0.0), 0, problem.q, dynamics=problem, next_dt=h, solver=ga))
     else:
         ga.restore(restart)
         meta = restart.meta

@@ -45,6 +45,7 @@ def run_newtonal(analysis: ArcLengthSettings, problem: ArcLengthProblem, observe
     snes = PETSc.SNES().create(comm=problem.J.getComm())
     x = problem.x
     problem.start.copy(x)
+    observer(StepRecord(0, 0.0, 0.0, 0, x))                     # the start: history.csv's row 0
     f = x.duplicate()
 
     def lam() -> float:

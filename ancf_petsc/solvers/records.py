@@ -31,7 +31,9 @@ class StepRecord:
 
 class Observer(Protocol):
     def __call__(self, record: StepRecord) -> bool:
-        """Called after each converged step; True stops the analysis after it."""
+        """Called with the start (step 0: the state before the first step, no iterations; a
+        continued run does not repeat it) and after each converged step; True stops the
+        analysis after a step (the start cannot stop it)."""
 
 
 def reason_name_of(reasons: Any, code: int) -> str:

@@ -201,6 +201,7 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
     newton = NewtonSolver(assembler, analysis, work)
     x = assembler.x
     assembler.start.copy(x)
+    observer(StepRecord(0, 0.0, 0.0, 0, x, solver=newton))      # the start: history.csv's row 0
     x_prev, x_old = x.copy(), x.copy()
     nominal = 1.0 / analysis.steps
     lam, size = 0.0, nominal                 # size: the increment Newton allows now
