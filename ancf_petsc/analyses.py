@@ -11,12 +11,14 @@ the progress line, and `finished(stopped, criterion)` whether the run reached it
 """
 import time
 from dataclasses import replace
+from functools import partial
 from typing import Any, Callable, Optional, Sequence
 
 from .solvers.alpha2 import Alpha2
 from .solvers.arclength import (DISSIPATION_SHARE_DEFAULT, PLASTIC_INCREMENT_OF_YIELD, CrisfieldArcLength, PathHealth,
                                 StopTarget)
 from .assembly.eigen import EigenOperators, element_frequency_bound
+from .assembly.mechanism import singular_start
 from .solvers.dynamic import DynamicProblem, GeneralizedAlphaSolver
 from .solvers.eigen import BucklingSolver, ModalSolver
 from .solvers.newtonal import NewtonAL
@@ -51,7 +53,8 @@ class Static:
         self.settings, self.asm, self.log = scene["analysis"], assembler, log
         self.work = Work()             # what the solve spends (run.json "work")
         self.clock: Optional[float] = None
-        self.solver: Solver = StaticNewton(assembler, self.settings, log=log, work=self.work)
+        self.solver: Solver = StaticNewton(assembler, self.settings, log=log, work=self.work,
+                                           singular=partial(singular_start, assembler))
 
 
     def solve(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
@@ -164,7 +167,8 @@ class ArcLength(Static):
         else:
             self.solver = CrisfieldArcLength(assembler, self.settings, log=log, work=self.work, control=self.control,
                                              targets=self.targets, monitor=self.monitor, health=self.health,
-                                             measures=assembler.measures, stop=self.stop_target)
+                                             measures=assembler.measures, stop=self.stop_target,
+                                             singular=partial(singular_start, assembler))
 
     def is_last(self, record: StepRecord) -> bool:
         return False           # the stop criterion ends it (Fields writes that step too)

@@ -2,6 +2,7 @@
 against central differences, and the pressurised shells of the closed forms: an open-ended
 cylinder (linear, static and suddenly loaded) and a plate in cylindrical bending at large
 deflection."""
+import json
 import math
 import re
 
@@ -230,3 +231,76 @@ def test_rayleigh_damping_decays_the_breathing_mode_at_its_rate(tmp_path, alpha,
     w_static = P * R * R * (1 - NU ** 2) / (E * H)
     overshoot = h["w_0"].max() / w_static - 1
     assert overshoot == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2)), rel=1e-3)
+
+
+FLAP = """
+[material.m]
+E = 1e9
+nu = 0.3
+
+[[body]]
+name = "flap"
+surface = "rectangle"
+lengths = [1.0, 0.5]
+divisions = [4, 2]
+thickness = 0.01
+material = "m"
+
+[[joint]]
+type = "hinge"
+at = ["flap:u=0"]
+
+[[load]]
+type = "force"
+at = ["flap:u=1"]
+value = [0.0, 0.0, -1.0]
+
+[analysis]
+type = "static"
+steps = 2
+
+[[probe]]
+name = "w"
+at = ["flap:u=1"]
+quantity = "u.z"
+"""
+SECOND_FLAP = """
+[[body]]
+name = "other"
+surface = "rectangle"
+lengths = [1.0, 0.5]
+origin = [0.0, 2.0, 0.0]
+divisions = [4, 2]
+thickness = 0.01
+material = "m"
+
+[[joint]]
+type = "hinge"
+at = ["other:u=0"]
+"""
+
+
+@pytest.mark.parametrize("case", ["one flap", "one flap, 2 ranks", "arc length", "two flaps"])
+def test_a_mechanism_that_is_no_rigid_motion_is_named_at_the_first_failure(tmp_path, case):
+    """A plate hinged along one edge only turns about it: no rigid motion of the body about
+    its centroid is free (each is resisted; their combination is not), so the check before
+    the first step passes and the step fails.  At that first failure, before any cut-back,
+    MUMPS' null-pivot detection on the tangent at the start finds the mechanism and the run
+    ends (exit 3, run.json not converged) naming it by its largest coordinate: the far edge's
+    r.z (the first far corner, node (4, 0), on any rank count); two hinged flaps: two null
+    pivots, one motion in each body."""
+    text = FLAP + (SECOND_FLAP if case == "two flaps" else "")
+    if case == "arc length":
+        text = text.replace('type = "static"\nsteps = 2', 'type = "arclength"\nstop = { probe = "w", below = -0.1 }')
+    (tmp_path / "m.toml").write_text(text)
+    proc = run_cli(["run", tmp_path / "m.toml", "--out", tmp_path / "out"], ranks=2 if "2 ranks" in case else 1,
+                   check=False)
+    assert proc.returncode == 3, proc.stderr
+    assert "supports leave a mechanism" not in proc.stderr and "cutting" not in proc.stdout + proc.stderr
+    count = 2 if case == "two flaps" else 1
+    assert f"the stiffness at the start is singular: MUMPS finds {count} null pivot" in proc.stderr, proc.stderr
+    assert "a motion of 27 coordinates, the largest r.z of body flap at node (4, 0)" in proc.stderr, proc.stderr
+    if case == "two flaps":
+        assert "the largest r.z of body other at node (4, 0)" in proc.stderr, proc.stderr
+    info = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert not info["converged"] and info["exit_status"] == 3 and "null pivot" in info["reason"]

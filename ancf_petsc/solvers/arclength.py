@@ -548,8 +548,8 @@ def _largest_root_in_unit(A: float, B: float, C: float) -> float:
 def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observer: Observer,
                   log: Callable[..., None] = print, control: Optional[PETSc.Vec] = None, targets: Sequence[float] = (),
                   work: Optional[Work] = None, monitor: Optional[Monitor] = None, health: Optional["PathHealth"] = None,
-                  measures: PathMeasures = NO_PATH_MEASURES, stop: Optional[StopTarget] = None
-                  ) -> tuple[int, int, bool]:
+                  measures: PathMeasures = NO_PATH_MEASURES, stop: Optional[StopTarget] = None,
+                  singular: Optional[Callable[[PETSc.Vec, float], Optional[str]]] = None) -> tuple[int, int, bool]:
     """Trace the path. observer(StepRecord) is called after each converged increment and
     returns True to stop (the stop criterion); otherwise the run ends after max_steps.
     control: the selector vector c of a controlled displacement (else the cylindrical
@@ -558,7 +558,9 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
     name) of the stop probe, watched for retracing (analysis.retrace); health: a
     PathHealth to fill; measures: the plastic work and strain of an increment (the accuracy
     bounds; NO_PATH_MEASURES for a problem without plasticity); stop: the stop value when it
-    is linear in the unknowns (landed on exactly; the auto step control's scale).  Returns
+    is linear in the unknowns (landed on exactly; the auto step control's scale); singular(x,
+    λ): why the tangent at the start is singular, or None (asked when the first increment
+    fails, before any cut-back: solvers/static.run_static).  Returns
     (increments, iterations, stopped); work: a reuse.Work that counts what the run spends."""
     targets = list(targets)
     s = analysis
@@ -637,6 +639,10 @@ def run_arclength(analysis: ArcLengthSettings, problem: ArcLengthProblem, observ
                                                               secant=secant)
             turn = solver.turn(dq, lam - lam_n)
         except ArcLengthFailure as err:
+            if step == 0 and cutbacks == 0 and singular is not None:
+                why = singular(x_n, lam_n)
+                if why is not None:
+                    raise ArcLengthFailure(f"increment 1 (load factor {lam_n:.6g}) failed ({err}): {why}") from None
             cutbacks += 1
             health.cutbacks += 1
             stalled = dl_first and dl < 1e-6 * dl_first
@@ -854,8 +860,10 @@ class CrisfieldArcLength:
     def __init__(self, problem: ArcLengthProblem, settings: ArcLengthSettings, log: Callable[..., None] = print,
                  work: Optional[Work] = None, control: Optional[PETSc.Vec] = None, targets: Sequence[float] = (),
                  monitor: Optional[Monitor] = None, health: Optional[PathHealth] = None,
-                 measures: PathMeasures = NO_PATH_MEASURES, stop: Optional[StopTarget] = None):
+                 measures: PathMeasures = NO_PATH_MEASURES, stop: Optional[StopTarget] = None,
+                 singular: Optional[Callable[[PETSc.Vec, float], Optional[str]]] = None):
         self.problem, self.settings, self.log, self.work = problem, settings, log, work
+        self.singular = singular
         self.control, self.targets, self.monitor, self.health, self.measures = control, targets, monitor, health, measures
         self.stop = stop
 
@@ -864,4 +872,4 @@ class CrisfieldArcLength:
             raise ValueError("an arc-length analysis is not continued from a checkpoint")
         return run_arclength(self.settings, self.problem, observer, log=self.log, control=self.control,
                              targets=self.targets, work=self.work, monitor=self.monitor, health=self.health,
-                             measures=self.measures, stop=self.stop)
+                             measures=self.measures, stop=self.stop, singular=self.singular)

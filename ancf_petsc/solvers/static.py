@@ -194,10 +194,13 @@ class NewtonSolver:
 
 
 def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Observer, log: Callable[..., None] = print,
-               work: Optional[Work] = None) -> tuple[int, int, bool]:
+               work: Optional[Work] = None,
+               singular: Optional[Callable[[PETSc.Vec, float], Optional[str]]] = None) -> tuple[int, int, bool]:
     """Drive λ from 0 to 1; observer(StepRecord) after each converged step (True stops).
-    work: a reuse.Work that counts what the run spends.  Returns (steps, iterations,
-    stopped by the observer)."""
+    work: a reuse.Work that counts what the run spends; singular(x, λ): why the tangent at
+    the start is singular, or None (asked when the first step fails, before any cut-back: a
+    mechanism is then reported as what it is).  Returns (steps, iterations, stopped by the
+    observer)."""
     newton = NewtonSolver(assembler, analysis, work)
     x = assembler.x
     assembler.start.copy(x)
@@ -248,8 +251,13 @@ def run_static(analysis: StaticSettings, assembler: StaticProblem, observer: Obs
             log(f"step {step + 1}: the secant-predicted start: its first Newton correction did not halve the residual; "
                 f"this and the following steps start from the last converged state")
             continue
-        cutbacks += 1
         reason_name = reason_name_of(PETSc.SNES.ConvergedReason, reason)
+        if step == 0 and cutbacks == 0 and singular is not None:
+            why = singular(x, lam)
+            if why is not None:
+                raise StepFailure(f"step 1 (load factor {lam:.6g} -> {lam + dlam:.6g}) did not converge "
+                                  f"({reason_name}): {why}")
+        cutbacks += 1
         if cutbacks > analysis.max_cutbacks or dlam / 2 < analysis.min_increment:
             raise StepFailure(f"step {step + 1} (load factor {lam:.6g} -> {lam + dlam:.6g}) did not converge "
                               f"({reason_name}) after {cutbacks - 1} cut-backs; the minimum increment is "
@@ -264,10 +272,13 @@ class StaticNewton:
     """The static Newton over load steps (run_static) as a problem.Solver."""
 
     def __init__(self, problem: StaticProblem, settings: StaticSettings, log: Callable[..., None] = print,
-                 work: Optional[Work] = None):
+                 work: Optional[Work] = None,
+                 singular: Optional[Callable[[PETSc.Vec, float], Optional[str]]] = None):
         self.problem, self.settings, self.log, self.work = problem, settings, log, work
+        self.singular = singular
 
     def run(self, observer: Observer, resume: Optional[Checkpoint] = None) -> tuple[int, int, bool]:
         if resume is not None:
             raise ValueError("a static analysis is not continued from a checkpoint")
-        return run_static(self.settings, self.problem, observer, log=self.log, work=self.work)
+        return run_static(self.settings, self.problem, observer, log=self.log, work=self.work,
+                          singular=self.singular)
