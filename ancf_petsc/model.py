@@ -34,7 +34,7 @@ __all__ = ["EdgeMoment", "ElementBlock", "GLOBAL_QUANTITIES", "LONGEST_RUN_S", "
 
 
 # probe quantities of whole bodies (no node set)
-GLOBAL_QUANTITIES = ("load_factor", "energy_strain", "eps_p_max", "energy_kinetic", "energy_potential",
+GLOBAL_QUANTITIES = ("load_factor", "energy_strain", "volume_change", "eps_p_max", "energy_kinetic", "energy_potential",
                      "work_plastic", "work_external", "constraint_residual")
 
 

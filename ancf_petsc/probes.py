@@ -176,6 +176,10 @@ class Probes:
                 if q is None:
                     q = self.layout.localize(x)
                 shares[k] = asm.measures.strain_energy_share(x, bodies, q=q)
+            elif qty == "volume_change":
+                if q is None:
+                    q = self.layout.localize(x)
+                shares[k] = asm.measures.volume_change_share(x, bodies, q=q)
             elif qty == "eps_p_max":
                 maxima[k] = asm.measures.max_plastic_strain_share(bodies)
                 has_max = True

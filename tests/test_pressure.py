@@ -18,7 +18,7 @@ from helpers import residual_differences  # noqa: E402
 from ancf_petsc.assembly.assembler import Assembler  # noqa: E402
 from ancf_petsc.elements import shape  # noqa: E402
 from ancf_petsc.elements.pressure import pressure_force, pressure_rule  # noqa: E402
-from ancf_petsc.runner import prepare  # noqa: E402
+from ancf_petsc.runner import prepare, run  # noqa: E402
 
 CYLINDER = RUNS / "pressurised_cylinder.toml"
 STRIP = RUNS / "pressure_strip_cylindrical_bending.toml"
@@ -304,3 +304,72 @@ def test_a_mechanism_that_is_no_rigid_motion_is_named_at_the_first_failure(tmp_p
         assert "the largest r.z of body other at node (4, 0)" in proc.stderr, proc.stderr
     info = json.loads((tmp_path / "out" / "run.json").read_text())
     assert not info["converged"] and info["exit_status"] == 3 and "null pivot" in info["reason"]
+
+
+CLAMPED_PLATE = """
+[material.m]
+E = 1e7
+nu = 0.3
+
+[[body]]
+name = "plate"
+surface = "rectangle"
+lengths = [1.0, 1.0]
+divisions = [8, 8]
+thickness = 0.01
+material = "m"
+
+[[fix]]
+at = ["plate:u=0", "plate:u=1", "plate:v=0", "plate:v=1"]
+coords = ["r", "r_u", "r_v"]
+
+[[load]]
+type = "pressure"
+at = ["plate:all"]
+value = {p!r}
+follower = {follower}
+
+[analysis]
+type = "static"
+steps = {steps}
+tolerance = 1e-10
+
+[[probe]]
+name = "U"
+at = ["plate"]
+quantity = "energy_strain"
+
+[[probe]]
+name = "dV"
+at = ["plate"]
+quantity = "volume_change"
+"""
+
+
+def _pressure_work(h, p_end):
+    """∫₀^P p dV = P V(P) − ∫₀^P V dp, the last by Simpson's rule on the equal load steps."""
+    p, V = p_end * h["load_factor"], h["dV"]
+    n = len(p) - 1
+    simpson = (p[1] - p[0]) / 3 * (V[0] + V[n] + 4 * V[1:n:2].sum() + 2 * V[2:n - 1:2].sum())
+    return p[n] * V[n] - simpson
+
+
+def test_the_work_of_a_follower_pressure_is_p_dv_and_stored_as_strain_energy(tmp_path):
+    """A clamped square plate (edges held: the boundary does not move, so the swept volume is
+    the change of (1/3)∫ r·n da, the probe volume_change) under follower pressure, to
+    w = 3.4 h (membrane action): the pressure is conservative, with potential −p ΔV, so the
+    stored energy equals ∫ p dV along the path.  Against the strain energy (from the
+    stresses): within 2e-4 (Simpson's rule in p over 40 steps: seen −3.5e-5; 20 steps 3.6e-4,
+    its O(Δp⁴)); a pressure of fixed direction, not conservative with that potential, is off
+    by more than 1e-3 (seen 2.3e-3) at this small rotation.  In the linear range (w = 1.4e-3 h)
+    Clapeyron's U = ½ p ΔV within 1e-5 (seen 4.8e-7: the geometric terms (w/h)²)."""
+    for name, p, follower, steps in (("follower", 200.0, "true", 40), ("dead", 200.0, "false", 40),
+                                     ("linear", 0.01, "true", 1)):
+        (tmp_path / f"{name}.toml").write_text(CLAMPED_PLATE.format(p=p, follower=follower, steps=steps))
+        run(tmp_path / f"{name}.toml", tmp_path / name, quiet=True)
+    follower = read_history(tmp_path / "follower", start=True)
+    dead = read_history(tmp_path / "dead", start=True)
+    linear = read_history(tmp_path / "linear", start=True)
+    assert abs(_pressure_work(follower, 200.0) / follower["U"][-1] - 1) < 2e-4
+    assert abs(_pressure_work(dead, 200.0) / dead["U"][-1] - 1) > 1e-3
+    assert abs(0.5 * 0.01 * linear["dV"][-1] / linear["U"][-1] - 1) < 1e-5

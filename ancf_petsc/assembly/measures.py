@@ -14,6 +14,7 @@ from petsc4py import PETSc
 from ..constraints import rigid
 from ..elements.mass import angular_momentum as element_angular_momentum
 from ..elements.mass import mass_and_weight
+from ..elements.pressure import pressure_force, pressure_rule
 from .reductions import mpi_max
 
 __all__ = ["Measures"]
@@ -31,6 +32,7 @@ class Measures:
         self._element_weight: Any = None
         self._rigid_mass: Any = None
         self._rigid_J: Any = None
+        self._volume_rule: Any = None          # volume_change_share's quadrature and reference volumes
 
     def max_plastic_strain_share(self, bodies: Collection[str]) -> float:
         return max([lb.section.max_plastic_strain() for lb in self.blocks if lb.body in bodies] or [0.0])
@@ -111,8 +113,32 @@ class Measures:
     def plastic_work_share(self, bodies: Collection[str]) -> float:
         return sum(lb.work_plastic for lb in self.blocks if lb.body in bodies)
 
+    def volume_change_share(self, x: PETSc.Vec, bodies: Collection[str], q: Optional[np.ndarray] = None) -> float:
+        """This rank's share of the change of (1/3)∫ r·n da over the bodies' surfaces since
+        the reference: for a closed surface the change of the volume it encloses, for one whose
+        edges stay put the volume it sweeps (n da = r_ξ × r_η dξ dη).  With r = S q the element
+        integral is (1/3) q_eᵀ ∫ Sᵀ (r_ξ × r_η): a unit pressure's element forces
+        (elements/pressure.py, exact by its 5 x 5 rule), so the volume is the work of that
+        pressure's forces on the coordinates, divided by three."""
+        q = self.layout.localize(x) if q is None else q
+        if self._volume_rule is None:
+            weights, tables = pressure_rule()
+            self._volume_rule = (weights, tables, [_enclosed(self.layout.X0_local, lb, weights, tables)
+                                                   for lb in self.blocks])
+        weights, tables, reference = self._volume_rule
+        return sum(_enclosed(q, lb, weights, tables) - v0 for lb, v0 in zip(self.blocks, reference)
+                   if lb.body in bodies)
+
     def strain_energy_share(self, x: PETSc.Vec, bodies: Optional[Collection[str]] = None,
                             q: Optional[np.ndarray] = None) -> float:
         """This rank's share of the stored elastic energy at x (q: localize(x), if known)."""
         q = self.layout.localize(x) if q is None else q
         return sum(lb.strain_energy(q) for lb in self.blocks if bodies is None or lb.body in bodies)
+
+
+def _enclosed(q: np.ndarray, lb: Any, weights: np.ndarray, tables: np.ndarray) -> float:
+    """(1/3) Σ_e q_eᵀ f_e(q) of a local block, f_e the element forces of a unit pressure."""
+    ne = lb.num_elements
+    F = np.zeros((ne, 36))
+    pressure_force(q, lb.ldofs, tables, lb.scale, weights, np.ones(ne), False, F, np.zeros((0, 36, 36)))
+    return float(np.einsum("ei,ei->", q[lb.ldofs], F)) / 3.0

@@ -179,7 +179,7 @@ ANALYSIS_KEYS = set().union(*KEYS_OF.values())
 PROBE_QUANTITIES = ({f"{p}.{c}" for p in ("u", "r", "reaction", "v", "omega", "angular_momentum", "momentum")
                      for c in "xyz"}
                     | {"load_factor"}
-                    | {"energy_strain", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
+                    | {"energy_strain", "volume_change", "eps_p_max", "energy_kinetic", "energy_potential", "work_plastic",
                        "work_external", "constraint_residual"})
 IMPLEMENTED_ANALYSES = ("static", "arclength", "dynamic", "modal", "buckling")
 EIGEN_ANALYSES = ("modal", "buckling")
