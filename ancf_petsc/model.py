@@ -431,6 +431,12 @@ def _shell_velocities(scene, model, joints, held):
     rigid_of = {tuple(rb.dofs): rb for rb in model.rigid_bodies}
     for name, mesh in model.meshes.items():
         b = bodies[name]
+        if "velocity_file" in b:
+            nodes, field = _velocity_field(b["velocity_file"], mesh, b["periodic"], f"body.{name}.velocity_file")
+            slots = model.node_dof[nodes]
+            keep = (slots >= 0) & ~np.isin(slots, list(held))
+            model.V0[slots[keep]] = field[keep]
+            continue
         if any(k in b for k in ("velocity", "angular_velocity")):
             v, w = np.asarray(b.get("velocity", [0.0] * 3)), np.asarray(b.get("angular_velocity", [0.0] * 3))
             c = np.asarray(b.get("about", [0.0] * 3))
@@ -447,6 +453,62 @@ def _shell_velocities(scene, model, joints, held):
         slots = model.node_dof[nodes]
         keep = (slots >= 0) & ~np.isin(slots, list(held))
         model.V0[slots[keep]] = field[keep]
+
+
+def _velocity_field(table: dict, mesh: Any, periodic: Sequence[str], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The nodes of a shell and their initial (ṙ, ṙ_u, ṙ_v) (n, 9) from a velocity file's rows
+    (io/scene._read_velocity_file): each node takes the row at its reference position (within
+    1e-6 of the body's size; every node one row).  Without the slopes' columns, ṙ_u and ṙ_v
+    are the derivatives of the nodal velocities along the node grid, by second-order
+    differences in the parameters (central inside, one-sided at an open edge, wrapped where
+    the body is periodic): exact for a velocity linear in the parameters (a rigid motion of
+    a flat body), O(h²) otherwise."""
+    rows = np.asarray(table["rows"], float)
+    nu1, nv1 = mesh.grid_shape
+    X = mesh.X0[:, :3]
+    size = float(np.ptp(X, axis=0).max()) or 1.0
+    # each node's row: one within the tolerance of its reference position (rows sorted by x,
+    # the candidates of a node found by bisection)
+    tol = 1e-6 * size
+    order = np.argsort(rows[:, 0], kind="stable")
+    xs = rows[order, 0]
+    first, last = np.searchsorted(xs, X[:, 0] - tol), np.searchsorted(xs, X[:, 0] + tol, side="right")
+    nearest = np.empty(len(X), np.int64)
+    for n in range(len(X)):                      # (set-up, once: a few candidates a node)
+        candidates = order[first[n]:last[n]]
+        dist = np.sqrt(((rows[candidates, :3] - X[n]) ** 2).sum(axis=1)) if len(candidates) else np.zeros(0)
+        if not len(dist) or dist.min() > tol:
+            away = float(np.sqrt(((rows[:, :3] - X[n]) ** 2).sum(axis=1)).min())
+            raise ModelError(f"{table['file']}: {key}: no row at node ({n % nu1}, {n // nu1}) of body {mesh.name}, "
+                             f"reference position {X[n].tolist()} (the nearest row is {away:.3g} away)")
+        nearest[n] = candidates[int(np.argmin(dist))]
+    field = np.zeros((len(X), 9))
+    field[:, :3] = rows[nearest, 3:6]
+    if rows.shape[1] == 12:
+        field[:, 3:9] = rows[nearest, 6:12]
+    else:
+        v = field[:, :3].reshape(nv1, nu1, 3)
+        a, b = mesh.element_size
+        field[:, 3:6] = _grid_derivative(v, 1, a, "u" in periodic).reshape(-1, 3)
+        field[:, 6:9] = _grid_derivative(v, 0, b, "v" in periodic).reshape(-1, 3)
+    nodes = mesh.node_offset + np.arange(len(X))
+    return nodes, field
+
+
+def _grid_derivative(v: np.ndarray, axis: int, h: float, periodic: bool) -> np.ndarray:
+    """∂v/∂s along a grid axis of spacing h: central differences, one-sided second order at
+    open ends, wrapped on a periodic axis (whose last node row is its first)."""
+    w = np.moveaxis(v, axis, 0)
+    out = np.empty_like(w)
+    out[1:-1] = (w[2:] - w[:-2]) / (2 * h)
+    if periodic:
+        out[0] = out[-1] = (w[1] - w[-2]) / (2 * h)
+    elif len(w) > 2:
+        out[0] = (-3 * w[0] + 4 * w[1] - w[2]) / (2 * h)
+        out[-1] = (3 * w[-1] - 4 * w[-2] + w[-3]) / (2 * h)
+    else:
+        out[0] = out[-1] = (w[1] - w[0]) / h
+    return np.moveaxis(out, 0, axis)
 
 
 def _constraints(scene, model, where, file):

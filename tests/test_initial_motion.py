@@ -6,6 +6,7 @@ import math
 import re
 
 import numpy as np
+import pytest
 
 from conftest import ROOT, read_history, run_cli
 from helpers import rectangle_toml
@@ -162,3 +163,72 @@ def test_history_row_0_and_field_step_0_are_the_start_with_its_velocity_field(tm
     newmark = (position[1:] - position[:-1]) / dt - 0.5 * (velocity[1:] + velocity[:-1])
     assert np.abs(newmark).max() < 1e-9 * np.abs(velocity).max()
     assert 'Attribute Name="velocity"' in (tmp_path / "o" / "fields.xdmf").read_text()
+
+
+def _velocity_rows(columns):
+    """The FREE plate's rigid start v + ω × r (c = 0) at its 5 x 3 nodes, as a velocity file."""
+    v, w = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 2.0])
+    lines = [", ".join(columns)]
+    for j in range(3):
+        for i in range(5):
+            r = np.array([-0.5 + 0.25 * i, -0.25 + 0.25 * j, 0.0])
+            row = [*r, *(v + np.cross(w, r))]
+            if len(columns) == 12:                     # ṙ_u = ω × r_u, ṙ_v = ω × r_v (r_u = x, r_v = y)
+                row += [*np.cross(w, [1.0, 0.0, 0.0]), *np.cross(w, [0.0, 1.0, 0.0])]
+            lines.append(", ".join(repr(float(x)) for x in row))
+    return "\n".join(lines) + "\n"
+
+
+def test_an_initial_velocity_field_from_a_file_is_the_motion_it_lists(tmp_path):
+    """body.velocity_file: a row per node at its reference position.  The free plate's rigid
+    start written as a file, with the slopes' rates (12 columns) or without (6: ṙ_u, ṙ_v by
+    differences along the node grid, exact for a velocity linear in x and y), runs as the
+    same start given by velocity and angular_velocity: history.csv equal to 1e-12.  A file
+    that misses a node is refused naming the node and how far the nearest row is."""
+    from ancf_petsc.runner import run
+    base = FREE.replace("velocity = [1.0, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 2.0]\nabout = [0.0, 0.0, 0.0]\n",
+                        'velocity_file = "v.csv"\n')
+    assert base != FREE
+    (tmp_path / "rigid.toml").write_text(FREE)
+    run(tmp_path / "rigid.toml", tmp_path / "rigid", quiet=True)
+    reference = read_history(tmp_path / "rigid", start=True)
+    for columns in (("x", "y", "z", "vx", "vy", "vz"),
+                    ("x", "y", "z", "vx", "vy", "vz", "vux", "vuy", "vuz", "vvx", "vvy", "vvz")):
+        folder = tmp_path / f"c{len(columns)}"
+        folder.mkdir()
+        (folder / "v.csv").write_text(_velocity_rows(columns))
+        (folder / "file.toml").write_text(base)
+        run(folder / "file.toml", folder / "out", quiet=True)
+        h = read_history(folder / "out", start=True)
+        for name in ("kinetic", "Lz", "px", "py", "strain"):
+            assert np.abs(h[name] - reference[name]).max() <= 1e-12 * max(np.abs(reference[name]).max(), 1.0), name
+    (tmp_path / "c6" / "v.csv").write_text("\n".join(_velocity_rows(("x", "y", "z", "vx", "vy", "vz"))
+                                                     .splitlines()[:-1]) + "\n")
+    proc = run_cli(["run", tmp_path / "c6" / "file.toml", "--out", tmp_path / "bad"], check=False)
+    assert proc.returncode == 2 and re.search(r"velocity_file: no row at node \(4, 2\) of body plate, reference "
+                                              r"position \[0\.5, 0\.25, 0\.0\] \(the nearest row is 0\.25 away\)",
+                                              proc.stderr), proc.stderr
+
+
+def test_a_malformed_velocity_file_is_refused_naming_the_line(tmp_path):
+    """The header must name one of the two column sets; each row that many finite numbers;
+    not beside a rigid motion's keys; dynamics only."""
+    import tomllib
+    from ancf_petsc.io.scene import SceneError, validate
+    raw = tomllib.loads(FREE.replace("velocity = [1.0, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 2.0]\n"
+                                     "about = [0.0, 0.0, 0.0]\n", f'velocity_file = "{tmp_path / "v.csv"}"\n'))
+    for text, message in (("x, y, z, u, v, w\n", r"line 1: the header must name the columns x, y, z, vx, vy, vz or"),
+                          ("x, y, z, vx, vy, vz\n0, 0, 0, 1, nan, 0\n", r"line 2: '0, 0, 0, 1, nan, 0' is not 6 "
+                                                                         r"finite numbers"),
+                          ("x, y, z, vx, vy, vz\n", r"no rows after the header")):
+        (tmp_path / "v.csv").write_text(text)
+        with pytest.raises(SceneError, match=r"body\.plate\.velocity_file: .*" + message):
+            validate(raw, "f.toml")
+    (tmp_path / "v.csv").write_text(_velocity_rows(("x", "y", "z", "vx", "vy", "vz")))
+    both = {**raw, "body": [{**raw["body"][0], "velocity": [1.0, 0.0, 0.0]}]}
+    with pytest.raises(SceneError, match=r"body\.plate\.velocity_file: an initial velocity field from a file, or a "
+                                         r"rigid motion"):
+        validate(both, "f.toml")
+    static = {**raw, "analysis": {"type": "static"}}
+    with pytest.raises(SceneError, match=r"body\.plate\.velocity_file: an initial motion is for analysis.type"):
+        validate(static, "f.toml")

@@ -154,6 +154,8 @@ def _tables(ctx, key, x, allowed):
 TOP_KEYS = keys("top")
 SHELL_KEYS = keys("shell")
 MOTION_KEYS = ("velocity", "angular_velocity", "about")      # a shell's initial rigid motion
+VELOCITY_FILE_COLUMNS = (("x", "y", "z", "vx", "vy", "vz"),
+                         ("x", "y", "z", "vx", "vy", "vz", "vux", "vuy", "vuz", "vvx", "vvy", "vvz"))
 RIGID_KEYS = keys("rigid")
 SURFACE_KEYS = {
     "rectangle": {"lengths"}, "cylinder": {"radius", "length"}, "sphere": {"radius", "polar", "azimuth"},
@@ -254,6 +256,35 @@ def _read_time_table(ctx, key, name):
         if len(rows[-1]) != 2:
             ctx.fail(key, f"{name}: line {n}: {line!r} is not two numbers t, f")
     return rows
+
+
+def _read_velocity_file(ctx, key, name):
+    """The rows of an initial velocity file (a shell's velocity_file): its header names the
+    columns, one of VELOCITY_FILE_COLUMNS; then numbers, one row per node."""
+    try:
+        text = Path(name).read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        ctx.fail(key, f"cannot read {name!r}: {err}")
+    lines = [(n, ln.split("#", 1)[0].strip()) for n, ln in enumerate(text.splitlines(), 1)]
+    lines = [(n, ln) for n, ln in lines if ln]
+    if not lines:
+        ctx.fail(key, f"{name}: empty")
+    header = tuple(h.strip() for h in lines[0][1].split(","))
+    if header not in VELOCITY_FILE_COLUMNS:
+        ctx.fail(key, f"{name}: line {lines[0][0]}: the header must name the columns "
+                      f"{' or '.join(', '.join(c) for c in VELOCITY_FILE_COLUMNS)}, got {lines[0][1]!r}")
+    rows = []
+    for n, line in lines[1:]:
+        try:
+            row = [float(p) for p in line.split(",")]
+        except ValueError:
+            row = []
+        if len(row) != len(header) or not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in row):
+            ctx.fail(key, f"{name}: line {n}: {line!r} is not {len(header)} finite numbers ({', '.join(header)})")
+        rows.append(row)
+    if not rows:
+        ctx.fail(key, f"{name}: no rows after the header")
+    return {"file": name, "columns": list(header), "rows": rows}
 
 
 def _rigid_body(ctx, k, table, rigid_names, what, no_at):
@@ -364,7 +395,8 @@ def _validate_body(ctx, key, b, materials):
     surface = _declared(ctx, "shell", "surface", f"{key}.surface", b.get("surface"))
     allowed_geo = SURFACE_KEYS[surface] | SURFACE_OPTIONAL[surface]
     for k in SHELL_KEYS - {"name", "type", "surface", "divisions", "thickness", "material",
-                           "thickness_points", "inplane_points", "dimension", "periodic", *MOTION_KEYS}:
+                           "thickness_points", "inplane_points", "dimension", "periodic", "velocity_file",
+                           *MOTION_KEYS}:
         if k in b and k not in allowed_geo:
             ctx.fail(f"{key}.{k}", f"not a key of surface {surface!r} (its keys: {', '.join(sorted(allowed_geo))})")
     for k in SURFACE_KEYS[surface]:
@@ -407,6 +439,12 @@ def _validate_body(ctx, key, b, materials):
     for k in MOTION_KEYS:
         if k in b:
             out[k] = _declared(ctx, "shell", k, f"{key}.{k}", b[k])
+    if "velocity_file" in b:
+        if any(k in b for k in MOTION_KEYS):
+            ctx.fail(f"{key}.velocity_file", "an initial velocity field from a file, or a rigid motion (velocity, "
+                                             "angular_velocity, about): not both")
+        name = _declared(ctx, "shell", "velocity_file", f"{key}.velocity_file", b["velocity_file"])
+        out["velocity_file"] = _read_velocity_file(ctx, f"{key}.velocity_file", name)
     if out["dimension"] == 2:
         # Li et al. §5.3: an in-plane (plane-stress membrane) problem, "zero Gauss points
         # through the thickness": the stress is uniform through the thickness
@@ -737,7 +775,7 @@ def validate(raw: dict[str, Any], file: str = "scene") -> dict[str, Any]:
             ctx.fail("load", "a buckling analysis needs loads (or prescribed displacements): the load factors "
                              "it finds multiply them")
         for b in scene["body"]:
-            moving = [k for k in MOTION_KEYS if k in b and b["type"] == "shell"]
+            moving = [k for k in (*MOTION_KEYS, "velocity_file") if k in b and b["type"] == "shell"]
             if moving:
                 ctx.fail(f"body.{b['name']}.{moving[0]}", "an initial motion is for analysis.type = 'dynamic'")
         for p in scene["probe"]:
@@ -909,8 +947,9 @@ def read_raw(path: Union[str, Path]) -> dict[str, Any]:
         raise SceneError(f"{path}: {err}") from None
     # a grid surface's point file and a time function's table file are named relative to the scene file
     for b in raw.get("body", []) if isinstance(raw.get("body"), list) else []:
-        if isinstance(b, dict) and isinstance(b.get("points"), str) and not Path(b["points"]).is_absolute():
-            b["points"] = str(path.parent / b["points"])
+        for k in ("points", "velocity_file"):
+            if isinstance(b, dict) and isinstance(b.get(k), str) and not Path(b[k]).is_absolute():
+                b[k] = str(path.parent / b[k])
     for imp in raw.get("imperfection", []) if isinstance(raw.get("imperfection"), list) else []:
         if isinstance(imp, dict) and isinstance(imp.get("from"), str) and not Path(imp["from"]).is_absolute():
             imp["from"] = str(path.parent / imp["from"])

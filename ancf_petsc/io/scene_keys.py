@@ -151,6 +151,12 @@ TABLES: dict[str, tuple[SceneKey, ...]] = {
                                                "(default: that of the rigid body it is jointed to, else rest)", _POINT),
         _k("angular_velocity", ABSENT, "[wx, wy, wz]", "dynamics: the ω of that initial rigid motion", _POINT),
         _k("about", ABSENT, "[x, y, z]", "dynamics: the point c of that initial rigid motion (default the origin)", _POINT),
+        _k("velocity_file", ABSENT, "file name", "dynamics: the initial velocity field from a CSV file (relative to the "
+                                                "scene file): a header, then a row per node of the body, `x, y, z, vx, "
+                                                "vy, vz` at its reference position (the slopes' rates from the nodal "
+                                                "velocities along the node grid, second order) or with `vux, vuy, vuz, "
+                                                "vvx, vvy, vvz` (ṙ_u, ṙ_v given); instead of velocity and "
+                                                "angular_velocity", _STRING),
     ),
     "rigid": (
         _k("name", REQUIRED, "string without ':'", "the body's name"),
