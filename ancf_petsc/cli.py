@@ -41,6 +41,10 @@ if not _launched():
     # field publication and checkpoint of the other (two scenes side by side, scripts/bench
     # stepping).  Nothing of ours uses shared file pointers: another component is as good.
     os.environ.setdefault("OMPI_MCA_sharedfp", "^sm")
+    # a lone process talks only to itself: the loopback transport alone.  Open MPI 5's
+    # shared-memory transport otherwise maps a segment file at MPI_Init, which a file-size
+    # limit (ulimit -f) refuses with a banner on stderr (seen on Debian 13, Open MPI 5.0.7)
+    os.environ.setdefault("OMPI_MCA_btl", "self")
 
 
 def _parser() -> argparse.ArgumentParser:
