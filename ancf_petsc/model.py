@@ -477,7 +477,7 @@ def _velocity_field(table: dict, mesh: Any, periodic: Sequence[str], key: str) -
     for n in range(len(X)):                      # (set-up, once: a few candidates a node)
         candidates = order[first[n]:last[n]]
         dist = np.sqrt(((rows[candidates, :3] - X[n]) ** 2).sum(axis=1)) if len(candidates) else np.zeros(0)
-        if not len(dist) or dist.min() > tol:
+        if not len(dist) or float(np.min(dist)) > tol:
             away = float(np.sqrt(((rows[:, :3] - X[n]) ** 2).sum(axis=1)).min())
             raise ModelError(f"{table['file']}: {key}: no row at node ({n % nu1}, {n // nu1}) of body {mesh.name}, "
                              f"reference position {X[n].tolist()} (the nearest row is {away:.3g} away)")

@@ -4,6 +4,7 @@ import json
 
 import h5py
 import numpy as np
+import pytest
 
 from conftest import RUNS, read_history, run_cli
 
@@ -34,3 +35,51 @@ def test_failed_step_reports_and_keeps_results(tmp_path):
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["converged"] is False and info["steps"] == 2 and "step 3" in info["reason"]
     assert (tmp_path / "fields.xdmf").read_text().count("<Grid Name=\"step") == 3
+
+
+@pytest.mark.parametrize("case", ["static", "dynamic, 2 ranks"])
+def test_a_factorisation_out_of_memory_says_so_without_cutting_back(tmp_path, case):
+    """MUMPS capped at 1 MB a process (-mat_mumps_icntl_23 1) cannot factor the matrix: the
+    run stops at the first factorisation (a smaller step would factor the same matrix: no
+    cut-back), exit 3, run.json not converged, and the reason says what it is: MUMPS' code
+    INFOG(1) = -19, its memory estimate, and what to do (more ranks, ICNTL(14))."""
+    if case == "static":
+        (tmp_path / "p.toml").write_text(CLAMPED_PLATE_16)
+        args, ranks = ["run", tmp_path / "p.toml"], 1
+    else:
+        args, ranks = ["run", RUNS / "li2021_5_4_pendulum_elastic.toml", "--set", "analysis.t_end=0.001",
+                       "-pc_type", "lu"], 2
+    proc = run_cli([*args, "--out", tmp_path / "out", "-mat_mumps_icntl_23", "1"], ranks=ranks, check=False)
+    assert proc.returncode == 3, proc.stderr
+    info = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert not info["converged"] and info["exit_status"] == 3
+    assert info["reason"].startswith("the direct solver (MUMPS) ran out of memory factoring the ")
+    assert "INFOG(1) = -19" in info["reason"] and "more ranks" in info["reason"] and "icntl_14" in info["reason"]
+    assert "halving" not in proc.stdout + proc.stderr and "cutting" not in proc.stdout + proc.stderr
+
+
+CLAMPED_PLATE_16 = """
+[material.m]
+E = 1e7
+nu = 0.3
+
+[[body]]
+name = "plate"
+surface = "rectangle"
+lengths = [1.0, 1.0]
+divisions = [16, 16]
+thickness = 0.01
+material = "m"
+
+[[fix]]
+at = ["plate:u=0", "plate:u=1", "plate:v=0", "plate:v=1"]
+
+[[load]]
+type = "pressure"
+at = ["plate:all"]
+value = 1.0
+
+[analysis]
+type = "static"
+steps = 2
+"""

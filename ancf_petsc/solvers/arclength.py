@@ -84,6 +84,7 @@ from typing import Any, Callable, Optional, Sequence, cast
 
 from petsc4py import PETSc
 
+from .factor_failure import OutOfMemory, memory_failure
 from .problem import NO_PATH_MEASURES, ArcLengthProblem, Checkpoint, PathMeasures
 from .records import LANDING_TOLERANCE, AnalysisFailure, Observer, StepRecord
 from .reuse import ReusePolicy, Work
@@ -351,6 +352,9 @@ class ArcLength:
     def _check_ksp(self) -> None:
         reason = cast(int, self.ksp.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
+            memory = memory_failure(self.ksp)
+            if memory is not None:             # a shorter increment would factor the same matrix
+                raise OutOfMemory(memory)
             raise ArcLengthFailure(f"linear solve failed ({reason})")
 
     # --------------------------------------------------------------- one increment

@@ -17,6 +17,8 @@ from typing import Any, Optional, Union, cast
 import numpy as np
 from petsc4py import PETSc
 
+from .factor_failure import OutOfMemory, memory_failure
+
 from .problem import DynamicAssembly
 
 __all__ = ["SaddlePointSystem"]
@@ -76,6 +78,9 @@ class SaddlePointSystem:
         self.ksp.solve(self.rhs, self.sol)
         reason = cast(int, self.ksp.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
+            memory = memory_failure(self.ksp)
+            if memory is not None:             # a smaller step would factor the same matrix
+                raise OutOfMemory(memory)
             raise np.linalg.LinAlgError(f"linear solve failed (KSP reason {reason})")
         z = self.sol.getArray(readonly=True)
         dq = z[:self.nloc].copy()

@@ -16,6 +16,7 @@ import numpy as np
 
 from petsc4py import PETSc
 
+from .factor_failure import OutOfMemory, memory_failure
 from .problem import Checkpoint, StaticProblem
 from .records import AnalysisFailure, Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
@@ -188,6 +189,10 @@ class NewtonSolver:
         its = self.snes.getIterationNumber()
         self.work.iterations += its
         reason = cast(int, self.snes.getConvergedReason())     # (an int; the stub names its class)
+        if reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
+            memory = memory_failure(self.snes.getKSP())
+            if memory is not None:             # a smaller step would factor the same matrix
+                raise OutOfMemory(memory)
         if reason < 0:
             self.policy.invalidate()           # a cut-back follows: start it with a new matrix
         return reason, its
