@@ -44,7 +44,9 @@ def test_a_factorisation_out_of_memory_says_so_without_cutting_back(tmp_path, ca
     cut-back), exit 3, run.json not converged, and the reason says what it is: MUMPS' code
     INFOG(1) = -19, its memory estimate, and what to do (more ranks, ICNTL(14))."""
     if case == "static":
-        (tmp_path / "p.toml").write_text(CLAMPED_PLATE_16)
+        from test_pressure import CLAMPED_PLATE        # (a clamped plate under pressure, 16 x 16 here)
+        (tmp_path / "p.toml").write_text(CLAMPED_PLATE.format(p=1.0, follower="true", steps=2).replace(
+            "divisions = [8, 8]", "divisions = [16, 16]"))
         args, ranks = ["run", tmp_path / "p.toml"], 1
     else:
         args, ranks = ["run", RUNS / "li2021_5_4_pendulum_elastic.toml", "--set", "analysis.t_end=0.001",
@@ -57,29 +59,3 @@ def test_a_factorisation_out_of_memory_says_so_without_cutting_back(tmp_path, ca
     assert "INFOG(1) = -19" in info["reason"] and "more ranks" in info["reason"] and "icntl_14" in info["reason"]
     assert "halving" not in proc.stdout + proc.stderr and "cutting" not in proc.stdout + proc.stderr
 
-
-CLAMPED_PLATE_16 = """
-[material.m]
-E = 1e7
-nu = 0.3
-
-[[body]]
-name = "plate"
-surface = "rectangle"
-lengths = [1.0, 1.0]
-divisions = [16, 16]
-thickness = 0.01
-material = "m"
-
-[[fix]]
-at = ["plate:u=0", "plate:u=1", "plate:v=0", "plate:v=1"]
-
-[[load]]
-type = "pressure"
-at = ["plate:all"]
-value = 1.0
-
-[analysis]
-type = "static"
-steps = 2
-"""
