@@ -102,6 +102,16 @@ def test_example_timestep_study(tmp_path):
     assert len(re.findall(r"dt = [0-9.e-]+: \d+ steps", proc.stdout)) == 3, proc.stdout
 
 
+def test_example_slider_crank_time_step(tmp_path):
+    """examples/slider_crank_time_step.py: the first turn's time against the energy integral
+    falls at generalized-α's second order (seen 1.99 from dt = 8e-3 to 4e-3, then 2.00 to
+    1e-3; the order within 0.1 of 2) and is 2.2e-4 off at dt = 8e-3 (bound 5e-4)."""
+    proc = run_python([ROOT / "examples" / "slider_crank_time_step.py", tmp_path, "--dts", "8e-3", "4e-3"])
+    errors = [float(e) for e in re.findall(r"error ([-+0-9.e]+)", proc.stdout)]
+    orders = [float(o) for o in re.findall(r"order ([0-9.]+)", proc.stdout)]
+    assert len(errors) == 2 and abs(errors[0]) < 5e-4 and len(orders) == 1 and abs(orders[0] - 2) < 0.1, proc.stdout
+
+
 def test_example_pressure_strip_sweep(tmp_path):
     """examples/pressure_strip_sweep.py runs and plots; from the plate regime (q = 0.1, w = 0.13 h,
     5 % under the linear plate's already) to the membrane regime (q = 200, w = 4.4 h, 23 times

@@ -139,8 +139,8 @@ def test_a_slider_crank_follows_its_closed_form_kinematics(slider_crank):
 def test_a_slider_crank_turns_in_the_time_its_energy_integral_gives(slider_crank):
     """Started at the dead centre (θ = 0, where the slider's x'(θ) = 0: the given start, the
     crank turning at ω0 about the pivot and the slider at rest, is consistent), unloaded:
-    the first full turn takes T = ∫ √(M(θ)/(I_O ω0²)) dθ within 1e-4 (generalized-α's phase
-    error at ω dt ≈ 6e-3 is O((ω dt)²) ≈ 4e-6), and the kinetic energy stays within 4e-5 of
+    the first full turn takes T = ∫ √(M(θ)/(I_O ω0²)) dθ within 1e-4 (seen 3.4e-6: second
+    order, examples/slider_crank_time_step.py), and the kinetic energy stays within 4e-5 of
     ½ I_O ω0² over the 2500 steps (seen 1.8e-5, the same over 10⁴ steps: the scheme's bounded
     O(dt²) exchange with the slider; ρ∞ = 0.95 damps the turn itself by O((ω dt)³), nothing
     here)."""

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, read_history, run_cli
-from helpers import rectangle_toml
 
 SPIN_UP = (ROOT / "docs" / "tutorials" / "spin_up.toml").read_text()
 # the hub spinning at 10 rad/s, no moment, no numerical damping: the blade clamped to it
@@ -52,41 +51,7 @@ def test_a_blade_clamped_to_a_spinning_hub_starts_with_it(tmp_path):
     assert info["iterations"] / info["steps"] <= 3.5 and info["work"]["factorizations"] < 2 * info["steps"]
 
 
-FREE = rectangle_toml("plate", [1.0, 0.5], [4, 2], 0.01, 1.0e9, 0.3, density=1000.0,
-                      body_extra="origin = [-0.5, -0.25, 0.0]\nvelocity = [1.0, 0.0, 0.0]\n"
-                                 "angular_velocity = [0.0, 0.0, 2.0]\nabout = [0.0, 0.0, 0.0]\n") + """
-[analysis]
-type = "dynamic"
-dt = 1e-3
-t_end = 0.05
-rho_inf = 1.0
-tolerance = 1e-10
-
-[[probe]]
-name = "kinetic"
-at = ["plate"]
-quantity = "energy_kinetic"
-
-[[probe]]
-name = "strain"
-at = ["plate"]
-quantity = "energy_strain"
-
-[[probe]]
-name = "Lz"
-at = ["plate"]
-quantity = "angular_momentum.z"
-
-[[probe]]
-name = "px"
-at = ["plate"]
-quantity = "momentum.x"
-
-[[probe]]
-name = "py"
-at = ["plate"]
-quantity = "momentum.y"
-"""
+FREE = (ROOT / "runs" / "free_plate_spinning.toml").read_text()     # v = 1 m/s along x, ω = 2 rad/s about z
 
 
 def test_a_shell_takes_its_own_initial_rigid_motion(tmp_path):

@@ -5,6 +5,7 @@ deflection."""
 import json
 import math
 import re
+import tomllib
 
 import numpy as np
 import petsc4py
@@ -212,7 +213,8 @@ def test_a_mechanism_is_named_before_any_step(tmp_path):
 
 @pytest.mark.parametrize("alpha,beta", [(10.48, 0.0), (0.0, 9.54e-4)], ids=["mass", "stiffness"])
 def test_rayleigh_damping_decays_the_breathing_mode_at_its_rate(tmp_path, alpha, beta):
-    """The suddenly pressurised cylinder of the test above with Rayleigh damping (analysis.damping):
+    """The suddenly pressurised cylinder of the test above with Rayleigh damping
+    (runs/pressurised_cylinder_damped.toml: analysis.damping):
     one mode, ζ = (α/ω + β ω)/2 = 0.05 either way (α = 2ζω, β = 2ζ/ω, ω = 104.8 rad/s).  The
     step response's first overshoot over the static expansion is exp(-πζ/√(1 - ζ²)) of it
     (0.855): within 1e-3 (seen 1.9e-4 with either: the peak sampled at 60 steps a period)."""
@@ -220,13 +222,12 @@ def test_rayleigh_damping_decays_the_breathing_mode_at_its_rate(tmp_path, alpha,
     omega = 2 * math.pi / T
     zeta = (alpha / omega + beta * omega) / 2
     assert zeta == pytest.approx(0.05, rel=2e-3)
-    dt = T / 60
-    text = re.sub(r"\[analysis\][^\[]*", f'[analysis]\ntype = "dynamic"\ndt = {dt!r}\nt_end = {0.75 * T!r}\n'
-                  f'rho_inf = 1.0\ntolerance = 1e-10\ndamping = {{ alpha = {alpha}, beta = {beta} }}\n\n',
-                  CYLINDER.read_text(), count=1)
-    text = text.replace('value = 10.0', 'value = 10.0\ntime_function = "constant"')
-    (tmp_path / "damped.toml").write_text(text)
-    run_cli(["run", tmp_path / "damped.toml", "--out", tmp_path / "o", "--quiet", "--set", 'fix.0.at=["cyl:all"]'])
+    damped = RUNS / "pressurised_cylinder_damped.toml"        # the mass-proportional case
+    scene = tomllib.loads(damped.read_text())
+    assert scene["analysis"]["dt"] == pytest.approx(T / 60, rel=1e-12)
+    assert scene["analysis"]["damping"] == {"alpha": 10.48, "beta": 0.0}
+    run_cli(["run", damped, "--out", tmp_path / "o", "--quiet", "--set",
+             f"analysis.damping={{ alpha = {alpha}, beta = {beta} }}"])
     h = read_history(tmp_path / "o")
     w_static = P * R * R * (1 - NU ** 2) / (E * H)
     overshoot = h["w_0"].max() / w_static - 1
