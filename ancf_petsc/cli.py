@@ -41,10 +41,19 @@ if not _launched():
     # field publication and checkpoint of the other (two scenes side by side, scripts/bench
     # stepping).  Nothing of ours uses shared file pointers: another component is as good.
     os.environ.setdefault("OMPI_MCA_sharedfp", "^sm")
-    # a lone process talks only to itself: the loopback transport alone.  Open MPI 5's
-    # shared-memory transport otherwise maps a segment file at MPI_Init, which a file-size
-    # limit (ulimit -f) refuses with a banner on stderr (seen on Debian 13, Open MPI 5.0.7)
-    os.environ.setdefault("OMPI_MCA_btl", "self")
+
+
+def _lone_transport() -> bool:
+    """A lone process talks only to itself: the loopback transport alone, for its own
+    MPI_Init (Open MPI 5's shared-memory transport otherwise maps a segment file there,
+    which a file-size limit, ulimit -f, refuses with a banner on stderr: seen on Debian 13,
+    Open MPI 5.0.7).  Set just before MPI starts and taken back once it has (True: it was
+    set here): unlike the settings above it would cut off the ranks of an mpirun that the
+    process, or one that imported this module, starts later."""
+    if _launched() or "OMPI_MCA_btl" in os.environ:
+        return False
+    os.environ["OMPI_MCA_btl"] = "self"
+    return True
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -211,9 +220,12 @@ def _main(argv: Sequence[str]) -> int:
     refused = _refuse_a_bad_scene_early(args)
     if refused is not None:
         return refused
+    lone = _lone_transport()
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
+    if lone:                                  # (read by MPI_Init, which has run)
+        del os.environ["OMPI_MCA_btl"]
     from .io.run_record import EXIT_INPUT, EXIT_INTERNAL, EXIT_STEP, InternalError, OutputStopped, ResultInDoubt, RunFailed
     from .runner import INPUT_ERRORS, check, run
     rank = PETSc.COMM_WORLD.getRank()
