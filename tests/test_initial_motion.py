@@ -167,6 +167,10 @@ def test_an_initial_velocity_field_from_a_file_is_the_motion_it_lists(tmp_path):
         h = read_history(folder / "out", start=True)
         for name in ("kinetic", "Lz", "px", "py", "strain"):
             assert np.abs(h[name] - reference[name]).max() <= 1e-12 * max(np.abs(reference[name]).max(), 1.0), name
+    # the runs/ scene of a velocity file (the same field, written out) runs as the rigid start too
+    run(ROOT / "runs" / "free_plate_velocity_file.toml", tmp_path / "runs_file", quiet=True)
+    h = read_history(tmp_path / "runs_file", start=True)
+    assert np.abs(h["kinetic"] - reference["kinetic"]).max() <= 1e-12 * np.abs(reference["kinetic"]).max()
     (tmp_path / "c6" / "v.csv").write_text("\n".join(_velocity_rows(("x", "y", "z", "vx", "vy", "vz"))
                                                      .splitlines()[:-1]) + "\n")
     proc = run_cli(["run", tmp_path / "c6" / "file.toml", "--out", tmp_path / "bad"], check=False)
