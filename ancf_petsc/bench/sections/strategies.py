@@ -17,7 +17,9 @@ __all__ = ["strategies", "PATH_STRATEGIES"]
 # as --set values on the §5.2 scene (label, sets); the bounds' 0 turns them off
 NO_BOUNDS = ["analysis.max_plastic_increment=0", "analysis.max_dissipation_share=0"]
 PATH_STRATEGIES = [
-    ("plain cylindrical (the paper's; `retrace = \"allow\"`, no bound)", ['analysis.retrace="allow"', *NO_BOUNDS]),
+    ("plain cylindrical (the paper's: `step_control = \"plain\"`, `retrace = \"allow\"`, no bound)",
+     ['analysis.step_control="plain"', 'analysis.retrace="allow"', *NO_BOUNDS]),
+    ("the default step control (turn and cap), `retrace = \"allow\"`, no bound", ['analysis.retrace="allow"', *NO_BOUNDS]),
     ("retrace watch, `\"stop\"` (exit 3), no bound", ['analysis.retrace="stop"', *NO_BOUNDS]),
     ("retrace watch, `\"switch\"` (control and back), no bound", NO_BOUNDS),
     ("switch + plastic strain bound", ["analysis.max_dissipation_share=0"]),
