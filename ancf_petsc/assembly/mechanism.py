@@ -23,11 +23,12 @@ K n = 0 gives n = (K + Δ)⁻¹Δ n); c such vectors of independent b span it.  
 ICNTL(25) returns them too, but only with a centralised solution, which PETSc's parallel
 solve does not use: INFOG(1) = -37.)
 """
-from typing import Optional
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 from petsc4py import PETSc
+
+from .reductions import mpi_lor, mpi_max, mpi_min
 
 __all__ = ["MECHANISM_RATIO", "NULL_MOTIONS_SHOWN", "free_rigid_motions", "null_motions", "singular_start"]
 
@@ -130,14 +131,14 @@ def null_motions(asm: Any, x: PETSc.Vec, load_factor: float, shown: int = NULL_M
             found.append(b.getArray(readonly=True) - z.getArray(readonly=True))     # (K + Δ)⁻¹Δ b
         for n in _separated(found, mpi, lo):
             za = np.abs(n)
-            top = float(mpi.allreduce(za.max() if za.size else 0.0, op=_max_op()))
+            top = float(mpi.allreduce(za.max() if za.size else 0.0, op=mpi_max()))
             if top == 0.0:
                 continue
             taking_part = int(mpi.allreduce(int((za > 1e-3 * top).sum())))
             # named by its largest position coordinate (users think in displacements), a slope
             # where no position moves
             moved = np.where(positions & (za > 1e-3 * top), za, 0.0)
-            pick = moved if mpi.allreduce(bool(moved.any()), op=_or_op()) else za
+            pick = moved if mpi.allreduce(bool(moved.any()), op=mpi_lor()) else za
             g = _first_largest(pick, mpi, lo, asm.x.getSize())
             described.append(f"a motion of {taking_part} coordinate{'s' if taking_part > 1 else ''}, the largest "
                              f"{_coordinate_name(asm.model, g)}")
@@ -151,9 +152,9 @@ def null_motions(asm: Any, x: PETSc.Vec, load_factor: float, shown: int = NULL_M
 def _first_largest(values: np.ndarray, mpi: Any, lo: int, size: int) -> int:
     """The global index of the first of the largest of the ranks' values (ties to round-off:
     a symmetric motion), the same on any rank count."""
-    best = float(mpi.allreduce(values.max() if values.size else 0.0, op=_max_op()))
+    best = float(mpi.allreduce(values.max() if values.size else 0.0, op=mpi_max()))
     tied = np.flatnonzero(values >= best * (1.0 - 1e-9))
-    return int(mpi.allreduce(int(tied[0]) + lo if tied.size else size, op=_min_op()))
+    return int(mpi.allreduce(int(tied[0]) + lo if tied.size else size, op=mpi_min()))
 
 
 def _separated(vectors: list[np.ndarray], mpi: Any, lo: int) -> list[np.ndarray]:
@@ -162,7 +163,7 @@ def _separated(vectors: list[np.ndarray], mpi: Any, lo: int) -> list[np.ndarray]
     at the others' pivots (for disjoint motions that leaves one motion in each)."""
     out = [v.copy() for v in vectors]
     for k in range(len(out)):
-        if not float(mpi.allreduce(float(np.abs(out[k]).max()) if out[k].size else 0.0, op=_max_op())):
+        if not float(mpi.allreduce(float(np.abs(out[k]).max()) if out[k].size else 0.0, op=mpi_max())):
             continue
         p = _first_largest(np.abs(out[k]), mpi, lo, 1 << 62)
 
@@ -176,19 +177,6 @@ def _separated(vectors: list[np.ndarray], mpi: Any, lo: int) -> list[np.ndarray]
     return out
 
 
-def _max_op() -> Any:
-    from mpi4py import MPI
-    return MPI.MAX
-
-
-def _min_op() -> Any:
-    from mpi4py import MPI
-    return MPI.MIN
-
-
-def _or_op() -> Any:
-    from mpi4py import MPI
-    return MPI.LOR
 
 
 def singular_start(asm: Any, x: PETSc.Vec, load_factor: float) -> Optional[str]:

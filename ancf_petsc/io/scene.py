@@ -234,18 +234,21 @@ def _time_function(ctx, key, tf):
     return "smooth" + tf[len("smoothstep"):] if tf.startswith("smoothstep") else tf
 
 
-def _read_time_table(ctx, key, name):
-    """The rows of a time-function CSV file: two numbers a line (t, f), '#' comments and one
-    header line allowed."""
+def _csv_lines(ctx, key, name):
+    """(line number, text) of a CSV file's lines that are not blank, '#' comments removed."""
     try:
         text = Path(name).read_text()
     except (OSError, UnicodeDecodeError) as err:
         ctx.fail(key, f"cannot read {name!r}: {err}")
+    lines = [(n, ln.split("#", 1)[0].strip()) for n, ln in enumerate(text.splitlines(), 1)]
+    return [(n, ln) for n, ln in lines if ln]
+
+
+def _read_time_table(ctx, key, name):
+    """The rows of a time-function CSV file: two numbers a line (t, f), '#' comments and one
+    header line allowed."""
     rows = []
-    for n, line in enumerate(text.splitlines(), 1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
+    for n, line in _csv_lines(ctx, key, name):
         parts = [p.strip() for p in line.replace(";", ",").split(",")]
         try:
             rows.append([float(p) for p in parts])
@@ -261,12 +264,7 @@ def _read_time_table(ctx, key, name):
 def _read_velocity_file(ctx, key, name):
     """The rows of an initial velocity file (a shell's velocity_file): its header names the
     columns, one of VELOCITY_FILE_COLUMNS; then numbers, one row per node."""
-    try:
-        text = Path(name).read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        ctx.fail(key, f"cannot read {name!r}: {err}")
-    lines = [(n, ln.split("#", 1)[0].strip()) for n, ln in enumerate(text.splitlines(), 1)]
-    lines = [(n, ln) for n, ln in lines if ln]
+    lines = _csv_lines(ctx, key, name)
     if not lines:
         ctx.fail(key, f"{name}: empty")
     header = tuple(h.strip() for h in lines[0][1].split(","))
