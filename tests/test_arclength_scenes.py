@@ -247,15 +247,16 @@ def test_turn_control_alone_keeps_an_uncapped_plastic_path_near_the_fine_path(tm
 
 @FINE_REFERENCE_GROUP
 def test_dissipation_share_bound_refines_the_early_plastic_range(tmp_path, fine_reference):
-    """The default analysis.max_dissipation_share = 6e-3 (no increment dissipates more than
-    0.6 % of the work done up to its end): every accepted increment within 1.5x the bound (the
+    """The default analysis.max_dissipation_share = 5e-3 (no increment dissipates more than
+    0.5 % of the work done up to its end): every accepted increment within 1.5x the bound (the
     retry threshold, as for the strain bound), some increments retried, more increments than
     the strain bound alone, and P at the six stations within the issue's 3 % of the fine
-    displacement-controlled reference (measured 1.19 %; the strain bound alone 1.4 %, test
-    above).
+    displacement-controlled reference (measured 1.28 %, 731 increments; 1.19 % with the
+    former default 6e-3; the strain bound alone 1.4 %, test above).
     That reference is itself 1.4 % off the Δl <= 1 arc-length path on this mesh
-    (bench/paths.md), so the accuracy gained is the bench's to show: against that path
-    0.32 % here and 0.72 % on 24x24, where the default is 4.4 % (bench/paths_dissipation.md)."""
+    (bench/paths.md), so the accuracy gained is the bench's to show: against one finer
+    arc-length reference 0.34 % here with 5e-3, 0.40 % with the step control before "auto"
+    (bench/path_accuracy.md)."""
     ref = fine_reference
     out = tmp_path / "share"
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
@@ -264,8 +265,8 @@ def test_dissipation_share_bound_refines_the_early_plastic_range(tmp_path, fine_
     assert -h["wA"][-1] >= 299.0 and h["load_factor"].min() > 0
     info = json.loads((out / "run.json").read_text())
     path = info["path"]
-    assert path["dissipation_share_bound"] == 6e-3 and path["refined_increments"] >= 1
-    assert 0.5 * 6e-3 < path["largest_dissipation_share"] <= 1.5 * 6e-3
+    assert path["dissipation_share_bound"] == 5e-3 and path["refined_increments"] >= 1
+    assert 0.5 * 5e-3 < path["largest_dissipation_share"] <= 1.5 * 5e-3
     assert info["steps"] > 392      # the strain bound alone on this mesh (bench/paths.md at 037bba1: 392)
     err = np.abs(_loads(h) / _loads(ref) - 1).max()
     assert err < 0.03, err

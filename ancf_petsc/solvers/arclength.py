@@ -66,7 +66,7 @@ effective plastic strain increment of an increment is therefore bounded
 PLASTIC_OVERSHOOT times the bound the increment is retried shorter, and the next one is
 sized to reach the bound at most.  The error then follows the bound, not the arc length.
 Under displacement control the steps stay the user's (see run_arclength).
-`analysis.max_dissipation_share` (by default 6e-3 on J2 paths) bounds, in the same way, the plastic work
+`analysis.max_dissipation_share` (by default 5e-3 on J2 paths) bounds, in the same way, the plastic work
 of an increment as a share of the external work done up to its end (the loads' work
 Σ ½(λ_n + λ) Fᵀ Δq, F the reference load): the dissipation of Verhoosel, Remmers & Gutiérrez
 2009 used as a step size measure.  Early in the plastic range, where the history that later
@@ -124,7 +124,7 @@ UNLOADING_DISSIPATION = 0.05
 # next increment is sized to reach the bound at most
 PLASTIC_OVERSHOOT = 1.5
 PLASTIC_INCREMENT_OF_YIELD = 0.3     # the default bound: this fraction of the smallest yield strain
-DISSIPATION_SHARE_DEFAULT = 6e-3    # the default share of the work done one increment may dissipate
+DISSIPATION_SHARE_DEFAULT = 5e-3    # the default share of the work done one increment may dissipate
 MAX_REFINEMENTS = 4
 # step_control = "auto" (Allgower & Georg 1990 §6.1: the step from the corrector's behaviour):
 # the first increment reaches 1/FIRST_INCREMENTS of the linear response's way to the stop,

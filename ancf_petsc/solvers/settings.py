@@ -120,7 +120,7 @@ class ArcLengthSettings:
                                                        "of an increment (0: off; default 0.3 of the yield strain)",
                                                  lo=0.0)
     max_dissipation_share: Optional[float] = key(None, "accuracy: the largest share of the work done that one "
-                                                       "increment dissipates (0: off; default 6e-3)", lo=0.0, hi=1.0)
+                                                       "increment dissipates (0: off; default 5e-3)", lo=0.0, hi=1.0)
     predictor_tangent: str = key("last", "the predictor's tangent: \"last\" (factored at the last increment's last "
                                          "iterate) | \"converged\" (a new one at the converged state)",
                                  kind="string", choices=("last", "converged"))

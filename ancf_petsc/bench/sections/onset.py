@@ -34,7 +34,7 @@ def onset(args: argparse.Namespace) -> str:
              "190 ≤ w ≤ 215 (P then falls by over 1 % within 3 mm), and |P / P_ref - 1| at the sweep's stations, "
              "P_ref from the sweep's fine-step reference (Δl ≤ 1, the default bounds). bound: "
              "`analysis.max_plastic_increment`, the default 0.3 of the yield strain; share: "
-             "`analysis.max_dissipation_share`, the default 6e-3 (0: off, the strain bound alone).", "",
+             "`analysis.max_dissipation_share`, the default 5e-3 (0: off, the strain bound alone).", "",
              "| run | max_plastic_increment | max_dissipation_share | max_arc_length | increments | wall [s] | "
              "peak w [mm] | peak P | error at w = 200 | largest error (station) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
