@@ -28,6 +28,7 @@ from .io.scene import SceneError, load_scene, scene_from_raw
 from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
+from .solvers.factor_memory import CHECK_UNKNOWNS, pattern_memory_refusal
 from .solvers.records import AnalysisFailure
 
 __all__ = ["INPUT_ERRORS", "RunFailed", "STEP_FAILURES", "prepare", "results_folder", "scene_names", "set_up", "solve",
@@ -121,8 +122,9 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
         if carry is not None:
             carry.apply(asm)
         _check_supports(scene, asm, name)
+        iterative = _iterative_dynamics(scene["analysis"], asm, info, log)
         options.linear_solver_defaults(scope, asm.symmetric, unknowns=model.ndofs, ranks=comm.getSize(),
-                                       saddle=scene["analysis"].type == "dynamic")
+                                       saddle=scene["analysis"].type == "dynamic", iterative=iterative)
         kind = analysis_for(scene, model, asm, log, scope)
         probes = Probes(scene, model, asm)
         if resume is not None:
@@ -145,6 +147,33 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
         raise
     return SimpleNamespace(scene=scene, model=model, out_dir=out_dir, info=info, resume=resume, asm=asm,
                            kind=kind, probes=probes, output=output, lock=lock, fingerprint=fingerprint)
+
+
+def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable[..., None]) -> bool:
+    """analysis.linear_solver of a dynamic analysis: whether the iterative solver's defaults
+    apply, and run.json's `linear_solver` {choice, why}.  "auto" asks MUMPS' analysis of the
+    structural pattern (the mass matrix's values) whether a factorisation would fit, from
+    factor_memory.CHECK_UNKNOWNS coordinates, unless -ksp_type / -pc_type chose already."""
+    if analysis.type != "dynamic":
+        return False
+    choice = analysis.linear_solver
+    why = "analysis.linear_solver"
+    if options.linear_solver_given():
+        choice, why = "options", "-ksp_type / -pc_type given"
+    elif choice == "auto":
+        choice, why = "direct", f"fewer than {CHECK_UNKNOWNS} coordinates"
+        if analysis.integrator == "alpha2":
+            why = "TSALPHA2: its SNES takes the whole saddle-point matrix"
+        elif asm.model.ndofs >= CHECK_UNKNOWNS:
+            A = asm.matrix_from_values(asm.with_held_diagonal(asm.mass_values(), 1.0))
+            refusal = pattern_memory_refusal(A, cholesky=asm.symmetric)
+            A.destroy()
+            choice, why = ("iterative", refusal.split(": refused")[0]) if refusal else \
+                ("direct", "MUMPS' estimate fits the memory")
+            if refusal:
+                log(f"linear solver: iterative ({'CG' if asm.symmetric else 'GMRES'}, block Jacobi/ILU(0)), since {why}")
+    info["linear_solver"] = {"choice": choice, "why": why}
+    return choice == "iterative"
 
 
 def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log: Callable[..., None],

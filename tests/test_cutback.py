@@ -76,7 +76,8 @@ def test_a_factorisation_that_cannot_fit_is_refused_before_it(tmp_path, case):
                 "analysis.steps=1"]
     else:                           # §5.4's plate as 50 x 50 elements, with its joint's multipliers
         args = ["run", RUNS / "li2021_5_4_pendulum_elastic.toml", "--set", "analysis.t_end=0.0001", "--set",
-                "body.plate.divisions=[50,50]", "--set", "output.every=100000"]
+                "body.plate.divisions=[50,50]", "--set", "output.every=100000",
+                "--set", 'analysis.linear_solver="direct"']     # ("auto" takes the iterative solver instead)
     proc = run_cli([*args, "--out", tmp_path / "out", "-mat_mumps_icntl_23", "5"], check=False)
     assert proc.returncode == 3, proc.stderr
     info = json.loads((tmp_path / "out" / "run.json").read_text())

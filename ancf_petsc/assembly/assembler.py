@@ -46,6 +46,7 @@ class Assembler:
         self.comm, self.x, self.owned = comm, layout.x, layout.owned
         self.rigid, self.rigid_local = layout.rigid, layout.rigid_local
         self.con_local, self.prescribes_motion = layout.con_local, layout.prescribes_motion
+        self.rigid_motions = layout.rigid_motions
         last = comm.getRank() == comm.getSize() - 1
         self.moments = [(k, np.asarray(v, float)) for k, v, _ in model.moments] if last else []
         self.moment_factors = np.ones(len(model.moments))     # φ_k(t) of each moment (dynamics sets them)

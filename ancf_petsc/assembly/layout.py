@@ -18,6 +18,8 @@ from typing import Any, Optional
 import numpy as np
 from petsc4py import PETSc
 
+from .rigid_modes import rigid_body_modes
+
 __all__ = ["Layout", "split"]
 
 
@@ -89,6 +91,10 @@ class Layout:
             model.V0 is not None and np.any(model.V0[con]))     # (a held coordinate that starts moving)
         (self.coo, self.diag_slice, self.masked, self.block_mat, self.edge_mat, self.rigid_slice, self.pair_slice,
          self.vec_local_index, self.vec_size, self.block_vec, self.edge_vec) = self._pattern(model, con[own], nloc, N)
+
+    def rigid_motions(self) -> np.ndarray:
+        """(6, owned) the rigid-body motions in this rank's coordinates (rigid_modes.py)."""
+        return rigid_body_modes(self.model)[:, self.owned[0]:self.owned[1]]
 
     def local_index(self, g: np.ndarray) -> np.ndarray:
         """Indices into the rank's local (ghosted) array of global coordinates g (-1: the zero slot)."""

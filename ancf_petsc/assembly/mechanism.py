@@ -5,7 +5,7 @@ stiffness: Newton's first factorisation meets a null pivot (or a tiny one, and t
 iteration wanders off to residuals of 1e19 and ends in cut-backs).  Before the first step
 each shell body's six infinitesimal rigid motions at the reference state,
 
-    δr = t + ω × (r - c),  δr_u = ω × r_u,  δr_v = ω × r_v       (c the body's centroid),
+    δr = t + ω × (r - c),  δr_u = ω × r_u,  δr_v = ω × r_v       (c the body's centroid; rigid_modes.py),
 
 are multiplied by the assembled tangent K(X0) (stress free at λ = 0, so K annihilates
 them unless a held coordinate's row sees them): a motion with |K δq|_∞ below MECHANISM_RATIO
@@ -29,6 +29,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from .reductions import mpi_lor, mpi_max, mpi_min
+from .rigid_modes import MOTIONS, motion_of_vectors
 
 __all__ = ["MECHANISM_RATIO", "NULL_MOTIONS_SHOWN", "free_rigid_motions", "null_motions", "singular_start"]
 
@@ -38,8 +39,6 @@ __all__ = ["MECHANISM_RATIO", "NULL_MOTIONS_SHOWN", "free_rigid_motions", "null_
 MECHANISM_RATIO = 1e-9
 NULL_MOTIONS_SHOWN = 3           # the null-space vectors named in a message
 _SLOTS = tuple(f"{v}.{c}" for v in ("r", "r_u", "r_v") for c in "xyz")
-_MOTIONS = ("translation along x", "translation along y", "translation along z",
-            "rotation about x", "rotation about y", "rotation about z")
 
 
 def free_rigid_motions(asm: Any) -> list[str]:
@@ -57,16 +56,9 @@ def free_rigid_motions(asm: Any) -> list[str]:
         nodes = np.unique(model.master[nodes])        # a seam's node once
         X = model.X0_full[nodes]
         c = X[:, :3].mean(axis=0)
-        for k, motion in enumerate(_MOTIONS):
+        for k, motion in enumerate(MOTIONS):
             dq = np.zeros(model.ndofs)
-            field = np.zeros((len(nodes), 9))
-            if k < 3:
-                field[:, k] = 1.0
-            else:
-                w = np.eye(3)[k - 3]
-                field[:, 0:3] = np.cross(w, X[:, 0:3] - c)
-                field[:, 3:6] = np.cross(w, X[:, 3:6])
-                field[:, 6:9] = np.cross(w, X[:, 6:9])
+            field = motion_of_vectors(X.reshape(len(nodes), 3, 3), k, c).reshape(len(nodes), 9)
             slots = model.node_dof[nodes]
             keep = slots >= 0
             dq[slots[keep]] = field[keep]

@@ -71,7 +71,7 @@ class Alpha2:
         self.p = problem
         self.s = settings
         asm: DynamicAssembly = problem.asm
-        self.system = SaddlePointSystem(asm, self.p.joints)
+        self.system = SaddlePointSystem(asm, self.p.joints, whole_matrix=True)
         self.nloc = asm.x.getLocalSize()
         self._last = asm.comm.getRank() == asm.comm.getSize() - 1
         am, af, _, beta = alpha_parameters(settings.rho_inf)

@@ -27,7 +27,7 @@ from petsc4py import PETSc
 
 from ..machine import available_memory
 
-__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "memory_verdict"]
+__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "memory_verdict", "pattern_memory_refusal"]
 
 # below this many rows a factorisation's memory is far below any machine's (MUMPS' estimate
 # for the §5.4 plate at 59 058 rows: about 200 MB on one rank): no check, no second analysis
@@ -77,7 +77,8 @@ def memory_verdict(estimate_mb: float, available: float, bound: str, rows: int, 
     return (f"the direct solver (MUMPS) would need about {estimate_mb:.0f} MB on rank {rank} of {ranks} to factor "
             f"the {rows}-row matrix (its analysis' estimate, INFO(15)), more than the {max(available, 0.0):.0f} MB "
             f"it may use ({bound}): refused before the factorisation; more ranks on more nodes (each holds a "
-            "share), a smaller model, or an iterative solver (-ksp_type / -pc_type)")
+            "share), a smaller model, or an iterative solver (dynamics: analysis.linear_solver = "
+            "\"iterative\"; -ksp_type / -pc_type)")
 
 
 def _libpetsc() -> Optional[ctypes.CDLL]:
@@ -136,3 +137,19 @@ def factor_memory_refusal(ksp: PETSc.KSP) -> Optional[str]:
     mpi = comm.tompi4py()
     messages = mpi.allgather(verdict)
     return next((m for m in messages if m), None)
+
+
+def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool) -> Optional[str]:
+    """factor_memory_refusal for a MUMPS factorisation of A (LDLᵀ or LU) that no solver has
+    asked for yet: analysis.linear_solver = "auto" asks it of dynamics' structural pattern
+    (single_run.py) before choosing the solver.  -mat_mumps_* options apply.  Collective."""
+    ksp = PETSc.KSP().create(comm=A.getComm())
+    try:
+        ksp.setOperators(A)
+        ksp.setType(PETSc.KSP.Type.PREONLY)
+        pc = ksp.getPC()
+        pc.setType(PETSc.PC.Type.CHOLESKY if cholesky else PETSc.PC.Type.LU)
+        pc.setFactorSolverType("mumps")
+        return factor_memory_refusal(ksp)
+    finally:
+        ksp.destroy()

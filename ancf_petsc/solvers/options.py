@@ -19,9 +19,10 @@ from petsc4py import PETSc
 
 from .sequential_lu import SEQUENTIAL_LU_UNKNOWNS
 
-__all__ = ["LINEAR_DEFAULTS", "NONNEGATIVE", "OptionsScope", "PETSC_NUMBER_WORDS", "SEQUENTIAL_LU",
+__all__ = ["ITERATIVE_DEFAULTS", "LINEAR_DEFAULTS", "NONNEGATIVE", "OptionsScope", "PETSC_NUMBER_WORDS", "SEQUENTIAL_LU",
            "SMALL_SEQUENTIAL_UNKNOWNS", "SNES_DEFAULTS", "SolverOptionError", "TYPE_OPTIONS",
-           "UNIT_INTERVAL", "VIEWER_OPTION", "check_database", "linear_solver_defaults", "scene_options",
+           "UNIT_INTERVAL", "VIEWER_OPTION", "check_database", "linear_solver_defaults", "linear_solver_given",
+           "scene_options",
            "viewer_spec_problem"]
 
 
@@ -43,6 +44,12 @@ LINEAR_DEFAULTS = {"ksp_type": "preonly"}
 # LU of their own up to SEQUENTIAL_LU_UNKNOWNS (sequential_lu.py: the multipliers eliminated
 # after their coordinates) and MUMPS' pivoting LU above.
 SMALL_SEQUENTIAL_UNKNOWNS = 400
+# dynamics' iterative solver (analysis.linear_solver = "iterative"; solvers/saddle.py eliminates
+# the multipliers): block Jacobi with ILU(0) blocks, a relative tolerance well under Newton's
+# (1e-6) so that the iterates are those of the direct solver to ~1e-9 (tests/test_iterative_dynamics.py);
+# on the §5.4 plate the incomplete factorisation beats GAMG (with the rigid-body near null space,
+# about 50 CG iterations against 25) and point Jacobi (115): bench/scale.md
+ITERATIVE_DEFAULTS = {"pc_type": "bjacobi", "ksp_rtol": 1e-8}
 SEQUENTIAL_LU = "ancf_petsc.solvers.sequential_lu.SequentialLU"
 SNES_DEFAULTS = {
     "snes_linesearch_type": "basic",
@@ -100,6 +107,12 @@ class OptionsScope:
         return False
 
 
+def linear_solver_given() -> bool:
+    """Whether the command line or the scene's [petsc] table chose the linear solver."""
+    opts = PETSc.Options()
+    return any(opts.hasName(name) for name in ("ksp_type", "pc_type"))
+
+
 def scene_options(scene: Mapping[str, Any], scope: OptionsScope) -> OptionsScope:
     """The scene's [petsc] table, then our defaults for its analysis, into `scope` (SNES
     options only for the analyses that use SNES: PETSc reports options that nothing read).
@@ -115,11 +128,14 @@ def scene_options(scene: Mapping[str, Any], scope: OptionsScope) -> OptionsScope
 
 
 def linear_solver_defaults(scope: OptionsScope, symmetric: bool, unknowns: Optional[int] = None, ranks: int = 1,
-                           saddle: bool = True) -> OptionsScope:
+                           saddle: bool = True, iterative: bool = False) -> OptionsScope:
     """preonly with LDLᵀ (symmetric: the problem's matrices are, assembly.Assembler.symmetric)
     or LU, by MUMPS where the preconditioner in force is a factorisation, except a small
     symmetric system without multipliers (saddle False) on one rank: PETSc's own Cholesky
-    (SMALL_SEQUENTIAL_UNKNOWNS).  Any -ksp_* / -pc_* option given overrides."""
+    (SMALL_SEQUENTIAL_UNKNOWNS).  iterative: ITERATIVE_DEFAULTS instead (CG where symmetric,
+    else GMRES).  Any -ksp_* / -pc_* option given overrides."""
+    if iterative:
+        return scope.insert({"ksp_type": "cg" if symmetric else "gmres", **ITERATIVE_DEFAULTS})
     scope.insert(LINEAR_DEFAULTS)
     opts = PETSc.Options()
     if saddle and unknowns is not None and unknowns <= SEQUENTIAL_LU_UNKNOWNS:

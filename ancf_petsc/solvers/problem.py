@@ -20,7 +20,7 @@ implement which:
 problem's layout (`x.duplicate()`), matrices PETSc Mats on its pattern.  Arguments are
 positional-only: an implementation may name them as it likes.
 """
-from typing import Any, Optional, Protocol, Sequence
+from typing import Any, Callable, Optional, Protocol, Sequence
 
 import numpy as np
 from petsc4py import PETSc
@@ -124,6 +124,8 @@ class DynamicAssembly(Protocol):
     model: Any                # the discrete model (loads by time function, joints, V0)
     event_assembly: Any       # the PETSc.Log.Event of -log_view's ANCFAssembly
     reaction: PETSc.Vec       # the internal forces on the held rows after the last residual
+    # () -> (6, owned): the rigid-body motions, held coordinates zero (a multigrid's near null space)
+    rigid_motions: Callable[[], np.ndarray]
 
     def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /, force: Optional[PETSc.Vec] = None,
                  moduli: bool = True) -> None:
@@ -138,6 +140,7 @@ class DynamicAssembly(Protocol):
 
     def mass_values(self) -> np.ndarray:
         """The constant consistent mass on the COO pattern (held rows zero)."""
+
 
     def matrix_from_values(self, values: np.ndarray, /, drop_zeros: bool = False) -> PETSc.Mat:
         """A new matrix on the pattern holding `values` (drop_zeros: on their nonzeros)."""

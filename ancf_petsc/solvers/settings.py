@@ -147,6 +147,12 @@ class DynamicSettings:
     adaptive: Optional[dict[str, float]] = key(None, "time steps chosen by the local error estimate { tolerance = e, "
                                                      "dt_min = a, dt_max = b } (dt: the first step; "
                                                      "solvers/step_control.py)", kind="table")
+    linear_solver: str = key("auto", "the iteration matrix's solver: \"direct\" (MUMPS, or our LU of small "
+                                     "systems); \"iterative\" (CG, or GMRES where the matrix is unsymmetric, with "
+                                     "block Jacobi/ILU(0), the joints' multipliers eliminated: solvers/saddle.py); "
+                                     "\"auto\": direct unless MUMPS' analysis says its factorisation would not fit "
+                                     "the memory (generalized-alpha; -ksp_*/-pc_* options override)",
+                             kind="string", choices=("auto", "direct", "iterative"))
     damping: Optional[dict[str, float]] = key(None, "Rayleigh damping { alpha = a, beta = b }: the force (a M + b K0) q̇, "
                                                     "K0 the tangent at the reference state (generalized-alpha only)",
                                               kind="table")

@@ -1,0 +1,127 @@
+"""Dynamics' iterative linear solver (issue 35 item 3; solvers/saddle.py): the structural block
+by a Krylov method, the joints' multipliers eliminated by their Schur complement; chosen by
+analysis.linear_solver or, under "auto", where MUMPS' estimate does not fit the memory."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import RUNS, read_history, run_cli
+
+PLATE = RUNS / "li2021_5_4_pendulum_elastic.toml"
+MULTIBODY = RUNS / "li2021_5_5_multibody_plastic.toml"
+
+
+def _largest_difference(a, b, names):
+    """max over the probes of |a - b| / max |b| over the run."""
+    return max(float(np.abs(a[n] - b[n]).max() / max(np.abs(b[n]).max(), 1e-300)) for n in names)
+
+
+def test_rigid_body_modes_do_no_work():
+    """The six rigid motions (assembly/rigid_modes.py) are in the null space of the elastic
+    tangent at the stress-free reference (a rigid motion strains nothing, to first order):
+    |K0 z| / (|K0| |z|) at round-off, on a flat plate and on a curved cylinder patch, all
+    coordinates free."""
+    from petsc4py import PETSc
+
+    from ancf_petsc.api import Scene
+    from ancf_petsc.assembly.assembler import Assembler
+    from ancf_petsc.assembly.rigid_modes import rigid_body_modes
+    from ancf_petsc.model import build_model
+    for surface in ('surface = "rectangle"\nlengths = [0.3, 0.2]',
+                    'surface = "cylinder"\nradius = 1.0\nlength = 0.5\naxis = "y"\nangles = [0.0, 60.0]\naxial = [0.0, 0.5]'):
+        scene = Scene.from_dict(_free_body_table(surface), name="free")
+        model = build_model(scene.validated)
+        asm = Assembler(model, PETSc.COMM_SELF)
+        K = asm.matrix_from_values(asm.tangent_values(asm.X0, 1.0))
+        modes = rigid_body_modes(model)
+        scale = K.norm(PETSc.NormType.INFINITY)
+        z, Kz = K.createVecRight(), K.createVecLeft()
+        for mode in modes:
+            z.setArray(mode)
+            K.mult(z, Kz)
+            assert Kz.norm(PETSc.NormType.INFINITY) <= 1e-10 * scale * np.abs(mode).max(), surface
+        assert np.linalg.matrix_rank(modes) == 6
+
+
+def _free_body_table(surface_lines):
+    import tomllib
+    text = f"""
+[[body]]
+name = "s"
+{surface_lines}
+divisions = [4, 3]
+thickness = 0.01
+material = "m"
+[material.m]
+model = "elastic"
+E = 2.0e11
+nu = 0.3
+density = 7800.0
+[[load]]
+type = "gravity"
+value = [0.0, 0.0, -9.81]
+[analysis]
+type = "dynamic"
+dt = 1e-3
+t_end = 0.01
+"""
+    return tomllib.loads(text)
+
+
+@pytest.mark.parametrize("case", ["plate, clamp joint", "multibody, 2 ranks"])
+def test_iterative_equals_direct(tmp_path, case):
+    """analysis.linear_solver = "iterative" against the direct default, step by step: the §5.4
+    plate on its clamp joint (9 multipliers eliminated, CG) and §5.5's rigid hub with its
+    plastic arms (joints between rigid and flexible bodies, rigid-body equations: GMRES where
+    the plastic tangent is unsymmetric, else CG) on 2 ranks.  The Krylov solves stop at
+    ksp_rtol 1e-8 and Newton at its tolerance 1e-6 against the forces: the probes agree to
+    1e-6 of their range (measured 1.6e-9 on the plate, 1.8e-9 on the hub's arm),
+    and the joints close to round-off either way (the elimination's B Δq = g is exact)."""
+    if case.startswith("plate"):
+        scene, ranks, sets = PLATE, 1, ["analysis.t_end=0.01", "body.plate.divisions=[12,12]"]
+        names = ["tip_ux", "tip_uy", "tip_uz", "joint_fz"]
+    else:
+        scene, ranks, sets = MULTIBODY, 2, ["analysis.t_end=0.02"]
+        names = ["uy", "omega_z", "kinetic", "strain"]     # (ux, uz stay at 1e-10 m in 0.02 s: round-off)
+    args = [a for s in sets for a in ("--set", s)]
+    run_cli(["run", scene, "--out", tmp_path / "direct", "--quiet", *args], ranks=ranks)
+    run_cli(["run", scene, "--out", tmp_path / "krylov", "--quiet", *args,
+             "--set", 'analysis.linear_solver="iterative"'], ranks=ranks)
+    info = json.loads((tmp_path / "krylov" / "run.json").read_text())
+    assert info["linear_solver"] == {"choice": "iterative", "why": "analysis.linear_solver"}
+    assert info["options"]["pc_type"] == "bjacobi" and info["options"]["ksp_type"] in ("cg", "gmres")
+    direct, krylov = read_history(tmp_path / "direct"), read_history(tmp_path / "krylov")
+    assert len(direct["step"]) == len(krylov["step"])
+    assert _largest_difference(krylov, direct, names) < 1e-6
+    if "constraints" in krylov:
+        assert np.abs(krylov["constraints"]).max() < 1e-12
+
+
+def test_auto_takes_the_iterative_solver_where_a_factorisation_would_not_fit(tmp_path):
+    """analysis.linear_solver = "auto" (the default) on the 50 x 50 plate (23 418 rows, from
+    factor_memory.CHECK_UNKNOWNS MUMPS' analysis is asked) with MUMPS capped at 5 MB a process:
+    the factorisation would not fit, so the run takes the iterative solver, says so, records
+    why, and gives the direct run's answer (without the cap) to the tolerance above."""
+    args = ["run", PLATE, "--set", "analysis.t_end=0.0003", "--set", "body.plate.divisions=[50,50]",
+            "--set", "output.every=100000"]
+    proc = run_cli([*args, "--out", tmp_path / "auto", "-mat_mumps_icntl_23", "5"])
+    assert "linear solver: iterative (CG, block Jacobi/ILU(0)), since the direct solver (MUMPS) would need" \
+        in proc.stdout
+    info = json.loads((tmp_path / "auto" / "run.json").read_text())
+    assert info["linear_solver"]["choice"] == "iterative" and "5 MB it may use" in info["linear_solver"]["why"]
+    assert info["converged"] and info["steps"] == 3
+    run_cli([*args, "--out", tmp_path / "direct", "--quiet"])
+    assert json.loads((tmp_path / "direct" / "run.json").read_text())["linear_solver"]["choice"] == "direct"
+    a, b = read_history(tmp_path / "auto"), read_history(tmp_path / "direct")
+    assert _largest_difference(a, b, ["tip_uz", "joint_fz"]) < 1e-6
+
+
+def test_too_many_multipliers_for_the_elimination_are_refused(tmp_path):
+    """A clamp along a whole edge (41 nodes x 9 equations = 369 multipliers) would cost 369
+    Krylov solves per matrix: refused with the count and what to use (exit 2, nothing run)."""
+    proc = run_cli(["run", PLATE, "--out", tmp_path / "o", "--set", "body.plate.divisions=[2,40]",
+                    "--set", 'joint.0.at=["plate:u=0"]', "--set", "analysis.t_end=0.0001",
+                    "--set", 'analysis.linear_solver="iterative"'], check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert "this model has" in proc.stderr and "more than 200" in proc.stderr and "-pc_type lu" in proc.stderr
