@@ -1,5 +1,6 @@
 """run.json and error.log: what a run says about itself, on every exit path (docs/guide/promises.md).  A run's outcome is recorded explicitly; nothing defaults to success."""
 import contextlib
+import resource
 import time
 import traceback
 from dataclasses import asdict, dataclass
@@ -75,6 +76,14 @@ def record_internal_error(out_dir: Union[str, Path], err: BaseException, comm: A
                                  "exit_status": EXIT_INTERNAL, "reason": f"internal error: {message}",
                                  "error_log": str(log)})
     return InternalError(message, log)
+
+
+def _peak_memory_mb(comm: PETSc.Comm, together: bool) -> list[float]:
+    """Each rank's peak resident memory (getrusage's ru_maxrss, MB), gathered where every rank
+    is here (else this rank's alone)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0       # (Linux: kB)
+    peaks = comm.tompi4py().allgather(peak) if together and comm.getSize() > 1 else [peak]
+    return [round(float(p), 1) for p in peaks]
 
 
 def timings(wall: float, setup: float, stages: Sequence[Any]) -> dict[str, float]:
@@ -179,8 +188,9 @@ class RunRecord:
         # the queued field steps go into fields.h5 within the solve's time, wherever every
         # rank gets here (publishing is collective: not after an unexpected error on
         # several ranks, which may have left the others elsewhere)
-        if (err is None or isinstance(err, self.step_failures) or isinstance(err, self.input_errors)
-                or self.output.comm.getSize() == 1) and not isinstance(err, OutputError):
+        together = ((err is None or isinstance(err, self.step_failures) or isinstance(err, self.input_errors)
+                     or self.output.comm.getSize() == 1) and not isinstance(err, OutputError))
+        if together:
             try:
                 self.output.flush()
             except OutputError as flush_err:
@@ -194,7 +204,8 @@ class RunRecord:
         wall = time.perf_counter() - self.t_start
         self.info.update({"options": PETSc.Options().getAll(), "steps": self.observer.steps,
                           "iterations": self.observer.iterations, "wall_time_s": wall,
-                          "timings_s": timings(wall, self.t_setup, self.stages)})
+                          "timings_s": timings(wall, self.t_setup, self.stages),
+                          "peak_memory_mb": _peak_memory_mb(self.output.comm, together)})
         if self.work is not None:
             # every Newton iteration, residual and Jacobian evaluation and factorisation of
             # this process, failed attempts included ("iterations" counts converged steps')

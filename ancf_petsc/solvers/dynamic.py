@@ -228,7 +228,6 @@ class GeneralizedAlpha:
         self.q1, self.v1, self.qdd1, self.a1 = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
         self.qdd_prev = x.duplicate()                # q̈_{n-1} and its step (predictor "extrapolate")
         self._h_prev: Optional[float] = None
-        self.system = SaddlePointSystem(assembler, self.p.joints)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(settings.rho_inf)
         self.error_coefficient = local_error_coefficient(self.gamma, self.beta)
         self._lam1 = self.p.lam                      # λ_{n+1} of the step just solved (trial)
@@ -238,6 +237,7 @@ class GeneralizedAlpha:
         # a kept matrix: most residuals are not followed by a tangent at their iterate
         problem.residual_moduli = not self.policy.modified
         self.work = work if work is not None else Work()
+        self.system = SaddlePointSystem(assembler, self.p.joints, work=self.work)
         self._reduction = np.zeros(8 + self.p.joints.count)
         self._inc = np.zeros(x.getLocalSize())
         self._mpi = assembler.comm.tompi4py()

@@ -83,6 +83,7 @@ class StaticProblem(Protocol):
     X0: PETSc.Vec
     start: PETSc.Vec          # the state the analysis starts from
     J: PETSc.Mat
+    rigid_motions: Callable[[], np.ndarray]      # () -> (6, owned): a multigrid's near null space
     comm: PETSc.Comm
     prescribes_motion: bool   # some held coordinate moves with λ (not only supports)
     breakpoints: list[float]  # load factors in (0, 1) where a load's history has a kink or jump

@@ -44,12 +44,16 @@ class Work:
     jacobians: int = 0             # tangent / iteration-matrix evaluations
     factorizations: int = 0        # new matrices handed to the linear solver (numeric factorisations)
     solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: sequential_lu.py)
+    krylov_solves: int = 0         # iterative solves (saddle.py: the eliminated multipliers' columns included)
+    krylov_iterations: int = 0     # their Krylov iterations
 
     def as_dict(self) -> dict[str, int]:
         counts = {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,
                   "jacobian_evaluations": self.jacobians, "factorizations": self.factorizations}
         if self.solver_fallbacks:
             counts["linear_solver_fallbacks"] = self.solver_fallbacks
+        if self.krylov_solves:
+            counts["krylov_solves"], counts["krylov_iterations"] = self.krylov_solves, self.krylov_iterations
         return counts
 
 

@@ -25,7 +25,7 @@ with B = c Φ_q.  B Δq = g then holds to round-off whatever the Krylov toleranc
 of the same W), so the joints close as with a factorisation, and a Krylov method sees an
 operator that is symmetric positive definite where K_q is (CG) instead of an indefinite one.
 The matrix A carries the block size 9 of the shell nodes where it can, and the rigid-body
-motions as its near null space (assembly/rigid_modes.py: what -pc_type gamg needs).
+motions as its near null space (near_null_space.py: what -pc_type gamg needs).
 """
 from typing import Any, Optional, Union, cast
 
@@ -34,9 +34,11 @@ from petsc4py import PETSc
 
 from .factor_failure import OutOfMemory, memory_failure
 from .factor_memory import factor_memory_refusal
+from .near_null_space import rigid_motion_space
 from .options import SolverOptionError
 
 from .problem import DynamicAssembly
+from .reuse import Work
 
 __all__ = ["SaddlePointSystem"]
 
@@ -56,10 +58,12 @@ def eliminates_multipliers(pc_type: str) -> bool:
 
 
 class SaddlePointSystem:
-    def __init__(self, assembler: DynamicAssembly, joints: Any, whole_matrix: bool = False):
+    def __init__(self, assembler: DynamicAssembly, joints: Any, whole_matrix: bool = False,
+                 work: Optional[Work] = None):
         """whole_matrix: the augmented matrix whatever the preconditioner (TSALPHA2's
-        SNES takes it as its Jacobian)."""
+        SNES takes it as its Jacobian); work: counts the Krylov solves and iterations."""
         self.asm = assembler
+        self.work = work if work is not None else Work()
         self.joints = joints
         comm = assembler.comm
         size, rank = comm.getSize(), comm.getRank()
@@ -112,7 +116,7 @@ class SaddlePointSystem:
         self.A.setSizes(((nloc, N), (nloc, N)), bsize=9 if shells_only else 1)
         self.A.setType(PETSc.Mat.Type.AIJ)
         self.A.setPreallocationCOO(rows.astype(PETSc.IntType), cols.astype(PETSc.IntType))  # type: ignore[arg-type]
-        self.A.setNearNullSpace(self._rigid_motions())
+        self.A.setNearNullSpace(rigid_motion_space(self.asm, self.A))
         self.values = np.zeros(self._nq)
         self.rhs = self.A.createVecRight()
         self.sol = self.rhs.duplicate()
@@ -134,21 +138,6 @@ class SaddlePointSystem:
         self._W = [self.rhs.duplicate() for _ in range(m)]
         self._column, self._Bx = self.Bt.createVecRight(), self.B.createVecLeft()
         self._S = np.eye(m)
-
-    def _rigid_motions(self) -> PETSc.NullSpace:
-        """The rigid-body motions (the assembler's), orthonormalised (what PETSc's
-        MatNullSpace requires), those the model cannot make (an in-plane body's z) dropped."""
-        vecs: list[PETSc.Vec] = []
-        for mode in self.asm.rigid_motions():
-            v = self.A.createVecRight()
-            v.setArray(mode)
-            for w in vecs:
-                v.axpy(-v.dot(w), w)
-            norm = float(v.norm())  # type: ignore[arg-type]  # (NORM_2: a float)
-            if norm > 1e-8:
-                v.scale(1.0 / norm)
-                vecs.append(v)
-        return PETSc.NullSpace().create(vectors=vecs, comm=self.asm.comm)
 
     def set_matrix(self, structural_values: np.ndarray, s: float, c: Union[float, np.ndarray],
                    x_owned: Optional[np.ndarray] = None) -> None:
@@ -201,6 +190,9 @@ class SaddlePointSystem:
 
     def _krylov(self, b: PETSc.Vec, x: PETSc.Vec) -> None:
         self.ksp.solve(b, x)
+        if self.eliminated:
+            self.work.krylov_solves += 1
+            self.work.krylov_iterations += int(self.ksp.getIterationNumber())
         reason = cast(int, self.ksp.getConvergedReason())     # (an int; the stub names its class)
         if reason < 0:
             memory = memory_failure(self.ksp)

@@ -18,6 +18,7 @@ from petsc4py import PETSc
 
 from .factor_failure import OutOfMemory, memory_failure
 from .factor_memory import factor_memory_refusal
+from .near_null_space import MULTIGRID_PCS, rigid_motion_space
 from .problem import Checkpoint, StaticProblem
 from .records import AnalysisFailure, Observer, StepRecord, reason_name_of
 from .reuse import ReusePolicy, Work
@@ -63,6 +64,8 @@ class NewtonSolver:
         self.snes.setFunction(self._residual, self.f)
         self.snes.setJacobian(self._jacobian, assembler.J)
         self.snes.setFromOptions()
+        if self.snes.getKSP().getPC().getType() in MULTIGRID_PCS:
+            assembler.J.setNearNullSpace(rigid_motion_space(assembler, assembler.J))
         self.snes.setConvergenceTest(self._converged)
         # PETSc's step test (|δx| <= stol |x|: converged to round-off, where the residual's
         # floor lies above rtol times a small load) holds for a Newton step on the current
@@ -202,6 +205,9 @@ class NewtonSolver:
         self.residual_history = list(hist)
         its = self.snes.getIterationNumber()
         self.work.iterations += its
+        if self.snes.getKSP().getType() != PETSc.KSP.Type.PREONLY:     # an iterative solver: its work
+            self.work.krylov_solves += its
+            self.work.krylov_iterations += int(self.snes.getLinearSolveIterations())
         reason = cast(int, self.snes.getConvergedReason())     # (an int; the stub names its class)
         if reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
             memory = memory_failure(self.snes.getKSP())
