@@ -29,6 +29,7 @@ from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
 from .solvers.factor_memory import CHECK_UNKNOWNS, pattern_memory_refusal
+from .solvers.saddle import eliminates_multipliers
 from .solvers.records import AnalysisFailure
 
 __all__ = ["INPUT_ERRORS", "RunFailed", "STEP_FAILURES", "prepare", "results_folder", "scene_names", "set_up", "solve",
@@ -159,8 +160,13 @@ def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable
     choice = analysis.linear_solver
     why = "analysis.linear_solver"
     if options.linear_solver_given():
-        choice, why = "options", "-ksp_type / -pc_type given"
-    elif choice == "auto":
+        # a preconditioner given that takes the structural block (saddle.py): the iterative
+        # defaults fill in what the options leave (CG, the tolerance)
+        given = PETSc.Options().getString("pc_type", "")
+        iterative = eliminates_multipliers(given) if given else choice == "iterative"
+        info["linear_solver"] = {"choice": "options", "why": "-ksp_type / -pc_type given"}
+        return iterative and analysis.integrator != "alpha2"
+    if choice == "auto":
         choice, why = "direct", f"fewer than {CHECK_UNKNOWNS} coordinates"
         if analysis.integrator == "alpha2":
             why = "TSALPHA2: its SNES takes the whole saddle-point matrix"

@@ -98,6 +98,21 @@ def test_iterative_equals_direct(tmp_path, case):
         assert np.abs(krylov["constraints"]).max() < 1e-12
 
 
+def test_a_preconditioner_given_takes_the_structural_block(tmp_path):
+    """-pc_type jacobi alone (no analysis.linear_solver): the preconditioner takes the
+    structural block, the multipliers eliminated, and the iterative defaults fill in the rest
+    (CG, ksp_rtol 1e-8); the answer is the direct one to the tolerance above."""
+    args = ["run", PLATE, "--quiet", "--set", "analysis.t_end=0.002", "--set", "body.plate.divisions=[8,8]"]
+    run_cli([*args, "--out", tmp_path / "jacobi", "-pc_type", "jacobi"])
+    run_cli([*args, "--out", tmp_path / "direct"])
+    info = json.loads((tmp_path / "jacobi" / "run.json").read_text())
+    assert info["linear_solver"]["choice"] == "options"
+    assert info["options"]["ksp_type"] == "cg" and info["options"]["ksp_rtol"] == "1e-08"
+    assert info["work"]["krylov_solves"] > info["work"]["newton_iterations"]      # (the W columns too)
+    a, b = read_history(tmp_path / "jacobi"), read_history(tmp_path / "direct")
+    assert _largest_difference(a, b, ["tip_ux", "tip_uz", "joint_fz"]) < 1e-6
+
+
 def test_auto_takes_the_iterative_solver_where_a_factorisation_would_not_fit(tmp_path):
     """analysis.linear_solver = "auto" (the default) on the 50 x 50 plate (23 418 rows, from
     factor_memory.CHECK_UNKNOWNS MUMPS' analysis is asked) with MUMPS capped at 5 MB a process:
