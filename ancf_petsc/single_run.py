@@ -177,7 +177,8 @@ def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable
             choice, why = ("iterative", refusal.split(": refused")[0]) if refusal else \
                 ("direct", "MUMPS' estimate fits the memory")
             if refusal:
-                log(f"linear solver: iterative ({'CG' if asm.symmetric else 'GMRES'}, block Jacobi/ILU(0)), since {why}")
+                log(f"linear solver: iterative ({'CG, block Jacobi/ICC(0)' if asm.symmetric else 'GMRES, block Jacobi/ILU(0)'}), "
+                    f"since {why}")
     info["linear_solver"] = {"choice": choice, "why": why}
     return choice == "iterative"
 

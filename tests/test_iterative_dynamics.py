@@ -91,6 +91,7 @@ def test_iterative_equals_direct(tmp_path, case):
     info = json.loads((tmp_path / "krylov" / "run.json").read_text())
     assert info["linear_solver"] == {"choice": "iterative", "why": "analysis.linear_solver"}
     assert info["options"]["pc_type"] == "bjacobi" and info["options"]["ksp_type"] in ("cg", "gmres")
+    assert info["options"]["sub_pc_type"] == ("icc" if info["options"]["ksp_type"] == "cg" else "ilu")
     direct, krylov = read_history(tmp_path / "direct"), read_history(tmp_path / "krylov")
     assert len(direct["step"]) == len(krylov["step"])
     assert _largest_difference(krylov, direct, names) < 1e-6
@@ -121,7 +122,7 @@ def test_auto_takes_the_iterative_solver_where_a_factorisation_would_not_fit(tmp
     args = ["run", PLATE, "--set", "analysis.t_end=0.0003", "--set", "body.plate.divisions=[50,50]",
             "--set", "output.every=100000"]
     proc = run_cli([*args, "--out", tmp_path / "auto", "-mat_mumps_icntl_23", "5"])
-    assert "linear solver: iterative (CG, block Jacobi/ILU(0)), since the direct solver (MUMPS) would need" \
+    assert "linear solver: iterative (CG, block Jacobi/ICC(0)), since the direct solver (MUMPS) would need" \
         in proc.stdout
     info = json.loads((tmp_path / "auto" / "run.json").read_text())
     assert info["linear_solver"]["choice"] == "iterative" and "5 MB it may use" in info["linear_solver"]["why"]

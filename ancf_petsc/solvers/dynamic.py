@@ -493,8 +493,13 @@ class GeneralizedAlpha:
             if policy.rebuild(h, rate):
                 values = self.p.iteration_values(q1, bp, lam1, damping_factor=gp)
                 self.p.asm.event_assembly.begin()
-                self.system.set_matrix(values, s, c, q1.getArray(readonly=True))
-                self.p.asm.event_assembly.end()
+                try:
+                    self.system.set_matrix(values, s, c, q1.getArray(readonly=True))
+                except np.linalg.LinAlgError as err:       # (an iterative solve of the multipliers' columns)
+                    policy.invalidate()
+                    raise DynamicFailure(str(err)) from None
+                finally:
+                    self.p.asm.event_assembly.end()
                 policy.built(h)
                 work.jacobians += 1
                 work.factorizations += 1

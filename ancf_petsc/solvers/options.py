@@ -45,10 +45,12 @@ LINEAR_DEFAULTS = {"ksp_type": "preonly"}
 # after their coordinates) and MUMPS' pivoting LU above.
 SMALL_SEQUENTIAL_UNKNOWNS = 400
 # dynamics' iterative solver (analysis.linear_solver = "iterative"; solvers/saddle.py eliminates
-# the multipliers): block Jacobi with ILU(0) blocks, a relative tolerance well under Newton's
-# (1e-6) so that the iterates are those of the direct solver to ~1e-9 (tests/test_iterative_dynamics.py);
-# on the §5.4 plate the incomplete factorisation beats GAMG (with the rigid-body near null space,
-# about 50 CG iterations against 25) and point Jacobi (115): bench/scale.md
+# the multipliers): block Jacobi with incomplete Cholesky blocks (PETSc's ICC keeps its pivots
+# positive by a Manteuffel shift: CG needs a positive definite preconditioner, and ILU(0) broke
+# down at 200 x 200), ILU(0) for GMRES; a relative tolerance well under Newton's (1e-6) so that
+# the iterates are those of the direct solver to ~1e-9 (tests/test_iterative_dynamics.py).  On the
+# 50 x 50 §5.4 plate (measured): ICC and ILU(0) 26.5 CG iterations a solve, GAMG with the
+# rigid-body near null space 38 at 4 x the time, SOR 47, point Jacobi 160
 ITERATIVE_DEFAULTS = {"pc_type": "bjacobi", "ksp_rtol": 1e-8}
 SEQUENTIAL_LU = "ancf_petsc.solvers.sequential_lu.SequentialLU"
 SNES_DEFAULTS = {
@@ -135,7 +137,10 @@ def linear_solver_defaults(scope: OptionsScope, symmetric: bool, unknowns: Optio
     (SMALL_SEQUENTIAL_UNKNOWNS).  iterative: ITERATIVE_DEFAULTS instead (CG where symmetric,
     else GMRES).  Any -ksp_* / -pc_* option given overrides."""
     if iterative:
-        return scope.insert({"ksp_type": "cg" if symmetric else "gmres", **ITERATIVE_DEFAULTS})
+        scope.insert({"ksp_type": "cg" if symmetric else "gmres", **ITERATIVE_DEFAULTS})
+        if PETSc.Options().getString("pc_type", "") == "bjacobi":
+            scope.insert({"sub_pc_type": "icc" if symmetric else "ilu"})
+        return scope
     scope.insert(LINEAR_DEFAULTS)
     opts = PETSc.Options()
     if saddle and unknowns is not None and unknowns <= SEQUENTIAL_LU_UNKNOWNS:

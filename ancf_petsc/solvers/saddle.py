@@ -111,14 +111,15 @@ class SaddlePointSystem:
         """The structural block A (N x N) for the KSP, and B = c Φ_q (m x N, rows on the
         last rank) with its transpose for the elimination."""
         comm, nloc, N, m = self.asm.comm, self.nloc, self.N, self.m
-        # every coordinate a shell node's nine: 9 x 9 blocks (BAIJ: CG with block Jacobi/ILU(0)
-        # on the 50 x 50 plate 27 % faster than AIJ at the same iterations, measured; the blocks
-        # are GAMG's nodes too)
+        # every coordinate a shell node's nine: the block size 9 (GAMG's nodes).  Stored as AIJ:
+        # BAIJ's block ILU(0) was 27 % faster on the 50 x 50 plate, but ILU(0) is not positive
+        # definite in general (CG broke down on it at 200 x 200: KSP reason -8), and PETSc's
+        # ICC, shifted to stay positive definite, takes AIJ (bench/scale.md)
         model = self.asm.model
         nine = not model.rigid_bodies and N == 9 * len(np.unique(model.master))
         self.A = PETSc.Mat().create(comm=comm)
         self.A.setSizes(((nloc, N), (nloc, N)), bsize=9 if nine else 1)
-        self.A.setType(PETSc.Mat.Type.BAIJ if nine else PETSc.Mat.Type.AIJ)
+        self.A.setType(PETSc.Mat.Type.AIJ)
         self.A.setPreallocationCOO(rows.astype(PETSc.IntType), cols.astype(PETSc.IntType))  # type: ignore[arg-type]
         self.A.setNearNullSpace(rigid_motion_space(self.asm, self.A))
         self.values = np.zeros(self._nq)

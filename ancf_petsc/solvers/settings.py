@@ -149,7 +149,8 @@ class DynamicSettings:
                                                      "solvers/step_control.py)", kind="table")
     linear_solver: str = key("auto", "the iteration matrix's solver: \"direct\" (MUMPS, or our LU of small "
                                      "systems); \"iterative\" (CG, or GMRES where the matrix is unsymmetric, with "
-                                     "block Jacobi/ILU(0), the joints' multipliers eliminated: solvers/saddle.py); "
+                                     "block Jacobi/ICC(0) (ILU(0) for GMRES), the joints' multipliers eliminated: "
+                                     "solvers/saddle.py); "
                                      "\"auto\": direct unless MUMPS' analysis says its factorisation would not fit "
                                      "the memory (generalized-alpha; -ksp_*/-pc_* options override)",
                              kind="string", choices=("auto", "direct", "iterative"))
