@@ -1,5 +1,5 @@
 """Dynamics at scale: the §5.4 plate refined to 10⁴ … 10⁶ unknowns, the direct solver (MUMPS)
-against the iterative one (CG with block Jacobi/ILU(0), the multipliers eliminated:
+against the iterative one (CG with block Jacobi/ICC(0), the multipliers eliminated:
 solvers/saddle.py) on 1, 2 and 4 ranks: time per step, Krylov iterations per solve, peak
 memory per rank, and the difference to the first run of each mesh."""
 import argparse
@@ -14,10 +14,10 @@ from ..registry import option, section
 __all__ = ["scale"]
 
 SCENE = "runs/li2021_5_4_pendulum_elastic.toml"
-SOLVERS = (("direct", "MUMPS LU"), ("iterative", "CG, block Jacobi/ILU(0)"))
+SOLVERS = (("direct", "MUMPS LU"), ("iterative", "CG, block Jacobi/ICC(0)"))
 
 
-@section("scale", "dynamics at 10⁴ … 10⁶ unknowns: MUMPS against CG + block Jacobi/ILU(0) on 1, 2, 4 ranks "
+@section("scale", "dynamics at 10⁴ … 10⁶ unknowns: MUMPS against CG + block Jacobi/ICC(0) on 1, 2, 4 ranks "
          "(time per step, Krylov iterations, peak memory per rank)",
          options=(option("--scale-meshes", type=int, nargs="+", default=[33, 105, 200, 333],
                          help="scale: the §5.4 plate's n x n meshes (9 (n+1)² unknowns)"),
@@ -39,7 +39,7 @@ def scale(args: argparse.Namespace) -> str:
              f"{steps} steps of 1e-4 s from rest (t_end = {steps}e-4 s; modified Newton, tolerance 1e-6), fields "
              "only at the end; each case run once, in turn. `analysis.linear_solver`: direct = MUMPS' LU of the "
              "saddle-point matrix (LDLᵀ where symmetric); iterative = CG on the structural block with block "
-             "Jacobi/ILU(0), ksp_rtol 1e-8, the multipliers eliminated by their Schur complement (9 more solves per "
+             "Jacobi/ICC(0), ksp_rtol 1e-8, the multipliers eliminated by their Schur complement (9 more solves per "
              "new matrix). ms / step: (wall − setup) / steps; linear solve: run.json's timings_s.linear_solve per "
              "step; Krylov its / solve: run.json's work.krylov_iterations / krylov_solves; matrices: new "
              "iteration matrices (factorisations, or preconditioner set-ups); peak memory: the largest ranks' "
