@@ -417,7 +417,7 @@ def _rigid_bodies(scene, node_dof, X0_full, count):
     return rigid_bodies, X0, V0
 
 
-def _shell_velocities(scene, model, joints, held):
+def _shell_velocities(scene, model, joints, held, file="scene"):
     """Dynamics' initial velocities of the shells (model.V0): a body's own rigid motion
     v + ω × (r - c) (its keys velocity, angular_velocity, about), else that of the rigid body
     it is jointed to (the first such joint; v_b + ω_b × (r - r_b): what a clamp to a moving
@@ -432,7 +432,7 @@ def _shell_velocities(scene, model, joints, held):
     for name, mesh in model.meshes.items():
         b = bodies[name]
         if "velocity_file" in b:
-            nodes, field = _velocity_field(b["velocity_file"], mesh, b["periodic"], f"body.{name}.velocity_file")
+            nodes, field = _velocity_field(b["velocity_file"], mesh, b["periodic"], f"{file}: body.{name}.velocity_file")
             slots = model.node_dof[nodes]
             keep = (slots >= 0) & ~np.isin(slots, list(held))
             model.V0[slots[keep]] = field[keep]
@@ -479,7 +479,7 @@ def _velocity_field(table: dict, mesh: Any, periodic: Sequence[str], key: str) -
         dist = np.sqrt(((rows[candidates, :3] - X[n]) ** 2).sum(axis=1)) if len(candidates) else np.zeros(0)
         if not len(dist) or float(np.min(dist)) > tol:
             away = float(np.sqrt(((rows[:, :3] - X[n]) ** 2).sum(axis=1)).min())
-            raise ModelError(f"{table['file']}: {key}: no row at node ({n % nu1}, {n // nu1}) of body {mesh.name}, "
+            raise ModelError(f"{key}: {table['file']} has no row at node ({n % nu1}, {n // nu1}) of body {mesh.name}, "
                              f"reference position {X[n].tolist()} (the nearest row is {away:.3g} away)")
         nearest[n] = candidates[int(np.argmin(dist))]
     field = np.zeros((len(X), 9))
@@ -577,7 +577,7 @@ def _constraints(scene, model, where, file):
             joints.append((slots, np.array(nodes), body))
     model.joints = joint_equations(joints, X0, node_dof, body_joints,
                                    np.array([rb.dofs for rb in rigid_bodies], np.int64).reshape(-1, 12))
-    _shell_velocities(scene, model, joints, held=set(disp))
+    _shell_velocities(scene, model, joints, held=set(disp), file=file)
     held, counts = np.unique(model.joints.held, return_counts=True)
     if np.any(counts > 1):
         c = int(held[counts > 1][0])

@@ -174,7 +174,8 @@ def test_an_initial_velocity_field_from_a_file_is_the_motion_it_lists(tmp_path):
     (tmp_path / "c6" / "v.csv").write_text("\n".join(_velocity_rows(("x", "y", "z", "vx", "vy", "vz"))
                                                      .splitlines()[:-1]) + "\n")
     proc = run_cli(["run", tmp_path / "c6" / "file.toml", "--out", tmp_path / "bad"], check=False)
-    assert proc.returncode == 2 and re.search(r"velocity_file: no row at node \(4, 2\) of body plate, reference "
+    assert proc.returncode == 2 and re.search(r"file\.toml: body\.plate\.velocity_file: \S*v\.csv has no row at node "
+                                              r"\(4, 2\) of body plate, reference "
                                               r"position \[0\.5, 0\.25, 0\.0\] \(the nearest row is 0\.25 away\)",
                                               proc.stderr), proc.stderr
 
