@@ -20,53 +20,21 @@ def _largest_difference(a, b, names):
 def test_rigid_body_modes_do_no_work():
     """The six rigid motions (assembly/rigid_modes.py) are in the null space of the elastic
     tangent at the stress-free reference (a rigid motion strains nothing, to first order):
-    |K0 z| / (|K0| |z|) at round-off, on a flat plate and on a curved cylinder patch, all
-    coordinates free."""
-    from petsc4py import PETSc
+    |K0 z|_inf <= 1e-10 |K0|_inf |z|_inf (round-off), on a flat plate and on a curved cylinder
+    patch, all coordinates free."""
+    from helpers import assembled_tangent, serial_block, shell_scene
 
-    from ancf_petsc.api import Scene
-    from ancf_petsc.assembly.assembler import Assembler
     from ancf_petsc.assembly.rigid_modes import rigid_body_modes
-    from ancf_petsc.model import build_model
-    for surface in ('surface = "rectangle"\nlengths = [0.3, 0.2]',
-                    'surface = "cylinder"\nradius = 1.0\nlength = 0.5\naxis = "y"\nangles = [0.0, 60.0]\naxial = [0.0, 0.5]'):
-        scene = Scene.from_dict(_free_body_table(surface), name="free")
-        model = build_model(scene.validated)
-        asm = Assembler(model, PETSc.COMM_SELF)
-        K = asm.matrix_from_values(asm.tangent_values(asm.X0, 1.0))
+    for surface in ({"surface": "rectangle", "lengths": [0.3, 0.2]},
+                    {"surface": "cylinder", "radius": 1.0, "length": 0.5, "axis": "y", "angles": [0.0, 60.0],
+                     "axial": [0.0, 0.5]}):
+        model, lb = serial_block(shell_scene({**surface, "divisions": [4, 3]}))
+        K = assembled_tangent(lb, model.X0, model.ndofs)
         modes = rigid_body_modes(model)
-        scale = K.norm(PETSc.NormType.INFINITY)
-        z, Kz = K.createVecRight(), K.createVecLeft()
+        scale = np.abs(K).sum(axis=1).max()
         for mode in modes:
-            z.setArray(mode)
-            K.mult(z, Kz)
-            assert Kz.norm(PETSc.NormType.INFINITY) <= 1e-10 * scale * np.abs(mode).max(), surface
+            assert np.abs(K @ mode).max() <= 1e-10 * scale * np.abs(mode).max(), surface["surface"]
         assert np.linalg.matrix_rank(modes) == 6
-
-
-def _free_body_table(surface_lines):
-    import tomllib
-    text = f"""
-[[body]]
-name = "s"
-{surface_lines}
-divisions = [4, 3]
-thickness = 0.01
-material = "m"
-[material.m]
-model = "elastic"
-E = 2.0e11
-nu = 0.3
-density = 7800.0
-[[load]]
-type = "gravity"
-value = [0.0, 0.0, -9.81]
-[analysis]
-type = "dynamic"
-dt = 1e-3
-t_end = 0.01
-"""
-    return tomllib.loads(text)
 
 
 @pytest.mark.parametrize("case", ["plate, clamp joint", "multibody, 2 ranks"])

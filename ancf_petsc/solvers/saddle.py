@@ -183,12 +183,12 @@ class SaddlePointSystem:
             self.Bt.mult(self._column, self.rhs)
             self._krylov(self.rhs, w)
             self.B.mult(w, self._Bx)
-            S[:, j] = self._multipliers_everywhere(self._Bx)
+            S[:, j] = self._multipliers_everywhere(self._Bx.getArray(readonly=True))
         self._S = S
 
-    def _multipliers_everywhere(self, v: PETSc.Vec) -> np.ndarray:
-        """An m-vector held by the last rank, on every rank."""
-        out = v.getArray(readonly=True).copy() if self._last else np.empty(self.m)
+    def _multipliers_everywhere(self, held: np.ndarray) -> np.ndarray:
+        """The m values the last rank holds (`held` there), on every rank."""
+        out = held.copy() if self._last else np.empty(self.m)
         if self.asm.comm.getSize() > 1:
             self._mpi.Bcast(out, root=self.asm.comm.getSize() - 1)
         return out
@@ -219,13 +219,9 @@ class SaddlePointSystem:
         del b
         self._krylov(self.rhs, self.sol)
         z = self.sol.getArray(readonly=True)
-        dq = z[:self.nloc].copy()
-        dmu = z[self.nloc:].copy() if self._last else np.zeros(0)
-        if self.m and self.asm.comm.getSize() > 1:
-            if not self._last:
-                dmu = np.empty(self.m)
-            self._mpi.Bcast(dmu, root=self.asm.comm.getSize() - 1)
-        return dq, dmu * (c / s) if self.m else np.zeros(0)
+        if not self.m:
+            return z[:self.nloc].copy(), np.zeros(0)
+        return z[:self.nloc].copy(), self._multipliers_everywhere(z[self.nloc:]) * (c / s)
 
     def _solve_eliminated(self, r_owned: np.ndarray, phi: np.ndarray, s: float,
                           c: Union[float, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -235,6 +231,7 @@ class SaddlePointSystem:
         if not self.m:
             return self.sol.getArray(readonly=True).copy(), np.zeros(0)
         self.B.mult(self.sol, self._Bx)
-        dmu = np.linalg.solve(self._S, self._multipliers_everywhere(self._Bx) + c * np.asarray(phi))
+        dmu = np.linalg.solve(self._S, self._multipliers_everywhere(self._Bx.getArray(readonly=True))
+                              + c * np.asarray(phi))
         self.sol.maxpy(list(-dmu), self._W)
         return self.sol.getArray(readonly=True).copy(), dmu * (c / s)
