@@ -91,8 +91,9 @@ def adaptive_strip(tmp_path, name, tolerance, sets=(), ranks=1, every=None, tf="
 
 def test_error_and_steps_follow_the_tolerance(tmp_path):
     """The nonlinear ramp-loaded strip of tests/test_dynamics.py (w ≈ 0.035 L at 0.05 s)
-    at tolerances 1e-5, 1e-6, 1e-7 against a fixed dt = 1e-5 run (its own error ~1e-6 of
-    the smallest one's): the number of steps grows by 10^(1/3) = 2.15 per decade (the
+    at tolerances 1e-5, 1e-6, 1e-7 against a fixed dt = 1e-5 run (its own error about 1e-9 L,
+    Richardson's estimate from a dt = 2e-5 run (2.9e-9 L apart, second order): 2 % of the
+    smallest error below, measured 0.53e-7 L): the number of steps grows by 10^(1/3) = 2.15 per decade (the
     estimate's order h³; asserted 1.7 ... 2.7), the error of w at 0.05 s falls with the
     tolerance (at least ×2.5 per decade: a global error of a local-error control falls as
     tol^(2/3) = ×4.6; measured ×12 and ×15: 68 / 170 / 413 steps, errors 0.94 / 0.78 /

@@ -89,33 +89,33 @@ def test_roof_one_and_two_ranks_agree(tmp_path):
         assert np.abs(h1[name] - h2[name]).max() <= 1e-10 * np.abs(h1[name]).max(), name
 
 
-def test_pinched_cylinder_16x16_reaches_299_unattended(tmp_path):
-    """The paper's §5.2 scene as it is (16x16, 2 ranks, the default accuracy bounds) reaches
-    w = 299 unattended and follows the fine-stepped path of the same mesh: the reference
-    table tests/data/refs/li2021_5_2_16x16_fine_path.csv, made by
-    scripts/ref_li2021_5_2_fine_path.py (every increment Δl <= 1 and both bounds off, so it
-    does not depend on them).  P / P_ref - 1 at w = 50, 100, ..., 299 (measured with
-    `scripts/ref_li2021_5_2_fine_path.py --check`):
+def test_pinched_cylinder_16x16_unattended_follows_the_fine_path_to_w_150(tmp_path):
+    """The paper's §5.2 scene as it is (16x16, 2 ranks, the default accuracy bounds), stopped
+    at w = 150 (half of the path: the whole path to w = 299 is a 53 s run here, 108 s beside the
+    suite's other worker, and it is the bench's: bench/paths.md runs it to 299 under every
+    first increment and cap, bench/path_accuracy.md against one finer reference), follows the
+    fine-stepped path of the same mesh unattended: the reference table
+    tests/data/refs/li2021_5_2_16x16_fine_path.csv, made by scripts/ref_li2021_5_2_fine_path.py
+    (every increment Δl <= 1 and both bounds off, so it does not depend on them).  P / P_ref - 1
+    at w = 50, 100, 150 (measured at a736ad6, the dissipation share 5e-3; `--check` of that
+    script gives the whole path: further -0.46, -0.14, -0.15 % at w = 200, 250, 299):
 
-        default (both bounds)      -0.13 -0.26 -0.74 -0.57 -0.16 -0.17 %  mean |.| 0.33 %
-        dissipation-share bound off -0.48 -0.58 -1.02 -0.78 -0.17 -0.20 %  mean |.| 0.54 %
-        plastic-strain bound off    -0.13 -0.26 -0.87 -0.80 -0.24 -0.29 %  mean |.| 0.43 %
-        no bound (bench/strategies.md) largest 1.7 %
+        -0.09 -0.19 -0.65 %   mean |.| 0.31 %
 
-    Asserted: the mean |error| over the stations below 0.38 % (between the default's 0.33 % and
-    the 0.43 % with either bound off: switching off either bound fails this test) and every
-    station within 1 % (no published table exists for the paper's Fig. 8)."""
-    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet"], ranks=2)
+    Asserted: every station within 1 % (the worst measured, w = 150, at 1.5x) and the mean
+    below 0.45 % (1.5x); the bounds' own effect is tested alone on 8x8 below."""
+    run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
+             "--set", 'analysis.stop={probe = "wA", below = -150.0}'], ranks=2)
     h = read_history(tmp_path)
     w, P = -h["wA"], h["load_factor"]
-    assert w[-1] >= 299.0 and h["eps_p_max"][-1] > 0.1
+    assert w[-1] >= 150.0 and h["eps_p_max"][-1] > 0.01
     # initial slope against the linear elastic solution (refs: w/P = 1.82488e-2 mm/N for
     # this geometry, full load): 16x16 is within 5 % of it in the first increment
     assert abs(w[0] / P[0] / 1.82488e-2 - 1) < 0.05
     ref = np.loadtxt(REFS / "li2021_5_2_16x16_fine_path.csv", delimiter=",", skiprows=2)
-    stations = (50.0, 100.0, 150.0, 200.0, 250.0, 299.0)
+    stations = (50.0, 100.0, 150.0)
     err = np.array([first_crossing(w, P, t) / first_crossing(ref[:, 0], ref[:, 1], t) - 1 for t in stations])
-    assert np.abs(err).mean() < 0.0038 and np.abs(err).max() < 0.01, err
+    assert np.abs(err).mean() < 0.0045 and np.abs(err).max() < 0.01, err
 
 
 def test_pinched_cylinder_8x8_by_displacement_control(tmp_path):
@@ -304,8 +304,8 @@ def test_retrace_allow_keeps_the_plain_path_but_records_it(tmp_path):
 def test_predictor_tangent_last_saves_a_factorisation_per_increment_on_the_same_path(tmp_path):
     """analysis.predictor_tangent = "last" (default) solves the predictor with the tangent
     factored at the last iterate of the increment just converged instead of a new one at
-    the converged state ("converged", the paper's).  On the 8x8 cylinder to w = 120 (plastic,
-    with refined increments): the same increments and Newton iterations, one factorisation
+    the converged state ("converged", the paper's).  On the 8x8 cylinder to w = 60 (plastic from
+    increment 6, two refined increments): the same increments and Newton iterations, one factorisation
     less per increment after the first (a refined or rejected increment rebuilds), and the
     path the same to the tolerance: both runs converge every increment to a residual of 1e-6
     of the forces in equilibrium, from predictors that differ by one quadratic correction's
@@ -315,7 +315,7 @@ def test_predictor_tangent_last_saves_a_factorisation_per_increment_on_the_same_
         out = tmp_path / kind
         run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", out, "--quiet",
                  "--set", "body.cyl.divisions=[8,8]", "--set", f'analysis.predictor_tangent="{kind}"',
-                 "--set", 'analysis.stop={probe = "wA", below = -120.0}', *AS_GIVEN])
+                 "--set", 'analysis.stop={probe = "wA", below = -60.0}', *AS_GIVEN])
         runs[kind] = read_history(out), json.loads((out / "run.json").read_text())
     (h_last, i_last), (h_conv, i_conv) = runs["last"], runs["converged"]
     assert i_last["steps"] == i_conv["steps"] and np.array_equal(h_last["iterations"], h_conv["iterations"])

@@ -88,3 +88,27 @@ def test_the_stamp_names_a_tree_with_uncommitted_changes(monkeypatch):
 def test_the_package_edits_no_import_path():
     for path in (ROOT / "ancf_petsc" / "bench").rglob("*.py"):
         assert "sys.path" not in path.read_text(), path
+
+
+def test_baseline_tree_is_a_worktree_of_the_commit_and_is_removed(monkeypatch):
+    """Outside the tiny setting `baseline_tree` checks the commit out in a temporary git
+    worktree (its files, not this tree's) and removes it afterwards; in the tiny setting (the
+    sections' tests) it is this tree itself, whose Numba cache is warm; an unknown commit is
+    refused by name."""
+    monkeypatch.delenv(harness.STEP_LIMIT_VARIABLE, raising=False)
+    head = harness.subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                  text=True, check=True).stdout.strip()
+    with harness.baseline_tree("HEAD", "compare") as (rev, base):
+        assert rev == head and base != ROOT
+        assert (base / "ancf_petsc" / "bench" / "harness.py").is_file()
+        listed = harness.subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
+        assert str(base) in listed
+    assert not base.exists()
+    assert str(base) not in harness.subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True,
+                                                   text=True).stdout
+    monkeypatch.setenv(harness.STEP_LIMIT_VARIABLE, "2")
+    with harness.baseline_tree("HEAD", "compare") as (rev, base):
+        assert rev == head and base == ROOT
+    with pytest.raises(SystemExit, match="'no-such-commit' is not a commit"):
+        with harness.baseline_tree("no-such-commit", "compare"):
+            pass

@@ -95,11 +95,18 @@ def run(scene: Path | str, out: Path | str, sets: Sequence[str] = (), ranks: int
 @contextmanager
 def baseline_tree(baseline: str, section: str) -> Iterator[tuple[str, Path]]:
     """(the short hash of the commit `baseline`, a git worktree of it in a temporary folder,
-    removed afterwards): the earlier tree a section runs beside this one (the same .venv)."""
+    removed afterwards): the earlier tree a section runs beside this one (the same .venv).
+    In the tiny setting, which times nothing, the "baseline" is this tree itself: a new
+    worktree's Numba kernels compile from scratch (their cache is keyed by the source's path),
+    25 s of the suite for nothing the tiny tables check; the worktree itself is tested
+    (tests/test_bench_harness.py)."""
     rev = subprocess.run(["git", "rev-parse", "--short", baseline], cwd=ROOT, capture_output=True, text=True)
     if rev.returncode:
         raise SystemExit(f"{section}: --baseline {baseline!r} is not a commit of {ROOT}: {rev.stderr.strip()}")
     base_rev = rev.stdout.strip()
+    if tiny():
+        yield base_rev, ROOT
+        return
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "baseline"
         subprocess.run(["git", "worktree", "add", "--detach", str(base), base_rev], cwd=ROOT, check=True,
