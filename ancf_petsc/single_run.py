@@ -28,7 +28,7 @@ from .io.scene import SceneError, load_scene, scene_from_raw
 from .model import ModelError, build_model, check_memory, check_run_length
 from .probes import Probes
 from .solvers import options
-from .solvers.factor_memory import CHECK_UNKNOWNS, pattern_memory_refusal
+from .solvers.factor_memory import CHECK_UNKNOWNS, ooc_directory, pattern_memory_refusal
 from .solvers.saddle import eliminates_multipliers
 from .solvers.records import AnalysisFailure
 
@@ -123,9 +123,10 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
         if carry is not None:
             carry.apply(asm)
         _check_supports(scene, asm, name)
-        iterative = _iterative_dynamics(scene["analysis"], asm, info, log)
+        solver = _dynamics_linear_solver(scene["analysis"], asm, info, log)
         options.linear_solver_defaults(scope, asm.symmetric, unknowns=model.ndofs, ranks=comm.getSize(),
-                                       saddle=scene["analysis"].type == "dynamic", iterative=iterative)
+                                       saddle=scene["analysis"].type == "dynamic", iterative=solver == "iterative",
+                                       out_of_core=solver == "out_of_core")
         kind = analysis_for(scene, model, asm, log, scope)
         probes = Probes(scene, model, asm)
         if resume is not None:
@@ -150,13 +151,16 @@ def set_up(scene_file: Any, out_dir: Optional[Union[str, Path]], overrides: Sequ
                            kind=kind, probes=probes, output=output, lock=lock, fingerprint=fingerprint)
 
 
-def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable[..., None]) -> bool:
-    """analysis.linear_solver of a dynamic analysis: whether the iterative solver's defaults
-    apply, and run.json's `linear_solver` {choice, why}.  "auto" asks MUMPS' analysis of the
-    structural pattern (the mass matrix's values) whether a factorisation would fit, from
-    factor_memory.CHECK_UNKNOWNS coordinates, unless -ksp_type / -pc_type chose already."""
+def _dynamics_linear_solver(analysis: Any, asm: Assembler, info: dict, log: Callable[..., None]) -> str:
+    """analysis.linear_solver of a dynamic analysis: "direct", "out_of_core" (MUMPS with its
+    factors on disk, ICNTL(22) = 1) or "iterative" (whose defaults then apply), and run.json's
+    `linear_solver` {choice, why}.  "auto" asks MUMPS' analysis of the structural pattern (the
+    mass matrix's values) whether a factorisation would fit the memory, from
+    factor_memory.CHECK_UNKNOWNS coordinates, unless -ksp_type / -pc_type chose already: in
+    core where it fits, else out of core where that fits the memory and its factors the disk
+    (the direct solver is the faster wherever it runs: bench/scale.md), else iterative."""
     if analysis.type != "dynamic":
-        return False
+        return "direct"
     choice = analysis.linear_solver
     why = "analysis.linear_solver"
     if options.linear_solver_given():
@@ -165,7 +169,7 @@ def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable
         given = PETSc.Options().getString("pc_type", "")
         iterative = eliminates_multipliers(given) if given else choice == "iterative"
         info["linear_solver"] = {"choice": "options", "why": "-ksp_type / -pc_type given"}
-        return iterative and analysis.integrator != "alpha2"
+        return "iterative" if iterative and analysis.integrator != "alpha2" else "direct"
     if choice == "auto":
         choice, why = "direct", f"fewer than {CHECK_UNKNOWNS} coordinates"
         if analysis.integrator == "alpha2":
@@ -173,14 +177,26 @@ def _iterative_dynamics(analysis: Any, asm: Assembler, info: dict, log: Callable
         elif asm.model.ndofs >= CHECK_UNKNOWNS:
             A = asm.matrix_from_values(asm.with_held_diagonal(asm.mass_values(), 1.0))
             refusal = pattern_memory_refusal(A, cholesky=asm.symmetric)
-            A.destroy()
-            choice, why = ("iterative", refusal.split(": refused")[0]) if refusal else \
-                ("direct", "MUMPS' estimate fits the memory")
+            choice, why = "direct", "MUMPS' estimate fits the memory"
             if refusal:
-                log(f"linear solver: iterative ({'CG, block Jacobi/ICC(0)' if asm.symmetric else 'GMRES, block Jacobi/ILU(0)'}), "
-                    f"since {why}")
+                why = refusal.split(": refused")[0]
+                given_ooc = PETSc.Options().hasName("mat_mumps_icntl_22")
+                ooc_refusal = None if given_ooc else pattern_memory_refusal(A, cholesky=asm.symmetric,
+                                                                            out_of_core=True)
+                if given_ooc:
+                    choice = "iterative"
+                elif ooc_refusal is None:
+                    choice = "out_of_core"
+                    log(f"linear solver: direct, its factors out of core (MUMPS ICNTL(22) = 1, on disk in "
+                        f"{ooc_directory()}), since {why}")
+                else:
+                    choice, why = "iterative", f"{why}; out of core: {ooc_refusal.split(': refused')[0]}"
+                if choice == "iterative":
+                    log(f"linear solver: iterative ({'CG, block Jacobi/ICC(0)' if asm.symmetric else 'GMRES, block Jacobi/ILU(0)'}), "
+                        f"since {why}")
+            A.destroy()
     info["linear_solver"] = {"choice": choice, "why": why}
-    return choice == "iterative"
+    return choice
 
 
 def solve(r: SimpleNamespace, scene_file: Any, stages: Any, t_start: float, log: Callable[..., None],

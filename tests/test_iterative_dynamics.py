@@ -82,23 +82,35 @@ def test_a_preconditioner_given_takes_the_structural_block(tmp_path):
     assert _largest_difference(a, b, ["tip_ux", "tip_uz", "joint_fz"]) < 1e-6
 
 
-def test_auto_takes_the_iterative_solver_where_a_factorisation_would_not_fit(tmp_path):
+def test_auto_takes_the_factors_out_of_core_then_the_iterative_solver_where_a_factorisation_would_not_fit(tmp_path):
     """analysis.linear_solver = "auto" (the default) on the 50 x 50 plate (23 418 rows, from
-    factor_memory.CHECK_UNKNOWNS MUMPS' analysis is asked) with MUMPS capped at 5 MB a process:
-    the factorisation would not fit, so the run takes the iterative solver, says so, records
-    why, and gives the direct run's answer (without the cap) to the tolerance above."""
+    factor_memory.CHECK_UNKNOWNS MUMPS' analysis is asked), MUMPS capped (ICNTL(23)) at
+    40 MB a process: the in-core factorisation would not fit (its estimate 70 MB, INFO(15);
+    measured) but the out-of-core one does (23 MB, INFO(17)), so the run keeps MUMPS with its
+    factors on disk, says so and records why, and gives the in-core run's answer to round-off
+    (the same factorisation; 1e-9 of the probes' range); capped at 5 MB neither fits, so the run
+    takes the iterative solver and gives the direct run's answer to the tolerance above."""
     args = ["run", PLATE, "--set", "analysis.t_end=0.0003", "--set", "body.plate.divisions=[50,50]",
             "--set", "output.every=100000"]
+    run_cli([*args, "--out", tmp_path / "direct", "--quiet"])
+    assert json.loads((tmp_path / "direct" / "run.json").read_text())["linear_solver"]["choice"] == "direct"
+    direct = read_history(tmp_path / "direct")
+    proc = run_cli([*args, "--out", tmp_path / "ooc", "-mat_mumps_icntl_23", "40",
+                    "-mat_mumps_ooc_tmpdir", str(tmp_path)])
+    assert f"linear solver: direct, its factors out of core (MUMPS ICNTL(22) = 1, on disk in {tmp_path}), since " \
+        "the direct solver (MUMPS) would need about 70 MB" in proc.stdout, proc.stdout
+    info = json.loads((tmp_path / "ooc" / "run.json").read_text())
+    assert info["linear_solver"]["choice"] == "out_of_core" and "40 MB it may use" in info["linear_solver"]["why"]
+    assert info["converged"] and info["steps"] == 3
+    assert _largest_difference(read_history(tmp_path / "ooc"), direct, ["tip_uz", "joint_fz"]) < 1e-9
     proc = run_cli([*args, "--out", tmp_path / "auto", "-mat_mumps_icntl_23", "5"])
     assert "linear solver: iterative (CG, block Jacobi/ICC(0)), since the direct solver (MUMPS) would need" \
         in proc.stdout
     info = json.loads((tmp_path / "auto" / "run.json").read_text())
     assert info["linear_solver"]["choice"] == "iterative" and "5 MB it may use" in info["linear_solver"]["why"]
+    assert "out of core: the direct solver (MUMPS out of core) would need" in info["linear_solver"]["why"]
     assert info["converged"] and info["steps"] == 3
-    run_cli([*args, "--out", tmp_path / "direct", "--quiet"])
-    assert json.loads((tmp_path / "direct" / "run.json").read_text())["linear_solver"]["choice"] == "direct"
-    a, b = read_history(tmp_path / "auto"), read_history(tmp_path / "direct")
-    assert _largest_difference(a, b, ["tip_uz", "joint_fz"]) < 1e-6
+    assert _largest_difference(read_history(tmp_path / "auto"), direct, ["tip_uz", "joint_fz"]) < 1e-6
 
 
 def test_too_many_multipliers_for_the_elimination_are_refused(tmp_path):

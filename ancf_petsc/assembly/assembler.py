@@ -97,7 +97,6 @@ class Assembler:
                 lb.Ke = self.mat_values[sl].reshape(lb.num_elements, 36, 36)
             if keep is None:
                 lb.Fe = self.vec_values[vsl].reshape(lb.num_elements, 36)
-        self.J = layout.coo_matrix()
         # the tangent is symmetric unless a section uses the approximate (Gerstmayr)
         # return, rows are replaced by constraints whose columns stay (a prescribed
         # displacement), or moments act on rigid bodies (follower terms)
@@ -105,12 +104,23 @@ class Assembler:
         self.symmetric = (all(lb.section.symmetric for lb in self.blocks) and not model.moments
                           and not model.pressures
                           and (model.constrained.size == 0 or layout.symmetric_elimination))
-        self.J.setOption(PETSc.Mat.Option.SYMMETRIC, self.symmetric)  # type: ignore[arg-type]  # (the stub's enum)
+        self._J: Optional[PETSc.Mat] = None
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
         self.con_scale = self._constraint_scale()
         self.mat_values[layout.diag_slice] = self.con_scale
         # the arc length's path measures and the probes' quantities (assembly/measures.py)
         self.measures = Measures(layout, self.blocks)
+
+    @property
+    def J(self) -> PETSc.Mat:
+        """The tangent's matrix on the COO pattern (statics, arc length, the eigen analyses and
+        the mechanism check fill it), made when first asked for: dynamics factors the
+        saddle-point system's own matrix (solvers/saddle.py) and never asks, which spares a
+        whole matrix and PETSc's COO maps of it (about 3 GB at 10⁶ unknowns)."""
+        if self._J is None:
+            self._J = self.layout.coo_matrix()
+            self._J.setOption(PETSc.Mat.Option.SYMMETRIC, self.symmetric)  # type: ignore[arg-type]  # (the stub's enum)
+        return self._J
 
     def coo_pattern(self) -> tuple[Any, ...]:
         """(rows, cols, (local rows, global size)) of the tangent's COO pattern, whose

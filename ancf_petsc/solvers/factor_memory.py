@@ -21,13 +21,15 @@ import ctypes
 import glob
 import os
 import resource
+import shutil
 from typing import Any, Optional
 
 from petsc4py import PETSc
 
 from ..machine import available_memory
 
-__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "memory_verdict", "pattern_memory_refusal"]
+__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "memory_verdict", "ooc_directory",
+           "pattern_memory_refusal"]
 
 # below this many rows a factorisation's memory is far below any machine's (MUMPS' estimate
 # for the §5.4 plate at 59 058 rows: about 200 MB on one rank): no check, no second analysis
@@ -70,15 +72,51 @@ def available_mb(comm: Any, cap_mb: int = 0) -> tuple[float, str]:
     return min(bounds) if bounds else (float("inf"), "nothing")
 
 
-def memory_verdict(estimate_mb: float, available: float, bound: str, rows: int, rank: int, ranks: int) -> Optional[str]:
-    """The refusal's message where the estimate exceeds what the rank may use, else None."""
+def memory_verdict(estimate_mb: float, available: float, bound: str, rows: int, rank: int, ranks: int,
+                   out_of_core: bool = False) -> Optional[str]:
+    """The refusal's message where the estimate exceeds what the rank may use, else None
+    (out_of_core: the estimate is MUMPS' for its out-of-core factorisation, INFO(17))."""
     if estimate_mb <= available:
         return None
-    return (f"the direct solver (MUMPS) would need about {estimate_mb:.0f} MB on rank {rank} of {ranks} to factor "
-            f"the {rows}-row matrix (its analysis' estimate, INFO(15)), more than the {max(available, 0.0):.0f} MB "
-            f"it may use ({bound}): refused before the factorisation; more ranks on more nodes (each holds a "
-            "share), a smaller model, or an iterative solver (dynamics: analysis.linear_solver = "
-            "\"iterative\"; -ksp_type / -pc_type)")
+    kind, info, alternative = (("out of core", "INFO(17)", "") if out_of_core else
+                               ("", "INFO(15)", ", the factors out of core, on disk (-mat_mumps_icntl_22 1; "
+                                "dynamics: analysis.linear_solver = \"auto\" tries it)"))
+    return (f"the direct solver (MUMPS{' ' + kind if kind else ''}) would need about {estimate_mb:.0f} MB on rank "
+            f"{rank} of {ranks} to factor the {rows}-row matrix (its analysis' estimate, {info}), more than the "
+            f"{max(available, 0.0):.0f} MB it may use ({bound}): refused before the factorisation; more ranks on "
+            f"more nodes (each holds a share), a smaller model{alternative}, or an iterative solver (dynamics: "
+            "analysis.linear_solver = \"iterative\"; -ksp_type / -pc_type)")
+
+
+def ooc_directory() -> str:
+    """Where MUMPS writes out-of-core factors: -mat_mumps_ooc_tmpdir, else the environment's
+    MUMPS_OOC_TMPDIR, else /tmp (MUMPS' own order)."""
+    given = PETSc.Options().getString("mat_mumps_ooc_tmpdir", "")
+    return given or os.environ.get("MUMPS_OOC_TMPDIR", "") or "/tmp"
+
+
+def _disk_verdict(factor: Any, comm: Any) -> Optional[str]:
+    """Out of core: the refusal's message where the factors (INFOG(20) entries, 8 bytes each,
+    over all ranks) would not fit the free space of the directory MUMPS writes them to,
+    shared by the ranks of the node, else None."""
+    from mpi4py import MPI
+    entries = float(factor.getMumpsInfog(20))
+    entries = -entries * 1e6 if entries < 0 else entries        # (negative: millions)
+    mpi = comm.tompi4py()
+    ranks = mpi.Get_size()
+    node_ranks = mpi.Split_type(MPI.COMM_TYPE_SHARED).Get_size() if ranks > 1 else 1
+    need = 8.0 * entries / ranks / 2**20
+    folder = ooc_directory()
+    try:
+        free = shutil.disk_usage(folder).free / 2**20 / node_ranks
+    except OSError as err:
+        return f"the direct solver (MUMPS out of core) writes its factors to {folder}, which cannot be used: {err}"
+    if need <= free:
+        return None
+    return (f"the direct solver (MUMPS out of core) would write about {need:.0f} MB of factors per rank to {folder} "
+            f"(its analysis' estimate, INFOG(20) entries), more than its {free:.0f} MB free per rank: refused before "
+            "the factorisation; another folder (-mat_mumps_ooc_tmpdir DIR), more ranks on more nodes, or an "
+            "iterative solver (dynamics: analysis.linear_solver = \"iterative\")")
 
 
 def _libpetsc() -> Optional[ctypes.CDLL]:
@@ -112,10 +150,11 @@ def _analyse(factor: Any, A: PETSc.Mat, cholesky: bool) -> bool:
     return bool(code == 0)
 
 
-def factor_memory_refusal(ksp: PETSc.KSP) -> Optional[str]:
+def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False) -> Optional[str]:
     """For a KSP whose operator is assembled and whose PC is a MUMPS LU or Cholesky not set up
     yet: MUMPS' analysis and the verdict (None: it fits, or the system is small, or the PC is
-    another).  Collective."""
+    another).  With the factors out of core (ICNTL(22) = 1: out_of_core, or the options) the
+    estimate is INFO(17), and the factors must fit the disk.  Collective."""
     A, _ = ksp.getOperators()
     rows = A.getSize()[0]
     if rows < CHECK_UNKNOWNS:
@@ -127,22 +166,28 @@ def factor_memory_refusal(ksp: PETSc.KSP) -> Optional[str]:
     if pc.getFactorSolverType() != "mumps":
         return None
     factor: Any = pc.getFactorMatrix()
+    if out_of_core:
+        factor.setMumpsIcntl(22, 1)
     if not _analyse(factor, A, cholesky=pc.getType() == PETSc.PC.Type.CHOLESKY):
         return None
-    estimate = float(factor.getMumpsInfo(15))
+    ooc = int(factor.getMumpsIcntl(22)) == 1
+    estimate = float(factor.getMumpsInfo(17 if ooc else 15))
     comm = ksp.getComm()
     available, bound = available_mb(comm, int(factor.getMumpsIcntl(23)))
-    verdict = memory_verdict(estimate, available, bound, rows, comm.getRank(), comm.getSize())
+    verdict = memory_verdict(estimate, available, bound, rows, comm.getRank(), comm.getSize(), ooc)
+    if verdict is None and ooc:
+        verdict = _disk_verdict(factor, comm)
     # every rank stops if one must: the first rank's words where it is over, else another's
     mpi = comm.tompi4py()
     messages = mpi.allgather(verdict)
     return next((m for m in messages if m), None)
 
 
-def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool) -> Optional[str]:
+def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = False) -> Optional[str]:
     """factor_memory_refusal for a MUMPS factorisation of A (LDLᵀ or LU) that no solver has
     asked for yet: analysis.linear_solver = "auto" asks it of dynamics' structural pattern
-    (single_run.py) before choosing the solver.  -mat_mumps_* options apply.  Collective."""
+    (single_run.py) before choosing the solver, in core and then out of core.  -mat_mumps_*
+    options apply.  Collective."""
     ksp = PETSc.KSP().create(comm=A.getComm())
     try:
         ksp.setOperators(A)
@@ -150,6 +195,6 @@ def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool) -> Optional[str]:
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY if cholesky else PETSc.PC.Type.LU)
         pc.setFactorSolverType("mumps")
-        return factor_memory_refusal(ksp)
+        return factor_memory_refusal(ksp, out_of_core)
     finally:
         ksp.destroy()

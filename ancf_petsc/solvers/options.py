@@ -130,12 +130,13 @@ def scene_options(scene: Mapping[str, Any], scope: OptionsScope) -> OptionsScope
 
 
 def linear_solver_defaults(scope: OptionsScope, symmetric: bool, unknowns: Optional[int] = None, ranks: int = 1,
-                           saddle: bool = True, iterative: bool = False) -> OptionsScope:
+                           saddle: bool = True, iterative: bool = False, out_of_core: bool = False) -> OptionsScope:
     """preonly with LDLᵀ (symmetric: the problem's matrices are, assembly.Assembler.symmetric)
     or LU, by MUMPS where the preconditioner in force is a factorisation, except a small
     symmetric system without multipliers (saddle False) on one rank: PETSc's own Cholesky
-    (SMALL_SEQUENTIAL_UNKNOWNS).  iterative: ITERATIVE_DEFAULTS instead (CG where symmetric,
-    else GMRES).  Any -ksp_* / -pc_* option given overrides."""
+    (SMALL_SEQUENTIAL_UNKNOWNS).  out_of_core: MUMPS' factors on disk (ICNTL(22) = 1).
+    iterative: ITERATIVE_DEFAULTS instead (CG where symmetric, else GMRES).  Any -ksp_* /
+    -pc_* / -mat_mumps_* option given overrides."""
     if iterative:
         scope.insert({"ksp_type": "cg" if symmetric else "gmres", **ITERATIVE_DEFAULTS})
         if PETSc.Options().getString("pc_type", "") == "bjacobi":
@@ -155,6 +156,8 @@ def linear_solver_defaults(scope: OptionsScope, symmetric: bool, unknowns: Optio
         small = (pc_type == "cholesky" and symmetric and not saddle and ranks == 1
                  and unknowns is not None and unknowns <= SMALL_SEQUENTIAL_UNKNOWNS)
         scope.insert({"pc_factor_mat_solver_type": "petsc" if small else "mumps"})
+        if out_of_core:
+            scope.insert({"mat_mumps_icntl_22": 1})
         if opts.getString("pc_factor_mat_solver_type", "") == "petsc":
             scope.insert({"pc_factor_mat_ordering_type": "rcm"})
     return scope

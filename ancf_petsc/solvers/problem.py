@@ -35,7 +35,10 @@ class ArcLengthProblem(Protocol):
     x: PETSc.Vec              # a vector of the layout (work vector of the solvers)
     X0: PETSc.Vec             # the reference coordinates
     start: PETSc.Vec          # the state the analysis starts from (X0, or where the one before ended)
-    J: PETSc.Mat              # the Jacobian matrix (values set by jacobian)
+
+    @property
+    def J(self) -> PETSc.Mat:
+        """The Jacobian matrix (values set by jacobian)."""
 
     def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /) -> None:
         """f := F_int(x) - λ F_ext, held rows replaced by s (x - x̄(λ))."""
@@ -82,11 +85,14 @@ class StaticProblem(Protocol):
     x: PETSc.Vec
     X0: PETSc.Vec
     start: PETSc.Vec          # the state the analysis starts from
-    J: PETSc.Mat
     rigid_motions: Callable[[], np.ndarray]      # () -> (6, owned): a multigrid's near null space
     comm: PETSc.Comm
     prescribes_motion: bool   # some held coordinate moves with λ (not only supports)
     breakpoints: list[float]  # load factors in (0, 1) where a load's history has a kink or jump
+
+    @property
+    def J(self) -> PETSc.Mat:
+        """The Jacobian matrix."""
 
     def residual(self, x: PETSc.Vec, f: PETSc.Vec, load_factor: float, /) -> None:
         """f := F_int(x) - F_ext(λ) (λ F_ext, or each load group's φ_k(λ) F_k), held rows

@@ -94,14 +94,17 @@ class SaddlePointSystem:
             # pivot (sequential_lu.py) needs every diagonal entry in the pattern
             jr = np.concatenate([jr, np.arange(N, N + self.m)])
             jc = np.concatenate([jc, np.arange(N, N + self.m)])
-        self._rows = np.concatenate([rows, jr]).astype(PETSc.IntType)
-        self._cols = np.concatenate([cols, jc]).astype(PETSc.IntType)
+        # the index arrays are PETSc's after this (it may reorder them in place) and not kept:
+        # PETSc holds the pattern (at 10⁶ unknowns each array is 0.6 GB on one rank)
+        aug_rows = np.concatenate([rows, jr]).astype(PETSc.IntType, copy=False)
+        aug_cols = np.concatenate([cols, jc]).astype(PETSc.IntType, copy=False)
         self.A = PETSc.Mat().create(comm=comm)
         self.A.setSizes(((nloc_aug, N + self.m), (nloc_aug, N + self.m)), bsize=1)
         self.A.setType(PETSc.Mat.Type.AIJ)
         # (petsc4py's stub says Sequence[int]; it takes index arrays, as PETSc does)
-        self.A.setPreallocationCOO(self._rows.copy(), self._cols.copy())  # type: ignore[arg-type]
-        self.values = np.zeros(self._rows.size)
+        self.A.setPreallocationCOO(aug_rows, aug_cols)  # type: ignore[arg-type]
+        self.values = np.zeros(aug_rows.size)
+        del aug_rows, aug_cols
         self.rhs = self.A.createVecRight()
         self.sol = self.rhs.duplicate()
         self.ksp.setOperators(self.A)

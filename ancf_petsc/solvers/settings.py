@@ -151,8 +151,9 @@ class DynamicSettings:
                                      "systems); \"iterative\" (CG, or GMRES where the matrix is unsymmetric, with "
                                      "block Jacobi/ICC(0) (ILU(0) for GMRES), the joints' multipliers eliminated: "
                                      "solvers/saddle.py); "
-                                     "\"auto\": direct unless MUMPS' analysis says its factorisation would not fit "
-                                     "the memory (generalized-alpha; -ksp_*/-pc_* options override)",
+                                     "\"auto\": direct where MUMPS' analysis says its factorisation fits the memory, "
+                                     "else direct with the factors out of core (on disk) where that fits, else "
+                                     "iterative (generalized-alpha; -ksp_*/-pc_*/-mat_mumps_icntl_22 options override)",
                              kind="string", choices=("auto", "direct", "iterative"))
     damping: Optional[dict[str, float]] = key(None, "Rayleigh damping { alpha = a, beta = b }: the force (a M + b K0) q̇, "
                                                     "K0 the tangent at the reference state (generalized-alpha only)",

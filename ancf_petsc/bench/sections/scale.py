@@ -14,7 +14,9 @@ from ..registry import option, section
 __all__ = ["scale"]
 
 SCENE = "runs/li2021_5_4_pendulum_elastic.toml"
-SOLVERS = (("direct", "MUMPS LU"), ("iterative", "CG, block Jacobi/ICC(0)"))
+SOLVERS = {"direct": "MUMPS LU", "iterative": "CG, block Jacobi/ICC(0)", "auto": "auto"}
+# what "auto" chose (run.json linear_solver.choice), in the table's words
+AUTO_CHOICES = {"direct": "MUMPS in core", "out_of_core": "MUMPS out of core", "iterative": "CG, block Jacobi/ICC(0)"}
 
 
 @section("scale", "dynamics at 10⁴ … 10⁶ unknowns: MUMPS against CG + block Jacobi/ICC(0) on 1, 2, 4 ranks "
@@ -24,8 +26,11 @@ SOLVERS = (("direct", "MUMPS LU"), ("iterative", "CG, block Jacobi/ICC(0)"))
                   option("--scale-ranks", type=int, nargs="+", default=[1, 2, 4],
                          help="scale: rank counts (more than the cores: oversubscribed)"),
                   option("--scale-steps", type=int, default=10, help="scale: time steps of 1e-4 s per run"),
-                  option("--scale-static-meshes", type=int, nargs="+", default=[60, 208],
-                         help="scale: the clamped plate's n x n meshes (statics)"),
+                  option("--scale-solvers", nargs="+", choices=list(SOLVERS), default=["direct", "iterative"],
+                         help="scale: analysis.linear_solver of the dynamic runs (auto: what it chooses, "
+                              "in core, out of core or iterative, is named)"),
+                  option("--scale-static-meshes", type=int, nargs="*", default=[60, 208],
+                         help="scale: the clamped plate's n x n meshes (statics; none: no static rows)"),
                   option("--scale-static-ranks", type=int, nargs="+", default=[1, 2],
                          help="scale: rank counts of the static cases")),
          tiny={"scale_meshes": [4], "scale_ranks": [1], "scale_steps": 2, "scale_static_meshes": [4],
@@ -40,7 +45,8 @@ def scale(args: argparse.Namespace) -> str:
              "only at the end; each case run once, in turn. `analysis.linear_solver`: direct = MUMPS' LU of the "
              "saddle-point matrix (LDLᵀ where symmetric); iterative = CG on the structural block with block "
              "Jacobi/ICC(0), ksp_rtol 1e-8, the multipliers eliminated by their Schur complement (9 more solves per "
-             "new matrix). ms / step: (wall − setup) / steps; linear solve: run.json's timings_s.linear_solve per "
+             "new matrix); auto = what analysis.linear_solver = \"auto\" chose by MUMPS' memory estimates: in "
+             "core, its factors out of core (on disk, ICNTL(22) = 1) or iterative. ms / step: (wall − setup) / steps; linear solve: run.json's timings_s.linear_solve per "
              "step; Krylov its / solve: run.json's work.krylov_iterations / krylov_solves; matrices: new "
              "iteration matrices (factorisations, or preconditioner set-ups); peak memory: the largest ranks' "
              "ru_maxrss (run.json's peak_memory_mb); difference: the largest over the probes "
@@ -56,13 +62,18 @@ def scale(args: argparse.Namespace) -> str:
             sets = [f"body.plate.divisions=[{n},{n}]", f"analysis.t_end={steps * 1e-4!r}", "output.every=100000"]
             first: Any = None
             for ranks in tiny_subset(args.scale_ranks):
-                for solver, label in SOLVERS:
+                for solver in args.scale_solvers:
                     result = try_run(ROOT / SCENE, tmp / f"{n}_{ranks}_{solver}",
                                      [*sets, f'analysis.linear_solver="{solver}"'], ranks=ranks)
+                    label = SOLVERS[solver]
+                    if solver == "auto" and not isinstance(result, str):
+                        choice = result[1].get("linear_solver", {}).get("choice", "")
+                        label = f"auto: {AUTO_CHOICES.get(choice, choice)}"
                     lines.append(_row(n, ranks, label, result, first))
                     if first is None and not isinstance(result, str):
                         first = result[0]
-        lines += ["", *_static(args, tmp)]
+        if args.scale_static_meshes:
+            lines += ["", *_static(args, tmp)]
     return "\n".join(lines + [""])
 
 
