@@ -192,17 +192,6 @@ class Assembler:
         total, count = mpi.allreduce(total), mpi.allreduce(count)
         return total / count if count and total > 0 else 1.0
 
-    # ------------------------------------------------------------------ gathering
-    def _gather_forces(self) -> None:
-        for lb, (sl, keep) in zip(self.blocks, self.layout.block_vec):
-            if keep is not None:
-                self.vec_values[sl] = lb.Fe[:, keep].ravel()
-
-    def _gather_tangents(self) -> None:
-        for lb, (sl, flat) in zip(self.blocks, self.layout.block_mat):
-            if flat is not None:
-                self.mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
-
     # ------------------------------------------------------------------ evaluation
     def _follower_values(self, q: np.ndarray, factor: float) -> None:
         """The follower loads' forces at q, times factor and their φ_k, into their slots of vec_values."""
@@ -226,7 +215,7 @@ class Assembler:
         q = self.layout.localize(x)
         for lb in self.blocks:
             lb.evaluate(q, tangent=False, want_moduli=moduli)
-        self._gather_forces()
+        _gather_forces(self.blocks, self.layout.block_vec, self.vec_values)
         if force is None and not self.proportional:
             force = self.histories.at(load_factor, self.follower_factors)     # (the follower factors too)
         self._follower_values(q, -load_factor if self.proportional else -1.0)
@@ -255,7 +244,7 @@ class Assembler:
         q = self.layout.localize(x)
         for lb in self.blocks:
             lb.evaluate(q, tangent=True)
-        self._gather_tangents()
+        _gather_tangents(self.blocks, self.layout.block_mat, self.mat_values)
         # (non-proportional statics: the factors φ_k(λ) the residual at this λ set; dynamics: λ = 1)
         scale = load_factor if self.proportional else 1.0
         for load, phi, sl in zip(self.follower_loads, self.follower_factors, self.layout.edge_mat):
@@ -361,3 +350,19 @@ class Assembler:
         for lb in self.blocks:
             if lb.section.layered:
                 lb.commit(q)
+
+
+# ---------------------------------------------------------------------- gathering
+def _gather_forces(blocks: Sequence[Any], block_vec: Sequence[Any], vec_values: np.ndarray) -> None:
+    """In-plane blocks' kept slots of their element forces into vec_values (the 3-D blocks'
+    kernels write there in place)."""
+    for lb, (sl, keep) in zip(blocks, block_vec):
+        if keep is not None:
+            vec_values[sl] = lb.Fe[:, keep].ravel()
+
+
+def _gather_tangents(blocks: Sequence[Any], block_mat: Sequence[Any], mat_values: np.ndarray) -> None:
+    """In-plane blocks' kept entries of their 36 x 36 element tangents into mat_values."""
+    for lb, (sl, flat) in zip(blocks, block_mat):
+        if flat is not None:
+            mat_values[sl] = lb.Ke.reshape(lb.num_elements, 1296)[:, flat].ravel()
