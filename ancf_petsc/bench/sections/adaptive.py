@@ -37,6 +37,10 @@ HEADER = ["| series | setting | steps | rejected | Newton iterations | factorisa
                          help="adaptive: the tolerances of the adaptive series"),
                   option("--adaptive-exudyn", type=int, default=1,
                          help="adaptive: 1 adds Exudyn's same element on §5.4 elastic (the peers' venv), 0 not"),
+                  option("--adaptive-max-steps", type=int, default=0,
+                         help="adaptive: our adaptive runs stop after this many steps where they have not finished "
+                              "(0: no limit; §5.5 plastic over 7 s asks ~80 000 steps at tolerance 1e-5: "
+                              "bench/adaptive_7s.md)"),
                   option("--adaptive-alpha2-steps", type=int, default=2000,
                          help="adaptive: TSALPHA2 with TSAdapt stops after this many steps (its estimate is not "
                               "filtered: its steps can be 1e-6 s)")),
@@ -54,7 +58,9 @@ def adaptive(args: argparse.Namespace) -> str:
              "filtered local error estimate, max norm against tolerance × model size); TSALPHA2 with PETSc's "
              "TSAdapt basic on the same tolerance (its own, unfiltered estimate), stopped after "
              f"{args.adaptive_alpha2_steps} steps where it has not finished (the time it reached is given). "
-             "Fields only at the end (output.every = 10⁶).", ""]
+             "Fields only at the end (output.every = 10⁶)."
+             + (f" Our adaptive runs stopped after {args.adaptive_max_steps} steps where they had not finished."
+                if args.adaptive_max_steps > 0 else ""), ""]
     figures = []
     # Exudyn's same element on §5.4 elastic (the peers' venv, where it is installed: scripts/bench peers
     # installs it; none in the tiny setting)
@@ -72,7 +78,7 @@ def adaptive(args: argparse.Namespace) -> str:
             scene_name, probe, dts, ref_dt = WORK_PRECISION_CASES[case]
             t_end = t54 if case.startswith("5.4") else t55
             rows, points = _case(tmp, ROOT / "runs" / scene_name, case, probe, dts, ref_dt, t_end,
-                                 args.adaptive_tolerances, args.adaptive_alpha2_steps, exudyn)
+                                 args.adaptive_tolerances, args.adaptive_alpha2_steps, exudyn, args.adaptive_max_steps)
             lines += [f"### §{case}: runs/{scene_name}, 0-{t_end:g} s, probe {probe}, reference fixed dt = {ref_dt:g}",
                       "", *HEADER, *rows, ""]
             figures.append((case, points))
@@ -83,8 +89,8 @@ def adaptive(args: argparse.Namespace) -> str:
 
 
 def _case(tmp: Path, scene: Path, case: str, probe: str, dts: Sequence[float], ref_dt: float, t_end: float,
-          tolerances: Sequence[float], alpha2_steps: int,
-          exudyn: Optional[Path] = None) -> tuple[list[str], dict[str, list[tuple[float, float]]]]:
+          tolerances: Sequence[float], alpha2_steps: int, exudyn: Optional[Path] = None,
+          max_steps: int = 0) -> tuple[list[str], dict[str, list[tuple[float, float]]]]:
     base = [f"analysis.t_end={t_end}", "output.every=1000000"]
     variants: list[tuple[str, str, list[str]]] = [("fixed", f"dt {dt:g}", [f"analysis.dt={dt}"])
                                                   for dt in tiny_subset(dts)]
@@ -99,7 +105,8 @@ def _case(tmp: Path, scene: Path, case: str, probe: str, dts: Sequence[float], r
     href, _ = ref
     results: list[tuple[str, str, Any]] = []
     for k, (series, setting, sets) in enumerate(variants):
-        extra = [f"--max-steps={alpha2_steps}"] if series.startswith("TSALPHA2") else []
+        extra = ([f"--max-steps={alpha2_steps}"] if series.startswith("TSALPHA2") else
+                 [f"--max-steps={max_steps}"] if series == "adaptive" and max_steps > 0 else [])
         results.append((series, setting, try_run(scene, tmp / f"{case}_{k}", base + sets, ranks=1,
                                                  petsc_options=extra)))
     anchor = next((r for s, label, r in results if s == "fixed" and label == "dt 0.0001" and not isinstance(r, str)),
