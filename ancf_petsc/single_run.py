@@ -176,13 +176,18 @@ def _dynamics_linear_solver(analysis: Any, asm: Assembler, info: dict, log: Call
             why = "TSALPHA2: its SNES takes the whole saddle-point matrix"
         elif asm.model.ndofs >= CHECK_UNKNOWNS:
             A = asm.matrix_from_values(asm.with_held_diagonal(asm.mass_values(), 1.0))
-            refusal = pattern_memory_refusal(A, cholesky=asm.symmetric)
+            # the saddle-point matrix takes A's place, but the run still allocates three value
+            # arrays on the pattern before its first factorisation (the mass values, the
+            # iteration matrix's, the saddle system's): 24 bytes an entry of this rank's (at 10⁶
+            # unknowns on 4 ranks 0.9 GB a rank, which the check at the first matrix then missed)
+            reserve = 24.0 * asm.coo_pattern()[0].size / 2**20
+            refusal = pattern_memory_refusal(A, cholesky=asm.symmetric, reserve_mb=reserve)
             choice, why = "direct", "MUMPS' estimate fits the memory"
             if refusal:
                 why = refusal.split(": refused")[0]
                 given_ooc = PETSc.Options().hasName("mat_mumps_icntl_22")
                 ooc_refusal = None if given_ooc else pattern_memory_refusal(A, cholesky=asm.symmetric,
-                                                                            out_of_core=True)
+                                                                            out_of_core=True, reserve_mb=reserve)
                 if given_ooc:
                     choice = "iterative"
                 elif ooc_refusal is None:

@@ -94,3 +94,20 @@ def test_the_memory_bound_is_the_least_of_its_sources():
     assert memory_verdict(100.0, 150.0, "x", 60000, 0, 1) is None
     message = memory_verdict(300.0, 150.0, "the node's available memory 300 MB shared by 2 ranks", 60000, 1, 2)
     assert "about 300 MB on rank 1 of 2" in message and "150 MB it may use (the node's available" in message
+
+
+def test_the_memory_still_to_come_is_taken_off_the_machines_bounds_not_off_mumps_cap(monkeypatch):
+    """The set-up check (single_run.py, "auto") runs before the run's own value arrays exist:
+    their size (reserve_mb) comes off the node's available memory and the address-space
+    limit, and is named; MUMPS' own cap ICNTL(23) bounds MUMPS alone and stays.  (At 10⁶
+    unknowns on 4 ranks the check without it passed at set-up and the first matrix's refused:
+    bench/scale_1e6_4.md.)"""
+    from petsc4py import PETSc
+    from ancf_petsc.solvers import factor_memory
+    monkeypatch.setattr(factor_memory, "available_memory", lambda: 1000 * 2**20)
+    free, why = factor_memory.available_mb(PETSc.COMM_SELF)
+    assert free == pytest.approx(1000.0) and "less" not in why
+    free, why = factor_memory.available_mb(PETSc.COMM_SELF, reserve_mb=300.0)
+    assert free == pytest.approx(700.0) and "less the run's 300 MB still to come" in why
+    free, why = factor_memory.available_mb(PETSc.COMM_SELF, cap_mb=500, reserve_mb=300.0)
+    assert free == pytest.approx(500.0) and "ICNTL(23) = 500 MB" in why

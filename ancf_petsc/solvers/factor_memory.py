@@ -49,9 +49,10 @@ def _mapped_mb() -> float:
     return 0.0
 
 
-def available_mb(comm: Any, cap_mb: int = 0) -> tuple[float, str]:
+def available_mb(comm: Any, cap_mb: int = 0, reserve_mb: float = 0.0) -> tuple[float, str]:
     """(the memory this rank may use, MB; what bounds it) from the node's available memory
-    shared by its ranks, the address-space limit and MUMPS' cap (the module's docstring).
+    shared by its ranks, the address-space limit and MUMPS' cap (the module's docstring),
+    the first two less reserve_mb (what the run will still allocate before the factorisation).
     Collective on comm (the node split)."""
     from mpi4py import MPI
     mpi = comm.tompi4py()
@@ -60,13 +61,16 @@ def available_mb(comm: Any, cap_mb: int = 0) -> tuple[float, str]:
     free = available_memory()
     if free is not None:
         node = free / 2**20
-        bounds.append((node / node_ranks, f"the node's available memory {node:.0f} MB shared by {node_ranks} "
-                                          f"rank{'s' if node_ranks > 1 else ''}"))
+        less = f" less the run's {reserve_mb:.0f} MB still to come" if reserve_mb > 0 else ""
+        bounds.append((node / node_ranks - reserve_mb, f"the node's available memory {node:.0f} MB shared by "
+                                                       f"{node_ranks} rank{'s' if node_ranks > 1 else ''}{less}"))
     soft, _ = resource.getrlimit(resource.RLIMIT_AS)
     if soft != resource.RLIM_INFINITY:
         limit, mapped = soft / 2**20, _mapped_mb()
-        bounds.append((limit - mapped, f"the address-space limit {limit:.0f} MB (ulimit -v) less the "
-                                       f"{mapped:.0f} MB mapped"))
+        bounds.append((limit - mapped - reserve_mb, f"the address-space limit {limit:.0f} MB (ulimit -v) less the "
+                                                    f"{mapped:.0f} MB mapped"
+                                                    + (f" and the {reserve_mb:.0f} MB still to come"
+                                                       if reserve_mb > 0 else "")))
     if cap_mb > 0:
         bounds.append((float(cap_mb), f"MUMPS' cap ICNTL(23) = {cap_mb} MB"))
     return min(bounds) if bounds else (float("inf"), "nothing")
@@ -150,11 +154,12 @@ def _analyse(factor: Any, A: PETSc.Mat, cholesky: bool) -> bool:
     return bool(code == 0)
 
 
-def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False) -> Optional[str]:
+def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False, reserve_mb: float = 0.0) -> Optional[str]:
     """For a KSP whose operator is assembled and whose PC is a MUMPS LU or Cholesky not set up
     yet: MUMPS' analysis and the verdict (None: it fits, or the system is small, or the PC is
     another).  With the factors out of core (ICNTL(22) = 1: out_of_core, or the options) the
-    estimate is INFO(17), and the factors must fit the disk.  Collective."""
+    estimate is INFO(17), and the factors must fit the disk.  reserve_mb: memory the run will
+    still allocate before its first factorisation (available_mb).  Collective."""
     A, _ = ksp.getOperators()
     rows = A.getSize()[0]
     if rows < CHECK_UNKNOWNS:
@@ -173,7 +178,7 @@ def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False) -> Optional
     ooc = int(factor.getMumpsIcntl(22)) == 1
     estimate = float(factor.getMumpsInfo(17 if ooc else 15))
     comm = ksp.getComm()
-    available, bound = available_mb(comm, int(factor.getMumpsIcntl(23)))
+    available, bound = available_mb(comm, int(factor.getMumpsIcntl(23)), reserve_mb)
     verdict = memory_verdict(estimate, available, bound, rows, comm.getRank(), comm.getSize(), ooc)
     if verdict is None and ooc:
         verdict = _disk_verdict(factor, comm)
@@ -183,7 +188,8 @@ def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False) -> Optional
     return next((m for m in messages if m), None)
 
 
-def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = False) -> Optional[str]:
+def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = False,
+                           reserve_mb: float = 0.0) -> Optional[str]:
     """factor_memory_refusal for a MUMPS factorisation of A (LDLᵀ or LU) that no solver has
     asked for yet: analysis.linear_solver = "auto" asks it of dynamics' structural pattern
     (single_run.py) before choosing the solver, in core and then out of core.  -mat_mumps_*
@@ -195,6 +201,6 @@ def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = Fal
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY if cholesky else PETSc.PC.Type.LU)
         pc.setFactorSolverType("mumps")
-        return factor_memory_refusal(ksp, out_of_core)
+        return factor_memory_refusal(ksp, out_of_core, reserve_mb)
     finally:
         ksp.destroy()
