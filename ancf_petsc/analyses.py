@@ -276,6 +276,8 @@ class Dynamic(Static):
         c = self.controller()
         if c is not None:
             out["adaptive"] = c.summary()
+        if self.work.out_of_core:     # the first matrix's in-core factorisation would not fit
+            out["out_of_core"] = self.work.out_of_core
         return out
 
     def progress(self, record: StepRecord, values: Sequence[float], names: Sequence[str]) -> str:

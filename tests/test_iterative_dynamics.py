@@ -121,3 +121,25 @@ def test_too_many_multipliers_for_the_elimination_are_refused(tmp_path):
                     "--set", 'analysis.linear_solver="iterative"'], check=False)
     assert proc.returncode == 2, proc.stderr
     assert "this model has" in proc.stderr and "more than 200" in proc.stderr and "-pc_type lu" in proc.stderr
+
+
+def test_a_first_matrix_that_would_not_fit_in_core_is_factored_out_of_core(tmp_path, monkeypatch):
+    """The saddle-point matrix's own check at the first factorisation (after the set-up's, which
+    sees the structural pattern only): where MUMPS' in-core estimate (70 MB on the 50 x 50 plate,
+    measured) exceeds what a rank may use and the out-of-core one (23 MB) does not, the run goes
+    on out of core instead of ending (run.json dynamic.out_of_core says why) and gives the
+    in-core run's answer to round-off (the same factorisation: 1e-9 of the probes' range).  The
+    machine's memory bound is set to 40 MB here (in-process, factor_memory.available_mb): a cap
+    through ICNTL(23) would not do, since MUMPS then goes out of core by itself."""
+    from ancf_petsc import Scene, run
+    from ancf_petsc.solvers import factor_memory
+    scene = Scene.from_toml(PLATE).with_overrides({"analysis.t_end": 0.0003, "body.plate.divisions": [50, 50],
+                                                   "output.every": 100000, "analysis.linear_solver": "direct"})
+    direct = run(scene, out=tmp_path / "direct")
+    assert "out_of_core" not in direct.info["dynamic"]
+    monkeypatch.setattr(factor_memory, "available_mb", lambda comm, cap=0, reserve=0.0: (40.0, "a 40 MB test bound"))
+    ooc = run(scene, out=tmp_path / "ooc", petsc_options={"-mat_mumps_ooc_tmpdir": str(tmp_path)})
+    assert ooc.info["converged"] and ooc.info["steps"] == 3
+    why = ooc.info["dynamic"]["out_of_core"]
+    assert "would need about 70 MB" in why and "more than the 40 MB it may use (a 40 MB test bound)" in why
+    assert _largest_difference(ooc.history, direct.history, ["tip_uz", "joint_fz"]) < 1e-9

@@ -46,6 +46,8 @@ class Work:
     solver_fallbacks: int = 0      # the linear solver replaced during the run (a zero pivot: sequential_lu.py)
     krylov_solves: int = 0         # iterative solves (saddle.py: the eliminated multipliers' columns included)
     krylov_iterations: int = 0     # their Krylov iterations
+    # why MUMPS took the first matrix out of core (saddle.py), for run.json's "dynamic"; not a count
+    out_of_core: Optional[str] = None
 
     def as_dict(self) -> dict[str, int]:
         counts = {"newton_iterations": self.iterations, "residual_evaluations": self.residuals,
