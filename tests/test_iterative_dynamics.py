@@ -130,7 +130,9 @@ def test_a_first_matrix_that_would_not_fit_in_core_is_factored_out_of_core(tmp_p
     on out of core instead of ending (run.json dynamic.out_of_core says why) and gives the
     in-core run's answer to round-off (the same factorisation: 1e-9 of the probes' range).  The
     machine's memory bound is set to 40 MB here (in-process, factor_memory.available_mb): a cap
-    through ICNTL(23) would not do, since MUMPS then goes out of core by itself."""
+    through ICNTL(23) does not reach this path (seen: under a 30-40 MB cap our check of the
+    saddle matrix finds it fitting and MUMPS' printout shows ICNTL(22) = 1 with nothing of ours
+    asking; not looked into further)."""
     from ancf_petsc import Scene, run
     from ancf_petsc.solvers import factor_memory
     scene = Scene.from_toml(PLATE).with_overrides({"analysis.t_end": 0.0003, "body.plate.divisions": [50, 50],

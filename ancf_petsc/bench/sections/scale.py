@@ -69,6 +69,9 @@ def scale(args: argparse.Namespace) -> str:
                     if solver == "auto" and not isinstance(result, str):
                         choice = result[1].get("linear_solver", {}).get("choice", "")
                         label = f"auto: {AUTO_CHOICES.get(choice, choice)}"
+                    if not isinstance(result, str) and result[1].get("dynamic", {}).get("out_of_core"):
+                        # the first matrix's own check took MUMPS out of core (solvers/saddle.py)
+                        label += ", out of core from the first matrix"
                     lines.append(_row(n, ranks, label, result, first))
                     if first is None and not isinstance(result, str):
                         first = result[0]
