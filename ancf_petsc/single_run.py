@@ -181,25 +181,17 @@ def _dynamics_linear_solver(analysis: Any, asm: Assembler, info: dict, log: Call
             # iteration matrix's, the saddle system's): 24 bytes an entry of this rank's (at 10⁶
             # unknowns on 4 ranks 0.9 GB a rank, which the check at the first matrix then missed)
             reserve = 24.0 * asm.coo_pattern()[0].size / 2**20
-            refusal = pattern_memory_refusal(A, cholesky=asm.symmetric, reserve_mb=reserve)
-            choice, why = "direct", "MUMPS' estimate fits the memory"
-            if refusal:
-                why = refusal.split(": refused")[0]
-                given_ooc = PETSc.Options().hasName("mat_mumps_icntl_22")
-                ooc_refusal = None if given_ooc else pattern_memory_refusal(A, cholesky=asm.symmetric,
-                                                                            out_of_core=True, reserve_mb=reserve)
-                if given_ooc:
-                    choice = "iterative"
-                elif ooc_refusal is None:
-                    choice = "out_of_core"
-                    log(f"linear solver: direct, its factors out of core (MUMPS ICNTL(22) = 1, on disk in "
-                        f"{ooc_directory()}), since {why}")
-                else:
-                    choice, why = "iterative", f"{why}; out of core: {ooc_refusal.split(': refused')[0]}"
-                if choice == "iterative":
-                    log(f"linear solver: iterative ({'CG, block Jacobi/ICC(0)' if asm.symmetric else 'GMRES, block Jacobi/ILU(0)'}), "
-                        f"since {why}")
+            refusal, out_of_core = pattern_memory_refusal(A, cholesky=asm.symmetric, reserve_mb=reserve)
             A.destroy()
+            choice, why = "direct", "MUMPS' estimate fits the memory"
+            if out_of_core:
+                choice, why = "out_of_core", out_of_core
+                log(f"linear solver: direct, its factors out of core (MUMPS ICNTL(22) = 1, on disk in "
+                    f"{ooc_directory()}), since {why}")
+            elif refusal:
+                choice, why = "iterative", refusal.split(": refused")[0]
+                log(f"linear solver: iterative ({'CG, block Jacobi/ICC(0)' if asm.symmetric else 'GMRES, block Jacobi/ILU(0)'}), "
+                    f"since {why}")
     info["linear_solver"] = {"choice": choice, "why": why}
     return choice
 

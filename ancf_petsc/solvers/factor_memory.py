@@ -28,8 +28,8 @@ from petsc4py import PETSc
 
 from ..machine import available_memory
 
-__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "memory_verdict", "ooc_directory",
-           "pattern_memory_refusal"]
+__all__ = ["CHECK_UNKNOWNS", "available_mb", "factor_memory_refusal", "in_core_or_out_of_core", "memory_verdict",
+           "ooc_directory", "pattern_memory_refusal"]
 
 # below this many rows a factorisation's memory is far below any machine's (MUMPS' estimate
 # for the §5.4 plate at 59 058 rows: about 200 MB on one rank): no check, no second analysis
@@ -49,14 +49,19 @@ def _mapped_mb() -> float:
     return 0.0
 
 
+def _node_ranks(comm: Any) -> int:
+    """How many of comm's ranks share this rank's node (MPI's shared-memory split).  Collective."""
+    from mpi4py import MPI
+    mpi = comm.tompi4py()
+    return int(mpi.Split_type(MPI.COMM_TYPE_SHARED).Get_size()) if mpi.Get_size() > 1 else 1
+
+
 def available_mb(comm: Any, cap_mb: int = 0, reserve_mb: float = 0.0) -> tuple[float, str]:
     """(the memory this rank may use, MB; what bounds it) from the node's available memory
     shared by its ranks, the address-space limit and MUMPS' cap (the module's docstring),
     the first two less reserve_mb (what the run will still allocate before the factorisation).
     Collective on comm (the node split)."""
-    from mpi4py import MPI
-    mpi = comm.tompi4py()
-    node_ranks = mpi.Split_type(MPI.COMM_TYPE_SHARED).Get_size() if mpi.Get_size() > 1 else 1
+    node_ranks = _node_ranks(comm)
     bounds: list[tuple[float, str]] = []
     free = available_memory()
     if free is not None:
@@ -103,13 +108,10 @@ def _disk_verdict(factor: Any, comm: Any) -> Optional[str]:
     """Out of core: the refusal's message where the factors (INFOG(20) entries, 8 bytes each,
     over all ranks) would not fit the free space of the directory MUMPS writes them to,
     shared by the ranks of the node, else None."""
-    from mpi4py import MPI
     entries = float(factor.getMumpsInfog(20))
     entries = -entries * 1e6 if entries < 0 else entries        # (negative: millions)
-    mpi = comm.tompi4py()
-    ranks = mpi.Get_size()
-    node_ranks = mpi.Split_type(MPI.COMM_TYPE_SHARED).Get_size() if ranks > 1 else 1
-    need = 8.0 * entries / ranks / 2**20
+    node_ranks = _node_ranks(comm)
+    need = 8.0 * entries / comm.getSize() / 2**20
     folder = ooc_directory()
     try:
         free = shutil.disk_usage(folder).free / 2**20 / node_ranks
@@ -188,12 +190,24 @@ def factor_memory_refusal(ksp: PETSc.KSP, out_of_core: bool = False, reserve_mb:
     return next((m for m in messages if m), None)
 
 
-def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = False,
-                           reserve_mb: float = 0.0) -> Optional[str]:
-    """factor_memory_refusal for a MUMPS factorisation of A (LDLᵀ or LU) that no solver has
+def in_core_or_out_of_core(ksp: PETSc.KSP, reserve_mb: float = 0.0) -> tuple[Optional[str], Optional[str]]:
+    """(refusal, out_of_core) of the factorisation factor_memory_refusal checks: (None, None)
+    where it fits in core; (None, why not in core) where only its factors out of core fit
+    (ICNTL(22) = 1 is then set on the factor matrix); (the refusal, None) where neither fits,
+    the in-core reason then "; out of core: " the out-of-core refusal.  Out of core is not tried
+    where -mat_mumps_icntl_22 is given (the first check already read it).  Collective."""
+    refusal = factor_memory_refusal(ksp, reserve_mb=reserve_mb)
+    if refusal is None or PETSc.Options().hasName("mat_mumps_icntl_22"):
+        return refusal, None
+    why = refusal.split(": refused")[0]
+    out_of_core = factor_memory_refusal(ksp, out_of_core=True, reserve_mb=reserve_mb)
+    return (None, why) if out_of_core is None else (f"{why}; out of core: {out_of_core}", None)
+
+
+def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, reserve_mb: float = 0.0) -> tuple[Optional[str], Optional[str]]:
+    """in_core_or_out_of_core for a MUMPS factorisation of A (LDLᵀ or LU) that no solver has
     asked for yet: analysis.linear_solver = "auto" asks it of dynamics' structural pattern
-    (single_run.py) before choosing the solver, in core and then out of core.  -mat_mumps_*
-    options apply.  Collective."""
+    (single_run.py) before choosing the solver.  -mat_mumps_* options apply.  Collective."""
     ksp = PETSc.KSP().create(comm=A.getComm())
     try:
         ksp.setOperators(A)
@@ -201,6 +215,6 @@ def pattern_memory_refusal(A: PETSc.Mat, cholesky: bool, out_of_core: bool = Fal
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY if cholesky else PETSc.PC.Type.LU)
         pc.setFactorSolverType("mumps")
-        return factor_memory_refusal(ksp, out_of_core, reserve_mb)
+        return in_core_or_out_of_core(ksp, reserve_mb)
     finally:
         ksp.destroy()

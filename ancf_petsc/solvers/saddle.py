@@ -33,7 +33,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from .factor_failure import OutOfMemory, memory_failure
-from .factor_memory import factor_memory_refusal
+from .factor_memory import in_core_or_out_of_core
 from .near_null_space import rigid_motion_space
 from .options import SolverOptionError
 
@@ -73,9 +73,6 @@ class SaddlePointSystem:
         self._last = rank == size - 1
         self._mpi = comm.tompi4py()
         self._memory_checked = False
-        # a first matrix whose in-core factorisation would not fit is factored out of core where
-        # that fits (unless -mat_mumps_icntl_22 says how); why goes to work.out_of_core (run.json)
-        self._out_of_core_allowed = not PETSc.Options().hasName("mat_mumps_icntl_22")
         # the preconditioner the options ask for (PETSc's own default where none: ILU, block Jacobi)
         pc_type = PETSc.Options().getString("pc_type", "ilu" if size == 1 else "bjacobi")
         self.eliminated = not whole_matrix and eliminates_multipliers(pc_type)
@@ -169,16 +166,10 @@ class SaddlePointSystem:
         self.ksp.setOperators(self.A)
         if not self._memory_checked:          # the first matrix: would its factorisation fit?
             self._memory_checked = True
-            refusal = factor_memory_refusal(self.ksp)
-            if refusal and self._out_of_core_allowed:
-                # the set-up's check ("auto", single_run.py) saw the structural pattern; this is
-                # the saddle-point matrix itself (a larger estimate: bench/scale_1e6_4.md)
-                why = refusal.split(": refused")[0]
-                out_of_core = factor_memory_refusal(self.ksp, out_of_core=True)
-                if out_of_core is None:
-                    self.work.out_of_core, refusal = why, None
-                else:
-                    refusal = f"{why}; out of core: {out_of_core}"
+            # in core, else out of core where that fits (why: run.json dynamic.out_of_core): the
+            # set-up's check ("auto", single_run.py) saw the structural pattern, this is the
+            # saddle-point matrix itself (a larger estimate: bench/scale_1e6_4.md)
+            refusal, self.work.out_of_core = in_core_or_out_of_core(self.ksp)
             if refusal:
                 raise OutOfMemory(refusal)
 
