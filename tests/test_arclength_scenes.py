@@ -90,7 +90,10 @@ def test_roof_one_and_two_ranks_agree(tmp_path):
 
 
 def test_pinched_cylinder_16x16_unattended_follows_the_fine_path_to_w_150(tmp_path):
-    """The paper's §5.2 scene as it is (16x16, 2 ranks, the default accuracy bounds), stopped
+    """The paper's §5.2 scene as it is (16x16, the default accuracy bounds) on one rank (the
+    paper's two ranks take the same 461 increments to the same P at every station here, to the
+    printed digits; the rank agreement of arc length is test_roof_one_and_two_ranks_agree's;
+    one rank costs 24 core-seconds against two ranks' 40), stopped
     at w = 150 (half of the path: the whole path to w = 299 is a 53 s run here, 108 s beside the
     suite's other worker, and it is the bench's: bench/paths.md runs it to 299 under every
     first increment and cap, bench/path_accuracy.md against one finer reference), follows the
@@ -105,7 +108,7 @@ def test_pinched_cylinder_16x16_unattended_follows_the_fine_path_to_w_150(tmp_pa
     Asserted: every station within 1 % (the worst measured, w = 150, at 1.5x) and the mean
     below 0.45 % (1.5x); the bounds' own effect is tested alone on 8x8 below."""
     run_cli(["run", RUNS / "li2021_5_2_pinched_cylinder.toml", "--out", tmp_path, "--quiet",
-             "--set", 'analysis.stop={probe = "wA", below = -150.0}'], ranks=2)
+             "--set", 'analysis.stop={probe = "wA", below = -150.0}'])
     h = read_history(tmp_path)
     w, P = -h["wA"], h["load_factor"]
     assert w[-1] >= 150.0 and h["eps_p_max"][-1] > 0.01

@@ -100,8 +100,8 @@ def test_the_memory_still_to_come_is_taken_off_the_machines_bounds_not_off_mumps
     """The set-up check (single_run.py, "auto") runs before the run's own value arrays exist:
     their size (reserve_mb) comes off the node's available memory and the address-space
     limit, and is named; MUMPS' own cap ICNTL(23) bounds MUMPS alone and stays.  (At 10⁶
-    unknowns on 4 ranks the check without it passed at set-up and the first matrix's refused:
-    bench/scale_1e6_4.md.)"""
+    unknowns on 4 ranks the check without it passed at set-up and the first matrix's refused,
+    exit 3: the page of commit 96e723c, `git show ba284e6:bench/scale_1e6_4.md`.)"""
     from petsc4py import PETSc
     from ancf_petsc.solvers import factor_memory
     monkeypatch.setattr(factor_memory, "available_memory", lambda: 1000 * 2**20)

@@ -168,7 +168,8 @@ class SaddlePointSystem:
             self._memory_checked = True
             # in core, else out of core where that fits (why: run.json dynamic.out_of_core): the
             # set-up's check ("auto", single_run.py) saw the structural pattern, this is the
-            # saddle-point matrix itself (a larger estimate: bench/scale_1e6_4.md)
+            # saddle-point matrix itself (a larger estimate: at 10⁶ unknowns on 4 ranks the set-up's
+            # passed in core and this one did not, bench/scale_1e6_124.md)
             refusal, self.work.out_of_core = in_core_or_out_of_core(self.ksp)
             if refusal:
                 raise OutOfMemory(refusal)
