@@ -1,5 +1,6 @@
 """The assembled PETSc residual and Jacobian (elements, edge moment, constraints)."""
 import numpy as np
+import pytest
 import petsc4py
 
 petsc4py.init([])
@@ -69,3 +70,40 @@ def test_line_force_is_consistent():
     # r_v.z (offset 8): +q b²/12 at the start of the edge, -q b²/12 at its end, interior cancels
     assert np.allclose(F[tip, 8], [4.0 * b**2 / 12, 0.0, 0.0, -4.0 * b**2 / 12], atol=1e-14)
     assert np.allclose(np.delete(F, tip, axis=0), 0.0)
+
+
+def _frequency_bound_of_every_element(asm):
+    """max_e ω_max(K_e, M_e) element by element (no shapes shared): the bound's definition."""
+    from ancf_petsc.elements.mass import mass_and_weight
+    X0 = asm.layout.X0_local
+    best = 0.0
+    for lb, block in zip(asm.blocks, asm.model.blocks):
+        lb.evaluate(X0, tangent=True)
+        m, _ = mass_and_weight(X0, lb.ldofs, block.scale, block.material["density"] * block.thickness)
+        for e in range(lb.num_elements):
+            M = np.kron(m[e], np.eye(3))
+            K = 0.5 * (lb.Ke[e] + lb.Ke[e].T)
+            best = max(best, np.linalg.eigvals(np.linalg.solve(M, K)).real.max())
+    return np.sqrt(best)
+
+
+def test_the_frequency_bound_takes_each_element_shape_once():
+    """assembly/eigen.element_frequency_bound evaluates one element per shape (elements equal
+    up to a translation share K_e and M_e): on the flat §5.4 plate (one shape) and the curved
+    §5.2 cylinder octant (one shape per ring of the circumference; a density given to the
+    static scene), and on an elasto-plastic
+    (layered) plate, it equals the bound taken over every element one by one.  Tolerance
+    1e-9: the shapes are the same to SHAPE_QUANTUM = 1e-10 of the element size, and the two
+    eigen-solvers (eigvalsh of the Cholesky-transformed matrix, eigvals of M⁻¹K) agree to
+    ~1e-12 (measured: 4e-15, 5e-15, 2e-16)."""
+    from ancf_petsc.assembly.eigen import _element_extent, distinct_shapes, element_frequency_bound
+    for scene, sets, shapes in (("li2021_5_4_pendulum_elastic.toml", ["body.plate.divisions=[6,6]"], 1),
+                                ("li2021_5_4_pendulum_plastic.toml", ["body.plate.divisions=[4,4]"], 1),
+                                ("li2021_5_2_pinched_cylinder.toml", ["body.cyl.divisions=[4,4]", "material.mat.density=7.8e-9"], 4)):
+        _, model = prepare(RUNS / scene, sets)
+        asm = Assembler(model, PETSc.COMM_SELF)
+        lb = asm.blocks[0]
+        X0 = asm.layout.X0_local
+        assert distinct_shapes(X0, lb.ldofs, _element_extent(X0, lb.ldofs)).size == shapes, scene
+        bound = element_frequency_bound(asm)
+        assert bound == pytest.approx(_frequency_bound_of_every_element(asm), rel=1e-9), scene

@@ -215,6 +215,35 @@ class EigenOperators:
 
 # elements a chunk of the frequency bound (36 x 36 arrays: ~10 kB an element)
 BOUND_CHUNK = 2048
+# the coordinates of an element's nodes are r, r_u, r_v (3 each) in the order 9 n + (0..8): its positions
+NODE_POSITIONS = np.array([9 * n + k for n in range(4) for k in range(3)])
+# elements whose shapes agree to this fraction of the model's largest element are taken as one
+SHAPE_QUANTUM = 1e-10
+
+
+def distinct_shapes(X0_local: np.ndarray, ldofs: np.ndarray, extent: float) -> np.ndarray:
+    """Indices of one element per distinct reference shape (ascending).  An element's
+    tangent and consistent mass at the reference state depend on its coordinates'
+    differences only (the shape functions reproduce a rigid translation, S (X + c) = S X + c,
+    so strains, dA and the curvature of the reference do not see c): elements equal up to
+    a translation have the same K_e and M_e.  The key is the positions relative to the first
+    node and the slopes, rounded to SHAPE_QUANTUM of `extent` (lengths) and of 1 (slopes),
+    `extent` the same on every rank; a regular mesh of a flat plate has one shape."""
+    x = X0_local[ldofs]                                           # (ne, 36)
+    key = x.copy()
+    key[:, NODE_POSITIONS] -= np.tile(x[:, 0:3], 4)
+    key[:, NODE_POSITIONS] /= extent
+    key = np.round(key / SHAPE_QUANTUM)
+    _, first = np.unique(key, axis=0, return_index=True)
+    return np.sort(first)
+
+
+def _element_extent(X0_local: np.ndarray, ldofs: np.ndarray) -> float:
+    """The largest coordinate difference between an element's nodes and its first (0 if none)."""
+    if ldofs.shape[0] == 0:
+        return 0.0
+    x = X0_local[ldofs[:, NODE_POSITIONS]]
+    return float(np.abs(x - np.tile(x[:, 0:3], 4)).max())
 
 
 def element_frequency_bound(assembler: Any) -> float:
@@ -222,28 +251,34 @@ def element_frequency_bound(assembler: Any) -> float:
     elements' own, ω_max ≤ max_e ω_max(K_e, M_e) (Irons & Treharne 1971, for consistent mass
     matrices; K_e the elements' tangent at the reference state, M_e their consistent mass
     m ⊗ I3), evaluated on whole arrays of elements (batched Cholesky and eigvalsh, no Python
-    per element); the maximum over the ranks.  0 where no element has mass.  What a dynamic
-    analysis' run.json notes of its time step (analyses.Dynamic)."""
+    per element), once per distinct element shape (distinct_shapes: a regular flat mesh has one;
+    the bound then agrees with the all-element one to ~SHAPE_QUANTUM); the maximum over the
+    ranks.  0 where no element has mass.  What a dynamic analysis' run.json notes of its time
+    step (analyses.Dynamic)."""
     from ..elements.mass import mass_and_weight
     asm = assembler
     X0_local = asm.layout.X0_local
     best = 0.0
     eye3 = np.eye(3)
+    mpi = asm.comm.tompi4py()
     for lb, block in zip(asm.blocks, asm.model.blocks):
         rho_h = block.material["density"] * block.thickness
+        # (every rank takes part in the extent's reduction, elements or not)
+        extent = mpi.allreduce(_element_extent(X0_local, lb.ldofs), op=MPI.MAX)
         if lb.num_elements == 0 or rho_h <= 0:
             continue
         lb.evaluate(X0_local, tangent=True)
-        for lo in range(0, lb.num_elements, BOUND_CHUNK):
-            hi = min(lo + BOUND_CHUNK, lb.num_elements)
-            m, _ = mass_and_weight(X0_local, lb.ldofs[lo:hi], block.scale, rho_h)
+        shapes = distinct_shapes(X0_local, lb.ldofs, extent if extent > 0 else 1.0)
+        for lo in range(0, shapes.size, BOUND_CHUNK):
+            chunk = shapes[lo:lo + BOUND_CHUNK]
+            m, _ = mass_and_weight(X0_local, lb.ldofs[chunk], block.scale, rho_h)
             # K̃ = L⁻¹ K L⁻ᵀ with M = L Lᵀ: the same eigenvalues, a symmetric standard problem
-            T = np.einsum("ets,lk->etlsk", np.linalg.inv(np.linalg.cholesky(m)), eye3).reshape(hi - lo, 36, 36)
-            K = lb.Ke[lo:hi]
+            T = np.einsum("ets,lk->etlsk", np.linalg.inv(np.linalg.cholesky(m)), eye3).reshape(chunk.size, 36, 36)
+            K = lb.Ke[chunk]
             K = 0.5 * (K + K.transpose(0, 2, 1))             # (an approximate return's unsymmetric tangent)
             Kt = T @ K @ T.transpose(0, 2, 1)
             best = max(best, float(np.linalg.eigvalsh(Kt)[:, -1].max()))
-    best = asm.comm.tompi4py().allreduce(best, op=MPI.MAX)
+    best = mpi.allreduce(best, op=MPI.MAX)
     return float(np.sqrt(max(best, 0.0)))
 
 
