@@ -252,29 +252,35 @@ def element_frequency_bound(assembler: Any) -> float:
     matrices; K_e the elements' tangent at the reference state, M_e their consistent mass
     m ⊗ I3), evaluated on whole arrays of elements (batched Cholesky and eigvalsh, no Python
     per element), once per distinct element shape (distinct_shapes: a regular flat mesh has one;
-    the bound then agrees with the all-element one to ~SHAPE_QUANTUM); the maximum over the
-    ranks.  0 where no element has mass.  What a dynamic analysis' run.json notes of its time
-    step (analyses.Dynamic)."""
+    the bound agrees with the all-element one to ~SHAPE_QUANTUM), those elements evaluated
+    alone, in a section of their own at the reference state (a restarted run's plastic history
+    does not enter); the maximum over the ranks.  0 where no element has mass.  What a dynamic
+    analysis' run.json notes of its time step (analyses.Dynamic)."""
     from ..elements.mass import mass_and_weight
+    from .local import make_local_block
     asm = assembler
-    X0_local = asm.layout.X0_local
+    layout = asm.layout
+    X0_local = layout.X0_local
     best = 0.0
     eye3 = np.eye(3)
     mpi = asm.comm.tompi4py()
-    for lb, block in zip(asm.blocks, asm.model.blocks):
+    for lb, block, (first, _) in zip(asm.blocks, asm.model.blocks, layout.element_ranges):
         rho_h = block.material["density"] * block.thickness
         # (every rank takes part in the extent's reduction, elements or not)
         extent = mpi.allreduce(_element_extent(X0_local, lb.ldofs), op=MPI.MAX)
         if lb.num_elements == 0 or rho_h <= 0:
             continue
-        lb.evaluate(X0_local, tangent=True)
         shapes = distinct_shapes(X0_local, lb.ldofs, extent if extent > 0 else 1.0)
         for lo in range(0, shapes.size, BOUND_CHUNK):
             chunk = shapes[lo:lo + BOUND_CHUNK]
-            m, _ = mass_and_weight(X0_local, lb.ldofs[chunk], block.scale, rho_h)
+            # the chunk's elements alone, a section of their own at the reference state (the
+            # block's history, if any, is not this bound's)
+            sub = make_local_block(block, first + chunk, layout.local_index, X0_local)
+            sub.evaluate(X0_local, tangent=True)
+            m, _ = mass_and_weight(X0_local, sub.ldofs, block.scale, rho_h)
             # K̃ = L⁻¹ K L⁻ᵀ with M = L Lᵀ: the same eigenvalues, a symmetric standard problem
             T = np.einsum("ets,lk->etlsk", np.linalg.inv(np.linalg.cholesky(m)), eye3).reshape(chunk.size, 36, 36)
-            K = lb.Ke[chunk]
+            K = sub.Ke
             K = 0.5 * (K + K.transpose(0, 2, 1))             # (an approximate return's unsymmetric tangent)
             Kt = T @ K @ T.transpose(0, 2, 1)
             best = max(best, float(np.linalg.eigvalsh(Kt)[:, -1].max()))
