@@ -105,6 +105,7 @@ class Assembler:
                           and not model.pressures
                           and (model.constrained.size == 0 or layout.symmetric_elimination))
         self._J: Optional[PETSc.Mat] = None
+        self._mass_values: Optional[np.ndarray] = None      # made at the first mass_values()
         self.event_assembly = PETSc.Log.Event("ANCFAssembly")
         self.con_scale = self._constraint_scale()
         self.mat_values[layout.diag_slice] = self.con_scale
@@ -129,7 +130,15 @@ class Assembler:
 
     def mass_values(self) -> np.ndarray:
         """The constant consistent mass ∫ρh SᵀS dA (m ⊗ I3 per element) as values on the
-        tangent's COO pattern (computed once per run); constrained rows are zero."""
+        tangent's COO pattern, computed at the first call and shared (read-only) by every
+        later one (the set-up's memory check and the integrator both ask); constrained rows
+        are zero."""
+        if self._mass_values is None:
+            self._mass_values = self._consistent_mass_values()
+            self._mass_values.flags.writeable = False
+        return self._mass_values
+
+    def _consistent_mass_values(self) -> np.ndarray:
         layout = self.layout
         values = np.zeros_like(self.mat_values)
         X0_local = layout.X0_local
