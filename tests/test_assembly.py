@@ -96,14 +96,17 @@ def test_the_frequency_bound_takes_each_element_shape_once():
     1e-9: the shapes are the same to SHAPE_QUANTUM = 1e-10 of the element size, and the two
     eigen-solvers (eigvalsh of the Cholesky-transformed matrix, eigvals of M⁻¹K) agree to
     ~1e-12 (measured: 4e-15, 5e-15, 2e-16)."""
-    from ancf_petsc.assembly.eigen import _element_extent, distinct_shapes, element_frequency_bound
+    from ancf_petsc.assembly.eigen import (_element_extent, _relative_coordinates, distinct_shapes,
+                                           element_frequency_bound)
     for scene, sets, shapes in (("li2021_5_4_pendulum_elastic.toml", ["body.plate.divisions=[6,6]"], 1),
                                 ("li2021_5_4_pendulum_plastic.toml", ["body.plate.divisions=[4,4]"], 1),
-                                ("li2021_5_2_pinched_cylinder.toml", ["body.cyl.divisions=[4,4]", "material.mat.density=7.8e-9"], 4)):
+                                ("li2021_5_2_pinched_cylinder.toml",
+                                 ["body.cyl.divisions=[4,4]", "material.mat.density=7.8e-9"], 4)):
         _, model = prepare(RUNS / scene, sets)
         asm = Assembler(model, PETSc.COMM_SELF)
         lb = asm.blocks[0]
         X0 = asm.layout.X0_local
-        assert distinct_shapes(X0, lb.ldofs, _element_extent(X0, lb.ldofs)).size == shapes, scene
+        relative = _relative_coordinates(X0, lb.ldofs)
+        assert distinct_shapes(relative, _element_extent(relative)).size == shapes, scene
         bound = element_frequency_bound(asm)
         assert bound == pytest.approx(_frequency_bound_of_every_element(asm), rel=1e-9), scene

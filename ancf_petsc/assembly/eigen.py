@@ -221,29 +221,31 @@ NODE_POSITIONS = np.array([9 * n + k for n in range(4) for k in range(3)])
 SHAPE_QUANTUM = 1e-10
 
 
-def distinct_shapes(X0_local: np.ndarray, ldofs: np.ndarray, extent: float) -> np.ndarray:
-    """Indices of one element per distinct reference shape (ascending).  An element's
-    tangent and consistent mass at the reference state depend on its coordinates'
-    differences only (the shape functions reproduce a rigid translation, S (X + c) = S X + c,
-    so strains, dA and the curvature of the reference do not see c): elements equal up to
-    a translation have the same K_e and M_e.  The key is the positions relative to the first
-    node and the slopes, rounded to SHAPE_QUANTUM of `extent` (lengths) and of 1 (slopes),
-    `extent` the same on every rank; a regular mesh of a flat plate has one shape."""
-    x = X0_local[ldofs]                                           # (ne, 36)
-    key = x.copy()
-    key[:, NODE_POSITIONS] -= np.tile(x[:, 0:3], 4)
+def _relative_coordinates(X0_local: np.ndarray, ldofs: np.ndarray) -> np.ndarray:
+    """The elements' reference coordinates (ne, 36), their positions taken relative to the
+    element's first node (the slopes as they are)."""
+    x = X0_local[ldofs]
+    x[:, NODE_POSITIONS] -= np.tile(x[:, 0:3], 4)
+    return x
+
+
+def distinct_shapes(relative: np.ndarray, extent: float) -> np.ndarray:
+    """Indices of one element per distinct reference shape (ascending), from the elements'
+    _relative_coordinates.  An element's tangent and consistent mass at the reference state
+    depend on its coordinates' differences only (the shape functions reproduce a rigid
+    translation, S (X + c) = S X + c, so strains, dA and the curvature of the reference do not
+    see c): elements equal up to a translation have the same K_e and M_e.  The key is the
+    relative positions and the slopes, rounded to SHAPE_QUANTUM of `extent` (lengths) and of 1
+    (slopes), `extent` the same on every rank; a regular mesh of a flat plate has one shape."""
+    key = relative.copy()
     key[:, NODE_POSITIONS] /= extent
-    key = np.round(key / SHAPE_QUANTUM)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = np.unique(np.round(key / SHAPE_QUANTUM), axis=0, return_index=True)
     return np.sort(first)
 
 
-def _element_extent(X0_local: np.ndarray, ldofs: np.ndarray) -> float:
+def _element_extent(relative: np.ndarray) -> float:
     """The largest coordinate difference between an element's nodes and its first (0 if none)."""
-    if ldofs.shape[0] == 0:
-        return 0.0
-    x = X0_local[ldofs[:, NODE_POSITIONS]]
-    return float(np.abs(x - np.tile(x[:, 0:3], 4)).max())
+    return float(np.abs(relative[:, NODE_POSITIONS]).max(initial=0.0))
 
 
 def element_frequency_bound(assembler: Any) -> float:
@@ -266,11 +268,12 @@ def element_frequency_bound(assembler: Any) -> float:
     mpi = asm.comm.tompi4py()
     for lb, block, (first, _) in zip(asm.blocks, asm.model.blocks, layout.element_ranges):
         rho_h = block.material["density"] * block.thickness
+        relative = _relative_coordinates(X0_local, lb.ldofs)
         # (every rank takes part in the extent's reduction, elements or not)
-        extent = mpi.allreduce(_element_extent(X0_local, lb.ldofs), op=MPI.MAX)
+        extent = mpi.allreduce(_element_extent(relative), op=MPI.MAX)
         if lb.num_elements == 0 or rho_h <= 0:
             continue
-        shapes = distinct_shapes(X0_local, lb.ldofs, extent if extent > 0 else 1.0)
+        shapes = distinct_shapes(relative, extent if extent > 0 else 1.0)
         for lo in range(0, shapes.size, BOUND_CHUNK):
             chunk = shapes[lo:lo + BOUND_CHUNK]
             # the chunk's elements alone, a section of their own at the reference state (the
